@@ -1,0 +1,59 @@
+"""ABBRA's pure core: metrics, bids, the auction, mutexes, goals, behaviors, the arbiter.
+
+Nothing in this package does I/O, reads the clock or touches asyncio: time comes in as
+``now``. See ``auction`` for the paper's equations 5-7 and ``arbiter`` for one control cycle.
+"""
+
+from app.arbiter.arbiter import Arbiter, StepResult
+from app.arbiter.auction import (
+    AuctionResult,
+    Bid,
+    BidArrays,
+    Metric,
+    auction,
+    auction_levels,
+    auction_vectorised,
+    temporal_contribution,
+)
+from app.arbiter.behavior import Behavior, FunctionBehavior, FusionBehavior, Offer, Retirement
+from app.arbiter.events import AuctionRecord, BidRecord, Event, EventKind
+from app.arbiter.goal import (
+    Constraint,
+    DeadlineReading,
+    Goal,
+    GoalStatus,
+    LatePolicy,
+    ParallelBehavior,
+    TimeConstraint,
+)
+from app.arbiter.mutex import Mutex
+
+__all__ = [
+    "Arbiter",
+    "AuctionRecord",
+    "AuctionResult",
+    "Behavior",
+    "Bid",
+    "BidArrays",
+    "BidRecord",
+    "Constraint",
+    "DeadlineReading",
+    "Event",
+    "EventKind",
+    "FunctionBehavior",
+    "FusionBehavior",
+    "Goal",
+    "GoalStatus",
+    "LatePolicy",
+    "Metric",
+    "Mutex",
+    "Offer",
+    "ParallelBehavior",
+    "Retirement",
+    "StepResult",
+    "TimeConstraint",
+    "auction",
+    "auction_levels",
+    "auction_vectorised",
+    "temporal_contribution",
+]

@@ -1,0 +1,174 @@
+"""Behaviors: the functional modules that bid for a resource and, when awarded, command it.
+
+A behavior is a small class in the py_trees manner: the arbiter owns the template (ask for a
+bid, run the auction, ask the winner for its command) and the behavior fills in hooks:
+
+* :meth:`Behavior.offer` — the metrics it bids with this cycle (or ``None`` to sit out) and its
+  estimated time to finish, computed from the immutable snapshot.
+* :meth:`Behavior.command` — the command for its resource, only called when it won the round.
+* :meth:`Behavior.done` — whether its goal state holds in the snapshot.
+* :meth:`Behavior.awarded`, :meth:`Behavior.preempted`, :meth:`Behavior.retired` — lifecycle
+  notifications: it won the resource, lost it to another bidder, or its goal ended.
+
+Behaviors never actuate and never read the clock: the runtime actuates the commands the
+arbiter returns, and ``now`` comes in as an argument.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import TYPE_CHECKING, Any
+
+from app.arbiter.auction import Metric
+
+if TYPE_CHECKING:
+    from app.arbiter.goal import Goal
+
+
+@dataclass(frozen=True, slots=True)
+class Offer:
+    """What a behavior bids with this cycle."""
+
+    metrics: Sequence[Metric]
+    time_left: float = 0.0
+    """Estimated seconds until its goal is achieved if it ran from now."""
+
+
+class Retirement(StrEnum):
+    """Why a behavior stopped for good."""
+
+    COMPLETED = "completed"
+    """Its goal was achieved."""
+    MISSED = "missed"
+    """Its task missed a critical deadline and was dropped."""
+    CANCELLED = "cancelled"
+    """Its task was cancelled or removed."""
+    FAILED = "failed"
+    """It (or a sibling) raised an error; the task failed."""
+
+
+class Behavior:
+    """Base class of a bidding behavior on one resource.
+
+    Subclasses override :meth:`offer`, :meth:`command` and usually :meth:`done`; the lifecycle
+    hooks are optional. ``prerequisites`` are goals that must be achieved before this behavior
+    bids (behavior chains); the arbiter adds them as sub-goals when the owning goal is added.
+    """
+
+    def __init__(
+        self,
+        id: str,
+        resource: str,
+        *,
+        kind: str | None = None,
+        prerequisites: Sequence[Goal] = (),
+    ) -> None:
+        self.id = id
+        self.resource = resource
+        self.kind = kind or type(self).__name__
+        self.prerequisites: tuple[Goal, ...] = tuple(prerequisites)
+        self.winning = False
+
+    # -- hooks for subclasses -----------------------------------------------------------
+    def offer(self, snapshot: Any, now: float) -> Offer | None:
+        """Metrics and time to finish for this cycle, or ``None`` to not bid."""
+        raise NotImplementedError
+
+    def command(self, snapshot: Any, now: float) -> Any:
+        """The command for :attr:`resource`; called only when this behavior won the round."""
+        raise NotImplementedError
+
+    def done(self, snapshot: Any, now: float) -> bool:
+        """Whether this behavior's goal state holds. Default: never (the goal decides)."""
+        return False
+
+    def awarded(self, now: float) -> None:
+        """It won the resource after not holding it."""
+
+    def preempted(self, now: float) -> None:
+        """It held the resource and another behavior won it."""
+
+    def retired(self, why: Retirement, now: float) -> None:
+        """Its goal ended; it will not be asked again."""
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} {self.id} on {self.resource}>"
+
+
+class FunctionBehavior(Behavior):
+    """A behavior from plain functions, handy in tests and small integrations."""
+
+    def __init__(
+        self,
+        id: str,
+        resource: str,
+        offer: Callable[[Any, float], Offer | None],
+        command: Callable[[Any, float], Any] = lambda s, n: None,
+        done: Callable[[Any, float], bool] = lambda s, n: False,
+        *,
+        kind: str | None = None,
+        prerequisites: Sequence[Goal] = (),
+    ) -> None:
+        super().__init__(id, resource, kind=kind, prerequisites=prerequisites)
+        self._offer = offer
+        self._command = command
+        self._done = done
+        self.log: list[tuple[str, float]] = []
+
+    def offer(self, snapshot: Any, now: float) -> Offer | None:
+        return self._offer(snapshot, now)
+
+    def command(self, snapshot: Any, now: float) -> Any:
+        return self._command(snapshot, now)
+
+    def done(self, snapshot: Any, now: float) -> bool:
+        return self._done(snapshot, now)
+
+    def awarded(self, now: float) -> None:
+        self.log.append(("awarded", now))
+
+    def preempted(self, now: float) -> None:
+        self.log.append(("preempted", now))
+
+    def retired(self, why: Retirement, now: float) -> None:
+        self.log.append((f"retired:{why.value}", now))
+
+
+class FusionBehavior(Behavior):
+    """An abstract behavior that bids for one resource and fuses its children's outputs.
+
+    The children are modules, not goals: ``(snapshot, now) -> command`` callables that the
+    fusion calls when it has won; ``fuse`` combines their outputs into one command. It bids
+    with ``bidder``'s offer.
+    """
+
+    def __init__(
+        self,
+        id: str,
+        resource: str,
+        children: Sequence[Callable[[Any, float], Any]],
+        fuse: Callable[[Sequence[Any]], Any],
+        bidder: Callable[[Any, float], Offer | None],
+        done: Callable[[Any, float], bool] = lambda s, n: False,
+        *,
+        kind: str | None = None,
+        prerequisites: Sequence[Goal] = (),
+    ) -> None:
+        super().__init__(id, resource, kind=kind or "fusion", prerequisites=prerequisites)
+        if not children:
+            raise ValueError(f"fusion behavior {id!r} needs at least one child")
+        self.children = tuple(children)
+        self._fuse = fuse
+        self._bidder = bidder
+        self._done = done
+
+    def offer(self, snapshot: Any, now: float) -> Offer | None:
+        return self._bidder(snapshot, now)
+
+    def command(self, snapshot: Any, now: float) -> Any:
+        return self._fuse([child(snapshot, now) for child in self.children])
+
+    def done(self, snapshot: Any, now: float) -> bool:
+        return self._done(snapshot, now)

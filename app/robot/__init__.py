@@ -1,0 +1,1 @@
+"""Robot drivers (simulation, Segway RMP), the world map and time-to-goal estimates."""
