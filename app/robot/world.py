@@ -9,7 +9,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from app.robot.map import GridMap
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,6 +110,22 @@ class World:
         return cls(
             size_m=(float(size_m[0]), float(size_m[1])), walls=tuple(parsed), objects=tuple(objects)
         )
+
+    @classmethod
+    def from_grid(cls, grid: GridMap, objects: Sequence[WorldObject] = ()) -> World:
+        """A world whose walls are the outlines of a grid's occupied cells (e.g. a ROS map).
+
+        World coordinates start at the grid's lower-left corner (``grid.origin_m`` maps to
+        (0, 0)); the grid's extent is the boundary.
+        """
+        from app.robot.rosmap import grid_walls
+
+        ox, oy = grid.origin_m
+        walls = tuple(
+            Wall(x0 - ox, y0 - oy, x1 - ox, y1 - oy)
+            for x0, y0, x1, y1 in grid_walls(grid.occupied, grid.resolution_m, grid.origin_m)
+        )
+        return cls(size_m=grid.size_m, walls=walls, objects=tuple(objects))
 
 
 def default_world() -> World:

@@ -1,0 +1,439 @@
+"""The occupancy grid and true path distance from the robot to any goal (paper phase 3).
+
+A :class:`GridMap` is a 2-D boolean raster of the world at ``resolution_m`` per cell: cells a
+robot *centre* may occupy are *free*; walls are grown ("inflated") by the robot radius so that a
+point-sized planner keeps the round base off them. Row ``r``, column ``c`` is the cell whose
+lower-left corner is ``origin + (c, r) * resolution`` (x to the right, y up).
+
+:meth:`GridMap.distances_from` runs one Dijkstra sweep from the robot's cell over a 16-connected
+graph of free cells (the eight neighbours plus the eight knight moves, so the grid metric is
+within ~2.7 % of Euclidean) and returns a :class:`DistanceField`. One sweep answers the path
+length to *every* goal, which is why the behaviors can refresh all their time-to-goal estimates
+each 50 ms cycle. :meth:`DistanceField.distance_to` is exact (Euclidean) when the goal is in
+plain sight, else it "string-pulls" the grid path (drops waypoints while the straight segment
+stays free) and returns that length, never more than the grid metric. Points inside the
+inflated obstacles snap to the nearest free cell.
+
+ROS ``map_server`` maps (PGM + YAML) load with :meth:`GridMap.from_ros` (see ``rosmap.py``).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+if TYPE_CHECKING:
+    from app.robot.world import World
+
+BoolGrid = NDArray[np.bool_]
+FloatGrid = NDArray[np.float64]
+Cell = tuple[int, int]
+
+_NEIGHBOURS: tuple[Cell, ...] = (
+    (0, 1), (0, -1), (1, 0), (-1, 0),
+    (1, 1), (1, -1), (-1, 1), (-1, -1),
+    (1, 2), (1, -2), (-1, 2), (-1, -2),
+    (2, 1), (2, -1), (-2, 1), (-2, -1),
+)  # fmt: skip
+"""(d_row, d_col) moves of the 16-connected planning graph."""
+
+_FIELD_CACHE_SIZE = 4
+
+
+def _cells_crossed(dr: int, dc: int) -> list[Cell]:
+    """The intermediate cells a move passes through (all must be free: no corner cutting)."""
+    sr, sc = (dr > 0) - (dr < 0), (dc > 0) - (dc < 0)
+    if abs(dr) + abs(dc) == 1:
+        return []
+    if abs(dr) == 1 and abs(dc) == 1:
+        return [(sr, 0), (0, sc)]
+    if abs(dc) == 2:
+        return [(0, sc), (sr, sc)]
+    return [(sr, 0), (sr, sc)]
+
+
+def _segment_distances(px: FloatGrid, py: FloatGrid, wall: tuple[float, ...]) -> FloatGrid:
+    """Distance from every point (px, py) to the segment ``wall`` = (x0, y0, x1, y1)."""
+    x0, y0, x1, y1 = wall
+    dx, dy = x1 - x0, y1 - y0
+    length2 = dx * dx + dy * dy
+    if length2 == 0.0:
+        return np.asarray(np.hypot(px - x0, py - y0))
+    u = np.clip(((px - x0) * dx + (py - y0) * dy) / length2, 0.0, 1.0)
+    return np.asarray(np.hypot(px - (x0 + u * dx), py - (y0 + u * dy)))
+
+
+class GridMap:
+    """An occupancy grid: ``occupied`` (obstacles as mapped) and ``free`` (inflated, plannable)."""
+
+    def __init__(
+        self,
+        occupied: BoolGrid,
+        resolution_m: float,
+        origin_m: tuple[float, float] = (0.0, 0.0),
+        inflate_m: float = 0.35,
+        free: BoolGrid | None = None,
+        unknown: BoolGrid | None = None,
+    ) -> None:
+        if not (math.isfinite(resolution_m) and resolution_m > 0):
+            raise ValueError(f"resolution_m must be a positive number, got {resolution_m!r}")
+        if not (math.isfinite(inflate_m) and inflate_m >= 0):
+            raise ValueError(f"inflate_m must be a non-negative number, got {inflate_m!r}")
+        occ = np.asarray(occupied, dtype=bool)
+        if occ.ndim != 2 or occ.size == 0:
+            raise ValueError(f"occupied must be a non-empty 2-D grid, got shape {occ.shape}")
+        self.occupied: BoolGrid = occ
+        self.unknown: BoolGrid = (
+            np.zeros_like(occ) if unknown is None else np.asarray(unknown, dtype=bool)
+        )
+        self.resolution_m = float(resolution_m)
+        self.origin_m = (float(origin_m[0]), float(origin_m[1]))
+        self.inflate_m = float(inflate_m)
+        self.map_origin_m: tuple[float, float] = self.origin_m
+        """Where the grid's lower-left corner is in the source map's own frame (ROS maps)."""
+        if free is None:
+            blocked = occ | self.unknown
+            if blocked.any():
+                clear_cells = ndimage.distance_transform_edt(~blocked)
+                clearance = np.asarray(clear_cells, dtype=float) * self.resolution_m
+                # distance from a cell centre to the nearest obstacle cell's edge
+                free = (~blocked) & (clearance - 0.5 * self.resolution_m > self.inflate_m)
+            else:
+                free = np.ones_like(occ)
+        self.free: BoolGrid = np.asarray(free, dtype=bool)
+        self._graph: Any = None
+        self._index: NDArray[np.int64] | None = None
+        self._cells: NDArray[np.int64] | None = None
+        self._nearest: NDArray[np.int64] | None = None
+        self._fields: OrderedDict[Cell, tuple[FloatGrid, NDArray[np.int32]]] = OrderedDict()
+
+    # ----- construction -------------------------------------------------------------------
+
+    @classmethod
+    def from_world(
+        cls, world: World, resolution_m: float = 0.1, inflate_m: float = 0.35
+    ) -> GridMap:
+        """Rasterise the world's walls (boundary included), inflated by ``inflate_m``."""
+        if not (math.isfinite(resolution_m) and resolution_m > 0):
+            raise ValueError(f"resolution_m must be a positive number, got {resolution_m!r}")
+        cols = max(1, math.ceil(world.width_m / resolution_m - 1e-9))
+        rows = max(1, math.ceil(world.height_m / resolution_m - 1e-9))
+        xs = (np.arange(cols) + 0.5) * resolution_m
+        ys = (np.arange(rows) + 0.5) * resolution_m
+        px, py = np.meshgrid(xs, ys)
+        nearest = np.full(px.shape, np.inf)
+        for wall in world.all_walls():
+            np.minimum(nearest, _segment_distances(px, py, tuple(wall.as_list())), out=nearest)
+        occupied = nearest <= resolution_m * math.sqrt(0.5)
+        free = nearest > inflate_m
+        return cls(occupied, resolution_m, (0.0, 0.0), inflate_m, free=free)
+
+    @classmethod
+    def from_ros(
+        cls, yaml_path: str | Path, inflate_m: float = 0.35, keep_origin: bool = False
+    ) -> GridMap:
+        """Load a ROS ``map_server`` map (YAML + PGM). See :func:`app.robot.rosmap.load_ros_map`.
+
+        By default the grid's lower-left corner is placed at (0, 0) so it lines up with a
+        :class:`World` (``World.from_grid``); the YAML ``origin`` is kept in ``map_origin_m``.
+        """
+        from app.robot.rosmap import load_ros_map
+
+        return load_ros_map(yaml_path, inflate_m=inflate_m, keep_origin=keep_origin)
+
+    # ----- geometry -----------------------------------------------------------------------
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(rows, cols)."""
+        return (int(self.free.shape[0]), int(self.free.shape[1]))
+
+    @property
+    def size_m(self) -> tuple[float, float]:
+        rows, cols = self.shape
+        return (cols * self.resolution_m, rows * self.resolution_m)
+
+    def cell_of(self, x_m: float, y_m: float) -> Cell:
+        """The (row, col) containing a point; may lie outside the grid."""
+        c = math.floor((x_m - self.origin_m[0]) / self.resolution_m)
+        r = math.floor((y_m - self.origin_m[1]) / self.resolution_m)
+        return (r, c)
+
+    def center_of(self, cell: Cell) -> tuple[float, float]:
+        r, c = cell
+        return (
+            self.origin_m[0] + (c + 0.5) * self.resolution_m,
+            self.origin_m[1] + (r + 0.5) * self.resolution_m,
+        )
+
+    def _in_grid(self, cell: Cell) -> bool:
+        rows, cols = self.shape
+        return 0 <= cell[0] < rows and 0 <= cell[1] < cols
+
+    def contains(self, x_m: float, y_m: float) -> bool:
+        if not (math.isfinite(x_m) and math.isfinite(y_m)):
+            return False
+        w, h = self.size_m
+        return (
+            self.origin_m[0] <= x_m <= self.origin_m[0] + w
+            and self.origin_m[1] <= y_m <= self.origin_m[1] + h
+        )
+
+    def _clamped_cell(self, x_m: float, y_m: float) -> Cell:
+        rows, cols = self.shape
+        r, c = self.cell_of(x_m, y_m)
+        return (min(max(r, 0), rows - 1), min(max(c, 0), cols - 1))
+
+    def is_free(self, x_m: float, y_m: float) -> bool:
+        """Whether the robot's centre may be at this point (inside the grid, off the inflation)."""
+        if not self.contains(x_m, y_m):
+            return False
+        return bool(self.free[self._clamped_cell(x_m, y_m)])
+
+    def is_occupied(self, x_m: float, y_m: float) -> bool:
+        """Whether the point is on a mapped obstacle (not inflated); outside counts as occupied."""
+        if not self.contains(x_m, y_m):
+            return True
+        return bool(self.occupied[self._clamped_cell(x_m, y_m)])
+
+    def nearest_free_cell(self, x_m: float, y_m: float) -> Cell | None:
+        """The free cell nearest to a point (the point's own cell when free); None if none."""
+        cell = self._clamped_cell(x_m, y_m)
+        if self.free[cell]:
+            return cell
+        if not self.free.any():
+            return None
+        if self._nearest is None:
+            _, idx = ndimage.distance_transform_edt(~self.free, return_indices=True)
+            self._nearest = np.asarray(idx, dtype=np.int64)
+        return (int(self._nearest[0][cell]), int(self._nearest[1][cell]))
+
+    def segment_free(self, x0_m: float, y0_m: float, x1_m: float, y1_m: float) -> bool:
+        """Whether every point of the straight segment is on free cells."""
+        length = math.hypot(x1_m - x0_m, y1_m - y0_m)
+        n = max(2, math.ceil(length / (0.25 * self.resolution_m)) + 1)
+        t = np.linspace(0.0, 1.0, n)
+        cs = np.floor((x0_m + t * (x1_m - x0_m) - self.origin_m[0]) / self.resolution_m)
+        rs = np.floor((y0_m + t * (y1_m - y0_m) - self.origin_m[1]) / self.resolution_m)
+        rows, cols = self.shape
+        if cs.min() < 0 or rs.min() < 0 or cs.max() >= cols or rs.max() >= rows:
+            return False
+        return bool(self.free[rs.astype(np.int64), cs.astype(np.int64)].all())
+
+    # ----- planning -----------------------------------------------------------------------
+
+    def _build_graph(self) -> None:
+        free = self.free
+        rows, cols = self.shape
+        index = np.full(free.shape, -1, dtype=np.int64)
+        cells = np.argwhere(free)
+        index[free] = np.arange(len(cells))
+        padded = np.zeros((rows + 4, cols + 4), dtype=bool)
+        padded[2:-2, 2:-2] = free
+        src_r, src_c = cells[:, 0], cells[:, 1]
+        heads, tails, weights = [], [], []
+        for dr, dc in _NEIGHBOURS:
+            ok = padded[src_r + dr + 2, src_c + dc + 2].copy()
+            for mr, mc in _cells_crossed(dr, dc):
+                ok &= padded[src_r + mr + 2, src_c + mc + 2]
+            heads.append(index[src_r[ok], src_c[ok]])
+            tails.append(index[src_r[ok] + dr, src_c[ok] + dc])
+            weights.append(np.full(int(ok.sum()), math.hypot(dr, dc) * self.resolution_m))
+        n = len(cells)
+        self._graph = csr_matrix(
+            (np.concatenate(weights), (np.concatenate(heads), np.concatenate(tails))),
+            shape=(n, n),
+        )
+        self._index = index
+        self._cells = cells
+
+    def _sweep(self, start: Cell) -> tuple[FloatGrid, NDArray[np.int32]]:
+        cached = self._fields.get(start)
+        if cached is not None:
+            self._fields.move_to_end(start)
+            return cached
+        if self._graph is None:
+            self._build_graph()
+        assert self._index is not None and self._cells is not None
+        dist_flat, pred = dijkstra(
+            self._graph, directed=True, indices=int(self._index[start]), return_predecessors=True
+        )
+        dist = np.full(self.free.shape, np.inf)
+        dist[self._cells[:, 0], self._cells[:, 1]] = dist_flat
+        dist.setflags(write=False)
+        result = (dist, np.asarray(pred, dtype=np.int32))
+        self._fields[start] = result
+        if len(self._fields) > _FIELD_CACHE_SIZE:
+            self._fields.popitem(last=False)
+        return result
+
+    def _node_index(self, cell: Cell) -> int:
+        assert self._index is not None
+        return int(self._index[cell])
+
+    def _node_cell(self, node: int) -> Cell:
+        assert self._cells is not None
+        return (int(self._cells[node, 0]), int(self._cells[node, 1]))
+
+    def distances_from(self, x_m: float, y_m: float) -> DistanceField:
+        """One shortest-path sweep from a point (snapped to the nearest free cell)."""
+        if not (math.isfinite(x_m) and math.isfinite(y_m)):
+            raise ValueError(f"start must be finite coordinates, got ({x_m!r}, {y_m!r})")
+        start = self.nearest_free_cell(x_m, y_m)
+        if start is None:
+            empty = np.full(self.free.shape, np.inf)
+            return DistanceField(self, (x_m, y_m), None, empty, np.zeros(0, dtype=np.int32))
+        dist, pred = self._sweep(start)
+        return DistanceField(self, (x_m, y_m), start, dist, pred)
+
+
+def _path_length(points: list[tuple[float, float]]) -> float:
+    return sum(math.dist(a, b) for a, b in itertools.pairwise(points))
+
+
+@dataclass(eq=False)
+class DistanceField:
+    """Path distances from one start to every cell (``distances_m``, ``inf`` if unreachable)."""
+
+    grid: GridMap
+    start_m: tuple[float, float]
+    start_cell: Cell | None
+    distances_m: FloatGrid
+    predecessors: NDArray[np.int32]
+    """scipy's predecessor array over the free-cell nodes (-9999 at the start/unreachable)."""
+    _paths: dict[Cell, list[tuple[float, float]]] = field(default_factory=dict, repr=False)
+
+    def _start_point(self) -> tuple[float, float]:
+        """Where free-space planning begins: the start itself, or its snapped free cell."""
+        assert self.start_cell is not None
+        if self.grid.is_free(*self.start_m):
+            return self.start_m
+        return self.grid.center_of(self.start_cell)
+
+    def _goal(self, x_m: float, y_m: float) -> tuple[Cell, tuple[float, float]] | None:
+        if self.start_cell is None or not self.grid.contains(x_m, y_m):
+            return None
+        cell = self.grid.nearest_free_cell(x_m, y_m)
+        if cell is None or not math.isfinite(self.distances_m[cell]):
+            return None
+        point = (x_m, y_m) if self.grid.is_free(x_m, y_m) else self.grid.center_of(cell)
+        return cell, point
+
+    def grid_distance_to(self, x_m: float, y_m: float) -> float:
+        """The raw 16-connected grid distance (cheap, <= ~2.7 % long), ``inf`` if unreachable."""
+        goal = self._goal(x_m, y_m)
+        if goal is None:
+            return math.inf
+        return float(self.distances_m[goal[0]])
+
+    def distance_to(self, x_m: float, y_m: float) -> float:
+        """Path length in metres from the start to the point, ``math.inf`` if unreachable."""
+        if not (math.isfinite(x_m) and math.isfinite(y_m)):
+            return math.inf
+        path = self.path_to(x_m, y_m)
+        if not path:
+            return math.inf
+        return _path_length(path)
+
+    def path_to(self, x_m: float, y_m: float) -> list[tuple[float, float]]:
+        """Waypoints from the start to the point (string-pulled); ``[]`` if unreachable.
+
+        The first point is the start, the last the goal; a snapped start or goal adds the
+        snapped free point next to it.
+        """
+        goal = self._goal(x_m, y_m)
+        if goal is None:
+            return []
+        cell, goal_pt = goal
+        core = self._paths.get(cell)
+        if core is None:
+            core = self._plan(cell, goal_pt)
+            self._paths[cell] = core
+        path = list(core)
+        if path[-1] != goal_pt:
+            path.append(goal_pt)
+        if path[0] != self.start_m:
+            path.insert(0, self.start_m)
+        if path[-1] != (x_m, y_m):
+            path.append((x_m, y_m))
+        return path
+
+    def _plan(self, goal_cell: Cell, goal_pt: tuple[float, float]) -> list[tuple[float, float]]:
+        start_pt = self._start_point()
+        if self.grid.segment_free(*start_pt, *goal_pt):
+            return [start_pt, goal_pt]
+        cells = self._descend(goal_cell)
+        points = [start_pt, *(self.grid.center_of(c) for c in cells[1:-1]), goal_pt]
+        return self._string_pull(points)
+
+    def _descend(self, goal_cell: Cell) -> list[Cell]:
+        """Cells from the start to the goal, following the sweep's predecessors."""
+        grid, pred = self.grid, self.predecessors
+        node = grid._node_index(goal_cell)
+        cells = [goal_cell]
+        for _ in range(len(pred)):
+            node = int(pred[node])
+            if node < 0:
+                break
+            cells.append(grid._node_cell(node))
+        cells.reverse()
+        return cells
+
+    def _string_pull(self, points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        """Keep a waypoint only where the straight line would leave free space.
+
+        From each anchor, gallop (1, 2, 4, ... points ahead) while the segment stays free, then
+        bisect between the last free and the first blocked probe: O(log n) checks per corner.
+        """
+        seg_free = self.grid.segment_free
+        out = [points[0]]
+        i, n = 0, len(points)
+        while i < n - 1:
+            ok, step = i + 1, 1
+            bad = n
+            while True:
+                j = i + step
+                if j >= n - 1:
+                    if seg_free(*points[i], *points[n - 1]):
+                        ok, bad = n - 1, n
+                    else:
+                        bad = n - 1
+                    break
+                if seg_free(*points[i], *points[j]):
+                    ok, step = j, step * 2
+                else:
+                    bad = j
+                    break
+            while bad - ok > 1:
+                mid = (ok + bad) // 2
+                if seg_free(*points[i], *points[mid]):
+                    ok = mid
+                else:
+                    bad = mid
+            out.append(points[ok])
+            i = ok
+        return self._drop_redundant(out)
+
+    def _drop_redundant(self, points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        """Drop any waypoint whose neighbours see each other, until none can go."""
+        changed = True
+        while changed and len(points) > 2:
+            changed = False
+            k = 1
+            while k < len(points) - 1:
+                if self.grid.segment_free(*points[k - 1], *points[k + 1]):
+                    del points[k]
+                    changed = True
+                else:
+                    k += 1
+        return points
