@@ -8,14 +8,13 @@ from app.arbiter.arbiter import Arbiter, StepResult
 from app.arbiter.auction import (
     AuctionResult,
     Bid,
-    BidArrays,
     Metric,
     auction,
-    auction_levels,
-    auction_vectorised,
     temporal_contribution,
+    tie_tolerance,
 )
 from app.arbiter.behavior import Behavior, FunctionBehavior, FusionBehavior, Offer, Retirement
+from app.arbiter.columns import BidArrays, auction_levels, auction_vectorised, pick_index
 from app.arbiter.events import AuctionRecord, BidRecord, Event, EventKind
 from app.arbiter.goal import (
     Constraint,
@@ -26,7 +25,7 @@ from app.arbiter.goal import (
     ParallelBehavior,
     TimeConstraint,
 )
-from app.arbiter.mutex import Mutex
+from app.arbiter.mutex import ColumnAward, Mutex
 
 __all__ = [
     "Arbiter",
@@ -36,6 +35,7 @@ __all__ = [
     "Bid",
     "BidArrays",
     "BidRecord",
+    "ColumnAward",
     "Constraint",
     "DeadlineReading",
     "Event",
@@ -55,5 +55,7 @@ __all__ = [
     "auction",
     "auction_levels",
     "auction_vectorised",
+    "pick_index",
     "temporal_contribution",
+    "tie_tolerance",
 ]

@@ -9,13 +9,22 @@ wants the resource this cycle and awards it to the highest activation level.
   When ``M_k == 0`` the contribution is 1.0 (lower) or 0.0 (higher).
 * Equation 7 (the temporal term, key ``"time"``): a bid with a deadline gets
   ``exp(-(deadline - now - time_left) / D)`` with ``D = max(deadline) - min(start)`` over
-  the bids of this auction that have a deadline.
+  the bids of this auction that have a deadline. ``time_left`` defaults to 0, ``start`` to
+  ``now``.
 * Equation 5: the activation level is the mean of a bid's contributions.
 
-Ties (levels equal within :data:`TIE_EPSILON`) go to the incumbent when it is among the
-tied, otherwise to the tied bid that comes first in the input order.
+Degenerate cases are guarded so that every level is finite and never NaN: ``D <= 0`` is
+replaced by :data:`MIN_HORIZON_S` (a deadline at or before every start: the term is ~0
+when the bid still has slack and huge when it is late), exponents are clamped to
+``[MIN_EXPONENT, MAX_EXPONENT]``, and differences that overflow a float are recomputed at
+a quarter scale (exact in binary, so the ratio is the same number).
 
-Everything here is pure: ``now`` comes in as an argument.
+Ties (levels equal within :func:`tie_tolerance`, i.e. 1e-9 for every level up to 1,000)
+go to the incumbent when it is among the tied, otherwise to the tied bid that comes first
+in the input order.
+
+Everything here is pure: ``now`` comes in as an argument. The column (numpy) form for
+thousands of bidders is in :mod:`app.arbiter.columns` and gives the same numbers.
 """
 
 from __future__ import annotations
@@ -23,17 +32,19 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
-
-import numpy as np
-import numpy.typing as npt
+from typing import Any, Literal
 
 Better = Literal["lower", "higher"]
 
 #: Levels closer than this are a tie.
 TIE_EPSILON = 1e-9
+#: Above a level of 1/TIE_RELATIVE * TIE_EPSILON (1,000) ties are relative, so that the
+#: last-bit noise of ``exp`` on huge temporal terms cannot decide an auction.
+TIE_RELATIVE = 1e-12
 #: Key of the temporal contribution in :attr:`AuctionResult.contributions`.
 TIME_KEY = "time"
+#: Key under which a *metric* named ``"time"`` is reported (the temporal term owns "time").
+TIME_METRIC_KEY = "time:metric"
 #: Exponents of equation 7 are clamped to this range so every level stays finite.
 MAX_EXPONENT = 700.0
 MIN_EXPONENT = -745.0
@@ -74,54 +85,106 @@ class AuctionResult:
     contributions: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def ranking(self) -> list[str]:
-        """Behavior ids from the highest level to the lowest."""
+        """Behavior ids from the highest level to the lowest (stable for equal levels)."""
         return sorted(self.levels, key=lambda b: -self.levels[b])
 
 
-def _finite(value: float | None, what: str, behavior: str) -> None:
-    if value is not None and not math.isfinite(value):
+# -- validation ---------------------------------------------------------------------------
+
+
+def _finite(value: Any, what: str, behavior: str, *, optional: bool = True) -> None:
+    if value is None and optional:
+        return
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"bid of behavior {behavior!r}: {what} is {value!r}, not a number"
+        ) from None
+    if not math.isfinite(number):
         raise ValueError(f"bid of behavior {behavior!r}: {what} is {value!r}, not a finite number")
 
 
+def validate_bid(bid: Bid) -> None:
+    """Raise ``ValueError`` naming the behavior when ``bid`` is malformed."""
+    name = bid.behavior
+    if not bid.metrics and bid.deadline is None:
+        raise ValueError(f"bid of behavior {name!r}: has neither metrics nor a deadline")
+    for m in bid.metrics:
+        if m.better not in ("lower", "higher"):
+            raise ValueError(
+                f"bid of behavior {name!r}: metric {m.kind!r} has better={m.better!r}, "
+                "expected 'lower' or 'higher'"
+            )
+        _finite(m.value, f"metric {m.kind!r}", name, optional=False)
+    _finite(bid.deadline, "deadline", name)
+    _finite(bid.time_left, "time_left", name)
+    _finite(bid.start, "start", name)
+
+
 def validate_bids(bids: Sequence[Bid]) -> None:
-    """Raise ``ValueError`` naming the behavior for any malformed bid."""
+    """Raise ``ValueError`` naming the behavior for any malformed bid or duplicate id."""
     seen: set[str] = set()
     for bid in bids:
-        name = bid.behavior
-        if name in seen:
-            raise ValueError(f"bid of behavior {name!r}: duplicate behavior id in one auction")
-        seen.add(name)
-        if not bid.metrics and bid.deadline is None:
-            raise ValueError(f"bid of behavior {name!r}: has neither metrics nor a deadline")
-        for m in bid.metrics:
-            if m.better not in ("lower", "higher"):
-                raise ValueError(
-                    f"bid of behavior {name!r}: metric {m.kind!r} has better={m.better!r}, "
-                    "expected 'lower' or 'higher'"
-                )
-            _finite(m.value, f"metric {m.kind!r}", name)
-        _finite(bid.deadline, "deadline", name)
-        _finite(bid.time_left, "time_left", name)
-        _finite(bid.start, "start", name)
+        if bid.behavior in seen:
+            raise ValueError(
+                f"bid of behavior {bid.behavior!r}: duplicate behavior id in one auction"
+            )
+        seen.add(bid.behavior)
+        validate_bid(bid)
+
+
+# -- equation 7 ---------------------------------------------------------------------------
+
+
+def temporal_exponent(
+    deadline: float, now: float, time_left: float, latest: float, earliest: float
+) -> float:
+    """The exponent of eq. 7, ``-(deadline - now - time_left) / (latest - earliest)``.
+
+    Guarded: a non-positive horizon becomes :data:`MIN_HORIZON_S`, an overflowing
+    difference is recomputed at a quarter scale, and the result is clamped.
+    """
+    slack = deadline - now - time_left
+    horizon = latest - earliest
+    if not (math.isfinite(slack) and math.isfinite(horizon)):
+        slack = deadline * 0.25 - now * 0.25 - time_left * 0.25
+        horizon = latest * 0.25 - earliest * 0.25
+    if slack == 0.0:
+        return 0.0
+    if horizon <= 0.0:
+        horizon = MIN_HORIZON_S
+    return min(max(-slack / horizon, MIN_EXPONENT), MAX_EXPONENT)
 
 
 def temporal_contribution(deadline: float, now: float, time_left: float, horizon_s: float) -> float:
-    """Equation 7 with its degenerate cases guarded (always finite, never NaN)."""
-    d = horizon_s if horizon_s > 0.0 else MIN_HORIZON_S
-    slack = deadline - now - time_left
-    if slack == 0.0:
-        return 1.0
-    exponent = min(max(-slack / d, MIN_EXPONENT), MAX_EXPONENT)
-    return math.exp(exponent)
+    """Equation 7 for one bid given ``D`` (always finite, never NaN)."""
+    return math.exp(temporal_exponent(deadline, now, time_left, horizon_s, 0.0))
+
+
+def temporal_span(bids: Sequence[Bid], now: float) -> tuple[float, float] | None:
+    """``(max(deadline), min(start))`` over the bids that have a deadline, or ``None``."""
+    latest = -math.inf
+    earliest = math.inf
+    for b in bids:
+        if b.deadline is not None:
+            latest = max(latest, b.deadline)
+            earliest = min(earliest, now if b.start is None else b.start)
+    return None if latest == -math.inf else (latest, earliest)
 
 
 def temporal_horizon(bids: Sequence[Bid], now: float) -> float:
-    """``D = max(deadline) - min(start)`` over the bids that have a deadline."""
-    deadlines = [b.deadline for b in bids if b.deadline is not None]
-    if not deadlines:
-        return 0.0
-    starts = [b.start if b.start is not None else now for b in bids if b.deadline is not None]
-    return max(deadlines) - min(starts)
+    """``D = max(deadline) - min(start)`` over the bids that have a deadline (0 if none)."""
+    span = temporal_span(bids, now)
+    return 0.0 if span is None else span[0] - span[1]
+
+
+# -- the tie rule -------------------------------------------------------------------------
+
+
+def tie_tolerance(best: float) -> float:
+    """How close to ``best`` a level must be to tie with it: 1e-9, relative above 1,000."""
+    return max(TIE_EPSILON, TIE_RELATIVE * abs(best))
 
 
 def pick_winner(
@@ -131,16 +194,26 @@ def pick_winner(
     if not order:
         return None
     best = max(levels[b] for b in order)
-    tied = [b for b in order if levels[b] >= best - TIE_EPSILON]
+    floor = best - tie_tolerance(best)
+    tied = [b for b in order if levels[b] >= floor]
     if incumbent is not None and incumbent in tied:
         return incumbent
     return tied[0]
 
 
+# -- equations 5 and 6, the round ----------------------------------------------------------
+
+
+def metric_contribution(value: float, top: float, better: str) -> float:
+    """Equation 6 for one value given ``M_k = top``."""
+    if better == "lower":
+        return 1.0 if top == 0.0 else 1.0 - abs(value) / top
+    return 0.0 if top == 0.0 else abs(value) / top
+
+
 def auction(bids: Sequence[Bid], now: float, incumbent: str | None = None) -> AuctionResult:
     """Run one auction round over ``bids`` at time ``now`` (paper eqs. 5-7)."""
-    if not math.isfinite(now):
-        raise ValueError(f"auction: now is {now!r}, not a finite number")
+    _finite(now, "now", "auction", optional=False)
     validate_bids(bids)
     if not bids:
         return AuctionResult(winner=None)
@@ -148,8 +221,8 @@ def auction(bids: Sequence[Bid], now: float, incumbent: str | None = None) -> Au
     maxima: dict[str, float] = {}
     for bid in bids:
         for m in bid.metrics:
-            maxima[m.kind] = max(maxima.get(m.kind, 0.0), abs(m.value))
-    horizon = temporal_horizon(bids, now)
+            maxima[m.kind] = max(maxima.get(m.kind, 0.0), abs(float(m.value)))
+    span = temporal_span(bids, now)
 
     levels: dict[str, float] = {}
     contributions: dict[str, dict[str, float]] = {}
@@ -157,25 +230,17 @@ def auction(bids: Sequence[Bid], now: float, incumbent: str | None = None) -> Au
         parts: list[float] = []
         named: dict[str, float] = {}
         for m in bid.metrics:
-            top = maxima[m.kind]
-            if m.better == "lower":
-                c = 1.0 if top == 0.0 else 1.0 - abs(m.value) / top
-            else:
-                c = 0.0 if top == 0.0 else abs(m.value) / top
+            c = metric_contribution(float(m.value), maxima[m.kind], m.better)
             parts.append(c)
-            key = m.kind if m.kind != TIME_KEY else f"{TIME_KEY}:metric"
+            key = m.kind if m.kind != TIME_KEY else TIME_METRIC_KEY
             n = 2
             while key in named:
                 key = f"{m.kind}#{n}"
                 n += 1
             named[key] = c
-        if bid.deadline is not None:
-            t = temporal_contribution(
-                bid.deadline,
-                now,
-                bid.time_left if bid.time_left is not None else 0.0,
-                horizon,
-            )
+        if bid.deadline is not None and span is not None:
+            time_left = 0.0 if bid.time_left is None else float(bid.time_left)
+            t = math.exp(temporal_exponent(float(bid.deadline), now, time_left, *span))
             parts.append(t)
             named[TIME_KEY] = t
         levels[bid.behavior] = math.fsum(parts) / len(parts)
@@ -185,103 +250,10 @@ def auction(bids: Sequence[Bid], now: float, incumbent: str | None = None) -> Au
     return AuctionResult(winner=winner, levels=levels, contributions=contributions)
 
 
-# --------------------------------------------------------------------------------------
-# Vectorised form for the hot path (thousands of bidders). Same numbers as ``auction``.
-# --------------------------------------------------------------------------------------
+def __getattr__(name: str) -> Any:
+    # Backward compatibility: the column form used to live here.
+    if name in ("BidArrays", "FloatArray", "auction_levels", "auction_vectorised"):
+        from app.arbiter import columns
 
-FloatArray = npt.NDArray[np.float64]
-
-
-@dataclass(frozen=True, slots=True)
-class BidArrays:
-    """Column form of a set of bids on one resource.
-
-    ``values[k]`` holds metric ``k`` for every bidder, NaN where a bidder does not carry it;
-    ``higher[k]`` tells whether higher is better for ``k``. ``deadline`` is NaN where a
-    bidder has no deadline. ``time_left`` and ``start`` are per bidder (``start`` NaN means
-    ``now``).
-    """
-
-    behaviors: Sequence[str]
-    values: Mapping[str, FloatArray]
-    higher: Mapping[str, bool]
-    deadline: FloatArray
-    time_left: FloatArray
-    start: FloatArray
-
-    @classmethod
-    def from_bids(cls, bids: Sequence[Bid]) -> BidArrays:
-        n = len(bids)
-        kinds: dict[str, bool] = {}
-        for b in bids:
-            for m in b.metrics:
-                kinds.setdefault(m.kind, m.better == "higher")
-        values = {k: np.full(n, np.nan) for k in kinds}
-        for i, b in enumerate(bids):
-            for m in b.metrics:
-                values[m.kind][i] = m.value
-        nan = float("nan")
-        return cls(
-            behaviors=[b.behavior for b in bids],
-            values=values,
-            higher=kinds,
-            deadline=np.array([nan if b.deadline is None else b.deadline for b in bids], float),
-            time_left=np.array([b.time_left or 0.0 for b in bids], float),
-            start=np.array([nan if b.start is None else b.start for b in bids], float),
-        )
-
-
-def auction_levels(arrays: BidArrays, now: float) -> tuple[FloatArray, dict[str, FloatArray]]:
-    """Activation levels (and contributions per kind, NaN where absent) of ``arrays``.
-
-    Assumes at most one metric of each kind per bid and finite inputs (validate first).
-    """
-    n = len(arrays.behaviors)
-    total = np.zeros(n)
-    count = np.zeros(n)
-    parts: dict[str, FloatArray] = {}
-    for kind, vals in arrays.values.items():
-        present = ~np.isnan(vals)
-        mags = np.abs(vals)
-        top = float(np.max(mags, where=present, initial=0.0))
-        if arrays.higher[kind]:
-            c = np.zeros(n) if top == 0.0 else mags / top
-        else:
-            c = np.ones(n) if top == 0.0 else 1.0 - mags / top
-        c = np.where(present, c, np.nan)
-        parts[kind] = c
-        total += np.where(present, c, 0.0)
-        count += present
-    has_deadline = ~np.isnan(arrays.deadline)
-    if has_deadline.any():
-        starts = np.where(np.isnan(arrays.start), now, arrays.start)
-        horizon = float(np.max(arrays.deadline[has_deadline]) - np.min(starts[has_deadline]))
-        d = horizon if horizon > 0.0 else MIN_HORIZON_S
-        slack = arrays.deadline - now - arrays.time_left
-        with np.errstate(invalid="ignore", over="ignore"):
-            expo = np.clip(-slack / d, MIN_EXPONENT, MAX_EXPONENT)
-            t = np.where(slack == 0.0, 1.0, np.exp(expo))
-        t = np.where(has_deadline, t, np.nan)
-        parts[TIME_KEY] = t
-        total += np.where(has_deadline, t, 0.0)
-        count += has_deadline
-    with np.errstate(invalid="ignore", divide="ignore"):
-        levels = total / count
-    return levels, parts
-
-
-def auction_vectorised(
-    arrays: BidArrays, now: float, incumbent: str | None = None
-) -> tuple[str | None, FloatArray]:
-    """Winner and levels of a column-form auction; the tie rule of :func:`auction`."""
-    n = len(arrays.behaviors)
-    if n == 0:
-        return None, np.zeros(0)
-    levels, _ = auction_levels(arrays, now)
-    best = float(np.max(levels))
-    tied = np.flatnonzero(levels >= best - TIE_EPSILON)
-    if incumbent is not None:
-        for i in tied:
-            if arrays.behaviors[int(i)] == incumbent:
-                return incumbent, levels
-    return arrays.behaviors[int(tied[0])], levels
+        return getattr(columns, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -3,17 +3,54 @@
 Each cycle the mutex collects the bids of the behaviors that need its resource, runs the
 auction (eqs. 5-7) and awards the round. It remembers the last winner, the incumbent that
 ties go to, so a resource does not flip between equal bidders.
+
+Two entry points give the same numbers: :meth:`Mutex.award` takes :class:`Bid` objects
+and returns an :class:`AuctionResult` (dicts per behavior); :meth:`Mutex.award_columns`
+takes a :class:`BidArrays` and returns a :class:`ColumnAward` (arrays), which is what the
+arbiter uses so that a round over thousands of bidders costs a few array operations.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
-from app.arbiter.auction import AuctionResult, Bid, BidArrays, auction, auction_levels
-from app.arbiter.auction import TIME_KEY, pick_winner, validate_bids
+import numpy as np
 
-#: From this many bidders on, the mutex uses the vectorised auction.
+from app.arbiter.auction import AuctionResult, Bid, auction, validate_bids
+from app.arbiter.columns import BidArrays, FloatArray, auction_levels, pick_index
+
+#: From this many bidders on, :meth:`Mutex.award` uses the column form.
 VECTORISE_FROM = 64
+
+
+@dataclass(frozen=True, slots=True)
+class ColumnAward:
+    """A round decided in column form: the winning row and every row's numbers."""
+
+    arrays: BidArrays
+    levels: FloatArray
+    parts: dict[str, FloatArray]
+    """Contribution columns per kind (``"time"`` for eq. 7), NaN where a row lacks it."""
+    index: int | None
+    """Row of the winner, ``None`` when there were no bids."""
+
+    @property
+    def winner(self) -> str | None:
+        return None if self.index is None else self.arrays.behaviors[self.index]
+
+    def contributions(self, row: int) -> dict[str, float]:
+        return {k: float(c[row]) for k, c in self.parts.items() if c[row] == c[row]}
+
+    def to_result(self) -> AuctionResult:
+        names = list(self.arrays.behaviors)
+        levels = dict(zip(names, self.levels.tolist(), strict=True))
+        columns = [(k, c.tolist()) for k, c in self.parts.items()]
+        contributions = {
+            name: {k: col[i] for k, col in columns if col[i] == col[i]}
+            for i, name in enumerate(names)
+        }
+        return AuctionResult(winner=self.winner, levels=levels, contributions=contributions)
 
 
 class Mutex:
@@ -27,10 +64,22 @@ class Mutex:
         """Run the round over ``bids`` and make the winner the new holder."""
         if len(bids) < VECTORISE_FROM or _has_repeated_kinds(bids):
             result = auction(bids, now, incumbent=self.holder)
-        else:
-            result = _auction_columns(bids, now, self.holder)
-        self.holder = result.winner
-        return result
+            self.holder = result.winner
+            return result
+        validate_bids(bids)
+        arrays = BidArrays.from_bids(bids, validate=False)
+        return self.award_columns(arrays, now).to_result()
+
+    def award_columns(self, arrays: BidArrays, now: float) -> ColumnAward:
+        """Run the round over validated columns and make the winner the new holder."""
+        if len(arrays) == 0:
+            self.holder = None
+            return ColumnAward(arrays, np.zeros(0), {}, None)
+        levels, parts = auction_levels(arrays, now)
+        index = pick_index(levels, arrays.behaviors, self.holder)
+        award = ColumnAward(arrays, levels, parts, index)
+        self.holder = award.winner
+        return award
 
     def release(self, behavior: str) -> None:
         if self.holder == behavior:
@@ -39,21 +88,8 @@ class Mutex:
 
 def _has_repeated_kinds(bids: Sequence[Bid]) -> bool:
     for b in bids:
-        kinds = {m.kind for m in b.metrics}
-        if len(kinds) != len(b.metrics) or TIME_KEY in kinds:
-            return True
+        if len(b.metrics) > 1:
+            kinds = {m.kind for m in b.metrics}
+            if len(kinds) != len(b.metrics):
+                return True
     return False
-
-
-def _auction_columns(bids: Sequence[Bid], now: float, incumbent: str | None) -> AuctionResult:
-    validate_bids(bids)
-    arrays = BidArrays.from_bids(bids)
-    levels_arr, parts = auction_levels(arrays, now)
-    names = arrays.behaviors
-    levels = dict(zip(names, levels_arr.tolist(), strict=True))
-    columns = {k: v.tolist() for k, v in parts.items()}
-    contributions: dict[str, dict[str, float]] = {}
-    for i, name in enumerate(names):
-        contributions[name] = {k: col[i] for k, col in columns.items() if col[i] == col[i]}
-    winner = pick_winner(names, levels, incumbent)
-    return AuctionResult(winner=winner, levels=levels, contributions=contributions)

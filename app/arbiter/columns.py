@@ -1,0 +1,238 @@
+"""The auction in column form: numpy arrays for thousands of bidders, same numbers.
+
+:func:`app.arbiter.auction.auction` walks bids one by one; here a whole round is a handful
+of array operations. :class:`BidArrays` holds one column per metric kind (NaN where a
+bidder does not carry the kind) plus the deadline, ``time_left`` and ``start`` columns, and
+:func:`auction_levels` computes equations 5-7 for every row at once with exactly the guards
+of the scalar form (quarter-scale recomputation on overflow, ``D <= 0``, clamped
+exponents). The results agree with ``auction`` to the last bit or two of ``exp``; the tie
+rule (:func:`pick_index`) is the same.
+
+Limits of the column form: a bid carries each metric kind at most once (the scalar form
+takes repeats), and NaN in a metric column means "does not carry it", so NaN values must
+be caught before (``from_bids`` validates the bids first; :meth:`BidArrays.problems` finds
+infinities and empty rows).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from app.arbiter.auction import (
+    MAX_EXPONENT,
+    MIN_EXPONENT,
+    MIN_HORIZON_S,
+    TIME_KEY,
+    TIME_METRIC_KEY,
+    Bid,
+    tie_tolerance,
+    validate_bids,
+)
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+
+@dataclass(frozen=True, slots=True)
+class BidArrays:
+    """Column form of a set of bids on one resource.
+
+    ``values[k]`` holds metric ``k`` for every bidder, NaN where a bidder does not carry it;
+    ``higher[k]`` tells whether higher is better for ``k``, and ``higher_rows[k]`` (only for
+    kinds on which bidders disagree) gives it per row. ``deadline`` is NaN where a bidder
+    has no deadline; ``time_left`` is per bidder (0 by default) and ``start`` NaN means
+    ``now``.
+    """
+
+    behaviors: Sequence[str]
+    values: Mapping[str, FloatArray]
+    higher: Mapping[str, bool]
+    deadline: FloatArray
+    time_left: FloatArray
+    start: FloatArray
+    higher_rows: Mapping[str, BoolArray] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.behaviors)
+
+    @classmethod
+    def from_bids(cls, bids: Sequence[Bid], *, validate: bool = True) -> BidArrays:
+        """Columns of ``bids``; validates them first unless ``validate`` is false.
+
+        Raises ``ValueError`` (naming the behavior) for malformed bids and for a bid that
+        repeats a metric kind, which only :func:`~app.arbiter.auction.auction` can take.
+        """
+        if validate:
+            validate_bids(bids)
+        n = len(bids)
+        nan = math.nan
+        cols: dict[str, list[float]] = {}
+        highs: dict[str, list[bool]] = {}
+        for i, b in enumerate(bids):
+            for m in b.metrics:
+                col = cols.get(m.kind)
+                if col is None:
+                    col = cols[m.kind] = [nan] * n
+                    highs[m.kind] = [False] * n
+                elif col[i] == col[i]:
+                    raise ValueError(
+                        f"bid of behavior {b.behavior!r}: metric kind {m.kind!r} appears twice; "
+                        "the column form takes each kind once (use auction())"
+                    )
+                col[i] = m.value
+                highs[m.kind][i] = m.better == "higher"
+        values = {k: np.array(v, dtype=float) for k, v in cols.items()}
+        higher: dict[str, bool] = {}
+        higher_rows: dict[str, BoolArray] = {}
+        for k, flags in highs.items():
+            present = ~np.isnan(values[k])
+            rows = np.array(flags, dtype=bool)
+            first = bool(rows[present][0]) if present.any() else False
+            higher[k] = first
+            if bool(np.any(rows[present] != first)):
+                higher_rows[k] = rows
+        time_left = np.array([b.time_left for b in bids], dtype=float)
+        return cls(
+            behaviors=[b.behavior for b in bids],
+            values=values,
+            higher=higher,
+            deadline=np.array([b.deadline for b in bids], dtype=float),
+            time_left=np.where(np.isnan(time_left), 0.0, time_left),
+            start=np.array([b.start for b in bids], dtype=float),
+            higher_rows=higher_rows,
+        )
+
+    def problems(self) -> list[tuple[int, str]]:
+        """``(row, message)`` for every malformed row; messages name the behavior."""
+        n = len(self.behaviors)
+        found: dict[int, str] = {}
+
+        def flag(mask: BoolArray, what: str) -> None:
+            for i in np.flatnonzero(mask).tolist():
+                found.setdefault(
+                    i,
+                    f"bid of behavior {self.behaviors[i]!r}: {what}, not a finite number",
+                )
+
+        carried = np.zeros(n, dtype=bool)
+        for kind, vals in self.values.items():
+            if vals.shape != (n,):
+                raise ValueError(f"bid columns: metric {kind!r} has shape {vals.shape}, not ({n},)")
+            flag(np.isinf(vals), f"metric {kind!r} is infinite")
+            carried |= ~np.isnan(vals)
+        for name, col in (("deadline", self.deadline), ("start", self.start)):
+            if col.shape != (n,):
+                raise ValueError(f"bid columns: {name} has shape {col.shape}, not ({n},)")
+            flag(np.isinf(col), f"{name} is infinite")
+        if self.time_left.shape != (n,):
+            raise ValueError(f"bid columns: time_left has shape {self.time_left.shape}, not ({n},)")
+        flag(~np.isfinite(self.time_left), "time_left is not finite")
+        empty = ~carried & np.isnan(self.deadline)
+        for i in np.flatnonzero(empty).tolist():
+            found.setdefault(
+                i, f"bid of behavior {self.behaviors[i]!r}: has neither metrics nor a deadline"
+            )
+        return sorted(found.items())
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the first malformed row's behavior."""
+        bad = self.problems()
+        if bad:
+            raise ValueError(bad[0][1])
+
+
+def _temporal(arrays: BidArrays, now: float, has: BoolArray) -> FloatArray:
+    """Equation 7 per row (NaN where a row has no deadline), guarded like the scalar form."""
+    deadline = arrays.deadline
+    starts = np.where(np.isnan(arrays.start), now, arrays.start)
+    latest = float(np.max(deadline[has]))
+    earliest = float(np.min(starts[has]))
+    with np.errstate(over="ignore", invalid="ignore"):
+        horizon = latest - earliest
+        slack = deadline - now - arrays.time_left
+        quarter = ~np.isfinite(slack)
+        if not math.isfinite(horizon):
+            quarter = np.ones_like(has)
+        h = np.full(slack.shape, horizon)
+        if quarter.any():
+            slack = np.where(quarter, deadline * 0.25 - now * 0.25 - arrays.time_left * 0.25, slack)
+            h = np.where(quarter, latest * 0.25 - earliest * 0.25, h)
+        h = np.where(h <= 0.0, MIN_HORIZON_S, h)
+        expo = np.clip(-slack / h, MIN_EXPONENT, MAX_EXPONENT)
+        expo = np.where(slack == 0.0, 0.0, expo)
+        t = np.exp(expo)
+    return np.where(has, t, np.nan)
+
+
+def auction_levels(arrays: BidArrays, now: float) -> tuple[FloatArray, dict[str, FloatArray]]:
+    """Activation levels (and contributions per kind, NaN where absent) of ``arrays``.
+
+    Assumes at most one metric of each kind per bid and finite inputs (validate first).
+    The temporal column is under ``"time"``; a metric named ``"time"`` under
+    ``"time:metric"``, as in :func:`~app.arbiter.auction.auction`.
+    """
+    n = len(arrays.behaviors)
+    total = np.zeros(n)
+    count = np.zeros(n)
+    parts: dict[str, FloatArray] = {}
+    for kind, vals in arrays.values.items():
+        present = ~np.isnan(vals)
+        mags = np.abs(vals)
+        top = float(np.max(mags, where=present, initial=0.0))
+        if top == 0.0:
+            low_c: FloatArray = np.ones(n)
+            high_c: FloatArray = np.zeros(n)
+        else:
+            high_c = mags / top
+            low_c = 1.0 - high_c
+        rows = arrays.higher_rows.get(kind)
+        if rows is not None:
+            c = np.where(rows, high_c, low_c)
+        else:
+            c = high_c if arrays.higher[kind] else low_c
+        c = np.where(present, c, np.nan)
+        parts[TIME_METRIC_KEY if kind == TIME_KEY else kind] = c
+        total += np.where(present, c, 0.0)
+        count += present
+    has_deadline = ~np.isnan(arrays.deadline)
+    if has_deadline.any():
+        t = _temporal(arrays, now, has_deadline)
+        parts[TIME_KEY] = t
+        total += np.where(has_deadline, t, 0.0)
+        count += has_deadline
+    with np.errstate(invalid="ignore", divide="ignore"):
+        levels = total / count
+    return levels, parts
+
+
+def pick_index(
+    levels: FloatArray,
+    behaviors: Sequence[str],
+    incumbent: str | None = None,
+) -> int | None:
+    """Row of the winner: highest level; ties to the incumbent, else to the first row."""
+    if len(levels) == 0:
+        return None
+    best = float(np.max(levels))
+    tied = np.flatnonzero(levels >= best - tie_tolerance(best))
+    if incumbent is not None and len(tied) > 1:
+        for i in tied.tolist():
+            if behaviors[i] == incumbent:
+                return int(i)
+    return int(tied[0])
+
+
+def auction_vectorised(
+    arrays: BidArrays, now: float, incumbent: str | None = None
+) -> tuple[str | None, FloatArray]:
+    """Winner and levels of a column-form auction; the tie rule of ``auction``."""
+    if len(arrays.behaviors) == 0:
+        return None, np.zeros(0)
+    levels, _ = auction_levels(arrays, now)
+    i = pick_index(levels, arrays.behaviors, incumbent)
+    return (None if i is None else arrays.behaviors[i]), levels
