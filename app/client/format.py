@@ -122,7 +122,9 @@ def _robot_text(robot: Json) -> str:
 def message_line(message: Json) -> str:
     """One stream message as one line, ``t=<robot s> <type> <what changed>``."""
     kind = str(message.get("type", "?"))
-    head = f"t={_num(message.get('t'), '8.2f')} {kind:<8}"
+    t = message.get("t")
+    t_text = f"{t:8.2f}" if isinstance(t, int | float) else f"{'-':>8}"
+    head = f"t={t_text} {kind:<8}"
     if kind == "auction":
         auctions = message.get("auctions") or {}
         body = "; ".join(_auction_text(r, a) for r, a in sorted(auctions.items())) or "-"

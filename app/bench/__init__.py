@@ -1,0 +1,1 @@
+"""Benchmarks: the ``abbra bench`` commands and what they measure."""
