@@ -11,25 +11,31 @@ A step:
    behaviors and behavior chains (a behavior whose prerequisite goals are not achieved does
    not bid; its prerequisites bid instead), and collects offers;
 3. applies the time constraints: a critical task whose estimate no longer fits before its
-   deadline is dropped as ``missed`` under the drop policy;
+   deadline is dropped as ``missed`` under the drop policy (under the "start by" reading:
+   once the deadline passes before it ever won a resource);
 4. runs one auction per resource (behavior sets per resource are disjoint, eq. 1), calls
    the lifecycle hooks of winners and losers and asks each winner for its command.
 
-An exception raised by a behavior fails its task (the error is in the ``failed`` event)
-and the step goes on with everything else.
+Bids enter each auction in the order their tasks were added (the tie rule's input order).
+Single-behavior tasks whose class bids in columns (:meth:`Behavior.offer_batch`) are
+handled as batch groups (:mod:`app.arbiter.batch`), so thousands of them cost a few array
+operations per step. An exception raised by a behavior (any hook) fails its task (the
+error is in the ``failed`` event) and the step goes on with everything else.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+import contextlib
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-from app.arbiter.auction import Bid
-from app.arbiter.behavior import Behavior, Offer, Retirement
-from app.arbiter.events import AuctionRecord, BidRecord, Event, EventKind
+from app.arbiter.batch import Group, batchable
+from app.arbiter.behavior import Behavior, Retirement
+from app.arbiter.events import AuctionRecord, Event, EventKind
 from app.arbiter.goal import DeadlineReading, Goal, GoalStatus, ParallelBehavior
 from app.arbiter.mutex import Mutex
+from app.arbiter.rounds import Block, Entry, LazyBids, Outcome, Owner, decide, merge, scalar_block
 
 _RETIREMENT = {
     GoalStatus.COMPLETED: Retirement.COMPLETED,
@@ -37,6 +43,8 @@ _RETIREMENT = {
     GoalStatus.CANCELLED: Retirement.CANCELLED,
     GoalStatus.FAILED: Retirement.FAILED,
 }
+#: Order keys: task sequence number times this, plus the leaf's index within the task.
+_LEAF_SLOTS = 4096
 
 
 @dataclass(slots=True)
@@ -52,14 +60,6 @@ class StepResult:
     """Per resource: (task id, behavior id) of the winner, or ``None``."""
 
 
-@dataclass(slots=True)
-class _Entry:
-    task: Goal
-    leaf: Goal
-    behavior: Behavior
-    offer: Offer
-
-
 class Arbiter:
     """Owns the tasks and one :class:`Mutex` per resource. Pure: ``now`` is passed in."""
 
@@ -70,8 +70,14 @@ class Arbiter:
         self.tasks: dict[str, Goal] = {}
         self._behaviors: dict[str, tuple[Goal, Behavior]] = {}
         self._pending_add: list[Goal] = []
+        self._pending_ids: set[str] = set()
         self._pending_cancel: list[str] = []
         self._holders: dict[str, tuple[Goal, Behavior] | None] = dict.fromkeys(self.mutexes)
+        self._general: dict[str, Goal] = {}
+        self._groups: dict[tuple[type[Behavior], str], Group] = {}
+        self._group_of: dict[str, Group] = {}
+        self._seq: dict[str, int] = {}
+        self._next_seq = 0
 
     # -- changes between cycles -----------------------------------------------------------
     def add(self, task: Goal) -> None:
@@ -82,18 +88,17 @@ class Arbiter:
         """
         if task.id in self.tasks or any(t.id == task.id for t in self._pending_add):
             raise ValueError(f"task id {task.id!r} is already in use")
-        ids = set(self._behaviors) | {
-            b.id for t in self._pending_add for _, b in _all_leaves(t)
-        }
+        ids: set[str] = set()
         for _, b in _all_leaves(task):
             if b.resource not in self.mutexes:
                 raise ValueError(
                     f"task {task.id!r}: behavior {b.id!r} needs resource {b.resource!r}, "
                     f"which this robot lacks (it has {sorted(self.mutexes)})"
                 )
-            if b.id in ids:
+            if b.id in ids or b.id in self._behaviors or b.id in self._pending_ids:
                 raise ValueError(f"task {task.id!r}: behavior id {b.id!r} is already in use")
             ids.add(b.id)
+        self._pending_ids |= ids
         self._pending_add.append(task)
 
     def cancel(self, task_id: str) -> bool:
@@ -113,6 +118,7 @@ class Arbiter:
         gone = [tid for tid, t in self.tasks.items() if t.status.finished]
         for tid in gone:
             task = self.tasks.pop(tid)
+            self._seq.pop(tid, None)
             for _, b in _all_leaves(task):
                 self._behaviors.pop(b.id, None)
         return gone
@@ -129,70 +135,103 @@ class Arbiter:
         events: list[Event] = []
         self._apply_pending(now, events)
 
-        entries: list[_Entry] = []
-        for task in list(self.tasks.values()):
-            if task.status.finished:
-                continue
-            try:
-                entries.extend(self._collect(task, snapshot, now, events))
-            except Exception as exc:  # a behavior's bug fails its task, not the loop
-                self._finish(task, GoalStatus.FAILED, now, events, detail=_describe(exc))
-
-        per_resource: dict[str, list[_Entry]] = {r: [] for r in self.mutexes}
-        for e in entries:
-            if not e.task.status.finished:
-                per_resource[e.behavior.resource].append(e)
+        entries: dict[str, list[Entry]] = {r: [] for r in self.mutexes}
+        blocks: dict[str, list[Block]] = {r: [] for r in self.mutexes}
+        for task in list(self._general.values()):
+            self._collect_task(task, snapshot, now, events, entries)
+        for group in list(self._groups.values()):
+            self._collect_group(group, snapshot, now, events, entries, blocks)
 
         commands: dict[str, Any] = {}
         auctions: dict[str, AuctionRecord] = {}
         holders: dict[str, tuple[str, str] | None] = {}
         for resource, mutex in self.mutexes.items():
-            rentries = [e for e in per_resource[resource] if not e.task.status.finished]
-            record, command = self._run_mutex(resource, mutex, rentries, snapshot, now, events)
+            live = [e for e in entries[resource] if not e.owner.task.status.finished]
+            fail = self._failer(now, events)
+            scalar = scalar_block(live, fail) if live else None
+            rblocks = ([scalar] if scalar is not None else []) + blocks[resource]
+            outcome = decide(mutex, merge(rblocks), now) if rblocks else None
+            if outcome is None:
+                mutex.holder = None
+            record, command = self._settle(resource, outcome, snapshot, now, events)
             auctions[resource] = record
             commands[resource] = command
             held = self._holders[resource]
             holders[resource] = (held[0].id, held[1].id) if held else None
         return StepResult(commands=commands, events=events, auctions=auctions, holders=holders)
 
-    # -- internals ------------------------------------------------------------------------
+    # -- internals: adds, cancels, collection ---------------------------------------------
     def _apply_pending(self, now: float, events: list[Event]) -> None:
         for task in self._pending_add:
             self.tasks[task.id] = task
+            self._seq[task.id] = self._next_seq
+            self._next_seq += 1
             if task.start is None:
                 task.start = now
-            for goal, b in _all_leaves(task):
-                self._behaviors[b.id] = (task, b)
-                if goal.start is None:
-                    goal.start = task.start
             for sub in _all_goals(task):
                 if sub.start is None:
                     sub.start = task.start
                 for b in sub.behaviors:
                     if isinstance(b, Behavior):
+                        self._behaviors[b.id] = (task, b)
                         for pre in b.prerequisites:
                             if pre.parent is None:
                                 pre.parent = sub
+            if batchable(task):
+                b = task.behaviors[0]
+                assert isinstance(b, Behavior)
+                key = (type(b), b.resource)
+                group = self._groups.get(key)
+                if group is None:
+                    group = self._groups[key] = Group(type(b), b.resource)
+                group.add(task, self._seq[task.id] * _LEAF_SLOTS)
+                self._group_of[task.id] = group
+            else:
+                self._general[task.id] = task
         self._pending_add.clear()
+        self._pending_ids.clear()
         for tid in self._pending_cancel:
-            task = self.tasks.get(tid)
-            if task is not None and not task.status.finished:
-                self._finish(task, GoalStatus.CANCELLED, now, events)
+            gone = self.tasks.get(tid)
+            if gone is not None and not gone.status.finished:
+                self._finish(gone, GoalStatus.CANCELLED, now, events)
         self._pending_cancel.clear()
 
-    def _collect(self, task: Goal, snapshot: Any, now: float, events: list[Event]) -> list[_Entry]:
+    def _collect_task(
+        self,
+        task: Goal,
+        snapshot: Any,
+        now: float,
+        events: list[Event],
+        out: dict[str, list[Entry]],
+    ) -> None:
+        if task.status.finished:
+            return
+        try:
+            found = self._collect(task, snapshot, now, events)
+        except Exception as exc:  # a behavior's bug fails its task, not the loop
+            self._finish(task, GoalStatus.FAILED, now, events, detail=_describe(exc))
+            return
+        for e in found:
+            out[e.owner.behavior.resource].append(e)
+
+    def _collect(self, task: Goal, snapshot: Any, now: float, events: list[Event]) -> list[Entry]:
         leaves = self._expand(task, task, snapshot, now, events)
         if task.status.finished:
             return []
-        entries: list[_Entry] = []
-        for leaf, b in leaves:
+        base = self._seq.get(task.id, 0) * _LEAF_SLOTS
+        entries: list[Entry] = []
+        for i, (leaf, b) in enumerate(leaves):
             offer = b.offer(snapshot, now)
-            if offer is not None:
-                entries.append(_Entry(task, leaf, b, offer))
+            if offer is None:
+                continue
+            tc, start = leaf.effective_time()
+            by_start = tc is not None and tc.reading is DeadlineReading.START
+            deadline = tc.deadline if tc is not None else None
+            owner = Owner(task, leaf, b)
+            entries.append(Entry(owner, offer, deadline, start, by_start, base + i))
 
         tc, _ = task.effective_time()
-        offered = [e.offer.time_left for e in entries]
-        estimate = task.estimate(snapshot, now, offered)
+        estimate = task.estimate(snapshot, now, [e.offer.time_left for e in entries])
         task.last_estimate = estimate
         if tc is not None and tc.droppable:
             if tc.reading is DeadlineReading.FINISH:
@@ -200,14 +239,7 @@ class Arbiter:
             else:
                 late = not task.ever_won and now > tc.deadline
             if late:
-                self._finish(
-                    task,
-                    GoalStatus.MISSED,
-                    now,
-                    events,
-                    detail=f"estimate {estimate:.1f} s does not fit before deadline "
-                    f"{tc.deadline:.1f} (now {now:.1f})",
-                )
+                self._miss(task, estimate, now, events)
                 return []
         if entries and task.status is GoalStatus.QUEUED:
             task.status = GoalStatus.ACTIVE
@@ -215,9 +247,19 @@ class Arbiter:
         return entries
 
     def _expand(
-        self, task: Goal, goal: Goal, snapshot: Any, now: float, events: list[Event]
+        self,
+        task: Goal,
+        goal: Goal,
+        snapshot: Any,
+        now: float,
+        events: list[Event],
+        hold: bool = False,
     ) -> list[tuple[Goal, Behavior]]:
-        """Bidding leaves under ``goal``; marks achieved goals completed on the way."""
+        """Bidding leaves under ``goal``; marks achieved goals completed on the way.
+
+        ``hold``: ``goal`` is a child of a non-latching parallel behavior, which keeps
+        bidding after reaching its goal state until all its siblings hold theirs too.
+        """
         if goal.status.finished:
             return []
         for b in goal.behaviors:
@@ -226,7 +268,7 @@ class Arbiter:
                     if not child.status.finished and child.achieved(snapshot, now):
                         self._finish(child, GoalStatus.COMPLETED, now, events, task=task)
                         b.done_children.add(child.id)
-        if goal.achieved(snapshot, now):
+        if not hold and goal.achieved(snapshot, now):
             self._finish(goal, GoalStatus.COMPLETED, now, events, task=task)
             return []
         leaves: list[tuple[Goal, Behavior]] = []
@@ -234,108 +276,137 @@ class Arbiter:
             if isinstance(b, ParallelBehavior):
                 for child in b.children:
                     if b.child_active(child):
-                        leaves.extend(self._expand(task, child, snapshot, now, events))
+                        leaves.extend(
+                            self._expand(task, child, snapshot, now, events, hold=not b.latch)
+                        )
                 continue
             unmet = [p for p in b.prerequisites if p.status is not GoalStatus.COMPLETED]
-            if not unmet:
-                leaves.append((goal, b))
-                continue
             for pre in unmet:
                 if pre.parent is None:
                     pre.parent = goal
                 leaves.extend(self._expand(task, pre, snapshot, now, events))
+            if all(p.status is GoalStatus.COMPLETED for p in unmet):
+                leaves.append((goal, b))  # prerequisites met (maybe just now): it bids
         if goal is not task and goal.status is GoalStatus.QUEUED and leaves:
             goal.status = GoalStatus.ACTIVE
         return leaves
 
-    def _run_mutex(
+    def _collect_group(
+        self,
+        group: Group,
+        snapshot: Any,
+        now: float,
+        events: list[Event],
+        entries: dict[str, list[Entry]],
+        blocks: dict[str, list[Block]],
+    ) -> None:
+        for _ in range(3):
+            got = group.collect(snapshot, now)
+            if not got.completed:
+                break
+            for o in got.completed:
+                self._finish(o.task, GoalStatus.COMPLETED, now, events)
+        else:
+            got.fallback = True
+        if got.fallback:
+            for tid in list(group.members):
+                self._collect_task(self.tasks[tid], snapshot, now, events, entries)
+            return
+        for o, estimate in got.missed:
+            self._miss(o.task, estimate, now, events)
+        for o, message in got.invalid:
+            self._finish(o.task, GoalStatus.FAILED, now, events, detail=message)
+        for o in got.activated:
+            o.task.status = GoalStatus.ACTIVE
+            events.append(Event(EventKind.ACTIVE, o.task.id, now, goal=o.task.id))
+        if got.block is not None:
+            blocks[group.resource].append(got.block)
+
+    # -- internals: awarding --------------------------------------------------------------
+    def _settle(
         self,
         resource: str,
-        mutex: Mutex,
-        entries: Sequence[_Entry],
+        outcome: Outcome | None,
         snapshot: Any,
         now: float,
         events: list[Event],
     ) -> tuple[AuctionRecord, Any]:
-        bids = []
-        for e in entries:
-            tc, start = e.leaf.effective_time()
-            by_start = tc is not None and tc.reading is DeadlineReading.START
-            bids.append(
-                Bid(
-                    behavior=e.behavior.id,
-                    metrics=e.offer.metrics,
-                    deadline=tc.deadline if tc is not None else None,
-                    time_left=0.0 if by_start else e.offer.time_left,
-                    start=start,
-                )
-            )
-        try:
-            result = mutex.award(bids, now)
-        except ValueError as exc:
-            # A malformed bid fails the task that made it; the others re-run the round.
-            bad = [e for e in entries if e.behavior.id in str(exc)]
-            for e in bad or entries:
-                self._finish(e.task, GoalStatus.FAILED, now, events, detail=str(exc))
-            keep = [e for e in entries if not e.task.status.finished]
-            return self._run_mutex(resource, mutex, keep, snapshot, now, events)
-
-        by_id = {e.behavior.id: e for e in entries}
+        winner: Owner | None = None
+        if outcome is not None and outcome.index is not None:
+            winner = outcome.merged.owner(outcome.index)
         previous = self._holders[resource]
-        winner = by_id.get(result.winner) if result.winner is not None else None
         if previous is not None and (winner is None or previous[1] is not winner.behavior):
             prev_task, prev_b = previous
             prev_b.winning = False
+            self._holders[resource] = None
             if not prev_task.status.finished:
-                prev_b.preempted(now)
                 events.append(
                     Event(EventKind.LOST, prev_task.id, now, behavior=prev_b.id, resource=resource)
                 )
-            self._holders[resource] = None
+                self._hook(prev_task, lambda: prev_b.preempted(now), now, events)
         command: Any = None
-        if winner is not None:
+        if winner is not None and not winner.task.status.finished:
+            w = winner
             if self._holders[resource] is None:
-                winner.behavior.winning = True
-                winner.behavior.awarded(now)
-                winner.task.ever_won = True
-                self._holders[resource] = (winner.task, winner.behavior)
+                self._holders[resource] = (w.task, w.behavior)
+                w.behavior.winning = True
+                w.task.ever_won = True
+                group = self._group_of.get(w.task.id)
+                if group is not None:
+                    group.won(w.task.id)
                 events.append(
                     Event(
                         EventKind.WON,
-                        winner.task.id,
+                        w.task.id,
                         now,
-                        goal=winner.leaf.id,
-                        behavior=winner.behavior.id,
+                        goal=w.leaf.id,
+                        behavior=w.behavior.id,
                         resource=resource,
                     )
                 )
-            try:
-                command = winner.behavior.command(snapshot, now)
-            except Exception as exc:
-                self._finish(winner.task, GoalStatus.FAILED, now, events, detail=_describe(exc))
-                command = None
-        records = [
-            BidRecord(
-                behavior=e.behavior.id,
-                task=e.task.id,
-                kind=e.behavior.kind,
-                metrics=tuple(e.offer.metrics),
-                contributions=result.contributions.get(e.behavior.id, {}),
-                level=result.levels.get(e.behavior.id, 0.0),
-                deadline=b.deadline,
-                time_left=e.offer.time_left,
-            )
-            for e, b in zip(entries, bids, strict=True)
-        ]
+                self._hook(w.task, lambda: w.behavior.awarded(now), now, events)
+            if self._holders[resource] is not None:
+                try:
+                    command = w.behavior.command(snapshot, now)
+                except Exception as exc:
+                    self._finish(w.task, GoalStatus.FAILED, now, events, detail=_describe(exc))
+                    command = None
         holder = self._holders[resource]
+        if holder is None:
+            self.mutexes[resource].holder = None
         record = AuctionRecord(
             resource=resource,
             t=now,
             winner=holder[1].id if holder else None,
             winner_task=holder[0].id if holder else None,
-            bids=records,
+            bids=LazyBids(outcome),
         )
         return record, command if holder else None
+
+    # -- internals: endings ---------------------------------------------------------------
+    def _failer(self, now: float, events: list[Event]) -> Callable[[Owner, str], None]:
+        def fail(owner: Owner, message: str) -> None:
+            self._finish(owner.task, GoalStatus.FAILED, now, events, detail=message)
+
+        return fail
+
+    def _hook(self, task: Goal, call: Callable[[], None], now: float, events: list[Event]) -> None:
+        try:
+            call()
+        except Exception as exc:
+            self._finish(task, GoalStatus.FAILED, now, events, detail=_describe(exc))
+
+    def _miss(self, task: Goal, estimate: float, now: float, events: list[Event]) -> None:
+        tc, _ = task.effective_time()
+        assert tc is not None
+        if tc.reading is DeadlineReading.FINISH:
+            detail = (
+                f"estimate {estimate:.1f} s does not fit before deadline {tc.deadline:.1f} "
+                f"(now {now:.1f})"
+            )
+        else:
+            detail = f"not started by deadline {tc.deadline:.1f} (now {now:.1f})"
+        self._finish(task, GoalStatus.MISSED, now, events, detail=detail)
 
     def _finish(
         self,
@@ -355,25 +426,31 @@ class Arbiter:
             goal.error = detail
         root = task or goal.root()
         if goal is root or status is not GoalStatus.COMPLETED:
-            kind = EventKind(status.value)
-            events.append(Event(kind, root.id, now, goal=goal.id, detail=detail))
+            events.append(Event(EventKind(status.value), root.id, now, goal=goal.id, detail=detail))
         else:
             events.append(Event(EventKind.COMPLETED, root.id, now, goal=goal.id, detail="sub-goal"))
         why = _RETIREMENT[status]
         for leaf_goal, b in _all_leaves(goal):
             if leaf_goal.status.finished and leaf_goal is not goal:
-                continue
+                continue  # retired when its own goal ended
             for resource, held in self._holders.items():
                 if held is not None and held[1] is b:
                     self._holders[resource] = None
                     self.mutexes[resource].release(b.id)
             b.winning = False
-            b.retired(why, now)
+            with contextlib.suppress(Exception):  # it is over anyway; the step goes on
+                b.retired(why, now)
+        for sub in _all_goals(goal)[1:]:
+            if not sub.status.finished:
+                sub.status = status
+                sub.finished_at = now
         if goal is root:
-            for sub in _all_goals(goal):
-                if not sub.status.finished:
-                    sub.status = status
-                    sub.finished_at = now
+            self._general.pop(goal.id, None)
+            group = self._group_of.pop(goal.id, None)
+            if group is not None:
+                group.discard(goal.id)
+        if status is GoalStatus.FAILED and goal is not root:
+            self._finish(root, GoalStatus.FAILED, now, events, detail=detail)
 
 
 def _all_goals(goal: Goal) -> list[Goal]:

@@ -12,16 +12,26 @@ bid, run the auction, ask the winner for its command) and the behavior fills in 
 
 Behaviors never actuate and never read the clock: the runtime actuates the commands the
 arbiter returns, and ``now`` comes in as an argument.
+
+Thousands of homogeneous behaviors (one class, one resource, each the only behavior of its
+task) can bid in columns: a subclass overrides the class methods :meth:`Behavior.offer_batch`
+(one :class:`BatchOffer` for all of them) and optionally :meth:`Behavior.done_batch`. The
+arbiter then asks once per class and resource instead of once per behavior; ``offer`` and
+``done`` remain the fallback (and the reference) when the batch hook raises or returns
+``None``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import TYPE_CHECKING, Any
 
-from app.arbiter.auction import Metric
+import numpy as np
+import numpy.typing as npt
+
+from app.arbiter.auction import Better, Metric
 
 if TYPE_CHECKING:
     from app.arbiter.goal import Goal
@@ -34,6 +44,22 @@ class Offer:
     metrics: Sequence[Metric]
     time_left: float = 0.0
     """Estimated seconds until its goal is achieved if it ran from now."""
+
+
+@dataclass(frozen=True, slots=True)
+class BatchOffer:
+    """What many behaviors of one class bid with this cycle, in columns (row i: behavior i).
+
+    ``metrics[kind]`` holds one value per behavior (NaN: that behavior does not carry the
+    kind this cycle); ``better[kind]`` is ``"lower"`` (default) or ``"higher"``;
+    ``time_left`` is one estimate per behavior or one for all; ``bidding`` is false where a
+    behavior sits out (its ``offer`` would have returned ``None``).
+    """
+
+    metrics: Mapping[str, npt.ArrayLike]
+    better: Mapping[str, Better] = field(default_factory=dict)
+    time_left: npt.ArrayLike = 0.0
+    bidding: npt.ArrayLike | None = None
 
 
 class Retirement(StrEnum):
@@ -83,6 +109,23 @@ class Behavior:
     def done(self, snapshot: Any, now: float) -> bool:
         """Whether this behavior's goal state holds. Default: never (the goal decides)."""
         return False
+
+    @classmethod
+    def offer_batch(
+        cls, behaviors: Sequence[Behavior], snapshot: Any, now: float
+    ) -> BatchOffer | None:
+        """Offers of many behaviors of this class at once; ``None`` (default): ask each."""
+        return None
+
+    @classmethod
+    def done_batch(cls, behaviors: Sequence[Behavior], snapshot: Any, now: float) -> npt.ArrayLike:
+        """:meth:`done` of many behaviors of this class at once (default: ask each)."""
+        return np.array([b.done(snapshot, now) for b in behaviors], dtype=bool)
+
+    @classmethod
+    def batched(cls) -> bool:
+        """Whether this class bids in columns (overrides :meth:`offer_batch`)."""
+        return cls.offer_batch.__func__ is not Behavior.offer_batch.__func__  # type: ignore[attr-defined]
 
     def awarded(self, now: float) -> None:
         """It won the resource after not holding it."""

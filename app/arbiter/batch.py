@@ -1,0 +1,221 @@
+"""Batch groups: thousands of homogeneous tasks bid as columns, not one by one.
+
+A task is *batchable* when it is a single behavior whose class overrides
+:meth:`~app.arbiter.behavior.Behavior.offer_batch`, with no prerequisites, no parallel
+children and no custom ``achieved``/``estimate``. For such a task the step's rules reduce
+to array operations: the goal is achieved when the behavior is done, the estimate is the
+offered ``time_left``, the late policy compares arrays, and the bids are column slices.
+The arbiter keeps one :class:`Group` per (class, resource), rebuilt only when its
+membership changes, and asks the class once per cycle.
+
+Anything unusual (the batch hook raises, returns ``None`` or a malformed offer) falls back
+to asking each behavior, so the per-behavior API stays the reference.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from app.arbiter.behavior import BatchOffer, Behavior
+from app.arbiter.columns import BoolArray, FloatArray
+from app.arbiter.goal import DeadlineReading, Goal, GoalStatus
+from app.arbiter.rounds import Block, IntArray, Owner
+
+
+def batchable(task: Goal) -> bool:
+    if len(task.behaviors) != 1 or task._achieved is not None or task._estimate is not None:
+        return False
+    b = task.behaviors[0]
+    return isinstance(b, Behavior) and not b.prerequisites and type(b).batched()
+
+
+@dataclass(slots=True)
+class Collected:
+    """What a group produced this cycle: a block of bids, and tasks that finished."""
+
+    block: Block | None
+    completed: list[Owner]
+    missed: list[tuple[Owner, float]]
+    activated: list[Owner]
+    invalid: list[tuple[Owner, str]] = field(default_factory=list)
+    fallback: bool = False
+    """The batch hook failed or declined: ask the behaviors one by one this cycle."""
+
+
+class Group:
+    """The batchable tasks of one behavior class on one resource, in the order added."""
+
+    def __init__(self, cls: type[Behavior], resource: str) -> None:
+        self.cls = cls
+        self.resource = resource
+        self.members: dict[str, tuple[Goal, int]] = {}
+        self._dirty = True
+        self.owners: list[Owner] = []
+        self.behaviors: list[Behavior] = []
+        self.index: dict[str, int] = {}
+
+    def add(self, task: Goal, key: int) -> None:
+        self.members[task.id] = (task, key)
+        self._dirty = True
+
+    def discard(self, task_id: str) -> None:
+        if self.members.pop(task_id, None) is not None:
+            self._dirty = True
+
+    def __len__(self) -> int:
+        return len(self.members)
+
+    def won(self, task_id: str) -> None:
+        i = self.index.get(task_id)
+        if i is not None and not self._dirty:
+            self.ever_won[i] = True
+
+    def _rebuild(self) -> None:
+        tasks = [(t, k) for t, k in self.members.values() if not t.status.finished]
+        self.members = {t.id: (t, k) for t, k in tasks}
+        self.owners = []
+        self.behaviors = []
+        for t, _ in tasks:
+            b = t.behaviors[0]
+            assert isinstance(b, Behavior)
+            self.owners.append(Owner(t, t, b))
+            self.behaviors.append(b)
+        self.index = {t.id: i for i, (t, _) in enumerate(tasks)}
+        self.ids = np.array([b.id for b in self.behaviors], dtype=object)
+        self.keys: IntArray = np.array([k for _, k in tasks], dtype=np.int64)
+        nan = float("nan")
+        self.deadline: FloatArray = np.array(
+            [t.time.deadline if t.time else nan for t, _ in tasks], dtype=float
+        )
+        self.start: FloatArray = np.array([t.start for t, _ in tasks], dtype=float)
+        self.droppable: BoolArray = np.array(
+            [t.time is not None and t.time.droppable for t, _ in tasks], dtype=bool
+        )
+        self.by_start: BoolArray = np.array(
+            [t.time is not None and t.time.reading is DeadlineReading.START for t, _ in tasks],
+            dtype=bool,
+        )
+        self.ever_won: BoolArray = np.array([t.ever_won for t, _ in tasks], dtype=bool)
+        self.active: BoolArray = np.array(
+            [t.status is GoalStatus.ACTIVE for t, _ in tasks], dtype=bool
+        )
+        self._dirty = False
+
+    def collect(self, snapshot: Any, now: float) -> Collected:
+        """Done checks, offers, late policy and the block of bids, all as arrays."""
+        if self._dirty:
+            self._rebuild()
+        out = Collected(None, [], [], [])
+        n = len(self.behaviors)
+        if n == 0:
+            return out
+        try:
+            done = np.asarray(self.cls.done_batch(self.behaviors, snapshot, now), dtype=bool)
+            if done.shape != (n,):
+                raise ValueError(f"done_batch returned shape {done.shape}, not ({n},)")
+        except Exception:
+            out.fallback = True
+            return out
+        if done.any():
+            out.completed = [self.owners[i] for i in np.flatnonzero(done).tolist()]
+            self._dirty = True
+            return out  # the arbiter finishes them and asks again (membership changed)
+        try:
+            offer = self.cls.offer_batch(self.behaviors, snapshot, now)
+            if offer is None:
+                out.fallback = True
+                return out
+            values, higher, time_left, bidding = _columns(offer, n)
+        except Exception:
+            out.fallback = True
+            return out
+
+        estimate = np.where(bidding, time_left, 0.0)
+        with np.errstate(invalid="ignore"):
+            late_finish = ~self.by_start & (now + estimate > self.deadline)
+            late_start = self.by_start & ~self.ever_won & (now > self.deadline)
+        late = self.droppable & (late_finish | late_start)
+        for o, e in zip(self.owners, estimate.tolist(), strict=True):
+            o.task.last_estimate = e
+        if late.any():
+            out.missed = [(self.owners[i], float(estimate[i])) for i in np.flatnonzero(late)]
+            bidding = bidding & ~late
+            self._dirty = True
+        bad = _invalid(self.ids, values, time_left, self.deadline) & bidding
+        if bad.any():
+            for i in np.flatnonzero(bad).tolist():
+                out.invalid.append(
+                    (self.owners[i], _problem(str(self.ids[i]), values, time_left, i))
+                )
+            bidding = bidding & ~bad
+            self._dirty = True
+        new = bidding & ~self.active
+        if new.any():
+            out.activated = [self.owners[i] for i in np.flatnonzero(new).tolist()]
+            self.active |= new
+        rows = np.flatnonzero(bidding)
+        if len(rows) == 0:
+            return out
+        every = len(rows) == n
+        tl = np.where(self.by_start, 0.0, time_left)
+        out.block = Block(
+            owners=self.owners,
+            local=rows.astype(np.int64),
+            ids=self.ids.tolist() if every else self.ids[rows].tolist(),
+            values={k: v if every else v[rows] for k, v in values.items()},
+            higher=dict(higher),
+            deadline=self.deadline if every else self.deadline[rows],
+            time_left=tl if every else tl[rows],
+            offered=time_left if every else time_left[rows],
+            start=self.start if every else self.start[rows],
+            keys=self.keys if every else self.keys[rows],
+        )
+        return out
+
+
+def _columns(
+    offer: BatchOffer, n: int
+) -> tuple[dict[str, FloatArray], dict[str, bool | BoolArray], FloatArray, BoolArray]:
+    values: dict[str, FloatArray] = {}
+    higher: dict[str, bool | BoolArray] = {}
+    for kind, col in offer.metrics.items():
+        arr = np.asarray(col, dtype=float)
+        if arr.shape != (n,):
+            raise ValueError(f"offer_batch: metric {kind!r} has shape {arr.shape}, not ({n},)")
+        values[kind] = arr
+        better = offer.better.get(kind, "lower")
+        if better not in ("lower", "higher"):
+            raise ValueError(f"offer_batch: metric {kind!r} has better={better!r}")
+        higher[kind] = better == "higher"
+    time_left = np.broadcast_to(np.asarray(offer.time_left, dtype=float), (n,))
+    if offer.bidding is None:
+        bidding = np.ones(n, dtype=bool)
+    else:
+        bidding = np.asarray(offer.bidding, dtype=bool)
+        if bidding.shape != (n,):
+            raise ValueError(f"offer_batch: bidding has shape {bidding.shape}, not ({n},)")
+    return values, higher, time_left, bidding
+
+
+def _invalid(
+    ids: Any, values: dict[str, FloatArray], time_left: FloatArray, deadline: FloatArray
+) -> BoolArray:
+    n = len(ids)
+    bad = ~np.isfinite(time_left)
+    carried = np.zeros(n, dtype=bool)
+    for col in values.values():
+        bad |= np.isinf(col)
+        carried |= ~np.isnan(col)
+    return bad | (~carried & np.isnan(deadline))
+
+
+def _problem(name: str, values: dict[str, FloatArray], time_left: FloatArray, i: int) -> str:
+    for kind, col in values.items():
+        if np.isinf(col[i]):
+            return f"bid of behavior {name!r}: metric {kind!r} is {col[i]!r}, not a finite number"
+    if not np.isfinite(time_left[i]):
+        return f"bid of behavior {name!r}: time_left is {time_left[i]!r}, not a finite number"
+    return f"bid of behavior {name!r}: has neither metrics nor a deadline"

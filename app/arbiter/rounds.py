@@ -1,0 +1,334 @@
+"""One resource's round inside a step: gather the bids, award them, record them lazily.
+
+The arbiter hands a round *blocks* of rows: one block for behaviors that offered one by
+one (:func:`scalar_block`), one per batch group (:mod:`app.arbiter.batch`). :func:`decide`
+merges them into columns in task order (the "input order" of the tie rule), runs the
+mutex (scalar ``auction`` for small rounds, the column form for big ones, same numbers)
+and returns an :class:`Outcome`. :class:`LazyBids` turns rows into
+:class:`~app.arbiter.events.BidRecord` only when someone reads them, so a round of
+10,000 bidders does not build 10,000 records nobody looks at.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, overload
+
+import numpy as np
+import numpy.typing as npt
+
+from app.arbiter.auction import AuctionResult, Bid, Metric, validate_bid
+from app.arbiter.columns import BidArrays, BoolArray, FloatArray
+from app.arbiter.events import BidRecord
+from app.arbiter.mutex import VECTORISE_FROM, ColumnAward, Mutex
+
+if TYPE_CHECKING:
+    from app.arbiter.behavior import Behavior, Offer
+    from app.arbiter.goal import Goal
+
+IntArray = npt.NDArray[np.int64]
+
+
+@dataclass(frozen=True, slots=True)
+class Owner:
+    """Who made a row's bid: the task, the (sub-)goal the behavior serves, the behavior."""
+
+    task: Goal
+    leaf: Goal
+    behavior: Behavior
+
+
+@dataclass(slots=True)
+class Block:
+    """Rows of bids from one source. ``local[r]`` indexes ``owners`` for row ``r``."""
+
+    owners: Sequence[Owner]
+    local: IntArray
+    ids: list[str]
+    values: dict[str, FloatArray]
+    higher: dict[str, bool | BoolArray]
+    deadline: FloatArray
+    time_left: FloatArray
+    """As bid (0 under the "start by" reading)."""
+    offered: FloatArray
+    """As offered (what the records show)."""
+    start: FloatArray
+    keys: IntArray
+    """Task order; rows are sorted by it across blocks."""
+    metrics: Sequence[Sequence[Metric]] | None = None
+    """Original metrics per row (scalar blocks); ``None``: rebuilt from the columns."""
+    repeated: bool = False
+    """A row repeats a metric kind: only the scalar auction can take the round."""
+
+
+@dataclass(frozen=True, slots=True)
+class Entry:
+    """A behavior that offered this cycle (scalar path)."""
+
+    owner: Owner
+    offer: Offer
+    deadline: float | None
+    start: float | None
+    by_start: bool
+    key: int
+
+
+def scalar_block(entries: Sequence[Entry], fail: Callable[[Owner, str], None]) -> Block | None:
+    """A block from per-behavior offers; an invalid offer fails its task (via ``fail``)."""
+    rows: list[Entry] = []
+    for e in entries:
+        tl = e.offer.time_left
+        bid = Bid(e.owner.behavior.id, e.offer.metrics, e.deadline, tl, e.start)
+        try:
+            validate_bid(bid)
+        except ValueError as exc:
+            fail(e.owner, str(exc))
+            continue
+        rows.append(e)
+    if not rows:
+        return None
+    n = len(rows)
+    values: dict[str, list[float]] = {}
+    highs: dict[str, list[bool]] = {}
+    repeated = False
+    for i, e in enumerate(rows):
+        for m in e.offer.metrics:
+            col = values.get(m.kind)
+            if col is None:
+                col = values[m.kind] = [np.nan] * n
+                highs[m.kind] = [False] * n
+            elif col[i] == col[i]:
+                repeated = True
+            col[i] = float(m.value)
+            highs[m.kind][i] = m.better == "higher"
+    offered = np.array([float(e.offer.time_left) for e in rows])
+    by_start = np.array([e.by_start for e in rows], dtype=bool)
+    return Block(
+        owners=[e.owner for e in rows],
+        local=np.arange(n, dtype=np.int64),
+        ids=[e.owner.behavior.id for e in rows],
+        values={k: np.array(v) for k, v in values.items()},
+        higher={k: np.array(v, dtype=bool) for k, v in highs.items()},
+        deadline=np.array([e.deadline for e in rows], dtype=float),
+        time_left=np.where(by_start, 0.0, offered),
+        offered=offered,
+        start=np.array([e.start for e in rows], dtype=float),
+        keys=np.array([e.key for e in rows], dtype=np.int64),
+        metrics=[tuple(e.offer.metrics) for e in rows],
+        repeated=repeated,
+    )
+
+
+@dataclass(slots=True)
+class Merged:
+    """All blocks of a round as one set of columns, rows in task order."""
+
+    blocks: Sequence[Block]
+    arrays: BidArrays
+    block_of: IntArray
+    row_in_block: IntArray
+    offered: FloatArray
+
+    def owner(self, row: int) -> Owner:
+        b = self.blocks[int(self.block_of[row])]
+        return b.owners[int(b.local[int(self.row_in_block[row])])]
+
+    def metrics(self, row: int) -> tuple[Metric, ...]:
+        b = self.blocks[int(self.block_of[row])]
+        r = int(self.row_in_block[row])
+        if b.metrics is not None:
+            return tuple(b.metrics[r])
+        out = []
+        for kind, col in b.values.items():
+            v = float(col[r])
+            if v == v:
+                h = b.higher[kind]
+                high = bool(h if isinstance(h, bool) else h[r])
+                out.append(Metric(kind, v, "higher" if high else "lower"))
+        return tuple(out)
+
+    def bids(self) -> list[Bid]:
+        a = self.arrays
+        dl, tl, st = a.deadline.tolist(), a.time_left.tolist(), a.start.tolist()
+        return [
+            Bid(
+                a.behaviors[i],
+                self.metrics(i),
+                None if dl[i] != dl[i] else dl[i],
+                tl[i],
+                None if st[i] != st[i] else st[i],
+            )
+            for i in range(len(a))
+        ]
+
+
+def merge(blocks: Sequence[Block]) -> Merged:
+    """Concatenate ``blocks`` into columns sorted by task order."""
+    if len(blocks) == 1:
+        b = blocks[0]
+        n = len(b.ids)
+        perm: IntArray | None = None
+        if n > 1 and bool(np.any(np.diff(b.keys) < 0)):
+            perm = np.argsort(b.keys, kind="stable")
+        block_of = np.zeros(n, dtype=np.int64)
+        row_in_block = np.arange(n, dtype=np.int64)
+    else:
+        keys = np.concatenate([b.keys for b in blocks])
+        perm = np.argsort(keys, kind="stable")
+        block_of = np.concatenate(
+            [np.full(len(b.ids), i, dtype=np.int64) for i, b in enumerate(blocks)]
+        )
+        row_in_block = np.concatenate([np.arange(len(b.ids), dtype=np.int64) for b in blocks])
+    n = len(block_of)
+    kinds: dict[str, None] = {}
+    for b in blocks:
+        kinds.update(dict.fromkeys(b.values))
+
+    def cat(cols: Sequence[FloatArray]) -> FloatArray:
+        out = cols[0] if len(cols) == 1 else np.concatenate(cols)
+        return out if perm is None else out[perm]
+
+    def catb(cols: Sequence[BoolArray]) -> BoolArray:
+        out = cols[0] if len(cols) == 1 else np.concatenate(cols)
+        return out if perm is None else out[perm]
+
+    values: dict[str, FloatArray] = {}
+    higher: dict[str, bool] = {}
+    higher_rows: dict[str, BoolArray] = {}
+    for k in kinds:
+        values[k] = cat([b.values.get(k, np.full(len(b.ids), np.nan)) for b in blocks])
+        flags = catb(
+            [
+                np.broadcast_to(np.asarray(b.higher.get(k, False), dtype=bool), len(b.ids))
+                for b in blocks
+            ]
+        )
+        present = ~np.isnan(values[k])
+        first = bool(flags[present][0]) if present.any() else False
+        higher[k] = first
+        if bool(np.any(flags[present] != first)):
+            higher_rows[k] = flags
+    ids: list[str] = []
+    for b in blocks:
+        ids.extend(b.ids)
+    if perm is not None:
+        ids = [ids[i] for i in perm.tolist()]
+    arrays = BidArrays(
+        behaviors=ids,
+        values=values,
+        higher=higher,
+        deadline=cat([b.deadline for b in blocks]),
+        time_left=cat([b.time_left for b in blocks]),
+        start=cat([b.start for b in blocks]),
+        higher_rows=higher_rows,
+    )
+    if perm is not None:
+        block_of, row_in_block = block_of[perm], row_in_block[perm]
+    offered = cat([b.offered for b in blocks])
+    assert len(ids) == n
+    return Merged(blocks, arrays, block_of, row_in_block, offered)
+
+
+@dataclass(frozen=True, slots=True)
+class Outcome:
+    """A decided round: the winning row, and each row's level and contributions."""
+
+    merged: Merged
+    index: int | None
+    columns: ColumnAward | None = None
+    result: AuctionResult | None = None
+
+    def level(self, row: int) -> float:
+        if self.columns is not None:
+            return float(self.columns.levels[row])
+        assert self.result is not None
+        return self.result.levels[self.merged.arrays.behaviors[row]]
+
+    def contributions(self, row: int) -> dict[str, float]:
+        if self.columns is not None:
+            return self.columns.contributions(row)
+        assert self.result is not None
+        return dict(self.result.contributions[self.merged.arrays.behaviors[row]])
+
+
+def decide(mutex: Mutex, merged: Merged, now: float) -> Outcome:
+    """Award the round: scalar ``auction`` for small or repeated-kind rounds, else columns."""
+    arrays = merged.arrays
+    small = len(arrays) < VECTORISE_FROM
+    if small or any(b.repeated for b in merged.blocks):
+        result = mutex.award(merged.bids(), now) if small else _scalar(mutex, merged, now)
+        index = None if result.winner is None else arrays.behaviors.index(result.winner)
+        return Outcome(merged, index, result=result)
+    award = mutex.award_columns(arrays, now)
+    return Outcome(merged, award.index, columns=award)
+
+
+def _scalar(mutex: Mutex, merged: Merged, now: float) -> AuctionResult:
+    from app.arbiter.auction import auction
+
+    result = auction(merged.bids(), now, incumbent=mutex.holder)
+    mutex.holder = result.winner
+    return result
+
+
+class LazyBids(Sequence[BidRecord]):
+    """The round's bid records, built on access (row order = task order)."""
+
+    __slots__ = ("_cache", "_outcome")
+
+    def __init__(self, outcome: Outcome | None) -> None:
+        self._outcome = outcome
+        self._cache: dict[int, BidRecord] = {}
+
+    def __len__(self) -> int:
+        return 0 if self._outcome is None else len(self._outcome.merged.arrays)
+
+    @overload
+    def __getitem__(self, i: int) -> BidRecord: ...
+    @overload
+    def __getitem__(self, i: slice) -> Sequence[BidRecord]: ...
+    def __getitem__(self, i: int | slice) -> BidRecord | Sequence[BidRecord]:
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        n = len(self)
+        if not -n <= i < n:
+            raise IndexError(i)
+        i %= n
+        rec = self._cache.get(i)
+        if rec is None:
+            rec = self._cache[i] = self._build(i)
+        return rec
+
+    def __iter__(self) -> Iterator[BidRecord]:
+        for i in range(len(self)):
+            yield self[i]
+
+    def top(self, n: int) -> list[BidRecord]:
+        """The ``n`` records with the highest levels, best first."""
+        out = self._outcome
+        if out is None:
+            return []
+        if out.columns is not None:
+            levels = out.columns.levels
+        else:
+            levels = np.array([out.level(r) for r in range(len(self))])
+        order = np.argsort(-levels, kind="stable")[:n]
+        return [self[int(r)] for r in order]
+
+    def _build(self, row: int) -> BidRecord:
+        out = self._outcome
+        assert out is not None
+        m = out.merged
+        owner = m.owner(row)
+        dl = float(m.arrays.deadline[row])
+        return BidRecord(
+            behavior=m.arrays.behaviors[row],
+            task=owner.task.id,
+            kind=owner.behavior.kind,
+            metrics=m.metrics(row),
+            contributions=out.contributions(row),
+            level=out.level(row),
+            deadline=None if dl != dl else dl,
+            time_left=float(m.offered[row]),
+        )
