@@ -116,10 +116,6 @@ def test_range_fan_sees_the_wall_ahead() -> None:
 CUP = WorldObject("cup", "green", (8.0, 5.0))
 
 
-def blob_of(obs: Observation, name: str = "cup") -> object | None:
-    return next((b for b in obs.blobs if b.object == name), None)
-
-
 def test_blob_visible_ahead_and_not_outside_the_field_of_view() -> None:
     sim = SimDriver(room(objects=(CUP,)), Pose(4.0, 5.0, 0.0), QUIET)
     obs = sim.advance(0.0)
