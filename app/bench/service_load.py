@@ -1,0 +1,340 @@
+"""``abbra bench service``: how many tasks a second the service takes, and what it costs the loop.
+
+It starts a real server (``abbra serve`` in a subprocess on a free loopback port, simulated
+robot, a fresh SQLite file, the active-task and rate limits raised so they do not cap the
+measurement) and measures in phases, reading the loop's own Prometheus histograms
+(``abbra_cycle_seconds``, ``abbra_loop_jitter_seconds``) before and after each phase so every
+phase reports only its own cycles:
+
+- ``idle``: nothing but the loop;
+- ``ws50``: 50 WebSocket clients attached and reading, a few tasks bidding;
+- ``load``: N task submissions (``POST /api/v1/tasks``) from C concurrent httpx clients,
+  as fast as the service answers (closed loop); the sustained rate is accepted tasks / wall time;
+- ``load+ws50``: the same load with the 50 stream clients attached.
+
+Targets (issue 4): 1,000 submissions/s; loop jitter p99 under 5 ms at 20 Hz. Quantiles come
+from histogram buckets (linear inside a bucket, like Prometheus ``histogram_quantile``); the
+share of wake-ups later than 5 ms is exact (5 ms is a bucket bound), and is the direct test of
+the jitter target (p99 < 5 ms <=> under 1 % later than 5 ms). The load generator shares the
+machine with the server, so on a small machine it takes CPU from the loop it measures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import math
+import os
+import secrets
+import sys
+import tempfile
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from app.bench.service_rig import LoadConfig, ServerProcess, Watchers, submit_all, task_bodies
+
+JITTER_TARGET_S = 0.005
+SUBMIT_TARGET_PER_S = 1000.0
+
+
+# -- phases ----------------------------------------------------------------------------------
+
+
+def _loop_figures(before: str, after: str, seconds: float) -> dict[str, Any]:
+    from app.client.metrics import parse
+
+    old, new = parse(before), parse(after)
+    cycle = new.histograms["abbra_cycle_seconds"] - old.histograms["abbra_cycle_seconds"]
+    jitter = (
+        new.histograms["abbra_loop_jitter_seconds"] - old.histograms["abbra_loop_jitter_seconds"]
+    )
+
+    def ms(value: float) -> float | None:
+        return None if math.isnan(value) else round(value * 1000.0, 3)
+
+    late = jitter.share_above(JITTER_TARGET_S)
+    return {
+        "seconds": round(seconds, 2),
+        "cycles": int(cycle.total),
+        "cycle_ms_p50": ms(cycle.quantile(0.50)),
+        "cycle_ms_p99": ms(cycle.quantile(0.99)),
+        "cycle_ms_mean": ms(cycle.mean),
+        "jitter_ms_p50": ms(jitter.quantile(0.50)),
+        "jitter_ms_p99": ms(jitter.quantile(0.99)),
+        "jitter_over_5ms_pct": None if math.isnan(late) else round(100.0 * late, 2),
+        "overruns": int(
+            new.value("abbra_loop_overruns_total") - old.value("abbra_loop_overruns_total")
+        ),
+        "stream_dropped": int(
+            new.value("abbra_stream_dropped_total") - old.value("abbra_stream_dropped_total")
+        ),
+        "active_tasks": int(new.value("abbra_tasks_active")),
+    }
+
+
+async def measure(server: ServerProcess, config: LoadConfig) -> dict[str, Any]:
+    """Run the phases against a ready server."""
+    from app.client import AsyncAbbraClient
+
+    phases: list[dict[str, Any]] = []
+    submissions: list[dict[str, Any]] = []
+    async with AsyncAbbraClient(server.url, token=server.token, timeout_s=60.0) as client:
+        world = await client.map()
+        bodies = task_bodies(world, config, 2 * config.posts + 10)
+        spare = iter(bodies)
+
+        async def phase(name: str) -> None:
+            before = await client.metrics_text()
+            started = time.perf_counter()
+            extra: dict[str, Any] = {}
+            if name == "idle":
+                await asyncio.sleep(config.window_s)  # measuring an idle loop means waiting
+            elif name == "ws50":
+                for _ in range(10):
+                    await client.submit(next(spare))
+                async with Watchers(server.url, server.token, config.ws_clients) as watchers:
+                    begun = time.perf_counter()
+                    before = await client.metrics_text()
+                    started = begun
+                    await asyncio.sleep(config.window_s)
+                extra = _watch_figures(watchers, time.perf_counter() - begun)
+            else:
+                batch = [next(spare) for _ in range(config.posts)]
+                if name == "load":
+                    result = await submit_all(server.url, server.token, batch, config)
+                else:
+                    async with Watchers(server.url, server.token, config.ws_clients) as watchers:
+                        before = await client.metrics_text()
+                        started = time.perf_counter()
+                        result = await submit_all(server.url, server.token, batch, config)
+                    extra = _watch_figures(watchers, time.perf_counter() - started)
+                submissions.append({"phase": name, **result})
+            after = await client.metrics_text()
+            figures = _loop_figures(before, after, time.perf_counter() - started)
+            phases.append({"name": name, **figures, **extra})
+
+        for name in config.phases:
+            await phase(name)
+    return {"phases": phases, "submissions": submissions}
+
+
+def _watch_figures(watchers: Watchers, seconds: float) -> dict[str, Any]:
+    per_client = watchers.frames / watchers.count / seconds if seconds > 0 else 0.0
+    return {
+        "ws_clients": watchers.count,
+        "ws_failures": watchers.failures,
+        "ws_msgs_per_client_s": round(per_client, 1),
+        "ws_mb_per_s": round(watchers.bytes / seconds / 1e6, 2) if seconds > 0 else 0.0,
+    }
+
+
+# -- running and reporting -------------------------------------------------------------------
+
+
+def machine() -> dict[str, Any]:
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (math.nan,) * 3
+    return {"cpus": os.cpu_count(), "load_avg": [round(v, 2) for v in load]}
+
+
+async def run(config: LoadConfig) -> dict[str, Any]:
+    """Start a server in a temporary folder, measure every phase, stop it; the result dict."""
+    token = secrets.token_urlsafe(16)
+    with tempfile.TemporaryDirectory(prefix="abbra-bench-") as folder:
+        server = ServerProcess(Path(folder), config.rate_hz, token)
+        try:
+            await server.wait_ready()
+            result = await measure(server, config)
+        finally:
+            server.stop()
+    load_phase = next((s for s in result["submissions"] if s["phase"] == "load"), None)
+    jitter = {p["name"]: p["jitter_ms_p99"] for p in result["phases"]}
+    return {
+        "benchmark": "service",
+        "config": asdict(config),
+        "machine": machine(),
+        "note": "shared, noisy 2-core machine; the load generator runs on the same CPUs",
+        **result,
+        "targets": {
+            "submissions_per_s": SUBMIT_TARGET_PER_S,
+            "jitter_ms_p99": JITTER_TARGET_S * 1000.0,
+            "submissions_ok": bool(load_phase and load_phase["per_s"] >= SUBMIT_TARGET_PER_S),
+            "jitter_ok": {
+                name: (value is not None and value < JITTER_TARGET_S * 1000.0)
+                for name, value in jitter.items()
+            },
+        },
+    }
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return "-"
+    return f"{value:.2f}" if isinstance(value, float) else str(value)
+
+
+def render(result: dict[str, Any]) -> str:
+    """The human table."""
+    config, box = result["config"], result["machine"]
+    lines = [
+        f"ABBRA service benchmark: sim driver, {config['rate_hz']:g} Hz loop, "
+        f"{box['cpus']} CPUs, load avg {' '.join(map(str, box['load_avg']))}",
+        f"({result['note']})",
+        "",
+        "submissions (POST /api/v1/tasks, closed loop):",
+    ]
+    for sub in result["submissions"]:
+        lines.append(
+            f"  {sub['phase']:<10} {sub['accepted']}/{sub['posts']} accepted by {sub['clients']} "
+            f"clients in {sub['wall_s']:.2f} s = {sub['per_s']:.0f}/s "
+            f"(target {SUBMIT_TARGET_PER_S:.0f}/s); latency p50 {_cell(sub['latency_ms_p50'])} ms, "
+            f"p99 {_cell(sub['latency_ms_p99'])} ms; statuses {sub['statuses']}"
+        )
+    columns = [
+        ("phase", "name"),
+        ("s", "seconds"),
+        ("cycles", "cycles"),
+        ("cycle p50 ms", "cycle_ms_p50"),
+        ("cycle p99 ms", "cycle_ms_p99"),
+        ("jitter p50 ms", "jitter_ms_p50"),
+        ("jitter p99 ms", "jitter_ms_p99"),
+        ("late>5ms %", "jitter_over_5ms_pct"),
+        ("overruns", "overruns"),
+        ("active", "active_tasks"),
+        ("ws msg/s", "ws_msgs_per_client_s"),
+        ("dropped", "stream_dropped"),
+    ]
+    rows = [[title for title, _ in columns]]
+    rows += [[_cell(p.get(key)) for _, key in columns] for p in result["phases"]]
+    widths = [max(len(r[i]) for r in rows) for i in range(len(columns))]
+    lines += ["", "loop (from /metrics histograms, per phase):"]
+    lines += ["  " + "  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    ok = result["targets"]
+    verdicts = ", ".join(f"{k} {'ok' if v else 'MISSED'}" for k, v in ok["jitter_ok"].items())
+    lines += [
+        "",
+        f"targets: submissions >= {SUBMIT_TARGET_PER_S:.0f}/s "
+        f"{'ok' if ok['submissions_ok'] else 'MISSED'}; jitter p99 < 5 ms: {verdicts}",
+        "(quantiles interpolated in histogram buckets; late>5ms % is exact)",
+    ]
+    return "\n".join(lines)
+
+
+def register(bench_subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add ``abbra bench service``."""
+    p = bench_subparsers.add_parser(
+        "service", help="task submissions/s over HTTP and the loop's jitter under load"
+    )
+    defaults = LoadConfig()
+    p.add_argument("--posts", type=int, default=defaults.posts, help="POSTs per load phase")
+    p.add_argument("--clients", type=int, default=defaults.clients, help="concurrent clients")
+    p.add_argument("--ws-clients", type=int, default=defaults.ws_clients)
+    p.add_argument(
+        "--window",
+        type=float,
+        default=defaults.window_s,
+        metavar="S",
+        help="seconds measured in the idle and ws phases",
+    )
+    p.add_argument("--rate-hz", type=float, default=defaults.rate_hz, help="loop rate")
+    p.add_argument(
+        "--targets",
+        type=int,
+        default=defaults.targets,
+        help="distinct goto targets among the submitted tasks",
+    )
+    p.add_argument(
+        "--keep-active",
+        type=int,
+        default=defaults.keep_active,
+        metavar="N",
+        help="cancel the oldest bench tasks beyond N active (0: never)",
+    )
+    p.add_argument(
+        "--phases",
+        default=",".join(defaults.phases),
+        help="comma-separated subset of idle,ws50,load,load+ws50",
+    )
+    p.add_argument("--seed", type=int, default=defaults.seed)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_main)
+
+
+def config_from(args: argparse.Namespace) -> LoadConfig:
+    """Check the options; ``ValueError`` names the bad one."""
+    phases = tuple(part.strip() for part in args.phases.split(",") if part.strip())
+    unknown = [name for name in phases if name not in LoadConfig().phases]
+    if unknown or not phases:
+        raise ValueError(
+            f"--phases: unknown {unknown or 'none given'}; use idle,ws50,load,load+ws50"
+        )
+    for name in ("posts", "clients", "ws_clients", "targets"):
+        if getattr(args, name) <= 0:
+            raise ValueError(f"--{name.replace('_', '-')}: must be positive")
+    if args.keep_active < 0:
+        raise ValueError("--keep-active: must be 0 or more")
+    for name in ("window", "rate_hz"):
+        value = getattr(args, name)
+        if not math.isfinite(value) or value <= 0:
+            raise ValueError(f"--{name.replace('_', '-')}: must be a positive number")
+    return LoadConfig(
+        posts=args.posts,
+        clients=args.clients,
+        ws_clients=args.ws_clients,
+        window_s=args.window,
+        rate_hz=args.rate_hz,
+        targets=args.targets,
+        keep_active=args.keep_active,
+        seed=args.seed,
+        phases=phases,
+    )
+
+
+def _main(args: argparse.Namespace) -> int:
+    try:
+        config = config_from(args)
+    except ValueError as err:
+        print(f"abbra bench service: {err}", file=sys.stderr)
+        return 2
+    try:
+        result = asyncio.run(run(config))
+    except RuntimeError as err:
+        print(f"abbra bench service: {err}", file=sys.stderr)
+        return 1
+    print(json.dumps(result, indent=2) if args.json else render(result))
+    return 0
+
+
+def summary(**overrides: Any) -> list[dict[str, Any]]:
+    """A short run (2,000 POSTs, 5 s windows) as rows ``{bench, metric, value, unit, target}``."""
+    config = LoadConfig(**{"posts": 2000, "window_s": 5.0, **overrides})
+    result = asyncio.run(run(config))
+    rows: list[dict[str, Any]] = []
+    for sub in result["submissions"]:
+        rows.append(
+            {
+                "bench": "service",
+                "metric": f"submissions/s ({sub['phase']}, {sub['clients']} clients)",
+                "value": sub["per_s"],
+                "unit": "1/s",
+                "target": f">= {SUBMIT_TARGET_PER_S:.0f}",
+            }
+        )
+    for phase in result["phases"]:
+        for key, unit, target in (
+            ("cycle_ms_p50", "ms", None),
+            ("cycle_ms_p99", "ms", None),
+            ("jitter_ms_p99", "ms", "< 5"),
+        ):
+            rows.append(
+                {
+                    "bench": "service",
+                    "metric": f"loop {key.replace('_ms_', ' ')} ({phase['name']})",
+                    "value": phase[key],
+                    "unit": unit,
+                    "target": target,
+                }
+            )
+    return rows
