@@ -1,0 +1,141 @@
+"""Behaviors that bid for the base (``drive``): go to a place, and keep off obstacles.
+
+Every task behavior on the drive bids with **one** spatial metric, ``distance`` (lower is
+better): the true path length when the map is known, the Euclidean distance otherwise. The
+paper's phase-1 oscillation came from redundant spatial metrics (Euclidean distance *and* the
+x and y differences); with one, the mutex's normalisation (eq. 6) ranks goals nearest first
+and the ranking only changes when the geometry does. The time left they report is the path
+length over the nominal speed, which the arbiter feeds to the temporal term (eq. 7).
+
+* :class:`GotoBehavior` — drive to a known (x, y) (``goto``, a ``visit`` of a marker whose
+  position is known, the carrying leg of ``drop``, the approach leg of ``pick``). Follows the
+  planned path when the map is known, else heads straight at it and reacts to walls.
+* :class:`SafeAvoid` — the standing behavior: silent while the way is clear; when the range
+  sensor reads an obstacle too close ahead it bids ``proximity`` (higher is better) and backs
+  and turns away from it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+from app.arbiter import Behavior, Metric, Offer
+from app.behaviors.navigation import (
+    ROBOT_RADIUS_M,
+    PathFollower,
+    ReactiveState,
+    reactive_command,
+)
+from app.behaviors.snapshot import Snapshot
+from app.robot.driver import DRIVE, DriveCommand
+
+Point = tuple[float, float]
+
+#: A goto is done when the robot's centre is this close to the target.
+ARRIVE_M = 0.4
+
+
+class Navigator:
+    """How one behavior drives to a point: path pursuit with a map, reaction without one."""
+
+    def __init__(self) -> None:
+        self.follower = PathFollower()
+        self.reactive = ReactiveState()
+
+    def reset(self) -> None:
+        self.reactive.side = 0
+
+    def command(self, snapshot: Snapshot, target: Point, now: float) -> DriveCommand:
+        speed = snapshot.max_speed_mps
+        if snapshot.map_known:
+            cmd = self.follower.command(snapshot.oracle, snapshot.pose, target, now, speed)
+            scan = snapshot.obs.ranges
+            front = scan.min_range(0.4) if scan.ranges_m else math.inf
+            if front < ROBOT_RADIUS_M + 0.1:
+                cmd = DriveCommand(min(cmd.linear_mps, 0.1), cmd.angular_radps)
+            return cmd
+        return reactive_command(snapshot.pose, snapshot.obs.ranges, target, self.reactive, speed)
+
+    def planned_path(self, snapshot: Snapshot, target: Point) -> list[Point]:
+        if snapshot.map_known:
+            return self.follower.current(snapshot.oracle, snapshot.pose, target, snapshot.now)
+        return [(snapshot.pose.x_m, snapshot.pose.y_m), target]
+
+
+class GotoBehavior(Behavior):
+    """Drive to ``target``; bids ``distance`` and time left = distance / nominal speed.
+
+    ``when`` optionally gates bidding (e.g. a drop only carries while something is held).
+    """
+
+    def __init__(
+        self,
+        id: str,
+        target: Point,
+        *,
+        arrive_m: float = ARRIVE_M,
+        kind: str = "goto",
+        when: Callable[[Snapshot], bool] | None = None,
+    ) -> None:
+        super().__init__(id, DRIVE, kind=kind)
+        self.target = target
+        self.arrive_m = arrive_m
+        self.when = when
+        self.nav = Navigator()
+
+    def offer(self, snapshot: Snapshot, now: float) -> Offer | None:
+        if self.when is not None and not self.when(snapshot):
+            return None
+        d = snapshot.distance_to(self.target)
+        if not math.isfinite(d):
+            return None  # unreachable from here: sit out rather than bid nonsense
+        return Offer([Metric("distance", d, "lower")], time_left=d / snapshot.max_speed_mps)
+
+    def command(self, snapshot: Snapshot, now: float) -> DriveCommand:
+        return self.nav.command(snapshot, self.target, now)
+
+    def done(self, snapshot: Snapshot, now: float) -> bool:
+        return snapshot.straight_to(self.target) <= self.arrive_m
+
+    def awarded(self, now: float) -> None:
+        self.nav.reset()
+
+    def planned_path(self, snapshot: Snapshot) -> list[Point]:
+        return self.nav.planned_path(snapshot, self.target)
+
+
+class SafeAvoid(Behavior):
+    """Takes the base when an obstacle is too close ahead; otherwise does not bid."""
+
+    def __init__(self, id: str = "safe-avoid", *, trigger_m: float = ROBOT_RADIUS_M + 0.08):
+        super().__init__(id, DRIVE, kind="safe-avoid")
+        self.trigger_m = trigger_m
+        self.release_m = trigger_m + 0.12
+        self._active = False
+
+    def _front(self, snapshot: Snapshot) -> float:
+        scan = snapshot.obs.ranges
+        return scan.min_range(0.6) if scan.ranges_m else math.inf
+
+    def offer(self, snapshot: Snapshot, now: float) -> Offer | None:
+        front = self._front(snapshot)
+        limit = self.release_m if self._active else self.trigger_m
+        self._active = front < limit
+        if not self._active:
+            return None
+        closeness = max(1e-3, limit - front) / limit
+        return Offer([Metric("proximity", closeness, "higher")], time_left=0.0)
+
+    def command(self, snapshot: Snapshot, now: float) -> DriveCommand:
+        scan = snapshot.obs.ranges
+        left = min(
+            (r for a, r in zip(scan.angles_rad, scan.ranges_m, strict=True) if 0.0 < a < 1.6),
+            default=scan.max_range_m,
+        )
+        right = min(
+            (r for a, r in zip(scan.angles_rad, scan.ranges_m, strict=True) if -1.6 < a < 0.0),
+            default=scan.max_range_m,
+        )
+        turn = -1.0 if left < right else 1.0
+        return DriveCommand(linear_mps=-0.1, angular_radps=1.2 * turn)

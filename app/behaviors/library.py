@@ -1,0 +1,334 @@
+"""The behavior library: turns task requests into goals with behaviors (paper section 4.1).
+
+One :class:`Library` per robot and world. The runtime and the scenario runner use it the
+same way each control cycle::
+
+    obs = await driver.read(now)
+    snap = lib.snapshot(obs, now)          # distances, sightings: shared knowledge
+    res = arbiter.step(snap, now)
+    await driver.write(res.commands, now)
+
+and, for each request, ``lib.validate(spec)`` (``ValueError`` naming the field) then
+``arbiter.add(lib.build_goal(spec))``; ``lib.standing_goals()`` are added once at start.
+
+The task kinds and what they spawn:
+
+==========  ==============================================================================
+``goto``    :class:`~app.behaviors.drive.GotoBehavior` on the drive
+``visit``   a goto to the marker when its position is known, else a search-and-approach
+``find``    a :class:`~app.arbiter.ParallelBehavior`: camera child and drive child
+``pick``    an approach on the drive (goto or search) and a :class:`Grip` on the gripper
+``drop``    a carrying goto on the drive (while holding) and a :class:`Release`
+==========  ==============================================================================
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from app.arbiter import Behavior, Goal, GoalStatus, LatePolicy, ParallelBehavior, TimeConstraint
+from app.behaviors.drive import ARRIVE_M, GotoBehavior, SafeAvoid
+from app.behaviors.gripper import REACH_M, Grip, Release
+from app.behaviors.navigation import DistanceOracle
+from app.behaviors.seek import CenterCamera, SeekDrive
+from app.behaviors.snapshot import Sighting, Snapshot, blob_position
+from app.robot.driver import CAMERA, DRIVE, GRIPPER, Observation
+from app.robot.world import World, WorldObject
+from app.tasks import TaskKind, TaskSpec
+
+if TYPE_CHECKING:
+    from app.robot.map import GridMap
+
+Point = tuple[float, float]
+
+RESOURCES: dict[TaskKind, frozenset[str]] = {
+    TaskKind.GOTO: frozenset({DRIVE}),
+    TaskKind.VISIT: frozenset({DRIVE}),
+    TaskKind.FIND: frozenset({DRIVE, CAMERA}),
+    TaskKind.PICK: frozenset({DRIVE, GRIPPER}),
+    TaskKind.DROP: frozenset({DRIVE, GRIPPER}),
+}
+
+#: A visit is done when the robot is this close to the marker.
+VISIT_ARRIVE_M = 0.6
+#: Weight of a new sighting in the running estimate of an object's position.
+SIGHTING_GAIN = 0.35
+
+
+@dataclass(slots=True)
+class _Entry:
+    spec: TaskSpec
+    goal: Goal
+    drive: GotoBehavior | SeekDrive | None
+
+
+class Library:
+    """Builds goals for task requests and the per-cycle snapshot they bid from."""
+
+    def __init__(
+        self,
+        world: World,
+        map_known: bool = True,
+        max_speed_mps: float = 1.0,
+        grid: GridMap | None = None,
+        late_policy: str | LatePolicy = "drop",
+        resources: Iterable[str] = (DRIVE, CAMERA, GRIPPER),
+    ) -> None:
+        if not (math.isfinite(max_speed_mps) and max_speed_mps > 0):
+            raise ValueError(f"max_speed_mps: must be a positive number, got {max_speed_mps!r}")
+        self.world = world
+        self.map_known = map_known
+        self.max_speed_mps = float(max_speed_mps)
+        self.late_policy = LatePolicy(late_policy)
+        self.resources = frozenset(resources)
+        if grid is None and map_known:
+            from app.robot.map import GridMap
+
+            grid = GridMap.from_world(world)
+        self.grid = grid
+        self.oracle = DistanceOracle(grid if map_known else None)
+        self._entries: dict[str, _Entry] = {}
+        self._sightings: dict[str, Sighting] = {}
+
+    # -- requests -------------------------------------------------------------------------
+    def resources_for(self, kind: TaskKind | str) -> frozenset[str]:
+        return RESOURCES[TaskKind(kind)]
+
+    def validate(self, spec: TaskSpec) -> None:
+        """Raise ``ValueError`` whose message starts with the offending field."""
+        need = self.resources_for(spec.kind)
+        missing = sorted(need - self.resources)
+        if missing:
+            raise ValueError(
+                f"kind: {spec.kind.value!r} needs {', '.join(missing)}, which this robot lacks "
+                f"(it has {', '.join(sorted(self.resources))})"
+            )
+        if spec.kind in (TaskKind.GOTO, TaskKind.DROP):
+            if spec.target is None:
+                raise ValueError(f"target: kind {spec.kind.value!r} needs a target")
+            self._check_target(spec.target)
+        if spec.kind in (TaskKind.VISIT, TaskKind.FIND, TaskKind.PICK):
+            obj = self.world.object(spec.object or "")
+            if obj is None:
+                names = ", ".join(o.name for o in self.world.objects) or "none"
+                raise ValueError(
+                    f"object: no object named {spec.object!r} in the world (known: {names})"
+                )
+            if spec.kind is TaskKind.PICK and not obj.portable:
+                raise ValueError(f"object: {obj.name!r} cannot be picked up")
+        if spec.deadline_t is not None and not math.isfinite(spec.deadline_t):
+            raise ValueError(f"deadline: {spec.deadline_t!r} is not a finite time")
+
+    def _check_target(self, target: Point) -> None:
+        x, y = target
+        text = f"({x:g}, {y:g})"
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError(f"target: {text} is not a pair of finite numbers")
+        w, h = self.world.size_m
+        if not self.world.contains(x, y):
+            raise ValueError(f"target: {text} is outside the world ({w:g} x {h:g} m)")
+        inside = self.world.clearance(x, y) < 0.05
+        if self.grid is not None and self.grid.is_occupied(x, y):
+            inside = True
+        if inside:
+            raise ValueError(f"target: {text} is inside a wall")
+        if self.grid is not None and self.map_known:
+            cell = self.grid.nearest_free_cell(x, y)
+            if cell is None or math.dist(self.grid.center_of(cell), target) > ARRIVE_M + 0.1:
+                raise ValueError(f"target: {text} is too close to a wall for the robot to reach")
+
+    def build_goal(self, spec: TaskSpec) -> Goal:
+        """The goal (``goal.id == spec.id``) and behaviors for a validated request."""
+        self.validate(spec)
+        time = self._time_constraint(spec)
+        tid = spec.id
+        drive: GotoBehavior | SeekDrive | None
+        behaviors: list[Behavior | ParallelBehavior]
+        meta = {"kind": spec.kind.value, "label": spec.label}
+        if spec.kind is TaskKind.GOTO:
+            assert spec.target is not None
+            drive = GotoBehavior(f"{tid}:goto", spec.target, kind="goto")
+            behaviors = [drive]
+        elif spec.kind is TaskKind.VISIT:
+            obj = self._object(spec)
+            if obj.known:
+                drive = GotoBehavior(
+                    f"{tid}:visit", obj.position, arrive_m=VISIT_ARRIVE_M, kind="visit"
+                )
+            else:
+                drive = SeekDrive(
+                    f"{tid}:visit",
+                    obj,
+                    self.world,
+                    has_deadline=time is not None,
+                    arrive_m=VISIT_ARRIVE_M,
+                    kind="visit",
+                )
+            behaviors = [drive]
+        elif spec.kind is TaskKind.FIND:
+            obj = self._object(spec)
+            drive = SeekDrive(f"{tid}:seek", obj, self.world, has_deadline=time is not None)
+            camera = CenterCamera(f"{tid}:camera", obj)
+            children = [Goal(f"{tid}/drive", [drive]), Goal(f"{tid}/camera", [camera])]
+            behaviors = [ParallelBehavior(f"{tid}:find", children, latch=False)]
+        elif spec.kind is TaskKind.PICK:
+            obj = self._object(spec)
+            drive = self._approach(tid, obj, time is not None)
+            grip = Grip(f"{tid}:grip", obj.name, self._locator(obj))
+            behaviors = [drive, grip]
+
+            def picked(s: Snapshot, now: float, name: str = obj.name) -> bool:
+                return s.holding == name
+
+            goal = Goal(
+                tid, behaviors, label=spec.label, time=time, start=spec.requested_t, meta=meta,
+                achieved=picked,
+            )  # fmt: skip
+            self._entries[tid] = _Entry(spec, goal, drive)
+            return goal
+        else:  # DROP
+            assert spec.target is not None
+            drive = GotoBehavior(
+                f"{tid}:carry", spec.target, kind="carry", when=lambda s: s.holding is not None
+            )
+            release = Release(f"{tid}:release", spec.target)
+            behaviors = [drive, release]
+        goal = Goal(tid, behaviors, label=spec.label, time=time, start=spec.requested_t, meta=meta)
+        self._entries[tid] = _Entry(spec, goal, drive)
+        return goal
+
+    def _approach(self, tid: str, obj: WorldObject, has_deadline: bool) -> GotoBehavior | SeekDrive:
+        if obj.known:
+            return GotoBehavior(f"{tid}:approach", obj.position, arrive_m=REACH_M - 0.15)
+        return SeekDrive(
+            f"{tid}:approach",
+            obj,
+            self.world,
+            has_deadline=has_deadline,
+            arrive_m=REACH_M - 0.15,
+            kind="approach",
+        )
+
+    def _locator(self, obj: WorldObject) -> Callable[[Snapshot], Point | None]:
+        def where(snapshot: Snapshot) -> Point | None:
+            seen = snapshot.sightings.get(obj.name)
+            if seen is not None:
+                return seen.position
+            return obj.position if obj.known else None
+
+        return where
+
+    def _object(self, spec: TaskSpec) -> WorldObject:
+        obj = self.world.object(spec.object or "")
+        if obj is None:
+            raise ValueError(f"object: no object named {spec.object!r} in the world")
+        return obj
+
+    def _time_constraint(self, spec: TaskSpec) -> TimeConstraint | None:
+        tc = spec.time_constraint()
+        if tc is None:
+            return None
+        return TimeConstraint(
+            deadline=tc.deadline,
+            constraint=tc.constraint,
+            late_policy=self.late_policy,
+            reading=tc.reading,
+        )
+
+    def standing_goals(self) -> list[Goal]:
+        """Always-on goals the loop adds once at start: the safe-avoid reflex."""
+        return [Goal("safe-avoid", [SafeAvoid("safe-avoid")], label="safe-avoid")]
+
+    # -- each cycle -----------------------------------------------------------------------
+    def snapshot(self, obs: Observation, now: float) -> Snapshot:
+        """The cycle's immutable view: observation plus distances and what has been seen."""
+        self._learn(obs, now)
+        for tid in [t for t, e in self._entries.items() if e.goal.status.finished]:
+            del self._entries[tid]
+        snap = Snapshot(
+            obs=obs,
+            now=now,
+            oracle=self.oracle,
+            max_speed_mps=self.max_speed_mps,
+            map_known=self.map_known,
+            sightings=dict(self._sightings),
+        )
+        waiting = sum(1 for e in self._entries.values() if self._targeted(e, snap))
+        return Snapshot(
+            obs=obs,
+            now=now,
+            oracle=self.oracle,
+            max_speed_mps=self.max_speed_mps,
+            map_known=self.map_known,
+            sightings=snap.sightings,
+            waiting_targets=waiting,
+        )
+
+    def _targeted(self, entry: _Entry, snap: Snapshot) -> bool:
+        """Whether this goal would bid for the drive with a known target right now."""
+        if (
+            entry.goal.status is not GoalStatus.ACTIVE
+            and entry.goal.status is not GoalStatus.QUEUED
+        ):
+            return False
+        drive = entry.drive
+        if isinstance(drive, GotoBehavior):
+            return drive.when is None or drive.when(snap)
+        if isinstance(drive, SeekDrive):
+            return not drive.searching(snap)
+        return False
+
+    def _learn(self, obs: Observation, now: float) -> None:
+        for blob in obs.blobs:
+            for obj in self.world.objects:
+                match = (
+                    blob.object == obj.name if blob.object is not None else blob.color == obj.color
+                )
+                if not match:
+                    continue
+                pos = blob_position(obs.pose, blob)
+                old = self._sightings.get(obj.name)
+                if old is not None:
+                    g = SIGHTING_GAIN
+                    pos = (
+                        old.position[0] + g * (pos[0] - old.position[0]),
+                        old.position[1] + g * (pos[1] - old.position[1]),
+                    )
+                self._sightings[obj.name] = Sighting(pos, blob.size, now)
+
+    def estimate(self, spec: TaskSpec, snap: Snapshot) -> float:
+        """Seconds to finish from here: path length over nominal speed (0.0 when unknown)."""
+        target = self._target_of(spec, snap)
+        if target is None:
+            return 0.0
+        d = snap.distance_to(target)
+        if not math.isfinite(d):
+            d = snap.straight_to(target)
+        return d / self.max_speed_mps
+
+    def _target_of(self, spec: TaskSpec, snap: Snapshot) -> Point | None:
+        if spec.kind in (TaskKind.GOTO, TaskKind.DROP):
+            return spec.target
+        obj = self.world.object(spec.object or "")
+        if obj is None:
+            return None
+        seen = snap.sightings.get(obj.name)
+        if seen is not None:
+            return seen.position
+        if obj.known and spec.kind is not TaskKind.FIND:
+            return obj.position
+        return None
+
+    def path_for(self, task_id: str, snap: Snapshot) -> list[Point] | None:
+        """The planned path of a task's drive behavior (for the dashboard), if it has one."""
+        entry = self._entries.get(task_id)
+        if entry is None or entry.drive is None:
+            return None
+        return entry.drive.planned_path(snap)
+
+    def sightings(self) -> dict[str, Point]:
+        """Where the robot believes the objects it has seen are."""
+        return {name: s.position for name, s in self._sightings.items()}

@@ -1,0 +1,295 @@
+"""Getting the base somewhere: distances to goals and the drive commands that get there.
+
+Two ways of knowing the world, as in the paper's phases:
+
+* **map known** (phase 3): a distance field rooted at each goal is computed once on the
+  occupancy grid and cached (keyed by the goal's cell); the robot's true path distance is an
+  O(1) lookup of its cell each cycle, and the planned path is a descent of that field from
+  the robot. :class:`PathFollower` pursues a look-ahead point on that path.
+* **map unknown** (phases 1-2): the distance is Euclidean and the robot heads straight at the
+  goal, getting around walls by *reacting* to its range scan (:func:`reactive_heading`): it
+  picks the free direction nearest to the goal, and keeps to one side of an obstacle until the
+  goal direction is clear again (a small bug algorithm), so it slides along a wall instead of
+  dithering in front of it.
+
+Everything here is pure geometry over plain values: no clock, no I/O.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from app.robot.driver import DriveCommand, Pose, RangeScan
+
+if TYPE_CHECKING:
+    from app.robot.map import DistanceField, GridMap
+
+Point = tuple[float, float]
+
+#: Robot body radius used for clearance checks (the RMP is about 0.6 m wide).
+ROBOT_RADIUS_M = 0.32
+#: How far ahead a direction must be clear to count as free.
+LOOKAHEAD_M = 1.3
+#: Extra side margin around the body when checking a corridor.
+SIDE_MARGIN_M = 0.12
+
+
+def wrap(angle_rad: float) -> float:
+    """An angle folded into (-pi, pi]."""
+    return math.atan2(math.sin(angle_rad), math.cos(angle_rad))
+
+
+def bearing_to(pose: Pose, x_m: float, y_m: float) -> float:
+    """Direction of a point relative to the robot's heading, positive to the left."""
+    return wrap(math.atan2(y_m - pose.y_m, x_m - pose.x_m) - pose.heading_rad)
+
+
+def steer(
+    heading_error_rad: float,
+    max_speed_mps: float,
+    *,
+    distance_m: float = math.inf,
+    gain: float = 2.2,
+    max_turn_radps: float = 1.6,
+) -> DriveCommand:
+    """A unicycle command that turns toward ``heading_error_rad`` and slows when misaligned."""
+    angular = max(-max_turn_radps, min(max_turn_radps, gain * heading_error_rad))
+    align = math.cos(heading_error_rad)
+    if abs(heading_error_rad) > 1.2:
+        align = 0.0
+    speed = max_speed_mps * max(0.0, align) ** 2
+    speed = min(speed, max(0.15, 0.9 * distance_m))
+    return DriveCommand(linear_mps=speed, angular_radps=angular)
+
+
+# -- distances ------------------------------------------------------------------------------
+
+
+class DistanceOracle:
+    """Distances and paths to goals: true path length on a grid, or Euclidean without one.
+
+    With a grid, one field per goal cell is computed on first use and kept: the map is
+    static, so every later query is a lookup of the robot's cell.
+    """
+
+    def __init__(self, grid: GridMap | None) -> None:
+        self.grid = grid
+        self._fields: dict[tuple[int, int], DistanceField] = {}
+
+    @property
+    def planning(self) -> bool:
+        return self.grid is not None
+
+    def field_to(self, x_m: float, y_m: float) -> DistanceField | None:
+        """The (cached) distance field rooted at the goal's cell."""
+        if self.grid is None:
+            return None
+        key = self.grid.cell_of(x_m, y_m)
+        found = self._fields.get(key)
+        if found is None:
+            found = self.grid.distances_from(x_m, y_m)
+            self._fields[key] = found
+        return found
+
+    def distance(self, pose: Pose, x_m: float, y_m: float) -> float:
+        """Path length from the robot to (x, y): grid path when planning, else Euclidean."""
+        straight = math.hypot(x_m - pose.x_m, y_m - pose.y_m)
+        field = self.field_to(x_m, y_m)
+        if field is None:
+            return straight
+        d = field.grid_distance_to(pose.x_m, pose.y_m)
+        if not math.isfinite(d):
+            return math.inf
+        # The grid metric overestimates in open space; never report less than the line.
+        return max(straight, d)
+
+    def path(self, pose: Pose, x_m: float, y_m: float) -> list[Point]:
+        """Waypoints robot -> goal (straight line without a grid; ``[]`` if unreachable)."""
+        field = self.field_to(x_m, y_m)
+        if field is None:
+            return [(pose.x_m, pose.y_m), (x_m, y_m)]
+        back = field.path_to(pose.x_m, pose.y_m)
+        if not back:
+            return []
+        path = list(reversed(back))
+        path[0] = (pose.x_m, pose.y_m)
+        path[-1] = (x_m, y_m)
+        return path
+
+
+# -- following a planned path ----------------------------------------------------------------
+
+
+def lookahead_point(path: list[Point], x_m: float, y_m: float, ahead_m: float) -> Point:
+    """The point ``ahead_m`` along ``path`` beyond its point closest to (x, y)."""
+    if len(path) == 1:
+        return path[0]
+    best_i, best_u, best_d = 0, 0.0, math.inf
+    for i in range(len(path) - 1):
+        (ax, ay), (bx, by) = path[i], path[i + 1]
+        dx, dy = bx - ax, by - ay
+        seg2 = dx * dx + dy * dy
+        u = 0.0 if seg2 == 0.0 else max(0.0, min(1.0, ((x_m - ax) * dx + (y_m - ay) * dy) / seg2))
+        d = math.hypot(ax + u * dx - x_m, ay + u * dy - y_m)
+        if d < best_d:
+            best_i, best_u, best_d = i, u, d
+    left = ahead_m
+    i, u = best_i, best_u
+    while i < len(path) - 1:
+        (ax, ay), (bx, by) = path[i], path[i + 1]
+        seg = math.hypot(bx - ax, by - ay)
+        rest = seg * (1.0 - u)
+        if rest >= left and seg > 0.0:
+            f = u + left / seg
+            return (ax + f * (bx - ax), ay + f * (by - ay))
+        left -= rest
+        i, u = i + 1, 0.0
+    return path[-1]
+
+
+class PathFollower:
+    """Pure pursuit along a planned path, re-planned when the robot strays or every few s."""
+
+    def __init__(self, replan_s: float = 2.0, stray_m: float = 0.6) -> None:
+        self.replan_s = replan_s
+        self.stray_m = stray_m
+        self.path: list[Point] = []
+        self._goal: Point | None = None
+        self._planned_t: float = -math.inf
+
+    def current(self, oracle: DistanceOracle, pose: Pose, goal: Point, now: float) -> list[Point]:
+        stale = (
+            not self.path
+            or self._goal != goal
+            or now - self._planned_t >= self.replan_s
+            or math.dist(self.path[0], (pose.x_m, pose.y_m)) > 4.0
+            or _distance_to_path(self.path, pose.x_m, pose.y_m) > self.stray_m
+        )
+        if stale:
+            self.path = oracle.path(pose, *goal)
+            self._goal = goal
+            self._planned_t = now
+        return self.path
+
+    def command(
+        self, oracle: DistanceOracle, pose: Pose, goal: Point, now: float, max_speed_mps: float
+    ) -> DriveCommand:
+        path = self.current(oracle, pose, goal, now)
+        remaining = math.hypot(goal[0] - pose.x_m, goal[1] - pose.y_m)
+        if not path:
+            return steer(bearing_to(pose, *goal), max_speed_mps, distance_m=remaining)
+        tx, ty = lookahead_point(path, pose.x_m, pose.y_m, 0.9)
+        return steer(bearing_to(pose, tx, ty), max_speed_mps, distance_m=remaining)
+
+
+def _distance_to_path(path: list[Point], x_m: float, y_m: float) -> float:
+    if len(path) < 2:
+        return math.inf if not path else math.dist(path[0], (x_m, y_m))
+    best = math.inf
+    for (ax, ay), (bx, by) in itertools.pairwise(path):
+        dx, dy = bx - ax, by - ay
+        seg2 = dx * dx + dy * dy
+        u = 0.0 if seg2 == 0.0 else max(0.0, min(1.0, ((x_m - ax) * dx + (y_m - ay) * dy) / seg2))
+        best = min(best, math.hypot(ax + u * dx - x_m, ay + u * dy - y_m))
+    return best
+
+
+# -- reacting to obstacles (no map) -----------------------------------------------------------
+
+
+@dataclass(slots=True)
+class ReactiveState:
+    """Memory of the bug-like avoider: which side of the obstacle it keeps to."""
+
+    side: int = 0
+    """+1 keeps turning left of the goal direction, -1 right, 0 heading for the goal."""
+
+
+_CANDIDATES = np.linspace(-math.pi, math.pi, 72, endpoint=False)
+
+
+def free_directions(
+    scan: RangeScan, ahead_m: float, radius_m: float = ROBOT_RADIUS_M + SIDE_MARGIN_M
+) -> np.ndarray:
+    """For each of 72 candidate headings (relative), whether the corridor ahead is clear."""
+    if not scan.ranges_m:
+        return np.ones(len(_CANDIDATES), dtype=bool)
+    beams = np.asarray(scan.angles_rad, dtype=float)
+    ranges = np.asarray(scan.ranges_m, dtype=float)
+    near = ranges < ahead_m + radius_m
+    if not near.any():
+        return np.ones(len(_CANDIDATES), dtype=bool)
+    b, r = beams[near], ranges[near]
+    diff = b[None, :] - _CANDIDATES[:, None]
+    forward = r[None, :] * np.cos(diff)
+    lateral = np.abs(r[None, :] * np.sin(diff))
+    blocked = (forward > -0.05) & (forward < ahead_m) & (lateral < radius_m)
+    return np.asarray(~blocked.any(axis=1))
+
+
+def reactive_heading(
+    scan: RangeScan, goal_bearing_rad: float, distance_m: float, state: ReactiveState
+) -> float:
+    """The relative heading to drive: straight at the goal when clear, else around the obstacle.
+
+    The first blocked encounter fixes a side (the free direction nearest the goal picks it);
+    the robot then keeps the obstacle on the other hand until the goal direction is clear.
+    """
+    ahead = max(0.5, min(LOOKAHEAD_M, distance_m))
+    free = free_directions(scan, ahead)
+    offsets = np.asarray([wrap(a - goal_bearing_rad) for a in _CANDIDATES])
+    goal_idx = int(np.argmin(np.abs(offsets)))
+    if free[goal_idx] and _clear_to_goal(scan, goal_bearing_rad, distance_m):
+        state.side = 0
+        return goal_bearing_rad
+    if not free.any():
+        state.side = state.side or 1
+        return state.side * math.pi / 2
+    if state.side == 0:
+        cands = np.flatnonzero(free)
+        best = cands[int(np.argmin(np.abs(offsets[cands])))]
+        state.side = 1 if offsets[best] >= 0 else -1
+    side_offsets = offsets * state.side
+    ok = free & (side_offsets >= -1e-9)
+    if not ok.any():
+        ok = free
+        side_offsets = np.abs(offsets)
+    cands = np.flatnonzero(ok)
+    best = cands[int(np.argmin(side_offsets[cands]))]
+    return float(_CANDIDATES[best])
+
+
+def _clear_to_goal(scan: RangeScan, goal_bearing_rad: float, distance_m: float) -> bool:
+    """Whether the corridor straight to the goal is clear up to the look-ahead."""
+    if not scan.ranges_m:
+        return True
+    ahead = max(0.5, min(LOOKAHEAD_M, distance_m))
+    beams = np.asarray(scan.angles_rad, dtype=float)
+    ranges = np.asarray(scan.ranges_m, dtype=float)
+    diff = beams - goal_bearing_rad
+    forward = ranges * np.cos(diff)
+    lateral = np.abs(ranges * np.sin(diff))
+    radius = ROBOT_RADIUS_M + SIDE_MARGIN_M
+    return not bool(((forward > -0.05) & (forward < ahead) & (lateral < radius)).any())
+
+
+def reactive_command(
+    pose: Pose,
+    scan: RangeScan,
+    goal: Point,
+    state: ReactiveState,
+    max_speed_mps: float,
+) -> DriveCommand:
+    """Head for ``goal`` by Euclidean bearing, getting around walls by reacting."""
+    distance = math.hypot(goal[0] - pose.x_m, goal[1] - pose.y_m)
+    heading = reactive_heading(scan, bearing_to(pose, *goal), distance, state)
+    front = scan.min_range(0.5) if scan.ranges_m else math.inf
+    cmd = steer(heading, max_speed_mps, distance_m=distance)
+    if front < ROBOT_RADIUS_M + 0.25:
+        cmd = DriveCommand(min(cmd.linear_mps, 0.2), cmd.angular_radps)
+    return cmd
