@@ -93,6 +93,10 @@ class UsbDecoder:
         """Bytes buffered, waiting for the rest of a message."""
         return len(self._buf)
 
+    def reset(self) -> None:
+        """Drop buffered bytes (a reopened port starts a new stream); counters stay."""
+        self._buf.clear()
+
     def feed(self, data: bytes) -> list[CanFrame]:
         """Add ``data`` and return every complete, valid frame it finished."""
         buf = self._buf
