@@ -8,7 +8,8 @@ message) or :class:`ServerUnreachable`. The ``abbra task|watch|estop|release`` v
 
 from __future__ import annotations
 
-from app.client.client import DEFAULT_URL, AbbraClient, AsyncAbbraClient, Call, Calls
+from app.client.calls import Call, Calls
+from app.client.client import DEFAULT_URL, AbbraClient, AsyncAbbraClient
 from app.client.errors import AbbraError, ApiError, ServerUnreachable
 from app.client.payloads import task_body
 from app.client.stream import AsyncStream, Stream, stream_url

@@ -64,6 +64,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     add.add_argument(
         "--preferred", action="store_true", help="a preferred deadline (default: critical)"
     )
+    add.add_argument(
+        "--late-policy",
+        choices=("drop", "escalate"),
+        help="when a critical deadline stops fitting: drop the task or keep bidding harder",
+    )
     add.add_argument("--label", help="a name for the task")
     add.add_argument("--requester", help="who asks")
     add.add_argument("--idempotency-key", metavar="KEY", help="makes a retried add safe")
@@ -71,7 +76,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
     listing = verbs.add_parser("list", parents=[common], help="list tasks")
     listing.add_argument("--status", help=f"only these ({', '.join(STATUSES)}; comma-separated)")
-    listing.add_argument("--limit", type=int, help="at most this many")
+    listing.add_argument("--limit", type=int, help="at most this many (default: all)")
     listing.set_defaults(func=_verb(_task_list))
 
     get = verbs.add_parser("get", parents=[common], help="show one task")
@@ -173,6 +178,7 @@ def _task_add(args: argparse.Namespace, client: Any) -> int:
             label=args.label,
             requester=args.requester,
             idempotency_key=args.idempotency_key,
+            extra={"late_policy": args.late_policy} if args.late_policy else None,
         )
     except ValueError as err:
         raise ValueError(_option_name(str(err))) from None
@@ -199,7 +205,10 @@ def _task_list(args: argparse.Namespace, client: Any) -> int:
         raise ValueError(f"--{err}") from None
     if args.limit is not None and args.limit <= 0:
         raise ValueError(f"--limit: must be positive, got {args.limit}")
-    tasks = client.list_tasks(status, limit=args.limit)
+    if args.limit is None:
+        tasks = client.all_tasks(status)
+    else:
+        tasks = client.list_tasks(status, limit=args.limit)
     _show(args, tasks, task_table(tasks))
     return EXIT_OK
 

@@ -9,8 +9,9 @@ with two transports::
     with AbbraClient("http://127.0.0.1:8000", token=None) as robot:
         task = robot.create_task("goto", target=(3, 4), deadline_s=120, label="kitchen")
         print(task["id"], task["estimate"])
-        for message in robot.stream(types={"task"}):
-            ...
+        with robot.stream(types={"task"}) as stream:
+            for message in stream:  # a snapshot first, then changes
+                ...
 
 An HTTP error status raises :class:`~app.client.errors.ApiError` (status, the server's message,
 the field it names); no answer at all raises :class:`~app.client.errors.ServerUnreachable`.
@@ -21,131 +22,27 @@ from __future__ import annotations
 
 import os
 from collections.abc import Collection, Mapping
-from dataclasses import dataclass, field
 from datetime import datetime
 from types import TracebackType
 from typing import Any, Self
-from urllib.parse import quote
 
 import httpx
 
-from app.client.errors import ApiError, ServerUnreachable, describe_body
-from app.client.payloads import check_status, task_body
+from app.client.calls import API, Call, Calls, Json, decode, default_headers
+from app.client.errors import ServerUnreachable
+from app.client.payloads import task_body
 from app.client.stream import AsyncStream, Stream, stream_url
 
-API = "/api/v1"
 DEFAULT_URL = "http://127.0.0.1:8000"
 URL_ENV = "ABBRA_URL"
 TOKEN_ENV = "ABBRA_API_TOKEN"
-
-Json = dict[str, Any]
+PAGE_SIZE = 500
+"""Tasks per page when listing them all (the service allows up to 1,000)."""
 
 
 def default_url() -> str:
     """``$ABBRA_URL`` or the service's default address."""
     return os.environ.get(URL_ENV) or DEFAULT_URL
-
-
-@dataclass(frozen=True, slots=True)
-class Call:
-    """One HTTP request to make, and how to read its answer."""
-
-    method: str
-    path: str
-    params: dict[str, Any] | None = None
-    json: Any = None
-    headers: dict[str, str] = field(default_factory=dict)
-    text: bool = False
-    """The answer is plain text (``/metrics``), not JSON."""
-    listing: bool = False
-    """The answer is a list, possibly wrapped as ``{"tasks": [...]}`` or ``{"items": [...]}``."""
-
-
-class Calls:
-    """The HTTP surface as pure functions returning :class:`Call` (no I/O here)."""
-
-    @staticmethod
-    def create_task(body: Json, idempotency_key: str | None = None) -> Call:
-        headers = {"Idempotency-Key": idempotency_key} if idempotency_key else {}
-        return Call("POST", f"{API}/tasks", json=body, headers=headers)
-
-    @staticmethod
-    def list_tasks(status: str | None, limit: int | None, offset: int | None) -> Call:
-        params: dict[str, Any] = {}
-        if check_status(status) is not None:
-            params["status"] = status
-        if limit is not None:
-            params["limit"] = limit
-        if offset is not None:
-            params["offset"] = offset
-        return Call("GET", f"{API}/tasks", params=params or None, listing=True)
-
-    @staticmethod
-    def task(task_id: str, suffix: str = "", method: str = "GET") -> Call:
-        if not task_id or not task_id.strip():
-            raise ValueError("id: must not be empty")
-        return Call(method, f"{API}/tasks/{quote(task_id, safe='')}{suffix}", listing=bool(suffix))
-
-    @staticmethod
-    def get(path: str, *, text: bool = False) -> Call:
-        return Call("GET", path, text=text)
-
-    @staticmethod
-    def post(path: str) -> Call:
-        return Call("POST", path)
-
-
-def _listing(path: str, body: Any) -> list[Json]:
-    if isinstance(body, list):
-        return body
-    if isinstance(body, dict):
-        for key in ("tasks", "items", "events", "data", "results"):
-            if isinstance(body.get(key), list):
-                items: list[Json] = body[key]
-                return items
-    raise ApiError(200, f"expected a list, got {type(body).__name__}", body=body, path=path)
-
-
-def decode(call: Call, response: httpx.Response) -> Any:
-    """The value of an answer, or :class:`ApiError` for an error status."""
-    if response.status_code >= 400:
-        try:
-            body: Any = response.json()
-        except ValueError:
-            body = response.text
-        message, field_name = describe_body(body)
-        retry = response.headers.get("Retry-After")
-        try:
-            retry_after_s = float(retry) if retry is not None else None
-        except ValueError:
-            retry_after_s = None
-        raise ApiError(
-            response.status_code,
-            message,
-            body=body,
-            field=field_name,
-            method=call.method,
-            path=call.path,
-            retry_after_s=retry_after_s,
-        )
-    if call.text:
-        return response.text
-    if response.status_code == 204 or not response.content:
-        return {}
-    try:
-        value = response.json()
-    except ValueError:
-        raise ApiError(
-            response.status_code, "the answer is not JSON", body=response.text, path=call.path
-        ) from None
-    return _listing(call.path, value) if call.listing else value
-
-
-def _headers(token: str | None) -> dict[str, str]:
-    headers = {"Accept": "application/json", "User-Agent": "abbra-client"}
-    if token:
-        headers["Authorization"] = f"Bearer {token}"
-    return headers
 
 
 class _Base:
@@ -175,7 +72,7 @@ class AbbraClient(_Base):
         self._http = http or httpx.Client(
             base_url=self.base_url, timeout=timeout_s, transport=transport
         )
-        self._http.headers.update(_headers(token))
+        self._http.headers.update(default_headers(token))
 
     def __enter__(self) -> Self:
         return self
@@ -247,9 +144,19 @@ class AbbraClient(_Base):
         result: Json = self.send(Calls.task(task_id, method="DELETE"))
         return result
 
-    def task_events(self, task_id: str) -> list[Json]:
-        result: list[Json] = self.send(Calls.task(task_id, "/events"))
+    def task_events(self, task_id: str, *, after: int | None = None) -> list[Json]:
+        """The task's lifecycle log (``seq`` 1, 2, ...), only ``seq > after`` when given."""
+        result: list[Json] = self.send(Calls.events(task_id, after))
         return result
+
+    def all_tasks(self, status: str | None = None, *, page_size: int = PAGE_SIZE) -> list[Json]:
+        """Every task matching ``status``, fetched page by page."""
+        tasks: list[Json] = []
+        while True:
+            page = self.list_tasks(status, limit=page_size, offset=len(tasks))
+            tasks.extend(page)
+            if len(page) < page_size:
+                return tasks
 
     # -- robot and the rest --------------------------------------------------------------
     def robot(self) -> Json:
@@ -313,7 +220,7 @@ class AsyncAbbraClient(_Base):
         self._http = http or httpx.AsyncClient(
             base_url=self.base_url, timeout=timeout_s, transport=transport, limits=limits
         )
-        self._http.headers.update(_headers(token))
+        self._http.headers.update(default_headers(token))
 
     async def __aenter__(self) -> Self:
         return self
@@ -381,9 +288,19 @@ class AsyncAbbraClient(_Base):
         result: Json = await self.send(Calls.task(task_id, method="DELETE"))
         return result
 
-    async def task_events(self, task_id: str) -> list[Json]:
-        result: list[Json] = await self.send(Calls.task(task_id, "/events"))
+    async def task_events(self, task_id: str, *, after: int | None = None) -> list[Json]:
+        result: list[Json] = await self.send(Calls.events(task_id, after))
         return result
+
+    async def all_tasks(
+        self, status: str | None = None, *, page_size: int = PAGE_SIZE
+    ) -> list[Json]:
+        tasks: list[Json] = []
+        while True:
+            page = await self.list_tasks(status, limit=page_size, offset=len(tasks))
+            tasks.extend(page)
+            if len(page) < page_size:
+                return tasks
 
     async def robot(self) -> Json:
         result: Json = await self.send(Calls.get(f"{API}/robot"))
