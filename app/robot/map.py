@@ -19,10 +19,8 @@ ROS ``map_server`` maps (PGM + YAML) load with :meth:`GridMap.from_ros` (see ``r
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections import OrderedDict
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -114,6 +112,7 @@ class GridMap:
         self._graph: Any = None
         self._index: NDArray[np.int64] | None = None
         self._cells: NDArray[np.int64] | None = None
+        self._cells_list: list[tuple[int, int]] | None = None
         self._nearest: NDArray[np.int64] | None = None
         self._fields: OrderedDict[Cell, tuple[FloatGrid, NDArray[np.int32]]] = OrderedDict()
 
@@ -221,7 +220,7 @@ class GridMap:
     def segment_free(self, x0_m: float, y0_m: float, x1_m: float, y1_m: float) -> bool:
         """Whether every point of the straight segment is on free cells."""
         length = math.hypot(x1_m - x0_m, y1_m - y0_m)
-        n = max(2, math.ceil(length / (0.25 * self.resolution_m)) + 1)
+        n = max(2, math.ceil(length / (0.5 * self.resolution_m)) + 1)
         t = np.linspace(0.0, 1.0, n)
         cs = np.floor((x0_m + t * (x1_m - x0_m) - self.origin_m[0]) / self.resolution_m)
         rs = np.floor((y0_m + t * (y1_m - y0_m) - self.origin_m[1]) / self.resolution_m)
@@ -281,9 +280,12 @@ class GridMap:
         assert self._index is not None
         return int(self._index[cell])
 
-    def _node_cell(self, node: int) -> Cell:
-        assert self._cells is not None
-        return (int(self._cells[node, 0]), int(self._cells[node, 1]))
+    def _node_cells(self) -> list[tuple[int, int]]:
+        """(row, col) of every graph node, as a plain list for fast path walking."""
+        if self._cells_list is None:
+            assert self._cells is not None
+            self._cells_list = [(int(r), int(c)) for r, c in self._cells.tolist()]
+        return self._cells_list
 
     def distances_from(self, x_m: float, y_m: float) -> DistanceField:
         """One shortest-path sweep from a point (snapped to the nearest free cell)."""
@@ -297,143 +299,7 @@ class GridMap:
         return DistanceField(self, (x_m, y_m), start, dist, pred)
 
 
-def _path_length(points: list[tuple[float, float]]) -> float:
-    return sum(math.dist(a, b) for a, b in itertools.pairwise(points))
+# Re-exported: the field is part of the map's interface.
+from app.robot.pathfield import DistanceField  # noqa: E402
 
-
-@dataclass(eq=False)
-class DistanceField:
-    """Path distances from one start to every cell (``distances_m``, ``inf`` if unreachable)."""
-
-    grid: GridMap
-    start_m: tuple[float, float]
-    start_cell: Cell | None
-    distances_m: FloatGrid
-    predecessors: NDArray[np.int32]
-    """scipy's predecessor array over the free-cell nodes (-9999 at the start/unreachable)."""
-    _paths: dict[Cell, list[tuple[float, float]]] = field(default_factory=dict, repr=False)
-
-    def _start_point(self) -> tuple[float, float]:
-        """Where free-space planning begins: the start itself, or its snapped free cell."""
-        assert self.start_cell is not None
-        if self.grid.is_free(*self.start_m):
-            return self.start_m
-        return self.grid.center_of(self.start_cell)
-
-    def _goal(self, x_m: float, y_m: float) -> tuple[Cell, tuple[float, float]] | None:
-        if self.start_cell is None or not self.grid.contains(x_m, y_m):
-            return None
-        cell = self.grid.nearest_free_cell(x_m, y_m)
-        if cell is None or not math.isfinite(self.distances_m[cell]):
-            return None
-        point = (x_m, y_m) if self.grid.is_free(x_m, y_m) else self.grid.center_of(cell)
-        return cell, point
-
-    def grid_distance_to(self, x_m: float, y_m: float) -> float:
-        """The raw 16-connected grid distance (cheap, <= ~2.7 % long), ``inf`` if unreachable."""
-        goal = self._goal(x_m, y_m)
-        if goal is None:
-            return math.inf
-        return float(self.distances_m[goal[0]])
-
-    def distance_to(self, x_m: float, y_m: float) -> float:
-        """Path length in metres from the start to the point, ``math.inf`` if unreachable."""
-        if not (math.isfinite(x_m) and math.isfinite(y_m)):
-            return math.inf
-        path = self.path_to(x_m, y_m)
-        if not path:
-            return math.inf
-        return _path_length(path)
-
-    def path_to(self, x_m: float, y_m: float) -> list[tuple[float, float]]:
-        """Waypoints from the start to the point (string-pulled); ``[]`` if unreachable.
-
-        The first point is the start, the last the goal; a snapped start or goal adds the
-        snapped free point next to it.
-        """
-        goal = self._goal(x_m, y_m)
-        if goal is None:
-            return []
-        cell, goal_pt = goal
-        core = self._paths.get(cell)
-        if core is None:
-            core = self._plan(cell, goal_pt)
-            self._paths[cell] = core
-        path = list(core)
-        if path[-1] != goal_pt:
-            path.append(goal_pt)
-        if path[0] != self.start_m:
-            path.insert(0, self.start_m)
-        if path[-1] != (x_m, y_m):
-            path.append((x_m, y_m))
-        return path
-
-    def _plan(self, goal_cell: Cell, goal_pt: tuple[float, float]) -> list[tuple[float, float]]:
-        start_pt = self._start_point()
-        if self.grid.segment_free(*start_pt, *goal_pt):
-            return [start_pt, goal_pt]
-        cells = self._descend(goal_cell)
-        points = [start_pt, *(self.grid.center_of(c) for c in cells[1:-1]), goal_pt]
-        return self._string_pull(points)
-
-    def _descend(self, goal_cell: Cell) -> list[Cell]:
-        """Cells from the start to the goal, following the sweep's predecessors."""
-        grid, pred = self.grid, self.predecessors
-        node = grid._node_index(goal_cell)
-        cells = [goal_cell]
-        for _ in range(len(pred)):
-            node = int(pred[node])
-            if node < 0:
-                break
-            cells.append(grid._node_cell(node))
-        cells.reverse()
-        return cells
-
-    def _string_pull(self, points: list[tuple[float, float]]) -> list[tuple[float, float]]:
-        """Keep a waypoint only where the straight line would leave free space.
-
-        From each anchor, gallop (1, 2, 4, ... points ahead) while the segment stays free, then
-        bisect between the last free and the first blocked probe: O(log n) checks per corner.
-        """
-        seg_free = self.grid.segment_free
-        out = [points[0]]
-        i, n = 0, len(points)
-        while i < n - 1:
-            ok, step = i + 1, 1
-            bad = n
-            while True:
-                j = i + step
-                if j >= n - 1:
-                    if seg_free(*points[i], *points[n - 1]):
-                        ok, bad = n - 1, n
-                    else:
-                        bad = n - 1
-                    break
-                if seg_free(*points[i], *points[j]):
-                    ok, step = j, step * 2
-                else:
-                    bad = j
-                    break
-            while bad - ok > 1:
-                mid = (ok + bad) // 2
-                if seg_free(*points[i], *points[mid]):
-                    ok = mid
-                else:
-                    bad = mid
-            out.append(points[ok])
-            i = ok
-        return self._drop_redundant(out)
-
-    def _drop_redundant(self, points: list[tuple[float, float]]) -> list[tuple[float, float]]:
-        """Drop any waypoint whose neighbours see each other, until none can go."""
-        changed = True
-        while changed and len(points) > 2:
-            changed = False
-            k = 1
-            while k < len(points) - 1:
-                if self.grid.segment_free(*points[k - 1], *points[k + 1]):
-                    del points[k]
-                    changed = True
-                else:
-                    k += 1
-        return points
+__all__ = ["DistanceField", "GridMap"]
