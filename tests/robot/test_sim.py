@@ -228,3 +228,59 @@ def test_bad_commands_stop_instead_of_crashing() -> None:
 
 def test_measure_speedup_reports_a_number() -> None:
     assert measure_speedup(2.0) > 1.0
+
+
+def test_sim_follows_the_pure_kinematics_in_open_space() -> None:
+    from app.robot.kinematics import BaseState, step
+
+    cfg = QUIET
+    sim = SimDriver(room(), Pose(5.0, 5.0, 0.0), cfg)
+    sim.advance(0.0)
+    sim.apply({DRIVE: DriveCommand(0.8, 0.6)})
+    obs = sim.advance(3.0)
+    state = BaseState(5.0, 5.0, 0.0)
+    for _ in range(300):
+        state = step(state, 0.8, 0.6, cfg.limits, cfg.physics_dt_s)
+    assert obs.pose.x_m == pytest.approx(state.x_m, abs=0.02)
+    assert obs.pose.y_m == pytest.approx(state.y_m, abs=0.02)
+    assert obs.pose.heading_rad == pytest.approx(state.heading_rad, abs=0.02)
+
+
+async def test_async_read_and_write_wrap_the_fast_path() -> None:
+    sim = SimDriver(room(objects=(CUP,)), Pose(7.6, 5.0, 0.0), QUIET)
+    await sim.start()
+    await sim.read(0.0)
+    await sim.write({GRIPPER: GripperCommand("grip")}, 0.0)  # nearest object in reach
+    obs = await sim.read(0.1)
+    assert obs.holding == "cup" and obs.status["gripper"] == "gripped"
+    state = sim.world_state()
+    assert state["objects"] == [
+        {
+            "name": "cup",
+            "color": "green",
+            "position": [pytest.approx(7.6), pytest.approx(5.0)],
+            "known": False,
+            "portable": True,
+            "held": True,
+        }
+    ]
+    await sim.close()
+    assert (await sim.read(0.2)).mode is DriverMode.STOPPED
+    assert sim.info()["name"] == "sim"
+
+
+def test_fixed_objects_cannot_be_gripped() -> None:
+    post = WorldObject("post", "red", (7.8, 5.0), portable=False)
+    sim = SimDriver(room(objects=(post,)), Pose(7.5, 5.0, 0.0), QUIET)
+    sim.apply({GRIPPER: GripperCommand("grip", "post")})
+    assert sim.holding is None and sim.gripper_result == "not portable"
+
+
+def test_time_advances_in_whole_fixed_steps() -> None:
+    sim = SimDriver(room(), Pose(5.0, 5.0, 0.0), QUIET)
+    sim.advance(10.0)
+    sim.advance(10.037)
+    assert sim.t_s == pytest.approx(10.03)
+    sim.advance(10.04)
+    assert sim.t_s == pytest.approx(10.04)
+    assert sim.info()["steps"] == 4

@@ -327,7 +327,11 @@ class SimDriver:
         elif not candidates:
             self.gripper_result = f"unknown object {cmd.object!r}"
             return
-        reachable = [o for o in candidates if o.portable and self._in_reach(o)]
+        portable = [o for o in candidates if o.portable]
+        if not portable:
+            self.gripper_result = "not portable"
+            return
+        reachable = [o for o in portable if self._in_reach(o)]
         if not reachable:
             self.gripper_result = "out of reach"
             return
