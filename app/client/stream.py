@@ -101,13 +101,15 @@ class Stream:
 
     def open(self) -> Self:
         try:
-            self._ws = sync_connect(
+            connection = sync_connect(
                 self.url,
                 additional_headers=self._headers,
                 open_timeout=self._open_timeout_s,
                 max_size=MAX_MESSAGE_BYTES,
                 proxy=None,
             )
+            # Entering the connection is the supported (non-legacy) way to hold it open.
+            self._ws = connection.__enter__()
         except (InvalidHandshake, OSError, TimeoutError) as err:
             raise _handshake_error(self.url, err) from err
         return self
