@@ -129,7 +129,7 @@ class EmulatorCore:
         fore, yaw, left, right = cfg.initial_counts
         self._fore, self._yaw = float(fore), float(yaw)
         self._left, self._right = float(left), float(right)
-        self._t_s = now_s
+        self._start_s = self._t_s = now_s
         self.cycles = 0
 
     # --- host -> RMP --------------------------------------------------------------------
@@ -188,9 +188,10 @@ class EmulatorCore:
     def advance(self, now_s: float) -> list[CanFrame]:
         """Run the servo cycles up to ``now_s``; the frames of (at most) the last five."""
         out: list[CanFrame] = []
-        steps = int((now_s - self._t_s) / STATUS_PERIOD_S + 1e-9)
+        due = math.floor((now_s - self._start_s) / STATUS_PERIOD_S + 1e-6)
+        steps = due - self.cycles
         for i in range(max(0, steps)):
-            self._t_s += STATUS_PERIOD_S
+            self._t_s = self._start_s + (self.cycles + 1) * STATUS_PERIOD_S
             self._step(STATUS_PERIOD_S)
             if steps - i <= 5 and self.streaming:
                 out += self.status_frames() if self.powered else self._off_frames()
