@@ -304,6 +304,16 @@ class LazyBids(Sequence[BidRecord]):
         for i in range(len(self)):
             yield self[i]
 
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, Sequence) and not isinstance(other, str):
+            return len(self) == len(other) and list(self) == list(other)
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"<LazyBids {len(self)} bids>"
+
     def top(self, n: int) -> list[BidRecord]:
         """The ``n`` records with the highest levels, best first."""
         out = self._outcome
