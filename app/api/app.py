@@ -1,0 +1,120 @@
+"""Assemble the FastAPI app: routers, error handlers, limits, the dashboard, the lifespan.
+
+``create_app(settings)`` only wires things together. The lifespan owns every background
+task: it builds and starts the :class:`~app.runtime.loop.Runtime` (driver, store, restored
+tasks), runs the control loop and its watchdog, and on the way out cancels them, closes the
+streams and leaves zero velocity as the driver's last command.
+
+Tests pass a ready runtime and ``run_loop=False`` and drive cycles themselves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import APIRouter, FastAPI
+from fastapi.responses import HTMLResponse
+from fastapi.staticfiles import StaticFiles
+
+from app import __version__
+from app.api.deps import RateLimiter
+from app.api.errors import BodyLimit, install_handlers
+from app.api.routes import robot, stream, system, tasks, world
+from app.runtime.loop import Runtime
+from app.settings import Settings, get_settings
+
+log = logging.getLogger("abbra.api")
+
+PLACEHOLDER = """<!doctype html><html><head><meta charset="utf-8"><title>ABBRA</title></head>
+<body><h1>ABBRA is running</h1><p>The dashboard files (<code>web/</code>) are not installed.
+The API is at <a href="/docs">/docs</a>; the live stream at <code>/api/v1/stream</code>.</p>
+</body></html>"""
+
+
+def find_web_dir(settings: Settings) -> Path | None:
+    """The dashboard folder: ``settings.web_dir``, the source tree's ``web/``, or ``./web``."""
+    candidates = [Path(settings.web_dir)] if settings.web_dir else []
+    candidates += [Path(__file__).resolve().parents[2] / "web", Path.cwd() / "web"]
+    for folder in candidates:
+        if (folder / "index.html").is_file():
+            return folder
+    return None
+
+
+def create_app(
+    settings: Settings | None = None,
+    *,
+    runtime: Runtime | None = None,
+    run_loop: bool = True,
+    args: argparse.Namespace | None = None,
+) -> FastAPI:
+    """The ABBRA service app for ``settings`` (default: from the environment)."""
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        from app.runtime.factory import build_runtime
+
+        rt = runtime or build_runtime(settings, args=args)
+        app.state.runtime = rt
+        await rt.start()
+        background: list[asyncio.Task[None]] = []
+        if run_loop:
+            background = [
+                asyncio.create_task(rt.run(), name="abbra-loop"),
+                asyncio.create_task(rt.watchdog(), name="abbra-watchdog"),
+            ]
+            for task in background:
+                task.add_done_callback(_report_crash)
+        try:
+            yield
+        finally:
+            for task in list(app.state.stream_tasks):
+                task.cancel()
+            for task in background:
+                task.cancel()
+            for task in background:
+                with contextlib.suppress(BaseException):
+                    await task
+            await rt.shutdown()
+
+    app = FastAPI(
+        title="ABBRA",
+        version=__version__,
+        summary="Auction behavior-based task arbitration for a service robot",
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.runtime = runtime
+    app.state.stream_tasks = set()
+    app.state.rate_limiter = RateLimiter(settings.rate_limit_per_s, settings.rate_burst)
+    install_handlers(app)
+    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+
+    api = APIRouter(prefix="/api/v1")
+    for module in (tasks, robot, world, stream):
+        api.include_router(module.router)
+    app.include_router(api)
+    app.include_router(system.router)
+
+    web = find_web_dir(settings)
+    if web is None:
+
+        @app.get("/", response_class=HTMLResponse, include_in_schema=False)
+        async def placeholder() -> str:
+            return PLACEHOLDER
+    else:
+        app.mount("/static", StaticFiles(directory=web), name="static")
+        app.mount("/", StaticFiles(directory=web, html=True), name="web")
+    return app
+
+
+def _report_crash(task: asyncio.Task[None]) -> None:
+    if not task.cancelled() and task.exception() is not None:
+        log.error("background task %s died", task.get_name(), exc_info=task.exception())

@@ -1,0 +1,145 @@
+"""``abbra serve``: run the service (API, stream, dashboard) with the simulated or a real robot.
+
+With no arguments: the simulated robot on the default world, the SQLite store ``abbra.db``
+in the working directory, the API and dashboard on http://127.0.0.1:8000. Options override
+the ``ABBRA_*`` environment. Without ``ABBRA_API_TOKEN`` the server refuses to listen on a
+non-loopback address unless ``--insecure`` is given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+#: option name -> Settings field, for the options that override settings.
+_OVERRIDES = {
+    "host": "host",
+    "port": "port",
+    "driver": "driver",
+    "scenario": "scenario",
+    "db": "db",
+    "speed": "speed",
+    "rate_hz": "rate_hz",
+    "seed": "seed",
+    "max_active_tasks": "max_active_tasks",
+    "rate_limit": "rate_limit_per_s",
+    "late_policy": "late_policy",
+    "web_dir": "web_dir",
+}
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = subparsers.add_parser(
+        "serve",
+        help="run the service: simulated robot, API, stream and dashboard",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--host", help="address to listen on (default 127.0.0.1)")
+    p.add_argument("--port", type=int, help="TCP port (default 8000)")
+    p.add_argument(
+        "--driver", choices=("sim", "rmp-can", "rmp-serial", "fake"), help="robot (default sim)"
+    )
+    p.add_argument("--scenario", metavar="NAME_OR_PATH", help="start in a scenario's world")
+    p.add_argument("--db", metavar="PATH", help="SQLite file (default abbra.db)")
+    p.add_argument(
+        "--speed", type=float, metavar="FACTOR", help="simulated time per real second (sim only)"
+    )
+    p.add_argument("--rate-hz", type=float, help="control cycles per robot second (default 20)")
+    p.add_argument("--seed", type=int, help="simulation seed (default 1)")
+    p.add_argument("--max-active-tasks", type=int, help="429 past this many unfinished tasks")
+    p.add_argument("--rate-limit", type=float, metavar="PER_S", help="mutating requests/s/client")
+    p.add_argument("--late-policy", choices=("drop", "escalate"), help="critical deadlines")
+    p.add_argument("--web-dir", metavar="DIR", help="dashboard folder (default web/)")
+    p.add_argument(
+        "--insecure",
+        action="store_true",
+        help="allow a non-loopback --host without ABBRA_API_TOKEN",
+    )
+    p.add_argument(
+        "--log-level", default="info", choices=("critical", "error", "warning", "info", "debug")
+    )
+    try:
+        from app.robot.rmp.factory import add_rmp_arguments
+    except ImportError:  # pragma: no cover - the RMP driver is optional
+        pass
+    else:
+        add_rmp_arguments(p)
+    p.set_defaults(func=serve)
+
+
+def settings_from_args(args: argparse.Namespace) -> Any:
+    """Settings from the environment with the given options on top (``ValueError`` if bad)."""
+    from pydantic import ValidationError
+
+    from app.settings import Settings
+
+    overrides: dict[str, Any] = {
+        field: getattr(args, opt)
+        for opt, field in _OVERRIDES.items()
+        if getattr(args, opt, None) is not None
+    }
+    if getattr(args, "insecure", False):
+        overrides["insecure"] = True
+    try:
+        return Settings(**overrides)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        name = ".".join(str(p) for p in first["loc"]) or "settings"
+        raise ValueError(f"--{name.replace('_', '-')}: {first['msg']}") from exc
+
+
+def check_settings(settings: Any) -> str | None:
+    """A refusal message for unsafe or impossible combinations, else ``None``."""
+    from app.settings import is_loopback
+
+    if settings.token is None and not settings.insecure and not is_loopback(settings.host):
+        return (
+            f"--host: refusing to listen on {settings.host} without ABBRA_API_TOKEN; set a token "
+            "or pass --insecure"
+        )
+    if settings.driver.startswith("rmp") and settings.speed != 1.0:
+        return "--speed: a real robot runs in real time; --speed works with --driver sim only"
+    return None
+
+
+def serve(args: argparse.Namespace) -> int:
+    try:
+        settings = settings_from_args(args)
+    except ValueError as exc:
+        print(f"abbra serve: {exc}", file=sys.stderr)
+        return 2
+    problem = check_settings(settings)
+    if problem is not None:
+        print(f"abbra serve: {problem}", file=sys.stderr)
+        return 2
+    if settings.scenario:
+        from app.runtime.factory import load_scenario_setup
+
+        try:
+            load_scenario_setup(settings.scenario)
+        except (ValueError, OSError) as exc:
+            print(f"abbra serve: --scenario: {exc}", file=sys.stderr)
+            return 2
+
+    import uvicorn
+
+    from app.api.app import create_app
+
+    app = create_app(settings, args=args)
+    print(
+        f"abbra: serving http://{settings.host}:{settings.port}/ (driver {settings.driver}, "
+        f"db {settings.db}, speed {settings.speed:g}, {settings.rate_hz:g} Hz)",
+        file=sys.stderr,
+        flush=True,
+    )
+    uvicorn.run(
+        app,
+        host=settings.host,
+        port=settings.port,
+        log_level=args.log_level,
+        access_log=False,
+        lifespan="on",
+    )
+    return 0

@@ -1,0 +1,1 @@
+"""One router per resource: tasks, robot, world (auctions, map, time), stream, system."""

@@ -1,0 +1,120 @@
+"""``/api/v1/tasks``: create, list (``?status=``, ``limit``, ``offset``), get, cancel, events.
+
+A created task is persisted before the 201 is sent, and joins the auctions on the next
+cycle. ``Idempotency-Key`` makes a retried POST return the same task (also across restarts,
+the key is stored with the task); reusing a key with a different body is 409.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Header, Query, Response
+
+from app.api.deps import Mutating, RuntimeDep
+from app.api.schemas import ErrorOut, EventOut, TaskCreate, TaskOut
+from app.runtime.intake import NotFound, Rejected, TaskRequest
+from app.runtime.registry import STATUSES
+
+router = APIRouter(prefix="/tasks", tags=["tasks"])
+
+ERRORS: dict[int | str, dict[str, Any]] = {
+    401: {"model": ErrorOut, "description": "missing or wrong bearer token"},
+    404: {"model": ErrorOut, "description": "no such task"},
+    409: {"model": ErrorOut, "description": "conflict"},
+    413: {"model": ErrorOut, "description": "body too large"},
+    422: {"model": ErrorOut, "description": "invalid request; the body names the field"},
+    429: {"model": ErrorOut, "description": "too many active tasks or requests"},
+}
+
+
+def _request_of(body: TaskCreate) -> TaskRequest:
+    return TaskRequest(
+        kind=body.kind,
+        target=None if body.target is None else (body.target.x, body.target.y),
+        object=body.object,
+        deadline_s=body.deadline_s,
+        deadline_at=body.deadline_at,
+        constraint=body.constraint,
+        late_policy=body.late_policy,
+        label=body.label,
+        requester=body.requester,
+        bidding=body.bidding,
+    )
+
+
+@router.post("", status_code=201, response_model=TaskOut, dependencies=Mutating, responses=ERRORS)
+async def create_task(
+    body: TaskCreate,
+    runtime: RuntimeDep,
+    response: Response,
+    idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
+) -> dict[str, Any]:
+    """Accept a task; the answer tells the estimate and whether the deadline looks feasible."""
+    digest = None
+    if idempotency_key is not None:
+        canonical = json.dumps(body.model_dump(mode="json", exclude_none=True), sort_keys=True)
+        digest = hashlib.sha256(canonical.encode()).hexdigest()
+    record, replayed = await runtime.submit(
+        _request_of(body), idempotency_key=idempotency_key, request_hash=digest
+    )
+    response.headers["Location"] = f"/api/v1/tasks/{record.id}"
+    if replayed:
+        response.headers["Idempotent-Replayed"] = "true"
+    return record.public(runtime.now)
+
+
+@router.get("", response_model=list[TaskOut])
+async def list_tasks(
+    runtime: RuntimeDep,
+    response: Response,
+    status: Annotated[
+        str | None, Query(description="comma-separated: " + ", ".join(STATUSES))
+    ] = None,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+    offset: Annotated[int, Query(ge=0)] = 0,
+) -> list[dict[str, Any]]:
+    """Tasks in submission order; ``X-Total-Count`` gives the number matching the filter."""
+    statuses = None
+    if status:
+        statuses = frozenset(s.strip() for s in status.split(",") if s.strip())
+        unknown = sorted(statuses - set(STATUSES))
+        if unknown:
+            raise Rejected(
+                f"status: unknown status {', '.join(unknown)} (one of {', '.join(STATUSES)})",
+                "status",
+            )
+    page, total = runtime.tasks.page(statuses, limit, offset)
+    response.headers["X-Total-Count"] = str(total)
+    now = runtime.now
+    return [r.public(now) for r in page]
+
+
+@router.get("/{task_id}", response_model=TaskOut, responses=ERRORS)
+async def get_task(task_id: str, runtime: RuntimeDep) -> dict[str, Any]:
+    record = runtime.tasks.get(task_id)
+    if record is None:
+        raise NotFound(f"id: no task {task_id!r}", "id")
+    return record.public(runtime.now)
+
+
+@router.get("/{task_id}/events", response_model=list[EventOut], responses=ERRORS)
+async def task_events(
+    task_id: str,
+    runtime: RuntimeDep,
+    after: Annotated[int, Query(ge=0, description="only events with a larger seq")] = 0,
+) -> list[dict[str, Any]]:
+    """The task's append-only lifecycle log, ``seq`` 1, 2, ..."""
+    record = runtime.tasks.get(task_id)
+    if record is None:
+        raise NotFound(f"id: no task {task_id!r}", "id")
+    return [e for e in record.events if e["seq"] > after]
+
+
+@router.delete("/{task_id}", response_model=TaskOut, dependencies=Mutating, responses=ERRORS)
+async def cancel_task(task_id: str, runtime: RuntimeDep) -> dict[str, Any]:
+    """Cancel: the task ends ``cancelled`` and leaves the auctions on the next cycle."""
+    record = await runtime.cancel(task_id)
+    return record.public(runtime.now)

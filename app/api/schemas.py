@@ -1,0 +1,158 @@
+"""Request and response models of the HTTP API (pydantic v2).
+
+Requests are strict about what they accept (unknown fields, non-finite numbers, oversize
+strings are 422 with the field named); responses document the shapes in OpenAPI and allow
+extra fields, so the service can grow them without breaking clients.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from app.arbiter.goal import Constraint, LatePolicy
+from app.tasks import NEEDS_OBJECT, NEEDS_TARGET, TaskKind
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Name = Annotated[str, Field(min_length=1, max_length=100)]
+
+
+class Point(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    x: Finite = Field(description="metres from the left edge of the map")
+    y: Finite = Field(description="metres from the bottom edge of the map")
+
+
+class TaskCreate(BaseModel):
+    """A task request. ``goto``/``drop`` take a ``target``; ``visit``/``find``/``pick`` an
+    ``object``. The deadline is ``deadline_s`` (seconds from now) or ``deadline_at`` (ISO 8601
+    on the robot's clock, see ``GET /api/v1/time``)."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [
+                {
+                    "kind": "goto",
+                    "target": {"x": 3, "y": 4},
+                    "deadline_s": 120,
+                    "constraint": "critical",
+                    "label": "kitchen",
+                },
+                {"kind": "find", "object": "green-cup"},
+            ]
+        },
+    )
+
+    kind: TaskKind
+    target: Point | None = None
+    object: Name | None = None
+    deadline_s: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e7)] | None = None
+    deadline_at: datetime | None = None
+    constraint: Constraint | None = None
+    late_policy: LatePolicy | None = None
+    label: Name | None = None
+    requester: Name | None = None
+    bidding: Annotated[str, Field(pattern="^(paper|plus)$")] | None = None
+
+    @model_validator(mode="after")
+    def _shape(self) -> TaskCreate:
+        if self.kind in NEEDS_TARGET and self.target is None:
+            raise ValueError(f"target: kind {self.kind.value!r} needs a target {{x, y}}")
+        if self.kind in NEEDS_OBJECT and self.object is None:
+            raise ValueError(f"object: kind {self.kind.value!r} needs an object name")
+        if self.deadline_s is not None and self.deadline_at is not None:
+            raise ValueError("deadline_s: give deadline_s or deadline_at, not both")
+        return self
+
+
+class Estimate(BaseModel):
+    time_left_s: float | None = Field(description="estimated seconds to finish from now")
+    feasible: bool = Field(description="whether the estimate fits before the deadline")
+
+
+class TaskOut(BaseModel):
+    model_config = ConfigDict(extra="allow")
+
+    id: str
+    kind: TaskKind
+    label: str
+    status: str
+    requested_at: str
+    deadline_at: str | None
+    constraint: str | None
+    estimate: Estimate
+    late: bool
+    completed_at: str | None
+    target: dict[str, float] | None
+    object: str | None
+    requester: str | None
+    slack_s: float | None
+    error: str | None
+    requested_t: float
+    deadline_t: float | None
+
+
+class EventOut(BaseModel):
+    model_config = ConfigDict(extra="allow")
+
+    seq: int
+    kind: str
+    t: float
+    at: str
+    detail: str | None
+
+
+class ErrorOut(BaseModel):
+    detail: Any
+    field: str | None = None
+
+
+class Pose(BaseModel):
+    x: float | None
+    y: float | None
+    heading: float | None
+
+
+class Velocity(BaseModel):
+    linear: float | None
+    angular: float | None
+
+
+class RobotOut(BaseModel):
+    model_config = ConfigDict(extra="allow")
+
+    t: float | None
+    pose: Pose
+    velocity: Velocity
+    mode: str
+    resources: dict[str, dict[str, Any] | None]
+    driver: dict[str, Any]
+
+
+class MapObject(BaseModel):
+    model_config = ConfigDict(extra="allow")
+
+    name: str
+    color: str
+    position: list[float] | None
+
+
+class MapOut(BaseModel):
+    model_config = ConfigDict(extra="allow")
+
+    size: list[float]
+    walls: list[list[float]]
+    objects: list[MapObject]
+
+
+class TimeOut(BaseModel):
+    model_config = ConfigDict(extra="allow")
+
+    t: float | None = Field(description="robot seconds since this run's epoch")
+    now: str = Field(description="the robot's clock as ISO 8601 UTC (deadline_at reads on it)")
+    wall: str = Field(description="the real wall clock, ISO 8601 UTC")
+    speed: float

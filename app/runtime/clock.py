@@ -1,0 +1,101 @@
+"""Clocks: the robot's time in seconds and its mapping to wall-clock (UTC) instants.
+
+The runtime never calls ``time.time()`` in decision logic: it asks a :class:`Clock`.
+
+* :class:`SimulatedClock` is advanced explicitly, one control period per cycle
+  (:meth:`Clock.tick`). Tests drive it with ``run_cycles(n)`` and never sleep; the served
+  simulation uses it too, paced against the wall clock ``speed`` times faster than real time,
+  so robot time is exactly ``cycles * period``.
+* :class:`RealClock` reads ``time.monotonic()`` (a real robot keeps real time); ``tick`` does
+  nothing.
+
+Both map robot seconds to UTC through an ``epoch`` (the instant robot time 0 corresponds to):
+``to_wall(t) = epoch + t``. With ``speed`` 1 the robot's UTC is the real UTC; with a faster
+simulation the robot's UTC runs ahead. Absolute deadlines (``deadline_at``) are read on this
+robot UTC, and persisted as ISO strings so a restart can map them onto its new clock.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from datetime import UTC, datetime, timedelta
+from typing import Protocol
+
+
+class Clock(Protocol):
+    epoch: datetime
+    """UTC instant of robot time 0."""
+
+    def now(self) -> float:
+        """Robot seconds since the epoch."""
+        ...
+
+    def tick(self, period_s: float) -> None:
+        """One control period has been run (a simulated clock advances; a real one ignores)."""
+        ...
+
+
+class SimulatedClock:
+    """Robot time that only moves when told to."""
+
+    def __init__(self, epoch: datetime | None = None, start_s: float = 0.0) -> None:
+        self.epoch = epoch or datetime.now(UTC)
+        self._t_s = start_s
+
+    def now(self) -> float:
+        return self._t_s
+
+    def tick(self, period_s: float) -> None:
+        self._t_s += period_s
+
+    def advance(self, dt_s: float) -> None:
+        if dt_s < 0:
+            raise ValueError(f"dt_s must not be negative, got {dt_s}")
+        self._t_s += dt_s
+
+
+class RealClock:
+    """Robot time from the monotonic clock, ``speed`` times faster than real time."""
+
+    def __init__(
+        self,
+        epoch: datetime | None = None,
+        speed: float = 1.0,
+        monotonic: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.epoch = epoch or datetime.now(UTC)
+        self.speed = speed
+        self._monotonic = monotonic
+        self._m0 = monotonic()
+
+    def now(self) -> float:
+        return (self._monotonic() - self._m0) * self.speed
+
+    def tick(self, period_s: float) -> None:
+        return None
+
+
+def to_wall(clock: Clock, t_s: float) -> datetime:
+    return clock.epoch + timedelta(seconds=t_s)
+
+
+def from_wall(clock: Clock, at: datetime) -> float:
+    if at.tzinfo is None:
+        at = at.replace(tzinfo=UTC)
+    return (at - clock.epoch).total_seconds()
+
+
+def iso(at: datetime) -> str:
+    """ISO 8601 in UTC with a ``Z`` and millisecond precision."""
+    return at.astimezone(UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+
+
+def parse_iso(text: str) -> datetime:
+    at = datetime.fromisoformat(text.replace("Z", "+00:00"))
+    return at if at.tzinfo is not None else at.replace(tzinfo=UTC)
+
+
+def wall_now() -> datetime:
+    """The real UTC now (for the epoch and for ``/time``; never for decisions)."""
+    return datetime.now(UTC)

@@ -1,0 +1,144 @@
+"""The driver factory: settings -> driver, world, behavior library, clock -> :class:`Runtime`.
+
+* ``sim``: :class:`~app.robot.sim.SimDriver` on ``default_world()`` or on the world (and
+  robot pose) of ``--scenario`` (a bundled name or a TOML path); a :class:`SimulatedClock`
+  that advances one period per cycle, paced ``speed`` times faster than real time.
+* ``rmp-serial`` / ``rmp-can``: the Segway RMP driver from ``app.robot.rmp.factory`` (built
+  from the ``abbra serve`` arguments it registered); a :class:`RealClock`.
+* ``fake``: the in-memory :class:`~app.robot.driver.FakeDriver` (tests, demos without pymunk).
+
+Heavy modules (pymunk, python-can, the behavior library) are imported here, lazily.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from app.arbiter.goal import LatePolicy
+from app.robot.driver import FakeDriver, Pose, RobotDriver
+from app.robot.world import World, default_world
+from app.runtime.clock import Clock, RealClock, SimulatedClock
+from app.runtime.loop import Runtime
+from app.runtime.metrics import LoopMetrics
+from app.runtime.ports import BehaviorLibrary
+from app.settings import Settings
+from app.store import Store
+
+DEFAULT_POSE = Pose(2.0, 2.0, 0.0)
+
+
+@dataclass(slots=True)
+class RobotSetup:
+    driver: RobotDriver
+    world: World
+    clock: Clock
+    max_speed_mps: float = 1.0
+    map_known: bool = True
+    late_policy: str = "drop"
+
+
+@dataclass(frozen=True, slots=True)
+class ScenarioSetup:
+    """What ``--scenario`` contributes: the world, the robot and the planning options."""
+
+    world: World
+    pose: Pose
+    max_speed_mps: float
+    holding: str | None
+    map_known: bool
+    late_policy: str
+    seed: int
+
+
+def load_scenario_setup(name_or_path: str) -> ScenarioSetup:
+    """The world and robot of a bundled scenario or TOML file (``ValueError`` naming the field)."""
+    from app.scenarios.loader import load_scenario
+    from app.scenarios.runner import build_world
+
+    s = load_scenario(name_or_path)
+    return ScenarioSetup(
+        world=build_world(s),
+        pose=Pose(*s.pose),
+        max_speed_mps=s.max_speed_mps,
+        holding=s.holding,
+        map_known=s.map_known,
+        late_policy=s.late_policy,
+        seed=s.seed,
+    )
+
+
+def make_robot(settings: Settings, args: argparse.Namespace | None = None) -> RobotSetup:
+    """Build the driver named by ``settings.driver``."""
+    kind = settings.driver
+    world = default_world()
+    pose: Pose | None = DEFAULT_POSE
+    holding: str | None = None
+    max_speed_mps = 1.0
+    seed = settings.seed
+    map_known: bool = settings.map_known
+    late_policy: str = settings.late_policy
+    if settings.scenario:
+        scen = load_scenario_setup(settings.scenario)
+        world, pose, holding = scen.world, scen.pose, scen.holding
+        max_speed_mps, seed = scen.max_speed_mps, scen.seed
+        map_known, late_policy = scen.map_known, scen.late_policy
+    if kind == "sim":
+        from app.robot.sim import SimConfig, SimDriver
+
+        config = SimConfig(seed=seed, max_speed_mps=max_speed_mps)
+        driver: RobotDriver = SimDriver(world, pose=pose, config=config, holding=holding)
+        return RobotSetup(driver, world, SimulatedClock(), max_speed_mps, map_known, late_policy)
+    if kind == "fake":
+        return RobotSetup(
+            FakeDriver(pose=pose), world, SimulatedClock(), max_speed_mps, map_known, late_policy
+        )
+    if kind in ("rmp-serial", "rmp-can"):
+        from app.robot.rmp.factory import make_rmp_driver
+
+        driver = make_rmp_driver(kind, args if args is not None else argparse.Namespace())
+        return RobotSetup(
+            driver, world, RealClock(speed=1.0), max_speed_mps, map_known, late_policy
+        )
+    raise ValueError(f"driver: unknown driver {kind!r} (sim, rmp-can, rmp-serial, fake)")
+
+
+def make_library(setup: RobotSetup) -> BehaviorLibrary:
+    from app.behaviors import Library
+
+    library: BehaviorLibrary = Library(
+        setup.world,
+        map_known=setup.map_known,
+        max_speed_mps=setup.max_speed_mps,
+        late_policy=setup.late_policy,
+        resources=setup.driver.resources,
+    )
+    return library
+
+
+def build_runtime(
+    settings: Settings,
+    *,
+    args: argparse.Namespace | None = None,
+    setup: RobotSetup | None = None,
+    library: BehaviorLibrary | None = None,
+    store: Store | None = None,
+    monotonic: Callable[[], float] = time.monotonic,
+) -> Runtime:
+    """A ready-to-start runtime for ``settings`` (parts may be given, e.g. by tests)."""
+    setup = setup or make_robot(settings, args)
+    runtime = Runtime(
+        driver=setup.driver,
+        library=library or make_library(setup),
+        world=setup.world,
+        settings=settings,
+        clock=setup.clock,
+        store=store or Store(Path(settings.db) if settings.db != ":memory:" else ":memory:"),
+        metrics=LoopMetrics(),
+        monotonic=monotonic,
+    )
+    runtime.late_policy = LatePolicy(setup.late_policy)
+    return runtime

@@ -1,0 +1,518 @@
+"""The runtime: the imperative shell around the pure arbiter (ros2_control style).
+
+One control cycle (:meth:`Runtime.step_once`), at robot time ``now``:
+
+1. apply the queued API operations (new tasks, cancellations) at the cycle boundary, so a
+   task accepted during the last period bids in this very cycle;
+2. ``obs = driver.read(now)``; ``snap = library.snapshot(obs, now)``;
+3. ``res = arbiter.step(snap, now)`` (a behavior that raises fails its own task there);
+4. ``driver.write(commands)``, or zero velocity when estopped or faulted;
+5. record task events (registry, store, stream) and publish auction/robot/metrics messages.
+
+:meth:`Runtime.run` repeats cycles at a fixed period against absolute deadlines
+(``next += tick``, never ``sleep(period)``), so the loop does not drift; when ``speed`` > 1 a
+tick runs several cycles. A separate :meth:`Runtime.watchdog` task stops the robot when no
+cycle completed within ``watchdog_periods`` periods. Tests call :meth:`run_cycles` on a
+:class:`~app.runtime.clock.SimulatedClock` and never sleep.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+import time
+import uuid
+from collections import deque
+from collections.abc import Callable
+from typing import Any
+
+from app.arbiter import Arbiter, EventKind, StepResult
+from app.arbiter.goal import Goal, LatePolicy
+from app.robot.driver import DRIVE, STOP, DriverMode, Observation, RobotDriver
+from app.robot.world import World
+from app.runtime.clock import Clock, iso, to_wall
+from app.runtime.hub import Hub
+from app.runtime.intake import Conflict, NotFound, TaskRequest, TooMany, Unavailable, make_spec
+from app.runtime.metrics import LoopMetrics
+from app.runtime.ports import BehaviorLibrary
+from app.runtime.registry import TaskRecord, TaskRegistry
+from app.runtime.views import Views
+from app.settings import Settings
+from app.store import Store
+
+_FINAL = {
+    EventKind.COMPLETED: "completed",
+    EventKind.MISSED: "missed",
+    EventKind.CANCELLED: "cancelled",
+    EventKind.FAILED: "failed",
+}
+
+
+class Runtime:
+    """Owns the driver, the arbiter, the task registry, the hub and the store writes."""
+
+    def __init__(
+        self,
+        *,
+        driver: RobotDriver,
+        library: BehaviorLibrary,
+        world: World,
+        settings: Settings,
+        clock: Clock,
+        store: Store,
+        metrics: LoopMetrics | None = None,
+        monotonic: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.driver = driver
+        self.library = library
+        self.world = world
+        self.settings = settings
+        self.clock = clock
+        self.store = store
+        self.metrics = metrics or LoopMetrics()
+        self.monotonic = monotonic
+        self.resources = sorted(driver.resources)
+        self.arbiter = Arbiter(self.resources)
+        self.tasks = TaskRegistry()
+        self.hub = Hub(settings.stream_queue, on_drop=self.metrics.stream_dropped.inc)
+        self.views = Views(self)
+        self.period_s = settings.period_s
+        self.late_policy = LatePolicy(settings.late_policy)
+
+        self.estopped = False
+        self.fault: str | None = None
+        self._stopped_sent = False
+        self.watchdog_tripped = False
+        self.cycles = 0
+        self.last_obs: Observation | None = None
+        self.last_snap: Any = None
+        self.last_result: StepResult | None = None
+        self.last_cycle_mono = monotonic()
+        self.trail: deque[tuple[float, float]] = deque(maxlen=400)
+        self.seen_objects: set[str] = set()
+        self.standing: dict[str, Goal] = {}
+        self._inbox: deque[tuple[str, Any]] = deque()
+        self._inflight: dict[str, asyncio.Future[TaskRecord]] = {}
+        self._pending = 0
+        self._next_stream = 0.0
+        self._next_metrics = 0.0
+        self._next_meta = 0.0
+        self.started = False
+        self.running = False
+
+    # -- lifecycle ----------------------------------------------------------------------
+    @property
+    def mode(self) -> str:
+        if self.estopped:
+            return "estopped"
+        if self.fault is not None:
+            return "fault"
+        return "running"
+
+    @property
+    def now(self) -> float:
+        return self.clock.now()
+
+    async def start(self) -> None:
+        """Open the store, restore unfinished tasks, start the driver, take a first reading."""
+        await asyncio.to_thread(self.store.open)
+        saved_wall = await asyncio.to_thread(self.store.get_meta, "robot_wall")
+        if saved_wall is not None:
+            from app.runtime.clock import parse_iso
+
+            saved = parse_iso(saved_wall)
+            if saved > self.clock.epoch:
+                self.clock.epoch = saved
+        await self.driver.start()
+        for goal in self.library.standing_goals():
+            self.standing[goal.id] = goal
+            self.arbiter.add(goal)
+        now = self.now
+        try:
+            self.last_obs = await self.driver.read(now)
+            self.last_snap = self.library.snapshot(self.last_obs, now)
+        except Exception as exc:
+            self.fault = f"start: {type(exc).__name__}: {exc}"
+        await self._restore(now)
+        self.started = True
+
+    async def shutdown(self) -> None:
+        """Zero velocity as the last command, close the driver, flush the store."""
+        now = self.now
+        with contextlib.suppress(Exception):
+            await self.driver.write(self._zero_commands(), now)
+        try:
+            await self.driver.stop()
+        finally:
+            await self.driver.close()
+            if self.store is not None and self.started:
+                self.store.set_meta_nowait("robot_wall", iso(to_wall(self.clock, now)))
+                await asyncio.to_thread(self.store.close)
+            self.started = False
+
+    # -- API operations (queued for the next cycle boundary) ----------------------------
+    async def submit(
+        self,
+        req: TaskRequest,
+        *,
+        idempotency_key: str | None = None,
+        request_hash: str | None = None,
+    ) -> tuple[TaskRecord, bool]:
+        """Accept a task: validated, persisted, queued. Returns (record, replayed)."""
+        if idempotency_key is not None:
+            existing = self.tasks.by_key(idempotency_key)
+            if existing is None and idempotency_key in self._inflight:
+                existing = await asyncio.shield(self._inflight[idempotency_key])
+            if existing is not None:
+                if request_hash is not None and existing.request_hash not in (None, request_hash):
+                    raise Conflict(
+                        "Idempotency-Key: this key was already used with a different body",
+                        "Idempotency-Key",
+                    )
+                return existing, True
+        if self.tasks.active_count + self._pending >= self.settings.max_active_tasks:
+            self.metrics.rejected.labels("active_limit").inc()
+            raise TooMany(
+                f"too many active tasks ({self.tasks.active_count}, limit "
+                f"{self.settings.max_active_tasks}); cancel some or wait for them to finish"
+            )
+        fut: asyncio.Future[TaskRecord] | None = None
+        if idempotency_key is not None:
+            fut = asyncio.get_running_loop().create_future()
+            self._inflight[idempotency_key] = fut
+        self._pending += 1
+        try:
+            record, goal = self._accept(req, idempotency_key, request_hash)
+            first = record.events[-1]
+            try:
+                await self.store.insert_task(record.stored(), first)
+            except Exception as exc:
+                raise Unavailable(f"store: the task could not be saved ({exc})") from exc
+        except BaseException as exc:
+            if fut is not None and idempotency_key is not None:
+                fut.set_exception(exc)
+                fut.exception()  # retrieved: waiting retries re-raise it themselves
+                del self._inflight[idempotency_key]
+            raise
+        finally:
+            self._pending -= 1
+        self.tasks.add(record)
+        self._inbox.append(("add", goal))
+        self.metrics.tasks_submitted.inc()
+        self.metrics.tasks_active.set(self.tasks.active_count)
+        if fut is not None and idempotency_key is not None:
+            fut.set_result(record)
+            del self._inflight[idempotency_key]
+        self._publish_task(record, first)
+        return record, False
+
+    def _accept(
+        self, req: TaskRequest, key: str | None, request_hash: str | None
+    ) -> tuple[TaskRecord, Goal]:
+        now = self.now
+        task_id = uuid.uuid4().hex[:12]
+        ord_ = self.tasks.allocate_ord()
+        label = req.label or f"{req.kind.value}-{ord_}"
+        spec = make_spec(
+            req,
+            task_id=task_id,
+            label=label,
+            now_s=now,
+            clock=self.clock,
+            library=self.library,
+            resources=self.resources,
+            late_policy=self.late_policy,
+        )
+        try:
+            goal = self.library.build_goal(spec)
+        except ValueError as exc:
+            from app.runtime.intake import Rejected, field_of
+
+            raise Rejected(str(exc), field_of(str(exc))) from exc
+        record = TaskRecord(
+            spec=spec,
+            ord=ord_,
+            requested_at=iso(to_wall(self.clock, now)),
+            deadline_at=None
+            if spec.deadline_t is None
+            else iso(to_wall(self.clock, spec.deadline_t)),
+            idempotency_key=key,
+            request_hash=request_hash,
+        )
+        if self.last_snap is not None:
+            try:
+                record.refresh_estimate(self.library.estimate(spec, self.last_snap), now)
+            except Exception:
+                record.estimate_s = None
+        record.next_event("accepted", now, self.clock, detail=None, status="queued")
+        return record, goal
+
+    async def cancel(self, task_id: str) -> TaskRecord:
+        """Cancel an unfinished task now; it leaves the auctions on the next cycle."""
+        record = self.tasks.get(task_id)
+        if record is None:
+            raise NotFound(f"id: no task {task_id!r}", "id")
+        if record.finished:
+            raise Conflict(f"id: task {task_id!r} is already {record.status}; nothing to cancel")
+        now = self.now
+        record.finish("cancelled", now, self.clock)
+        event = record.next_event("cancelled", now, self.clock, detail="cancelled by request")
+        self.tasks.finished(record)
+        self._inbox.append(("cancel", task_id))
+        self.metrics.tasks_finished.labels("cancelled").inc()
+        self.metrics.tasks_active.set(self.tasks.active_count)
+        await self.store.save_task(record.stored(), event)
+        self._publish_task(record, event)
+        return record
+
+    async def estop(self) -> None:
+        """Engage the emergency stop: zero velocity now and every cycle until released."""
+        self.estopped = True
+        self.metrics.estopped.set(1)
+        await self._safe_stop()
+        self.hub.publish(self.views.robot_message())
+
+    def release(self) -> None:
+        """Let the auctions drive the robot again (from the next cycle)."""
+        self.estopped = False
+        self.metrics.estopped.set(0)
+        self.hub.publish(self.views.robot_message())
+
+    # -- the cycle ----------------------------------------------------------------------
+    async def step_once(self) -> StepResult | None:
+        """One control cycle at the clock's ``now``; then the clock ticks one period."""
+        now = self.now
+        self._drain_inbox()
+        result: StepResult | None = None
+        fault: str | None = None
+        obs: Observation | None = None
+        try:
+            obs = await self.driver.read(now)
+        except Exception as exc:
+            fault = f"driver read: {type(exc).__name__}: {exc}"
+        if obs is not None:
+            self.last_obs = obs
+            self._note_pose(obs)
+            if obs.mode in (DriverMode.FAULT, DriverMode.DISCONNECTED) or obs.fault:
+                fault = f"driver: {obs.fault or obs.mode.value}"
+            try:
+                self.last_snap = self.library.snapshot(obs, now)
+                result = self.arbiter.step(self.last_snap, now)
+            except Exception as exc:
+                fault = fault or f"cycle: {type(exc).__name__}: {exc}"
+        self.fault = fault
+        if fault is not None:
+            self.metrics.driver_faults.inc()
+        running = self.mode == "running" and result is not None
+        commands = dict(result.commands) if running and result is not None else None
+        try:
+            await self.driver.write(commands or self._zero_commands(), now)
+        except Exception as exc:
+            self.fault = f"driver write: {type(exc).__name__}: {exc}"
+            running = False
+        if not running and not self._stopped_sent:
+            await self._safe_stop()
+        self._stopped_sent = not running
+        if result is not None:
+            self.last_result = result
+            self._record_events(result, now)
+            self.arbiter.remove_finished()
+            self._refresh_estimates(now)
+        self.cycles += 1
+        self.last_cycle_mono = self.monotonic()
+        self.watchdog_tripped = False
+        self.clock.tick(self.period_s)
+        self._publish_periodic(now)
+        return result
+
+    async def run_cycles(self, n: int) -> list[StepResult | None]:
+        """Run ``n`` cycles back to back (tests and headless use; no sleeping)."""
+        out = []
+        for _ in range(n):
+            out.append(await self.step_once())
+        return out
+
+    async def run(self) -> None:
+        """Cycles at a fixed period against absolute deadlines, until cancelled."""
+        wall_period_s = self.period_s / self.settings.speed
+        per_tick = 1
+        if wall_period_s < self.settings.min_tick_s:
+            per_tick = min(
+                self.settings.max_batch_cycles, math.ceil(self.settings.min_tick_s / wall_period_s)
+            )
+        tick_s = per_tick * wall_period_s
+        self.running = True
+        deadline = self.monotonic()
+        try:
+            while True:
+                self.metrics.wake(self.monotonic() - deadline)
+                for _ in range(per_tick):
+                    t0 = time.perf_counter()
+                    await self.step_once()
+                    self.metrics.cycle(time.perf_counter() - t0)
+                deadline += tick_s
+                delay = deadline - self.monotonic()
+                if delay < 0:
+                    self.metrics.overrun()
+                    if delay < -tick_s:
+                        deadline = self.monotonic()  # far behind: resynchronise, no burst
+                    await asyncio.sleep(0)
+                else:
+                    await asyncio.sleep(delay)
+        finally:
+            self.running = False
+
+    def watchdog_check(self) -> bool:
+        """Whether the loop has stalled past the watchdog limit (and not yet been stopped)."""
+        limit_s = self.settings.watchdog_periods * max(
+            self.period_s / self.settings.speed, self.settings.min_tick_s
+        )
+        return (self.monotonic() - self.last_cycle_mono) > limit_s and not self.watchdog_tripped
+
+    async def watchdog(self) -> None:
+        """Stop the robot when no cycle completed within the limit; runs until cancelled."""
+        interval_s = max(self.period_s / self.settings.speed, self.settings.min_tick_s)
+        while True:
+            await asyncio.sleep(interval_s)
+            if self.watchdog_check():
+                await self.trip_watchdog()
+
+    async def trip_watchdog(self) -> None:
+        self.watchdog_tripped = True
+        self.metrics.watchdog_trips.inc()
+        stalled_s = self.monotonic() - self.last_cycle_mono
+        self.fault = f"watchdog: no control cycle for {stalled_s:.3f} s"
+        await self._safe_stop()
+
+    # -- internals ----------------------------------------------------------------------
+    def _zero_commands(self) -> dict[str, Any]:
+        commands: dict[str, Any] = dict.fromkeys(self.resources)
+        if DRIVE in commands:
+            commands[DRIVE] = STOP
+        return commands
+
+    async def _safe_stop(self) -> None:
+        with contextlib.suppress(Exception):
+            await asyncio.wait_for(self.driver.stop(), timeout=1.0)
+
+    def _drain_inbox(self) -> None:
+        while self._inbox:
+            op, arg = self._inbox.popleft()
+            if op == "add":
+                try:
+                    self.arbiter.add(arg)
+                except ValueError as exc:
+                    record = self.tasks.get(arg.id)
+                    if record is not None and not record.finished:
+                        self._finish(record, "failed", self.now, str(exc))
+            elif op == "cancel":
+                self.arbiter.cancel(arg)
+
+    def _note_pose(self, obs: Observation) -> None:
+        p = obs.pose
+        if not self.trail or math.dist(self.trail[-1], (p.x_m, p.y_m)) >= 0.05:
+            self.trail.append((round(p.x_m, 3), round(p.y_m, 3)))
+        for blob in obs.blobs:
+            if blob.object is not None:
+                self.seen_objects.add(blob.object)
+
+    def _record_events(self, result: StepResult, now: float) -> None:
+        for ev in result.events:
+            record = self.tasks.get(ev.task)
+            if record is None or record.finished:
+                continue
+            root = ev.goal in (None, ev.task)
+            extra = {"goal": ev.goal, "behavior": ev.behavior, "resource": ev.resource}
+            if ev.kind in _FINAL and root:
+                self._finish(record, _FINAL[ev.kind], now, ev.detail, extra)
+                continue
+            kind = ev.kind.value
+            if ev.kind is EventKind.COMPLETED:
+                kind = "subgoal_completed"
+            elif ev.kind is EventKind.ACTIVE and record.status == "queued":
+                record.status = "active"
+            event = record.next_event(kind, now, self.clock, ev.detail, **extra)
+            if ev.kind is EventKind.ACTIVE:
+                self.store.save_task_nowait(record.stored(), event)
+            else:
+                self.store.add_event_nowait(record.id, event)
+            self._publish_task(record, event)
+
+    def _finish(
+        self,
+        record: TaskRecord,
+        status: str,
+        now: float,
+        detail: str | None,
+        extra: dict[str, Any] | None = None,
+    ) -> None:
+        record.finish(status, now, self.clock, error=detail if status == "failed" else None)
+        event = record.next_event(status, now, self.clock, detail, **(extra or {}))
+        self.tasks.finished(record)
+        self.metrics.tasks_finished.labels(status).inc()
+        self.metrics.tasks_active.set(self.tasks.active_count)
+        self.store.save_task_nowait(record.stored(), event)
+        self._publish_task(record, event)
+
+    def _refresh_estimates(self, now: float) -> None:
+        for goal in self.arbiter.unfinished():
+            record = self.tasks.get(goal.id)
+            if record is not None:
+                record.refresh_estimate(goal.last_estimate, now)
+
+    async def _restore(self, now: float) -> None:
+        """Bring back stored tasks; unfinished ones rejoin (past critical deadlines: missed)."""
+        stored = await asyncio.to_thread(self.store.load)
+        for item in stored:
+            try:
+                record = TaskRecord.from_stored(item.data, item.events, self.clock)
+            except (KeyError, ValueError, TypeError):
+                continue
+            self.tasks.add(record)
+            if record.finished:
+                continue
+            spec = record.spec
+            overdue = spec.deadline_t is not None and spec.deadline_t <= now
+            if overdue and spec.constraint.value == "critical":
+                self._finish(
+                    record, "missed", now, "the deadline passed while the service was down"
+                )
+                continue
+            try:
+                goal = self.library.build_goal(spec)
+            except Exception as exc:
+                self._finish(record, "failed", now, f"restore: {type(exc).__name__}: {exc}")
+                continue
+            event = record.next_event("restored", now, self.clock, "back after a restart")
+            self.store.save_task_nowait(record.stored(), event)
+            self._inbox.append(("add", goal))
+        self.metrics.tasks_active.set(self.tasks.active_count)
+        await self.store.flush()
+
+    def _publish_task(self, record: TaskRecord, event: dict[str, Any]) -> None:
+        if len(self.hub):
+            self.hub.publish(
+                {
+                    "type": "task",
+                    "t": round(self.now, 4),
+                    "event": event,
+                    "task": record.public(self.now),
+                }
+            )
+
+    def _publish_periodic(self, now: float) -> None:
+        mono = self.monotonic()
+        self.metrics.robot_time.set(now)
+        if mono >= self._next_meta:
+            self._next_meta = mono + 0.25
+            self.store.set_meta_nowait("robot_wall", iso(to_wall(self.clock, now)))
+        if not len(self.hub):
+            return
+        if mono >= self._next_stream:
+            self._next_stream = mono + 1.0 / self.settings.stream_hz
+            self.hub.publish(self.views.auction_message(limit=100))
+            self.hub.publish(self.views.robot_message())
+        if mono >= self._next_metrics:
+            self._next_metrics = mono + self.settings.metrics_every_s
+            self.hub.publish(self.views.metrics_message())

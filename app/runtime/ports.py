@@ -1,0 +1,31 @@
+"""The seams the runtime depends on, as Protocols (the behavior library and its snapshot).
+
+The runtime needs only this much of ``app.behaviors.Library`` (interfaces.md section 3), so
+it type-checks and is tested against small stand-ins without importing the real library.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+from app.arbiter.goal import Goal
+from app.robot.driver import Observation
+from app.tasks import TaskKind, TaskSpec
+
+
+class BehaviorLibrary(Protocol):
+    def resources_for(self, kind: TaskKind) -> frozenset[str]: ...
+
+    def validate(self, spec: TaskSpec) -> None:
+        """Raise ``ValueError("field: problem")`` for a request this world cannot serve."""
+        ...
+
+    def standing_goals(self) -> list[Goal]: ...
+
+    def snapshot(self, obs: Observation, now: float) -> Any: ...
+
+    def build_goal(self, spec: TaskSpec) -> Goal: ...
+
+    def estimate(self, spec: TaskSpec, snap: Any) -> float: ...
+
+    def path_for(self, task_id: str, snap: Any) -> list[tuple[float, float]] | None: ...

@@ -1,0 +1,92 @@
+"""Service settings: one pydantic-settings model, read from ``ABBRA_*`` environment variables.
+
+Nothing is read at import time: :func:`get_settings` builds the settings on first call and
+caches them, so tests build their own :class:`Settings` (or clear the cache) and pass it to
+``create_app(settings)``. The command line (``abbra serve``) overrides fields explicitly.
+
+Times are seconds on the robot's clock unless a name says otherwise; ``speed`` is how many
+robot seconds pass per wall second (simulation only).
+"""
+
+from __future__ import annotations
+
+import ipaddress
+from functools import lru_cache
+from typing import Literal
+
+from pydantic import Field, SecretStr, field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+DriverName = Literal["sim", "rmp-can", "rmp-serial", "fake"]
+
+
+class Settings(BaseSettings):
+    """Everything ``abbra serve`` can be told; every field also reads ``ABBRA_<NAME>``."""
+
+    model_config = SettingsConfigDict(env_prefix="ABBRA_", extra="ignore")
+
+    host: str = "127.0.0.1"
+    port: int = Field(default=8000, ge=0, le=65535)
+    driver: DriverName = "sim"
+    scenario: str | None = None
+    """A bundled scenario name or a TOML path whose world (and robot) the sim starts in."""
+    db: str = "abbra.db"
+    """SQLite file; ``:memory:`` keeps nothing across restarts (tests)."""
+    speed: float = Field(default=1.0, gt=0.0, le=1000.0)
+    rate_hz: float = Field(default=20.0, gt=0.0, le=1000.0)
+    """Control cycles per robot second."""
+    api_token: SecretStr | None = None
+    """``ABBRA_API_TOKEN``: when set, mutating requests and the stream need it as a bearer."""
+    insecure: bool = False
+    """Allow binding a non-loopback host without a token."""
+    map_known: bool = True
+    late_policy: Literal["drop", "escalate"] = "drop"
+    max_active_tasks: int = Field(default=1000, ge=1)
+    rate_limit_per_s: float = Field(default=2000.0, gt=0.0)
+    """Mutating requests per second per client (token bucket)."""
+    rate_burst: int = Field(default=4000, ge=1)
+    max_body_bytes: int = Field(default=64 * 1024, ge=256)
+    watchdog_periods: int = Field(default=5, ge=2)
+    """Stop the robot when no cycle completed within this many periods."""
+    stream_queue: int = Field(default=256, ge=4)
+    """Messages buffered per WebSocket client before the oldest are dropped."""
+    stream_hz: float = Field(default=20.0, gt=0.0)
+    """At most this many auction and robot messages per wall second on the stream."""
+    metrics_every_s: float = Field(default=1.0, gt=0.0)
+    """Wall seconds between ``metrics`` messages."""
+    max_batch_cycles: int = Field(default=50, ge=1)
+    """With ``speed`` > 1, at most this many cycles run back to back per wall tick."""
+    min_tick_s: float = Field(default=0.01, gt=0.0)
+    """Shortest wall sleep between ticks; faster speeds run several cycles per tick."""
+    seed: int = 1
+    web_dir: str | None = None
+    """Dashboard folder; default: ``web/`` of the source tree, or ``./web``."""
+
+    @field_validator("api_token", mode="before")
+    @classmethod
+    def _empty_token_is_none(cls, v: object) -> object:
+        return None if v in ("", None) else v
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+    @property
+    def token(self) -> str | None:
+        return self.api_token.get_secret_value() if self.api_token is not None else None
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` only listens on this machine (``localhost``, 127.0.0.0/8, ::1)."""
+    if host in ("localhost", "ip6-localhost"):
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+@lru_cache(maxsize=1)
+def get_settings() -> Settings:
+    """The process's settings from the environment, built once on first use."""
+    return Settings()

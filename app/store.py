@@ -1,0 +1,230 @@
+"""The SQLite store: tasks and their event logs, written by one writer thread.
+
+The control loop must never wait for the disk, and an accepted task must survive a crash.
+Both hold because every write goes through one FIFO queue drained by a dedicated writer
+thread, which commits each batch of jobs in one transaction (WAL mode, ``synchronous=NORMAL``:
+a commit survives the process being killed). The API *awaits* the insert of a new task before
+it answers 201; the loop *enqueues* status updates and events and moves on. FIFO order means
+a task's events are always written after the task itself.
+
+Tables: ``tasks`` (one row per task: indexed columns plus the full record as JSON),
+``events`` (``(task_id, seq)`` primary key, append-only) and ``meta`` (small key/values, such
+as the last robot time so a restarted clock never runs backwards).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import json
+import queue
+import sqlite3
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS tasks (
+    id TEXT PRIMARY KEY,
+    ord INTEGER NOT NULL,
+    status TEXT NOT NULL,
+    idempotency_key TEXT UNIQUE,
+    data TEXT NOT NULL
+);
+CREATE INDEX IF NOT EXISTS tasks_ord ON tasks (ord);
+CREATE TABLE IF NOT EXISTS events (
+    task_id TEXT NOT NULL,
+    seq INTEGER NOT NULL,
+    data TEXT NOT NULL,
+    PRIMARY KEY (task_id, seq)
+);
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+"""
+
+Job = Callable[[sqlite3.Connection], Any]
+_STOP = object()
+_MAX_BATCH = 1000
+
+
+@dataclass(frozen=True, slots=True)
+class StoredTask:
+    """A task row as loaded at start-up: its record and its event log, oldest first."""
+
+    data: dict[str, Any]
+    events: list[dict[str, Any]]
+
+
+class Store:
+    """SQLite behind a writer thread. Create, :meth:`open`, use, then :meth:`close`."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = str(path)
+        self._jobs: queue.Queue[Any] = queue.Queue()
+        self._thread: threading.Thread | None = None
+        self._conn: sqlite3.Connection | None = None
+        self.writes = 0
+        self.batches = 0
+        self.errors: list[str] = []
+
+    # -- lifecycle ----------------------------------------------------------------------
+    def open(self) -> None:
+        """Open (creating) the database and start the writer thread."""
+        if self.path != ":memory:":
+            Path(self.path).parent.mkdir(parents=True, exist_ok=True)
+        conn = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
+        conn.execute("PRAGMA journal_mode=WAL")
+        conn.execute("PRAGMA synchronous=NORMAL")
+        conn.execute("PRAGMA busy_timeout=5000")
+        conn.executescript(SCHEMA)
+        self._conn = conn
+        self._thread = threading.Thread(target=self._run, name="abbra-store", daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        """Write everything queued, then stop the thread and close the file."""
+        if self._thread is not None:
+            self._jobs.put(_STOP)
+            self._thread.join()
+            self._thread = None
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+
+    @property
+    def journal_mode(self) -> str:
+        return str(self._call_sync(lambda c: c.execute("PRAGMA journal_mode").fetchone()[0]))
+
+    # -- writing --------------------------------------------------------------------------
+    def submit(self, job: Job) -> concurrent.futures.Future[Any]:
+        """Queue ``job(conn)``; it runs in order on the writer thread."""
+        fut: concurrent.futures.Future[Any] = concurrent.futures.Future()
+        if self._thread is None:
+            fut.set_exception(RuntimeError("the store is not open"))
+            return fut
+        self._jobs.put((job, fut))
+        return fut
+
+    async def run(self, job: Job) -> Any:
+        """Queue ``job`` and wait until it is committed."""
+        return await asyncio.wrap_future(self.submit(job))
+
+    async def insert_task(self, data: dict[str, Any], event: dict[str, Any] | None) -> None:
+        """Persist a new task (and its first event); returns once committed."""
+        await self.run(lambda c: _upsert(c, data, event))
+
+    async def save_task(self, data: dict[str, Any], event: dict[str, Any] | None) -> None:
+        await self.run(lambda c: _upsert(c, data, event))
+
+    def save_task_nowait(self, data: dict[str, Any], event: dict[str, Any] | None) -> None:
+        """Queue an update of a task (and one event) without waiting: the loop's path."""
+        self.submit(lambda c: _upsert(c, data, event))
+
+    def add_event_nowait(self, task_id: str, event: dict[str, Any]) -> None:
+        self.submit(lambda c: _insert_event(c, task_id, event))
+
+    def set_meta_nowait(self, key: str, value: str) -> None:
+        self.submit(
+            lambda c: c.execute(
+                "INSERT INTO meta (key, value) VALUES (?, ?) "
+                "ON CONFLICT(key) DO UPDATE SET value = excluded.value",
+                (key, value),
+            )
+        )
+
+    async def flush(self) -> None:
+        """Wait until every job queued so far is committed."""
+        await self.run(lambda c: None)
+
+    # -- reading (start-up) ---------------------------------------------------------------
+    def load(self) -> list[StoredTask]:
+        """Every task with its events, in submission order."""
+
+        def job(c: sqlite3.Connection) -> list[StoredTask]:
+            events: dict[str, list[dict[str, Any]]] = {}
+            for task_id, data in c.execute(
+                "SELECT task_id, data FROM events ORDER BY task_id, seq"
+            ):
+                events.setdefault(task_id, []).append(json.loads(data))
+            return [
+                StoredTask(json.loads(data), events.get(task_id, []))
+                for task_id, data in c.execute("SELECT id, data FROM tasks ORDER BY ord")
+            ]
+
+        result: list[StoredTask] = self._call_sync(job)
+        return result
+
+    def get_meta(self, key: str) -> str | None:
+        row = self._call_sync(
+            lambda c: c.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
+        )
+        return None if row is None else str(row[0])
+
+    def _call_sync(self, job: Job) -> Any:
+        return self.submit(job).result()
+
+    # -- the writer thread ----------------------------------------------------------------
+    def _run(self) -> None:
+        conn = self._conn
+        assert conn is not None
+        stop = False
+        while not stop:
+            batch = [self._jobs.get()]
+            while len(batch) < _MAX_BATCH:
+                try:
+                    batch.append(self._jobs.get_nowait())
+                except queue.Empty:
+                    break
+            done: list[tuple[concurrent.futures.Future[Any], Any, BaseException | None]] = []
+            conn.execute("BEGIN")
+            for item in batch:
+                if item is _STOP:
+                    stop = True
+                    continue
+                job, fut = item
+                try:
+                    conn.execute("SAVEPOINT job")
+                    result = job(conn)
+                    conn.execute("RELEASE job")
+                    done.append((fut, result, None))
+                except Exception as exc:  # a bad job must not take the others down
+                    conn.execute("ROLLBACK TO job")
+                    conn.execute("RELEASE job")
+                    self.errors.append(f"{type(exc).__name__}: {exc}")
+                    done.append((fut, None, exc))
+            try:
+                conn.execute("COMMIT")
+            except sqlite3.Error as exc:  # pragma: no cover - disk full and the like
+                conn.execute("ROLLBACK")
+                done = [(f, None, exc) for f, _, _ in done]
+            self.batches += 1
+            self.writes += len(done)
+            for fut, result, error in done:
+                if error is None:
+                    fut.set_result(result)
+                else:
+                    fut.set_exception(error)
+
+
+def _upsert(c: sqlite3.Connection, data: dict[str, Any], event: dict[str, Any] | None) -> None:
+    c.execute(
+        "INSERT INTO tasks (id, ord, status, idempotency_key, data) VALUES (?, ?, ?, ?, ?) "
+        "ON CONFLICT(id) DO UPDATE SET status = excluded.status, data = excluded.data",
+        (
+            data["id"],
+            data["ord"],
+            data["status"],
+            data.get("idempotency_key"),
+            json.dumps(data, separators=(",", ":")),
+        ),
+    )
+    if event is not None:
+        _insert_event(c, data["id"], event)
+
+
+def _insert_event(c: sqlite3.Connection, task_id: str, event: dict[str, Any]) -> None:
+    c.execute(
+        "INSERT OR REPLACE INTO events (task_id, seq, data) VALUES (?, ?, ?)",
+        (task_id, event["seq"], json.dumps(event, separators=(",", ":"))),
+    )
