@@ -345,7 +345,7 @@ def test_function_behavior_with_neither_metrics_nor_deadline_fails() -> None:
     arb.add(Goal("t", [FunctionBehavior("empty", "drive", offer=lambda s, n: Offer([]))]))
     res = arb.step(None, now=0.0)
     assert [e.kind.value for e in res.events] == ["active", "failed"]
-    assert "neither metrics nor a deadline" in (res.events[0].detail or "")
+    assert "neither metrics nor a deadline" in (res.events[1].detail or "")
 
 
 def test_event_to_dict_is_plain() -> None:
