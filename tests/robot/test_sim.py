@@ -284,3 +284,19 @@ def test_time_advances_in_whole_fixed_steps() -> None:
     sim.advance(10.04)
     assert sim.t_s == pytest.approx(10.04)
     assert sim.info()["steps"] == 4
+
+
+def test_vectorised_rays_agree_with_pymunk_queries() -> None:
+    from app.robot.sim.physics import Physics
+    from app.robot.sim.rays import WallRays
+    from app.robot.world import default_world
+
+    world = default_world()
+    physics = Physics(world.all_walls(), 6.0, 7.0, 0.0, 0.3)
+    rays = WallRays(world.all_walls())
+    angles = [k * 2 * math.pi / 36 for k in range(36)]
+    cast = rays.cast(6.0, 7.0, angles, 5.0)
+    for a, r in zip(angles, cast, strict=True):
+        frac = physics.ray_fraction(6.0, 7.0, 6.0 + 5 * math.cos(a), 7.0 + 5 * math.sin(a))
+        expected = 5.0 if frac is None else 5.0 * frac
+        assert r == pytest.approx(expected, abs=0.01), a

@@ -3,7 +3,8 @@
 The camera sits on the robot's centre and pans relative to the heading toward the last
 :class:`CameraCommand` at a limited rate (its own actuator, so the base and the camera can be
 held by different behaviors). An object gives a :class:`Blob` when its centre is inside the
-field of view, within range, and the line from the camera to it crosses no wall.
+field of view, within range, and the line from the camera to it crosses no wall (one
+vectorised ray cast per frame, see ``rays.py``).
 
 Apparent size: the object (a sphere of ``radius_m``) subtends ``2 atan(r / d)``; its blob size
 is the share of the image that disc covers, ``(angular diameter / fov)^2``, capped at 1, so it
@@ -22,7 +23,7 @@ import numpy as np
 from app.robot.driver import Blob
 from app.robot.kinematics import wrap_angle
 from app.robot.sim.config import SimConfig
-from app.robot.sim.physics import Physics
+from app.robot.sim.rays import WallRays
 from app.robot.world import WorldObject
 
 
@@ -49,12 +50,12 @@ class PanCamera:
         y_m: float,
         heading_rad: float,
         objects: Iterable[WorldObject],
-        physics: Physics,
+        rays: WallRays,
         rng: np.random.Generator,
     ) -> tuple[Blob, ...]:
         cfg = self.config
         half_fov = 0.5 * cfg.camera_fov_rad
-        blobs = []
+        seen: list[tuple[WorldObject, float, float, float]] = []
         for obj in objects:
             ox, oy = obj.position
             dist = math.hypot(ox - x_m, oy - y_m)
@@ -62,11 +63,15 @@ class PanCamera:
                 continue
             bearing = wrap_angle(math.atan2(oy - y_m, ox - x_m) - heading_rad)
             off_axis = wrap_angle(bearing - self.pan_rad)
-            if abs(off_axis) > half_fov:
+            if abs(off_axis) <= half_fov:
+                seen.append((obj, dist, bearing, off_axis))
+        hidden = rays.occluded(
+            x_m, y_m, [o.position for o, *_ in seen], [0.5 * o.radius_m for o, *_ in seen]
+        )
+        blobs = []
+        for (obj, dist, bearing, off_axis), behind_wall in zip(seen, hidden, strict=True):
+            if behind_wall:
                 continue
-            hit = physics.ray_fraction(x_m, y_m, ox, oy)
-            if hit is not None and hit * dist < dist - obj.radius_m * 0.5:
-                continue  # a wall in between
             angular = 2.0 * math.atan(obj.radius_m / max(dist, obj.radius_m))
             size = min(1.0, (angular / cfg.camera_fov_rad) ** 2)
             if cfg.blob_size_noise > 0:

@@ -42,6 +42,7 @@ from app.robot.sim.camera import PanCamera
 from app.robot.sim.config import SimConfig
 from app.robot.sim.physics import Physics
 from app.robot.sim.ranges import beam_angles, scan
+from app.robot.sim.rays import WallRays
 from app.robot.world import World, WorldObject
 
 
@@ -73,6 +74,7 @@ class SimDriver:
         self._physics = Physics(
             world.all_walls(), start.x_m, start.y_m, start.heading_rad, self.config.radius_m
         )
+        self._rays = WallRays(world.all_walls())
         self._camera = PanCamera(self.config)
         self._angles = beam_angles(self.config)
         self._rng = np.random.default_rng(self.config.seed)
@@ -279,8 +281,8 @@ class SimDriver:
             pose = Pose(x + float(rng.normal(0, noise)), y + float(rng.normal(0, noise)), heading)
         else:
             pose = Pose(x, y, heading)
-        ranges = scan(x, y, heading, self._angles, self._physics, self.config, rng)
-        blobs = self._camera.detect(x, y, heading, self._objects.values(), self._physics, rng)
+        ranges = scan(x, y, heading, self._angles, self._rays, self.config, rng)
+        blobs = self._camera.detect(x, y, heading, self._objects.values(), self._rays, rng)
         linear, angular = self._physics.velocity
         return Observation(
             t_s=now_s,

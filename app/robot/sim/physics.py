@@ -7,8 +7,9 @@ moves the body: contacts with the wall segments stop the disc at the
 wall or make it slide along it, so the robot can never pass through a wall. Wall contacts are
 counted (``collisions``) and whether the base touches a wall now is ``touching``.
 
-Ray casts against the walls only (``ray_fraction``) serve the camera's occlusion test and the
-range beams: they use pymunk's ``segment_query_first`` with a shape filter that skips the robot.
+``ray_fraction`` asks pymunk (``segment_query_first``, a shape filter that skips the robot)
+where a single ray first meets a wall; the sensors use the vectorised casts of ``rays.py``,
+which agree with it (tested), because one array expression beats one query per beam.
 """
 
 from __future__ import annotations

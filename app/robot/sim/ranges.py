@@ -14,7 +14,7 @@ import numpy as np
 
 from app.robot.driver import RangeScan
 from app.robot.sim.config import SimConfig
-from app.robot.sim.physics import Physics
+from app.robot.sim.rays import WallRays
 
 
 def beam_angles(config: SimConfig) -> tuple[float, ...]:
@@ -32,17 +32,14 @@ def scan(
     y_m: float,
     heading_rad: float,
     angles_rad: tuple[float, ...],
-    physics: Physics,
+    rays: WallRays,
     config: SimConfig,
     rng: np.random.Generator,
 ) -> RangeScan:
     max_m = config.range_max_m
-    readings = []
-    for a in angles_rad:
-        h = heading_rad + a
-        frac = physics.ray_fraction(x_m, y_m, x_m + max_m * math.cos(h), y_m + max_m * math.sin(h))
-        r = max_m if frac is None else frac * max_m
-        if config.range_noise_m > 0 and r < max_m:
-            r += float(rng.normal(0.0, config.range_noise_m))
-        readings.append(max(0.0, min(max_m, r)))
-    return RangeScan(angles_rad=angles_rad, ranges_m=tuple(readings), max_range_m=max_m)
+    ranges = rays.cast(x_m, y_m, np.add(angles_rad, heading_rad), max_m)
+    if config.range_noise_m > 0:
+        hit = ranges < max_m
+        ranges[hit] += rng.normal(0.0, config.range_noise_m, size=int(hit.sum()))
+        np.clip(ranges, 0.0, max_m, out=ranges)
+    return RangeScan(angles_rad=angles_rad, ranges_m=tuple(ranges.tolist()), max_range_m=max_m)
