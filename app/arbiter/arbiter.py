@@ -137,10 +137,14 @@ class Arbiter:
 
         entries: dict[str, list[Entry]] = {r: [] for r in self.mutexes}
         blocks: dict[str, list[Block]] = {r: [] for r in self.mutexes}
+        mark = len(events)
         for task in list(self._general.values()):
             self._collect_task(task, snapshot, now, events, entries)
         for group in list(self._groups.values()):
             self._collect_group(group, snapshot, now, events, entries, blocks)
+        if self._groups and len(events) > mark + 1:  # report in task order, as bids are
+            seq = self._seq
+            events[mark:] = sorted(events[mark:], key=lambda e: seq.get(e.task, -1))
 
         commands: dict[str, Any] = {}
         auctions: dict[str, AuctionRecord] = {}
