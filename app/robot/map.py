@@ -139,16 +139,23 @@ class GridMap:
 
     @classmethod
     def from_ros(
-        cls, yaml_path: str | Path, inflate_m: float = 0.35, keep_origin: bool = False
+        cls,
+        yaml_path: str | Path,
+        inflate_m: float = 0.35,
+        keep_origin: bool = False,
+        resolution_m: float | None = None,
     ) -> GridMap:
         """Load a ROS ``map_server`` map (YAML + PGM). See :func:`app.robot.rosmap.load_ros_map`.
 
         By default the grid's lower-left corner is placed at (0, 0) so it lines up with a
         :class:`World` (``World.from_grid``); the YAML ``origin`` is kept in ``map_origin_m``.
+        ``resolution_m`` (coarser than the file's) merges blocks of pixels for planning.
         """
         from app.robot.rosmap import load_ros_map
 
-        return load_ros_map(yaml_path, inflate_m=inflate_m, keep_origin=keep_origin)
+        return load_ros_map(
+            yaml_path, inflate_m=inflate_m, keep_origin=keep_origin, resolution_m=resolution_m
+        )
 
     # ----- geometry -----------------------------------------------------------------------
 

@@ -148,9 +148,17 @@ def _number(meta: dict[str, Any], key: str, path: Path, default: float | None = 
 
 
 def load_ros_map(
-    yaml_path: str | Path, inflate_m: float = 0.35, keep_origin: bool = False
+    yaml_path: str | Path,
+    inflate_m: float = 0.35,
+    keep_origin: bool = False,
+    resolution_m: float | None = None,
 ) -> GridMap:
-    """Read a ``map_server`` YAML + PGM into a :class:`GridMap` (see the module docstring)."""
+    """Read a ``map_server`` YAML + PGM into a :class:`GridMap` (see the module docstring).
+
+    ``resolution_m`` coarser than the file's merges square blocks of pixels (a block is
+    occupied if any pixel is, unknown if any is unknown and none occupied), so a large
+    0.05 m map plans at 0.1 m with a quarter of the cells.
+    """
     from app.robot.map import GridMap
 
     path = Path(yaml_path)
@@ -186,6 +194,14 @@ def load_ros_map(
     prob = prob[::-1, :]  # image top row first -> row 0 at the bottom
     occupied = prob > occupied_thresh
     unknown = ~occupied & (prob >= free_thresh)
+    if resolution_m is not None:
+        if not (math.isfinite(resolution_m) and resolution_m > 0):
+            raise MapFormatError(f"resolution_m must be a positive number, got {resolution_m!r}")
+        factor = max(1, round(resolution_m / resolution))
+        if factor > 1:
+            occupied = _block_any(occupied, factor)
+            unknown = _block_any(unknown, factor) & ~occupied
+            resolution *= factor
     grid_origin = (float(origin[0]), float(origin[1])) if keep_origin else (0.0, 0.0)
     grid = GridMap(
         np.ascontiguousarray(occupied),
@@ -196,6 +212,15 @@ def load_ros_map(
     )
     grid.map_origin_m = (float(origin[0]), float(origin[1]))
     return grid
+
+
+def _block_any(cells: NDArray[np.bool_], factor: int) -> NDArray[np.bool_]:
+    """Merge ``factor`` x ``factor`` blocks (padding the top/right edge with False)."""
+    rows, cols = cells.shape
+    r2, c2 = -(-rows // factor) * factor, -(-cols // factor) * factor
+    padded = np.zeros((r2, c2), dtype=bool)
+    padded[:rows, :cols] = cells
+    return np.asarray(padded.reshape(r2 // factor, factor, c2 // factor, factor).any(axis=(1, 3)))
 
 
 def grid_walls(

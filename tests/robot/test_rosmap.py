@@ -130,3 +130,36 @@ def test_simulation_runs_in_a_world_built_from_a_ros_map(tmp_path: Path) -> None
         sim.advance(0.05 * k)
         sim.apply({DRIVE: DriveCommand(1.0, 0.0)})
     assert sim.pose.x_m < 5.0 - 0.3 + 0.01  # stopped by the mapped wall
+
+
+def test_coarser_resolution_merges_pixel_blocks(tmp_path: Path) -> None:
+    grid = GridMap.from_ros(write_map(tmp_path), resolution_m=0.5)
+    assert grid.resolution_m == 0.5
+    assert grid.shape == (15, 20)
+    assert grid.size_m == (10.0, 7.5)
+    assert grid.is_occupied(5.1, 1.0)  # a one-pixel wall survives the merge
+    assert grid.unknown[-2, -2] and grid.occupied[-1, -2]  # the frame wins over grey
+
+
+def test_ray_casts_in_a_map_world_with_many_walls_match_a_brute_force_cast(
+    tmp_path: Path,
+) -> None:
+    from app.robot.sim.rays import WallRays
+
+    rng = np.random.default_rng(4)
+    occ = rng.random((60, 80)) < 0.08  # speckle: hundreds of little wall outlines
+    walls = grid_walls(occ, 0.1)
+    assert len(walls) > 256
+    world = World.build((8.0, 6.0), [list(w) for w in walls])
+    rays = WallRays(world.all_walls())
+    angles = [k * 0.3 for k in range(21)]
+    fast = rays.cast(4.05, 3.05, angles, 2.0)
+    from app.robot.sim import rays as rays_module
+
+    saved = rays_module._PREFILTER_ABOVE
+    rays_module._PREFILTER_ABOVE = 10**9
+    try:
+        brute = WallRays(world.all_walls()).cast(4.05, 3.05, angles, 2.0)
+    finally:
+        rays_module._PREFILTER_ABOVE = saved
+    assert np.allclose(fast, brute)
