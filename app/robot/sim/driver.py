@@ -300,6 +300,9 @@ class SimDriver:
                 "collisions": self._physics.collisions,
                 "touching_wall": self._physics.touching,
                 "gripper": self.gripper_result,
+                "camera_fov_rad": self.config.camera_fov_rad,
+                "camera_max_pan_rad": self.config.camera_max_pan_rad,
+                "radius_m": self.config.radius_m,
             },
         )
 
