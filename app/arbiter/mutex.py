@@ -12,7 +12,7 @@ arbiter uses so that a round over thousands of bidders costs a few array operati
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +22,9 @@ from app.arbiter.columns import BidArrays, FloatArray, auction_levels, pick_inde
 
 #: From this many bidders on, :meth:`Mutex.award` uses the column form.
 VECTORISE_FROM = 64
+
+#: An alternative bidding rule: ``(columns, now) -> (levels, contribution columns)``.
+LevelRule = Callable[[BidArrays, float], tuple[FloatArray, dict[str, FloatArray]]]
 
 
 @dataclass(frozen=True, slots=True)
@@ -56,13 +59,16 @@ class ColumnAward:
 class Mutex:
     """Auction house for ``resource``; holds the incumbent between rounds."""
 
-    def __init__(self, resource: str) -> None:
+    def __init__(self, resource: str, rule: LevelRule | None = None) -> None:
         self.resource = resource
         self.holder: str | None = None
+        self.rule = rule
+        """Bidding mode hook: ``None`` is eqs. 5-7; e.g. :class:`app.arbiter.plus.PlusRule`."""
 
     def award(self, bids: Sequence[Bid], now: float) -> AuctionResult:
         """Run the round over ``bids`` and make the winner the new holder."""
-        if len(bids) < VECTORISE_FROM or _has_repeated_kinds(bids):
+        small = len(bids) < VECTORISE_FROM and self.rule is None
+        if small or _has_repeated_kinds(bids):  # a rule needs columns: no repeated kinds
             result = auction(bids, now, incumbent=self.holder)
             self.holder = result.winner
             return result
@@ -75,7 +81,7 @@ class Mutex:
         if len(arrays) == 0:
             self.holder = None
             return ColumnAward(arrays, np.zeros(0), {}, None)
-        levels, parts = auction_levels(arrays, now)
+        levels, parts = (self.rule or auction_levels)(arrays, now)
         index = pick_index(levels, arrays.behaviors, self.holder)
         award = ColumnAward(arrays, levels, parts, index)
         self.holder = award.winner
