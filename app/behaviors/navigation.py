@@ -35,6 +35,8 @@ Point = tuple[float, float]
 ROBOT_RADIUS_M = 0.32
 #: How far ahead a direction must be clear to count as free.
 LOOKAHEAD_M = 1.3
+#: Look-ahead used to decide which way round an obstacle to go.
+SIDE_LOOKAHEAD_M = 3.5
 #: Extra side margin around the body when checking a corridor.
 SIDE_MARGIN_M = 0.12
 
@@ -208,7 +210,14 @@ class ReactiveState:
 
     side: int = 0
     """+1 keeps turning left of the goal direction, -1 right, 0 heading for the goal."""
+    last_side: int = 0
+    """The side of the last obstacle, reused when blocked again soon after."""
+    clear_for: int = 0
+    """Cycles since the goal direction became clear."""
 
+
+#: Blocked again within this many cycles of clearing: keep going round the same side.
+REUSE_SIDE_CYCLES = 30
 
 _CANDIDATES = np.linspace(-math.pi, math.pi, 72, endpoint=False)
 
@@ -245,15 +254,24 @@ def reactive_heading(
     offsets = np.asarray([wrap(a - goal_bearing_rad) for a in _CANDIDATES])
     goal_idx = int(np.argmin(np.abs(offsets)))
     if free[goal_idx] and _clear_to_goal(scan, goal_bearing_rad, distance_m):
+        if state.side != 0:
+            state.last_side, state.clear_for = state.side, 0
         state.side = 0
+        state.clear_for += 1
         return goal_bearing_rad
     if not free.any():
-        state.side = state.side or 1
+        state.side = state.side or state.last_side or 1
         return state.side * math.pi / 2
     if state.side == 0:
-        cands = np.flatnonzero(free)
-        best = cands[int(np.argmin(np.abs(offsets[cands])))]
-        state.side = 1 if offsets[best] >= 0 else -1
+        if state.last_side != 0 and state.clear_for < REUSE_SIDE_CYCLES:
+            state.side = state.last_side
+        else:
+            # pick the side where the obstacle ends first, judged over a longer look-ahead
+            wide = free_directions(scan, SIDE_LOOKAHEAD_M) & free
+            pool = wide if wide.any() else free
+            cands = np.flatnonzero(pool)
+            best = cands[int(np.argmin(np.abs(offsets[cands])))]
+            state.side = 1 if offsets[best] >= 0 else -1
     side_offsets = offsets * state.side
     ok = free & (side_offsets >= -1e-9)
     if not ok.any():

@@ -101,7 +101,7 @@ class SeekDrive(Behavior):
         *,
         has_deadline: bool,
         arrive_m: float | None = None,
-        kind: str = "seek",
+        kind: str = "find",
     ) -> None:
         super().__init__(id, DRIVE, kind=kind)
         self.obj = obj
