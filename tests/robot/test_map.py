@@ -6,6 +6,8 @@ import itertools
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from app.robot.map import GridMap
 from app.robot.world import World, default_world
@@ -101,3 +103,33 @@ def test_bad_resolution_is_rejected_by_name() -> None:
         GridMap.from_world(default_world(), resolution_m=0.0)
     with pytest.raises(ValueError, match="start"):
         open_room().distances_from(math.nan, 1.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    walls=st.lists(
+        st.tuples(*(st.floats(0.0, 6.0, allow_nan=False) for _ in range(4))), max_size=4
+    ),
+    start=st.tuples(st.floats(0.0, 6.0), st.floats(0.0, 4.0)),
+    goal=st.tuples(st.floats(0.0, 6.0), st.floats(0.0, 4.0)),
+)
+def test_paths_in_random_worlds_are_free_and_bounded(
+    walls: list[tuple[float, float, float, float]],
+    start: tuple[float, float],
+    goal: tuple[float, float],
+) -> None:
+    world = World.build((6.0, 4.0), [list(w) for w in walls])
+    grid = GridMap.from_world(world, resolution_m=0.2, inflate_m=0.3)
+    field = grid.distances_from(*start)
+    d = field.distance_to(*goal)
+    if math.isinf(d):
+        assert field.path_to(*goal) == []
+        return
+    path = field.path_to(*goal)
+    assert path[0] == start and path[-1] == goal
+    inner = path[1:-1]
+    for a, b in itertools.pairwise(inner):
+        assert grid.segment_free(*a, *b)
+    assert d >= math.dist(start, goal) - 1e-9
+    snap = math.dist(start, inner[0]) + math.dist(goal, inner[-1]) if inner else 0.0
+    assert d <= field.grid_distance_to(*goal) + snap + 1e-6
