@@ -1,0 +1,200 @@
+"""The dashboard in headless Chromium against a live server: add, watch, cancel, stop.
+
+Each test drives the real page the way a person would (clicks on the map, the form, the
+emergency stop) and checks the result both on the page and through the HTTP API.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import pytest
+from playwright.sync_api import Page, expect
+
+from tests.browser.conftest import Server, Watched
+
+pytestmark = pytest.mark.browser
+
+
+def wait_live(page: Page) -> None:
+    expect(page.locator("#conn-pill")).to_have_attribute("data-state", "live")
+
+
+def click_world(page: Page, x_m: float, y_m: float) -> None:
+    """Click the map canvas at a point given in world metres."""
+    px, py = page.evaluate("([x, y]) => window.abbra.mapView.toPx(x, y)", [x_m, y_m])
+    page.locator("#map").click(position={"x": px, "y": py})
+
+
+def choose(page: Page, group: str, value: str) -> None:
+    page.locator(f"#{group} input[value='{value}']").check()
+
+
+def task_row(page: Page, label: str) -> Any:
+    return page.locator("li.task", has_text=label)
+
+
+#: Free points of the default world (away from walls and objects), to send the robot to.
+FREE_POINTS = ((18.0, 13.0), (2.5, 3.0), (11.0, 3.0), (3.0, 6.5), (17.0, 9.0), (11.0, 9.5))
+
+
+def far_points(page: Page, n: int) -> list[tuple[float, float]]:
+    """The ``n`` free points farthest from where the robot is now (tests share one robot)."""
+    pose = page.evaluate("() => window.abbra.store.robot.pose")
+    return sorted(FREE_POINTS, key=lambda p: -math.hypot(p[0] - pose["x"], p[1] - pose["y"]))[:n]
+
+
+def submit_goto(page: Page, x_m: float, y_m: float, label: str, deadline_s: str = "") -> str:
+    """Place a goto on the map, submit it and return the new task's id."""
+    choose(page, "kind-group", "goto")
+    click_world(page, x_m, y_m)
+    page.fill("#task-label", label)
+    page.fill("#deadline", deadline_s)
+    page.click("#submit-task")
+    row = task_row(page, label)
+    expect(row).to_have_count(1)
+    task_id: str = row.get_attribute("data-task-id") or ""
+    assert task_id
+    return task_id
+
+
+def test_a_task_placed_on_the_map_runs_to_completion_and_joins_the_winners_chart(
+    desktop: Watched, server: Server
+) -> None:
+    page = desktop.page
+    wait_live(page)
+    click_world(page, 3.0, 4.0)
+    expect(page.locator("#target-x")).to_have_value("3.0")
+    expect(page.locator("#target-y")).to_have_value("4.0")
+    page.fill("#task-label", "kitchen")
+    page.fill("#deadline", "120")
+    expect(page.locator("#feasibility")).to_have_attribute("data-state", "ok")
+    expect(page.locator("#feasibility")).to_contain_text("Looks feasible")
+
+    page.click("#submit-task")
+    row = task_row(page, "kitchen")
+    expect(row).to_have_count(1)
+    task_id = row.get_attribute("data-task-id")
+    expect(page.locator("#feasibility")).to_contain_text("is feasible")
+
+    page.wait_for_function(
+        "id => window.abbra.store.tasks.get(id)?.status === 'completed'", arg=task_id
+    )
+    choose(page, "task-filter", "done")
+    expect(task_row(page, "kitchen").locator(".status")).to_have_text("completed")
+    page.wait_for_function("() => (window.abbra.chart.drawn?.drive || []).includes('kitchen')")
+    with server.client() as http:
+        assert http.get(f"api/v1/tasks/{task_id}").json()["status"] == "completed"
+    desktop.assert_no_errors()
+
+
+def test_a_deadline_that_cannot_be_met_is_flagged_before_and_after_submit(
+    desktop: Watched, server: Server
+) -> None:
+    page = desktop.page
+    wait_live(page)
+    with server.client() as http:
+        http.post("api/v1/robot/estop").raise_for_status()
+        try:
+            choose(page, "kind-group", "goto")
+            (x, y) = far_points(page, 1)[0]
+            click_world(page, x, y)
+            page.fill("#deadline", "1")
+            feasibility = page.locator("#feasibility")
+            expect(feasibility).to_have_attribute("data-state", "infeasible")
+            expect(feasibility).to_contain_text("Deadline looks infeasible")
+            page.fill("#deadline", "")
+            expect(feasibility).to_have_attribute("data-state", "none")
+            page.fill("#deadline", "1")
+            page.fill("#task-label", "too-far")
+            page.click("#submit-task")
+            expect(feasibility).to_contain_text("not feasible")
+            expect(feasibility).to_have_attribute("data-state", "infeasible")
+        finally:
+            http.post("api/v1/robot/release").raise_for_status()
+    desktop.assert_no_errors()
+
+
+def test_a_task_is_cancelled_from_the_list(desktop: Watched, server: Server) -> None:
+    page = desktop.page
+    wait_live(page)
+    with server.client() as http:
+        http.post("api/v1/robot/estop").raise_for_status()
+        try:
+            choose(page, "kind-group", "visit")
+            page.select_option("#object-select", "blue-box")
+            page.fill("#task-label", "look-at-box")
+            page.click("#submit-task")
+            row = task_row(page, "look-at-box")
+            expect(row).to_have_count(1)
+            task_id = row.get_attribute("data-task-id")
+            row.locator("button.cancel").click()
+            expect(task_row(page, "look-at-box")).to_have_count(0)
+            choose(page, "task-filter", "done")
+            expect(task_row(page, "look-at-box").locator(".status")).to_have_text("cancelled")
+            assert http.get(f"api/v1/tasks/{task_id}").json()["status"] == "cancelled"
+        finally:
+            http.post("api/v1/robot/release").raise_for_status()
+    desktop.assert_no_errors()
+
+
+def test_the_emergency_stop_halts_a_moving_robot_and_release_lets_it_go(
+    desktop: Watched, server: Server, artifacts: Path
+) -> None:
+    page = desktop.page
+    wait_live(page)
+    page.wait_for_function("() => window.abbra.store.robot?.pose != null")
+    (x0, y0), (x1, y1) = far_points(page, 2)
+    submit_goto(page, x0, y0, "far-corner", "200")
+    submit_goto(page, x1, y1, "hall", "90")
+    choose(page, "kind-group", "visit")
+    page.select_option("#object-select", "green-cup")
+    page.fill("#task-label", "cup")
+    page.fill("#deadline", "")
+    page.click("#submit-task")
+    expect(task_row(page, "cup")).to_have_count(1)
+    page.wait_for_function("() => Math.abs(window.abbra.store.robot?.velocity?.linear ?? 0) > 0.05")
+    page.wait_for_function("() => (window.abbra.store.robot?.trail || []).length > 5")
+    expect(page.locator(".bid").first).to_be_visible()
+    page.screenshot(path=str(artifacts / "dashboard-desktop.png"))
+
+    page.click("#estop")
+    expect(page.locator("#mode-pill")).to_have_attribute("data-mode", "estopped")
+    expect(page.locator("#banner")).to_be_visible()
+    expect(page.locator("#banner")).to_contain_text("Emergency stop engaged")
+    expect(page.locator("#estop-text")).to_have_text("Release")
+    with server.client() as http:
+        robot = http.get("api/v1/robot").json()
+        assert robot["mode"] == "estopped"
+        page.wait_for_function(
+            "() => Math.abs(window.abbra.store.robot?.velocity?.linear ?? 1) < 1e-3"
+        )
+        robot = http.get("api/v1/robot").json()
+        assert abs(robot["velocity"]["linear"]) < 1e-3
+        page.screenshot(path=str(artifacts / "dashboard-estopped.png"))
+
+        page.click("#estop")
+        expect(page.locator("#mode-pill")).to_have_attribute("data-mode", "running")
+        expect(page.locator("#banner")).to_be_hidden()
+        assert http.get("api/v1/robot").json()["mode"] == "running"
+    desktop.assert_no_errors()
+
+
+def test_the_phone_layout_keeps_the_emergency_stop_in_reach(
+    phone: Watched, server: Server, artifacts: Path
+) -> None:
+    page = phone.page
+    wait_live(page)
+    page.wait_for_function("() => window.abbra.store.map != null")
+    width = page.evaluate("() => document.documentElement.scrollWidth")
+    assert width <= 390, f"the page scrolls sideways on a phone ({width} px wide)"
+    estop = page.locator("#estop")
+    expect(estop).to_be_in_viewport()
+    page.screenshot(path=str(artifacts / "dashboard-phone.png"), full_page=True)
+    page.mouse.wheel(0, 3000)
+    page.wait_for_function("() => window.scrollY > 500")
+    expect(estop).to_be_in_viewport()
+    page.screenshot(path=str(artifacts / "dashboard-phone-scrolled.png"))
+    phone.assert_no_errors()

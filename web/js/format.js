@@ -1,0 +1,70 @@
+// Small formatting and colour helpers shared by the views.
+
+export function esc(s) {
+  return String(s ?? "").replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" })[c]);
+}
+
+export function num(v, digits = 1) {
+  return typeof v === "number" && Number.isFinite(v) ? v.toFixed(digits) : "—";
+}
+
+/** Seconds as "42 s", "3 m 05 s", "1 h 02 m". */
+export function duration(s) {
+  if (typeof s !== "number" || !Number.isFinite(s)) return "—";
+  const sign = s < 0 ? "−" : "";
+  let a = Math.abs(s);
+  if (a < 10) return `${sign}${a.toFixed(1)} s`;
+  if (a < 60) return `${sign}${Math.round(a)} s`;
+  a = Math.round(a);
+  if (a < 3600) return `${sign}${Math.floor(a / 60)} m ${String(a % 60).padStart(2, "0")} s`;
+  return `${sign}${Math.floor(a / 3600)} h ${String(Math.floor((a % 3600) / 60)).padStart(2, "0")} m`;
+}
+
+const TASK_PALETTE = [
+  "#4f8cff", "#f5a524", "#2fd39a", "#ec6aa8", "#a78bfa",
+  "#22c3e6", "#ff7a59", "#b7d94c", "#f0c24b", "#7dd3fc",
+  "#f472b6", "#34d399",
+];
+
+function hash(s) {
+  let h = 2166136261;
+  for (let i = 0; i < s.length; i++) {
+    h ^= s.charCodeAt(i);
+    h = Math.imul(h, 16777619);
+  }
+  return h >>> 0;
+}
+
+/** A stable colour per task id (map pin, list dot, winners bar and bid row agree). */
+export function taskColor(taskId) {
+  if (taskId == null) return "#8793a8";
+  return TASK_PALETTE[hash(String(taskId)) % TASK_PALETTE.length];
+}
+
+const OBJECT_COLORS = {
+  green: "#34d399", red: "#f87171", blue: "#60a5fa", yellow: "#facc15", orange: "#fb923c",
+  purple: "#c084fc", pink: "#f9a8d4", white: "#f1f5f9", black: "#475569", cyan: "#22d3ee",
+  magenta: "#e879f9", brown: "#b08968", grey: "#94a3b8", gray: "#94a3b8",
+};
+
+export function objectColor(name) {
+  return OBJECT_COLORS[String(name || "").toLowerCase()] ?? (name || "#94a3b8");
+}
+
+export function taskTitle(task) {
+  return task.label || task.id;
+}
+
+/** What a task is about, in a few words: "→ (3.0, 4.0)" or "green-cup". */
+export function taskWhat(task) {
+  if (task.target && typeof task.target.x === "number") return `(${num(task.target.x)}, ${num(task.target.y)})`;
+  if (task.object) return task.object;
+  return "";
+}
+
+/** A point as [x, y] from either [x, y] or {x, y}; null when absent or not finite. */
+export function xy(p) {
+  if (Array.isArray(p) && Number.isFinite(p[0]) && Number.isFinite(p[1])) return [p[0], p[1]];
+  if (p && typeof p === "object" && Number.isFinite(p.x) && Number.isFinite(p.y)) return [p.x, p.y];
+  return null;
+}

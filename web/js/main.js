@@ -1,0 +1,315 @@
+// The dashboard's entry point: wires the store, the stream and the views together, and owns
+// the always-visible emergency stop, the connection state and the access-token dialog.
+
+import { api, getToken, setToken, streamUrl } from "./api.js";
+import { BidsView } from "./bids.js";
+import { esc, num, taskTitle } from "./format.js";
+import { TaskForm } from "./form.js";
+import { MapView } from "./mapview.js";
+import { Store } from "./store.js";
+import { Stream } from "./stream.js";
+import { TasksView } from "./tasks.js";
+import { WinnersChart } from "./winners.js";
+
+const $ = (id) => document.getElementById(id);
+const store = new Store();
+
+// ---- toasts ---------------------------------------------------------------------------------
+function toast(text, kind = "info") {
+  const el = document.createElement("div");
+  el.className = `toast toast-${kind}`;
+  el.textContent = text;
+  $("toasts").appendChild(el);
+  setTimeout(() => el.classList.add("out"), 3800);
+  setTimeout(() => el.remove(), 4300);
+  while ($("toasts").children.length > 4) $("toasts").firstChild.remove();
+}
+
+// ---- token dialog ---------------------------------------------------------------------------
+const dialog = $("token-dialog");
+function askToken(reason) {
+  if (dialog.open) return;
+  $("token-reason").textContent = reason || "This server requires an access token to command the robot and watch its stream.";
+  $("token-input").value = getToken();
+  dialog.showModal();
+  $("token-input").focus();
+}
+$("token-button").addEventListener("click", () => askToken("Enter the access token for this server (ABBRA_API_TOKEN)."));
+$("token-cancel").addEventListener("click", () => dialog.close());
+$("token-clear").addEventListener("click", () => {
+  setToken("");
+  dialog.close();
+  stream.restart();
+  toast("Token forgotten");
+});
+$("token-form").addEventListener("submit", (ev) => {
+  ev.preventDefault();
+  setToken($("token-input").value.trim());
+  dialog.close();
+  stream.restart();
+  toast("Token saved", "ok");
+});
+
+// ---- views ----------------------------------------------------------------------------------
+const mapView = new MapView($("map"), store, {
+  onClick: (p) => form.mapClicked(p),
+  onHover: (p) => {
+    const el = $("map-cursor");
+    el.hidden = !p;
+    if (p) el.textContent = `${p.x.toFixed(1)}, ${p.y.toFixed(1)} m`;
+  },
+});
+const chart = new WinnersChart($("winners"), store);
+const bids = new BidsView($("resource-tabs"), $("bids"), store);
+const tasks = new TasksView(
+  { list: $("task-list"), empty: $("tasks-empty"), count: $("task-count"), holders: $("holders"), filter: $("task-filter") },
+  store,
+  {
+    onCancel: async (id, btn) => {
+      try {
+        const task = await api(`api/v1/tasks/${encodeURIComponent(id)}`, { method: "DELETE" });
+        if (task && task.id) store.apply({ type: "task", task });
+        toast(`Cancelled ${taskTitle(task ?? { id })}`);
+      } catch (err) {
+        btn.disabled = false;
+        if (err.name === "AuthRequired") askToken(err.message);
+        else toast(`Cancel failed: ${err.message}`, "bad");
+      }
+    },
+  },
+);
+const form = new TaskForm(store, mapView, {
+  onCreated: (task) => {
+    if (task && task.id != null) store.apply({ type: "task", task });
+  },
+  onAuth: (msg) => askToken(msg),
+  toast,
+});
+window.abbra = { store, mapView, chart, form }; // for the browser tests and curious people
+$("window-group").addEventListener("change", (ev) => {
+  chart.windowS = Number(ev.target.value);
+  chart.draw();
+});
+
+// ---- connection, mode, e-stop ---------------------------------------------------------------
+let conn = { state: "connecting", retryAt: null };
+let estopBusy = false;
+
+function renderStatus() {
+  const pill = $("conn-pill");
+  const mode = store.robot?.mode ?? null;
+  const live = conn.state === "live";
+  const secs = conn.retryAt ? Math.max(0, Math.ceil((conn.retryAt - Date.now()) / 1000)) : 0;
+  const connText = {
+    connecting: "Connecting…",
+    live: "Live",
+    reconnecting: secs > 0 ? `Reconnecting in ${secs} s` : "Reconnecting…",
+    auth: "Token needed",
+  }[conn.state];
+  pill.dataset.state = conn.state;
+  $("conn-text").textContent = connText;
+  document.body.dataset.conn = conn.state;
+
+  const mp = $("mode-pill");
+  mp.dataset.mode = mode ?? "unknown";
+  $("mode-text").textContent = { running: "Running", estopped: "E-stopped", fault: "Fault" }[mode] ?? (mode ? String(mode) : "Robot —");
+  document.body.dataset.mode = mode ?? "unknown";
+
+  const btn = $("estop");
+  const stopped = mode === "estopped";
+  btn.dataset.state = estopBusy ? "busy" : stopped ? "stopped" : "ready";
+  if (!estopBusy) $("estop-text").textContent = stopped ? "Release" : "Emergency stop";
+  btn.title = stopped ? "Let the auctions drive the robot again" : "Stop the robot now (POST robot/estop)";
+
+  let banner = null;
+  if (mode === "estopped") banner = { kind: "stop", text: "Emergency stop engaged — the robot is halted and stays stopped until released.", action: "Release", run: release };
+  else if (mode === "fault") banner = { kind: "stop", text: `Robot fault${store.robot?.driver?.fault ? `: ${store.robot.driver.fault}` : ""} — the robot is stopped.` };
+  if (conn.state === "reconnecting" && !banner) banner = { kind: "warn", text: `Connection lost — ${connText.toLowerCase()}. The view is frozen at the last known state.`, action: "Retry now", run: () => stream.retryNow() };
+  if (conn.state === "auth" && !banner) banner = { kind: "warn", text: "The server refused the live stream: an access token is needed.", action: "Enter token", run: () => askToken() };
+  const b = $("banner");
+  b.hidden = !banner;
+  if (banner) {
+    b.dataset.kind = banner.kind;
+    $("banner-text").textContent = banner.text;
+    const a = $("banner-action");
+    a.hidden = !banner.action;
+    a.textContent = banner.action ?? "";
+    a.onclick = banner.run ?? null;
+  }
+  const overlay = $("map-overlay");
+  overlay.hidden = live;
+  overlay.textContent = conn.state === "auth" ? "Token needed" : conn.state === "connecting" ? "Connecting…" : connText;
+}
+
+async function estop() {
+  await robotAction("estop", "Stopping…", "Emergency stop engaged", "estopped");
+}
+async function release() {
+  await robotAction("release", "Releasing…", "Released: the auctions drive the robot again", "running");
+}
+async function robotAction(verb, busyText, doneText, mode) {
+  if (estopBusy) return;
+  estopBusy = true;
+  $("estop-text").textContent = busyText;
+  renderStatus();
+  try {
+    const res = await api(`api/v1/robot/${verb}`, { method: "POST" });
+    const robot = res && typeof res === "object" && res.pose ? res : res?.robot;
+    store.robot = { ...(store.robot ?? {}), ...(robot ?? {}), mode: robot?.mode ?? mode };
+    store._changed("robot");
+    toast(doneText, verb === "estop" ? "bad" : "ok");
+  } catch (err) {
+    if (err.name === "AuthRequired") askToken(err.message);
+    toast(`${verb === "estop" ? "EMERGENCY STOP NOT SENT" : "Release failed"}: ${err.message}`, "bad");
+  } finally {
+    estopBusy = false;
+    renderStatus();
+  }
+}
+$("estop").addEventListener("click", () => (store.robot?.mode === "estopped" ? release() : estop()));
+
+// ---- readouts -------------------------------------------------------------------------------
+function renderReadouts() {
+  const r = store.robot;
+  const p = r?.pose;
+  const parts = [];
+  if (p) parts.push(`x ${num(p.x, 2)}`, `y ${num(p.y, 2)}`, `${num(((p.heading ?? 0) * 180) / Math.PI, 0)}°`);
+  if (r?.velocity) parts.push(`${num(r.velocity.linear, 2)} m/s`);
+  if (r?.holding) parts.push(`holding ${esc(r.holding)}`);
+  $("robot-readout").innerHTML = parts.map((s) => `<span>${s}</span>`).join("");
+  const t = store.now();
+  $("robot-time").textContent = t == null ? "—" : `${t.toFixed(1)} s`;
+  const m = store.metrics;
+  $("cycle-p99").textContent = m && typeof m.cycle_ms_p99 === "number" ? `${m.cycle_ms_p99.toFixed(2)} ms` : "—";
+  const d = r?.driver ?? {};
+  const footer = [];
+  footer.push(`driver ${d.name ?? d.kind ?? "—"}`);
+  if (store.rate && Math.abs(store.rate - 1) > 0.05) footer.push(`sim speed ×${num(store.rate, 1)}`);
+  if (m) {
+    footer.push(`cycle p50 ${num(m.cycle_ms_p50, 2)} ms`, `p99 ${num(m.cycle_ms_p99, 2)} ms`, `jitter p99 ${num(m.jitter_ms_p99, 2)} ms`);
+    footer.push(`overruns ${m.overruns ?? 0}`, `${m.cycles ?? 0} cycles`);
+  }
+  $("footer").textContent = footer.join("  ·  ");
+}
+
+// ---- the render loop: redraw what changed, at most once a frame -----------------------------
+const dirty = new Set(["robot", "map", "tasks", "auctions", "metrics"]);
+let frameQueued = false;
+let lastHolding = undefined;
+let lastMapFetch = 0;
+store.subscribe((parts) => {
+  for (const p of parts) dirty.add(p);
+  if (parts.includes("robot") && store.robot) {
+    // Objects move when picked or dropped and become known when first seen: refetch the map.
+    const holding = store.robot.holding ?? null;
+    const holdingChanged = lastHolding !== undefined && holding !== lastHolding;
+    lastHolding = holding;
+    const unknown = new Set((store.map?.objects || []).filter((o) => o.position == null).map((o) => o.name));
+    const spotted = (store.robot.blobs || []).some((b) => b.object && unknown.has(b.object));
+    if ((holdingChanged || spotted) && performance.now() - lastMapFetch > 1000) {
+      lastMapFetch = performance.now();
+      refreshMap();
+    }
+  }
+  queueFrame();
+});
+function queueFrame() {
+  if (frameQueued) return;
+  frameQueued = true;
+  requestAnimationFrame(frame);
+}
+let lastBids = 0;
+function frame() {
+  frameQueued = false;
+  if (dirty.has("map")) mapView.resize();
+  if (dirty.has("map") || dirty.has("robot") || dirty.has("tasks")) mapView.draw();
+  if (dirty.has("tasks") || dirty.has("robot") || dirty.has("auctions")) tasks.render();
+  if (dirty.has("auctions")) {
+    const now = performance.now();
+    if (now - lastBids > 200) {
+      bids.render();
+      lastBids = now;
+      dirty.delete("auctions");
+    } else {
+      setTimeout(queueFrame, 220);
+    }
+  }
+  if (dirty.has("robot") || dirty.has("map")) form.update();
+  renderReadouts();
+  renderStatus();
+  for (const p of ["map", "robot", "tasks", "metrics"]) dirty.delete(p);
+}
+// Clocks move between messages: countdowns and the chart's time axis.
+setInterval(() => {
+  chart.draw();
+  tasks.render();
+  renderReadouts();
+  renderStatus();
+}, 250);
+
+// ---- data -----------------------------------------------------------------------------------
+async function refreshMap() {
+  try {
+    store.map = await api("api/v1/map");
+    store._changed("map");
+  } catch {
+    /* the next snapshot brings it */
+  }
+}
+
+async function loadRest() {
+  const get = (path) => api(path).catch(() => null);
+  const [time, robot, map, taskList, auctions] = await Promise.all([
+    get("api/v1/time"),
+    get("api/v1/robot"),
+    get("api/v1/map"),
+    get("api/v1/tasks"),
+    get("api/v1/auctions/latest"),
+  ]);
+  const list = Array.isArray(taskList) ? taskList : taskList?.tasks ?? taskList?.items;
+  store.applyRest({ time, robot, map, tasks: list, auctions });
+}
+
+/** Task events worth telling a person about. */
+function announce(msg) {
+  const task = msg.task;
+  const kind = msg.event?.kind;
+  if (!task || !kind) return;
+  const name = taskTitle(task);
+  if (kind === "completed" && task.status === "completed") toast(`✓ ${name} completed${task.late ? " (late)" : ""}`, "ok");
+  else if (kind === "missed") toast(`${name} missed its deadline`, "bad");
+  else if (kind === "failed") toast(`${name} failed: ${msg.event.detail ?? "error"}`, "bad");
+}
+
+const stream = new Stream({
+  url: streamUrl,
+  onMessage: (msg) => {
+    store.apply(msg);
+    if (msg.type === "task") announce(msg);
+  },
+  onState: (state, retryAt) => {
+    conn = { state, retryAt };
+    renderStatus();
+  },
+  onRefused: async (how) => {
+    if (how === "closed") {
+      askToken("The server refused the live stream. Enter its access token.");
+      return;
+    }
+    // The socket never opened twice in a row: is the server up (then it wants a token)?
+    try {
+      const res = await fetch("healthz", { cache: "no-store" });
+      if (res.ok && !getToken()) askToken("The server is up but refused the live stream: it probably needs an access token.");
+    } catch {
+      /* down: keep reconnecting */
+    }
+  },
+});
+
+window.addEventListener("resize", () => {
+  mapView.resize();
+  chart.draw();
+});
+loadRest();
+stream.start();
+renderStatus();

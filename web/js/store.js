@@ -1,0 +1,226 @@
+// The dashboard's state: everything the server told us, plus what we derive from it (the
+// robot clock between messages, the history of auction winners per resource).
+//
+// Views never write here; `main.js` feeds messages in with `apply(msg)` and views read.
+
+const MAX_SEGMENTS = 4000;
+const MAX_HISTORY_T = 3600;
+
+export class Store {
+  constructor() {
+    this.t = null; // robot seconds at the last message
+    this.wallAt = 0; // performance.now() when `t` arrived
+    this.rate = 1; // robot seconds per wall second (the --speed factor)
+    this.rateFromServer = false;
+    this.time = null;
+    this.robot = null;
+    this.map = null;
+    this.tasks = new Map();
+    this.auctions = {};
+    this.history = {}; // resource -> [{t0, t1, behavior, task, label, kind}]
+    this.historyStart = null;
+    this.metrics = null;
+    this.version = { robot: 0, map: 0, tasks: 0, auctions: 0, metrics: 0 };
+    this.listeners = new Set();
+  }
+
+  subscribe(fn) {
+    this.listeners.add(fn);
+    return () => this.listeners.delete(fn);
+  }
+
+  _changed(...parts) {
+    for (const p of parts) this.version[p] = (this.version[p] ?? 0) + 1;
+    for (const fn of this.listeners) fn(parts);
+  }
+
+  /** The robot clock now, extrapolated from the last message (frozen after 5 s of silence). */
+  now() {
+    if (this.t == null) return null;
+    const dtWall = Math.min(5, (performance.now() - this.wallAt) / 1000);
+    return this.t + dtWall * this.rate;
+  }
+
+  _tick(t) {
+    if (typeof t !== "number" || !Number.isFinite(t)) return;
+    const wall = performance.now();
+    if (this.t != null && !this.rateFromServer) {
+      const dw = (wall - this.wallAt) / 1000;
+      const dt = t - this.t;
+      if (dw > 0.05 && dt >= 0) {
+        const r = dt / dw;
+        if (r > 0 && r < 1000) this.rate = 0.8 * this.rate + 0.2 * r;
+      }
+    }
+    if (this.t == null || t >= this.t - 1e-9 || this.t - t > 1) {
+      this.t = t;
+      this.wallAt = wall;
+    }
+  }
+
+  _setTime(time) {
+    if (!time || typeof time !== "object") return;
+    this.time = time;
+    for (const key of ["speed", "speed_factor", "rate", "factor"]) {
+      const v = time[key];
+      if (typeof v === "number" && v > 0 && Number.isFinite(v)) {
+        this.rate = v;
+        this.rateFromServer = true;
+        break;
+      }
+    }
+  }
+
+  apply(msg) {
+    switch (msg.type) {
+      case "snapshot":
+        this._snapshot(msg);
+        break;
+      case "auction":
+        this._tick(msg.t);
+        this._auctions(msg.auctions || {}, msg.t);
+        this._changed("auctions");
+        break;
+      case "robot": {
+        this._tick(msg.t);
+        const { type, ...robot } = msg;
+        this.robot = robot;
+        this._changed("robot");
+        break;
+      }
+      case "task":
+        this._tick(msg.t);
+        if (msg.task && msg.task.id != null) this.tasks.set(msg.task.id, msg.task);
+        this._changed("tasks");
+        break;
+      case "metrics":
+        this._tick(msg.t);
+        this.metrics = msg;
+        this._changed("metrics");
+        break;
+      case "map":
+        this.map = msg.map ?? msg;
+        this._changed("map");
+        break;
+      case "time":
+        this._setTime(msg.time ?? msg);
+        break;
+      default:
+        break;
+    }
+  }
+
+  /** REST fallback / first paint: the same pieces a snapshot carries. */
+  applyRest({ time, robot, map, tasks, auctions }) {
+    if (time) this._setTime(time);
+    const t = time?.t ?? time?.robot_t ?? time?.t_s;
+    if (this.t == null && typeof t === "number") this._tick(t);
+    if (robot && !this.robot) this.robot = robot;
+    if (map && !this.map) this.map = map;
+    if (Array.isArray(tasks) && this.tasks.size === 0) for (const task of tasks) this.tasks.set(task.id, task);
+    if (auctions && Object.keys(this.auctions).length === 0) this.auctions = normaliseAuctions(auctions);
+    this._changed("robot", "map", "tasks", "auctions");
+  }
+
+  _snapshot(msg) {
+    if (this.t != null && typeof msg.t === "number" && msg.t + 1 < this.t) {
+      // The server restarted: its clock went back. Start the history afresh.
+      this.history = {};
+      this.historyStart = null;
+      this.t = null;
+    }
+    this._setTime(msg.time);
+    this._tick(msg.t);
+    if (msg.robot) this.robot = msg.robot;
+    if (msg.map) this.map = msg.map;
+    if (Array.isArray(msg.tasks)) {
+      this.tasks = new Map(msg.tasks.map((task) => [task.id, task]));
+    }
+    this._closeOpenSegments(msg.t);
+    this.auctions = {};
+    this._auctions(msg.auctions || {}, msg.t);
+    this._changed("robot", "map", "tasks", "auctions");
+  }
+
+  _closeOpenSegments(t) {
+    if (typeof t !== "number") return;
+    for (const segs of Object.values(this.history)) {
+      const last = segs[segs.length - 1];
+      if (last && last.t1 == null) last.t1 = Math.max(last.t0, Math.min(t, this.t ?? t));
+    }
+  }
+
+  _auctions(auctions, tMsg) {
+    for (const [resource, a] of Object.entries(normaliseAuctions(auctions))) {
+      this.auctions[resource] = a;
+      const t = typeof a.t === "number" ? a.t : tMsg;
+      if (typeof t !== "number") continue;
+      if (this.historyStart == null) this.historyStart = t;
+      const segs = (this.history[resource] ??= []);
+      const last = segs[segs.length - 1];
+      const open = last && last.t1 == null ? last : null;
+      const winner = a.winner ?? null;
+      if (open && open.behavior === winner) {
+        open.tEnd = t;
+        continue;
+      }
+      if (open) open.t1 = t;
+      if (winner != null) {
+        const bid = (a.bids || []).find((b) => b.behavior === winner);
+        segs.push({
+          t0: t,
+          t1: null,
+          tEnd: t,
+          behavior: winner,
+          task: a.winner_task ?? bid?.task ?? null,
+          label: a.winner_label ?? bid?.label ?? winner,
+          kind: bid?.kind ?? null,
+        });
+      }
+      while (segs.length > MAX_SEGMENTS || (segs.length > 1 && segs[0].t1 != null && t - segs[0].t1 > MAX_HISTORY_T)) {
+        segs.shift();
+      }
+    }
+  }
+
+  /** Max speed of the base in m/s, from whatever the driver reports (1.0 when it says nothing). */
+  maxSpeed() {
+    const d = this.robot?.driver ?? {};
+    for (const v of [d.max_speed_mps, d.max_speed, this.robot?.max_speed_mps, d.config?.max_speed_mps]) {
+      if (typeof v === "number" && v > 0) return v;
+    }
+    return 1.0;
+  }
+
+  /** The freshest estimate of a task's time to finish: its live bids, else the task's own. */
+  liveEstimate(task) {
+    let best = null;
+    for (const a of Object.values(this.auctions)) {
+      for (const b of a.bids || []) {
+        if (b.task === task.id && typeof b.time_left === "number" && Number.isFinite(b.time_left)) {
+          best = best == null ? b.time_left : Math.max(best, b.time_left);
+        }
+      }
+    }
+    if (best != null) return best;
+    const e = task.estimate?.time_left_s;
+    return typeof e === "number" && Number.isFinite(e) ? e : null;
+  }
+}
+
+/** Accept both {resource: auction} and [auction, ...] (each with `resource`). */
+export function normaliseAuctions(auctions) {
+  if (Array.isArray(auctions)) {
+    const out = {};
+    for (const a of auctions) if (a && a.resource) out[a.resource] = a;
+    return out;
+  }
+  if (auctions && typeof auctions === "object" && auctions.auctions) return normaliseAuctions(auctions.auctions);
+  return auctions || {};
+}
+
+export const OPEN_STATUSES = new Set(["queued", "active", "pending", "running"]);
+
+export function isOpen(task) {
+  return OPEN_STATUSES.has(task.status);
+}

@@ -1,0 +1,190 @@
+// "Winning behaviors over time", live: for each resource a band with one row per behavior
+// that won an auction in the window and a bar for each stretch it held the resource, joined
+// by a thin step line at every hand-over (the paper's figures 2-22, drawn as it happens).
+
+import { taskColor } from "./format.js";
+import { roundRect } from "./mapview.js";
+
+const RESOURCE_ORDER = ["drive", "camera", "gripper"];
+const ROW_H = 20;
+const BAND_HEAD = 22;
+const BAND_GAP = 10;
+const AXIS_H = 24;
+
+export function resourceOrder(names) {
+  return [...names].sort((a, b) => {
+    const ia = RESOURCE_ORDER.indexOf(a);
+    const ib = RESOURCE_ORDER.indexOf(b);
+    return (ia < 0 ? 99 : ia) - (ib < 0 ? 99 : ib) || a.localeCompare(b);
+  });
+}
+
+function niceStep(span, px) {
+  const target = span / Math.max(2, px / 90);
+  const pow = 10 ** Math.floor(Math.log10(target));
+  for (const m of [1, 2, 5, 10]) if (m * pow >= target) return m * pow;
+  return 10 * pow;
+}
+
+export class WinnersChart {
+  constructor(canvas, store) {
+    this.canvas = canvas;
+    this.ctx = canvas.getContext("2d");
+    this.store = store;
+    this.windowS = 60;
+    this.cssW = 0;
+    new ResizeObserver(() => {
+      this.cssW = 0;
+      this.draw();
+    }).observe(canvas.parentElement);
+  }
+
+  /** Rows per resource: behaviors with a segment in [t0, t1], in order of first win. */
+  bands(t0, t1) {
+    const resources = new Set([...Object.keys(this.store.auctions), ...Object.keys(this.store.history)]);
+    const out = [];
+    for (const resource of resourceOrder(resources)) {
+      const segs = (this.store.history[resource] || []).filter((s) => (s.t1 ?? t1) >= t0 && s.t0 <= t1);
+      const rows = [];
+      const index = new Map();
+      for (const s of segs) {
+        if (!index.has(s.behavior)) {
+          index.set(s.behavior, rows.length);
+          rows.push({ behavior: s.behavior, label: s.label, task: s.task, kind: s.kind });
+        }
+      }
+      out.push({ resource, rows, index, segs });
+    }
+    return out;
+  }
+
+  draw() {
+    const wrap = this.canvas.parentElement;
+    const cssW = wrap.clientWidth;
+    if (!cssW) return;
+    const now = this.store.now() ?? 0;
+    const start = this.store.historyStart ?? now;
+    const t1 = Math.max(now, start + 1);
+    const t0 = this.windowS > 0 ? Math.max(start, t1 - this.windowS) : start;
+    const bands = this.bands(t0, t1);
+    this.drawn = Object.fromEntries(bands.map((b) => [b.resource, b.rows.map((r) => r.label ?? r.behavior)]));
+    let cssH = AXIS_H + 8;
+    for (const b of bands) cssH += BAND_HEAD + Math.max(1, b.rows.length) * ROW_H + BAND_GAP;
+    cssH = Math.max(cssH, 140);
+    const dpr = window.devicePixelRatio || 1;
+    if (cssW !== this.cssW || cssH !== this.cssH) {
+      this.cssW = cssW;
+      this.cssH = cssH;
+      this.canvas.style.height = `${cssH}px`;
+      this.canvas.width = Math.round(cssW * dpr);
+      this.canvas.height = Math.round(cssH * dpr);
+    }
+    const ctx = this.ctx;
+    ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+    ctx.clearRect(0, 0, cssW, cssH);
+    const gutter = cssW < 520 ? 96 : 150;
+    const x0 = gutter;
+    const x1 = cssW - 12;
+    const tx = (t) => x0 + ((t - t0) / Math.max(1e-6, t1 - t0)) * (x1 - x0);
+    ctx.font = "11px Inter, system-ui, sans-serif";
+
+    if (bands.length === 0) {
+      ctx.fillStyle = "#8793a8";
+      ctx.textAlign = "center";
+      ctx.textBaseline = "middle";
+      ctx.fillText("Waiting for the first auction…", cssW / 2, cssH / 2);
+      return;
+    }
+
+    // Time grid.
+    const step = niceStep(t1 - t0, x1 - x0);
+    const plotBottom = cssH - AXIS_H;
+    ctx.textAlign = "center";
+    ctx.textBaseline = "top";
+    for (let t = Math.ceil(t0 / step) * step; t <= t1 + 1e-9; t += step) {
+      const x = tx(t);
+      ctx.strokeStyle = "rgba(148,163,184,0.08)";
+      ctx.beginPath();
+      ctx.moveTo(Math.round(x) + 0.5, 4);
+      ctx.lineTo(Math.round(x) + 0.5, plotBottom);
+      ctx.stroke();
+      ctx.fillStyle = "#8793a8";
+      ctx.fillText(`${Math.round(t * 10) / 10}`, x, plotBottom + 6);
+    }
+    ctx.textAlign = "left";
+    ctx.fillStyle = "#5b6678";
+    ctx.fillText("robot time (s)", 8, plotBottom + 6);
+
+    let y = 4;
+    for (const band of bands) {
+      ctx.textAlign = "left";
+      ctx.textBaseline = "middle";
+      ctx.fillStyle = "#cbd5e1";
+      ctx.font = "600 11px Inter, system-ui, sans-serif";
+      ctx.fillText(band.resource.toUpperCase(), 8, y + BAND_HEAD / 2);
+      ctx.strokeStyle = "rgba(148,163,184,0.18)";
+      ctx.beginPath();
+      ctx.moveTo(8 + ctx.measureText(band.resource.toUpperCase()).width + 8, Math.round(y + BAND_HEAD / 2) + 0.5);
+      ctx.lineTo(x1, Math.round(y + BAND_HEAD / 2) + 0.5);
+      ctx.stroke();
+      const top = y + BAND_HEAD;
+      ctx.font = "11px Inter, system-ui, sans-serif";
+      if (band.rows.length === 0) {
+        ctx.fillStyle = "#5b6678";
+        ctx.fillText("idle — no winner", x0, top + ROW_H / 2);
+      }
+      band.rows.forEach((row, i) => {
+        const cy = top + i * ROW_H + ROW_H / 2;
+        ctx.fillStyle = i % 2 ? "rgba(148,163,184,0.025)" : "rgba(148,163,184,0.05)";
+        ctx.fillRect(x0, top + i * ROW_H, x1 - x0, ROW_H);
+        ctx.fillStyle = taskColor(row.task);
+        ctx.beginPath();
+        ctx.arc(14, cy, 4, 0, 2 * Math.PI);
+        ctx.fill();
+        ctx.fillStyle = "#cbd5e1";
+        ctx.textAlign = "left";
+        ctx.fillText(fit(ctx, row.label ?? row.behavior, gutter - 34), 24, cy);
+      });
+      // Step line through the hand-overs, then the bars on top.
+      ctx.strokeStyle = "rgba(226,232,240,0.35)";
+      ctx.lineWidth = 1;
+      ctx.beginPath();
+      let prev = null;
+      for (const s of band.segs) {
+        const cy = top + band.index.get(s.behavior) * ROW_H + ROW_H / 2;
+        const a = tx(Math.max(t0, s.t0));
+        if (prev && prev.t != null && Math.abs(prev.t - s.t0) < 1e-6 && s.t0 >= t0) {
+          ctx.moveTo(a, prev.cy);
+          ctx.lineTo(a, cy);
+        }
+        prev = { t: s.t1, cy };
+      }
+      ctx.stroke();
+      for (const s of band.segs) {
+        const i = band.index.get(s.behavior);
+        const a = tx(Math.max(t0, s.t0));
+        const b = Math.max(a + 2, tx(Math.min(t1, s.t1 ?? now)));
+        ctx.fillStyle = taskColor(s.task);
+        roundRect(ctx, a, top + i * ROW_H + 4, b - a, ROW_H - 8, 3);
+        ctx.fill();
+      }
+      y = top + Math.max(1, band.rows.length) * ROW_H + BAND_GAP;
+    }
+    // "Now" marker.
+    const xn = tx(now);
+    ctx.strokeStyle = "rgba(79,140,255,0.7)";
+    ctx.setLineDash([3, 3]);
+    ctx.beginPath();
+    ctx.moveTo(Math.round(xn) + 0.5, 4);
+    ctx.lineTo(Math.round(xn) + 0.5, plotBottom);
+    ctx.stroke();
+    ctx.setLineDash([]);
+  }
+}
+
+function fit(ctx, text, width) {
+  text = String(text);
+  if (ctx.measureText(text).width <= width) return text;
+  while (text.length > 1 && ctx.measureText(`${text}…`).width > width) text = text.slice(0, -1);
+  return `${text}…`;
+}
