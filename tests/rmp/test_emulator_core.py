@@ -104,3 +104,14 @@ def test_paused_streaming_sends_nothing_but_still_integrates() -> None:
     core.receive(codec.encode_motion(332, 0), 0.0)
     assert core.advance(0.2) == []
     assert core.x_m == pytest.approx(0.2, abs=0.011)
+
+
+def test_firmware_timeout_is_recorded_400ms_after_the_last_command() -> None:
+    core = EmulatorCore(now_s=0.0)
+    for i in range(5):
+        core.receive(codec.encode_motion(100, 0), i * 0.05)
+        core.advance(i * 0.05)
+    core.advance(1.0)
+    [(last_s, stopped_s)] = core.timeouts
+    assert last_s == pytest.approx(0.2)
+    assert 0.4 < stopped_s - last_s <= 0.41 + 1e-9

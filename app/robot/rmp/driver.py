@@ -63,6 +63,8 @@ from app.robot.rmp.types import CanFrame
 
 log = logging.getLogger(__name__)
 
+_MIN_GAP_S = MIN_COMMAND_PERIOD_S * 1.05
+
 
 @dataclass(frozen=True, slots=True)
 class RmpConfig:
@@ -327,7 +329,12 @@ class RmpDriver:
         return out
 
     async def _send(self, frame: CanFrame) -> None:
+        """Send one frame, never sooner than 10 ms after the previous one (the RMP's rule)."""
         async with self._send_lock:
+            if self.send_times:
+                wait_s = self.send_times[-1] + _MIN_GAP_S - self.clock()
+                if wait_s > 0:
+                    await asyncio.sleep(wait_s)
             await self.transport.send(frame)
             self.frames_sent += 1
             self.last_sent = frame

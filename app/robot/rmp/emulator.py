@@ -122,6 +122,9 @@ class EmulatorCore:
         self.cmd_velocity_counts = 0
         self.cmd_turn_counts = 0
         self.last_command_s: float | None = None
+        self.timeouts: list[tuple[float, float]] = []
+        """(last command, servo cycle that zeroed the motion) for every firmware timeout."""
+        self._was_active = False
         self.linear_mps = 0.0
         self.angular_radps = 0.0
         self.x_m = self.y_m = self.heading_rad = 0.0
@@ -201,6 +204,9 @@ class EmulatorCore:
         cfg, m = self.config, self.model
         self.cycles += 1
         active = self.motion_active(self._t_s)
+        if not active and self._was_active and self.powered and self.last_command_s is not None:
+            self.timeouts.append((self.last_command_s, self._t_s))
+        self._was_active = active
         v_scale = self.scales[ConfigCommand.VELOCITY_SCALE] / SCALE_FACTOR_FULL
         w_scale = self.scales[ConfigCommand.TURN_SCALE] / SCALE_FACTOR_FULL
         a_scale = self.scales[ConfigCommand.ACCELERATION_SCALE] / SCALE_FACTOR_FULL
