@@ -38,9 +38,12 @@ The API is at <a href="/docs">/docs</a>; the live stream at <code>/api/v1/stream
 
 
 def find_web_dir(settings: Settings) -> Path | None:
-    """The dashboard folder: ``settings.web_dir``, the source tree's ``web/``, or ``./web``."""
-    candidates = [Path(settings.web_dir)] if settings.web_dir else []
-    candidates += [Path(__file__).resolve().parents[2] / "web", Path.cwd() / "web"]
+    """The dashboard folder: ``settings.web_dir`` if given, else the source tree's ``web/``
+    or ``./web``; ``None`` when there is no ``index.html``."""
+    if settings.web_dir:
+        candidates = [Path(settings.web_dir)]
+    else:
+        candidates = [Path(__file__).resolve().parents[2] / "web", Path.cwd() / "web"]
     for folder in candidates:
         if (folder / "index.html").is_file():
             return folder

@@ -31,7 +31,7 @@ from app.arbiter import Arbiter, EventKind, StepResult
 from app.arbiter.goal import Goal, LatePolicy
 from app.robot.driver import DRIVE, STOP, DriverMode, Observation, RobotDriver
 from app.robot.world import World
-from app.runtime.clock import Clock, iso, to_wall
+from app.runtime.clock import Clock, Pacer, iso, parse_iso, to_wall
 from app.runtime.hub import Hub
 from app.runtime.intake import Conflict, NotFound, TaskRequest, TooMany, Unavailable, make_spec
 from app.runtime.metrics import LoopMetrics
@@ -119,8 +119,6 @@ class Runtime:
         await asyncio.to_thread(self.store.open)
         saved_wall = await asyncio.to_thread(self.store.get_meta, "robot_wall")
         if saved_wall is not None:
-            from app.runtime.clock import parse_iso
-
             saved = parse_iso(saved_wall)
             if saved > self.clock.epoch:
                 self.clock.epoch = saved
@@ -282,6 +280,7 @@ class Runtime:
     # -- the cycle ----------------------------------------------------------------------
     async def step_once(self) -> StepResult | None:
         """One control cycle at the clock's ``now``; then the clock ticks one period."""
+        t0 = time.perf_counter()
         now = self.now
         self._drain_inbox()
         result: StepResult | None = None
@@ -320,6 +319,7 @@ class Runtime:
             self.arbiter.remove_finished()
             self._refresh_estimates(now)
         self.cycles += 1
+        self.metrics.cycle(time.perf_counter() - t0)
         self.last_cycle_mono = self.monotonic()
         self.watchdog_tripped = False
         self.clock.tick(self.period_s)
@@ -341,25 +341,19 @@ class Runtime:
             per_tick = min(
                 self.settings.max_batch_cycles, math.ceil(self.settings.min_tick_s / wall_period_s)
             )
-        tick_s = per_tick * wall_period_s
+        pacer = Pacer(per_tick * wall_period_s)
         self.running = True
-        deadline = self.monotonic()
+        pacer.start(self.monotonic())
         try:
             while True:
-                self.metrics.wake(self.monotonic() - deadline)
+                self.metrics.wake(pacer.lateness(self.monotonic()))
                 for _ in range(per_tick):
-                    t0 = time.perf_counter()
                     await self.step_once()
-                    self.metrics.cycle(time.perf_counter() - t0)
-                deadline += tick_s
-                delay = deadline - self.monotonic()
-                if delay < 0:
+                overruns = pacer.overruns
+                delay = pacer.after_tick(self.monotonic())
+                if pacer.overruns > overruns:
                     self.metrics.overrun()
-                    if delay < -tick_s:
-                        deadline = self.monotonic()  # far behind: resynchronise, no burst
-                    await asyncio.sleep(0)
-                else:
-                    await asyncio.sleep(delay)
+                await asyncio.sleep(delay)
         finally:
             self.running = False
 
