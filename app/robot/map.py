@@ -7,7 +7,7 @@ lower-left corner is ``origin + (c, r) * resolution`` (x to the right, y up).
 
 :meth:`GridMap.distances_from` runs one Dijkstra sweep from the robot's cell over a 16-connected
 graph of free cells (the eight neighbours plus the eight knight moves, so the grid metric is
-within ~2.7 % of Euclidean) and returns a :class:`DistanceField`. One sweep answers the path
+within ~2.7 % of Euclidean; ``neighbourhood=32`` halves that for twice the cost) and returns a :class:`DistanceField`. One sweep answers the path
 length to *every* goal, which is why the behaviors can refresh all their time-to-goal estimates
 each 50 ms cycle. :meth:`DistanceField.distance_to` is exact (Euclidean) when the goal is in
 plain sight, else it "string-pulls" the grid path (drops waypoints while the straight segment
@@ -37,27 +37,49 @@ BoolGrid = NDArray[np.bool_]
 FloatGrid = NDArray[np.float64]
 Cell = tuple[int, int]
 
-_NEIGHBOURS: tuple[Cell, ...] = (
-    (0, 1), (0, -1), (1, 0), (-1, 0),
-    (1, 1), (1, -1), (-1, 1), (-1, -1),
-    (1, 2), (1, -2), (-1, 2), (-1, -2),
-    (2, 1), (2, -1), (-2, 1), (-2, -1),
-)  # fmt: skip
-"""(d_row, d_col) moves of the 16-connected planning graph."""
+_PRIMITIVES = {
+    8: ((0, 1), (1, 1)),
+    16: ((0, 1), (1, 1), (1, 2)),
+    32: ((0, 1), (1, 1), (1, 2), (1, 3), (2, 3)),
+}
+"""First-octant moves of each neighbourhood; the rest follow by symmetry. The grid metric's
+worst error against Euclidean: 8.2 % (8), 2.7 % (16), 1.3 % (32)."""
 
 _FIELD_CACHE_SIZE = 4
 
 
 def _cells_crossed(dr: int, dc: int) -> list[Cell]:
-    """The intermediate cells a move passes through (all must be free: no corner cutting)."""
-    sr, sc = (dr > 0) - (dr < 0), (dc > 0) - (dc < 0)
-    if abs(dr) + abs(dc) == 1:
-        return []
-    if abs(dr) == 1 and abs(dc) == 1:
-        return [(sr, 0), (0, sc)]
-    if abs(dc) == 2:
-        return [(0, sc), (sr, sc)]
-    return [(sr, 0), (sr, sc)]
+    """The cells (besides its ends) that the straight move between two cell centres touches.
+
+    All must be free, so no move cuts a corner. Sampled just either side of the line, so a
+    move through a cell corner (a diagonal) needs both cells beside that corner.
+    """
+    crossed: set[Cell] = set()
+    length = math.hypot(dr, dc)
+    nr, nc = -dc / length * 1e-6, dr / length * 1e-6
+    for k in range(1, 256):
+        t = k / 256
+        for side in (-1.0, 1.0):
+            cell = (
+                math.floor(t * dr + side * nr + 0.5),
+                math.floor(t * dc + side * nc + 0.5),
+            )
+            if cell not in ((0, 0), (dr, dc)):
+                crossed.add(cell)
+    return sorted(crossed)
+
+
+def _moves(neighbourhood: int) -> tuple[tuple[int, int, tuple[Cell, ...]], ...]:
+    """(d_row, d_col, cells crossed) of every move of an 8-, 16- or 32-neighbourhood."""
+    if neighbourhood not in _PRIMITIVES:
+        raise ValueError(f"neighbourhood must be 8, 16 or 32, got {neighbourhood!r}")
+    moves: set[Cell] = set()
+    for a, b in _PRIMITIVES[neighbourhood]:
+        for sa in (-1, 1):
+            for sb in (-1, 1):
+                moves.add((a * sa, b * sb))
+                moves.add((b * sa, a * sb))
+    return tuple((dr, dc, tuple(_cells_crossed(dr, dc))) for dr, dc in sorted(moves))
 
 
 def _segment_distances(px: FloatGrid, py: FloatGrid, wall: tuple[float, ...]) -> FloatGrid:
@@ -82,6 +104,7 @@ class GridMap:
         inflate_m: float = 0.35,
         free: BoolGrid | None = None,
         unknown: BoolGrid | None = None,
+        neighbourhood: int = 16,
     ) -> None:
         if not (math.isfinite(resolution_m) and resolution_m > 0):
             raise ValueError(f"resolution_m must be a positive number, got {resolution_m!r}")
@@ -91,6 +114,9 @@ class GridMap:
         if occ.ndim != 2 or occ.size == 0:
             raise ValueError(f"occupied must be a non-empty 2-D grid, got shape {occ.shape}")
         self.occupied: BoolGrid = occ
+        self._moves = _moves(neighbourhood)
+        self.neighbourhood = neighbourhood
+        """Moves per cell of the planning graph: 8, 16 (default) or 32 (more exact, ~2x cost)."""
         self.unknown: BoolGrid = (
             np.zeros_like(occ) if unknown is None else np.asarray(unknown, dtype=bool)
         )
@@ -120,7 +146,11 @@ class GridMap:
 
     @classmethod
     def from_world(
-        cls, world: World, resolution_m: float = 0.1, inflate_m: float = 0.35
+        cls,
+        world: World,
+        resolution_m: float = 0.1,
+        inflate_m: float = 0.35,
+        neighbourhood: int = 16,
     ) -> GridMap:
         """Rasterise the world's walls (boundary included), inflated by ``inflate_m``."""
         if not (math.isfinite(resolution_m) and resolution_m > 0):
@@ -135,7 +165,9 @@ class GridMap:
             np.minimum(nearest, _segment_distances(px, py, tuple(wall.as_list())), out=nearest)
         occupied = nearest <= resolution_m * math.sqrt(0.5)
         free = nearest > inflate_m
-        return cls(occupied, resolution_m, (0.0, 0.0), inflate_m, free=free)
+        return cls(
+            occupied, resolution_m, (0.0, 0.0), inflate_m, free=free, neighbourhood=neighbourhood
+        )
 
     @classmethod
     def from_ros(
@@ -144,6 +176,7 @@ class GridMap:
         inflate_m: float = 0.35,
         keep_origin: bool = False,
         resolution_m: float | None = None,
+        neighbourhood: int = 16,
     ) -> GridMap:
         """Load a ROS ``map_server`` map (YAML + PGM). See :func:`app.robot.rosmap.load_ros_map`.
 
@@ -154,7 +187,11 @@ class GridMap:
         from app.robot.rosmap import load_ros_map
 
         return load_ros_map(
-            yaml_path, inflate_m=inflate_m, keep_origin=keep_origin, resolution_m=resolution_m
+            yaml_path,
+            inflate_m=inflate_m,
+            keep_origin=keep_origin,
+            resolution_m=resolution_m,
+            neighbourhood=neighbourhood,
         )
 
     # ----- geometry -----------------------------------------------------------------------
@@ -244,14 +281,15 @@ class GridMap:
         index = np.full(free.shape, -1, dtype=np.int64)
         cells = np.argwhere(free)
         index[free] = np.arange(len(cells))
-        padded = np.zeros((rows + 4, cols + 4), dtype=bool)
-        padded[2:-2, 2:-2] = free
+        pad = max(max(abs(dr), abs(dc)) for dr, dc, _ in self._moves)
+        padded = np.zeros((rows + 2 * pad, cols + 2 * pad), dtype=bool)
+        padded[pad:-pad, pad:-pad] = free
         src_r, src_c = cells[:, 0], cells[:, 1]
         heads, tails, weights = [], [], []
-        for dr, dc in _NEIGHBOURS:
-            ok = padded[src_r + dr + 2, src_c + dc + 2].copy()
-            for mr, mc in _cells_crossed(dr, dc):
-                ok &= padded[src_r + mr + 2, src_c + mc + 2]
+        for dr, dc, crossed in self._moves:
+            ok = padded[src_r + dr + pad, src_c + dc + pad].copy()
+            for mr, mc in crossed:
+                ok &= padded[src_r + mr + pad, src_c + mc + pad]
             heads.append(index[src_r[ok], src_c[ok]])
             tails.append(index[src_r[ok] + dr, src_c[ok] + dc])
             weights.append(np.full(int(ok.sum()), math.hypot(dr, dc) * self.resolution_m))

@@ -152,6 +152,7 @@ def load_ros_map(
     inflate_m: float = 0.35,
     keep_origin: bool = False,
     resolution_m: float | None = None,
+    neighbourhood: int = 16,
 ) -> GridMap:
     """Read a ``map_server`` YAML + PGM into a :class:`GridMap` (see the module docstring).
 
@@ -209,6 +210,7 @@ def load_ros_map(
         grid_origin,
         inflate_m,
         unknown=np.ascontiguousarray(unknown),
+        neighbourhood=neighbourhood,
     )
     grid.map_origin_m = (float(origin[0]), float(origin[1]))
     return grid

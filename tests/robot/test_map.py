@@ -31,6 +31,26 @@ def test_grid_metric_is_within_three_percent_of_euclidean(dx: float, dy: float) 
     )
 
 
+@pytest.mark.parametrize(("neighbourhood", "worst"), [(8, 0.083), (16, 0.028), (32, 0.014)])
+def test_grid_metric_error_shrinks_with_the_neighbourhood(neighbourhood: int, worst: float) -> None:
+    grid = GridMap.from_world(World.build((10.0, 8.0)), 0.1, 0.35, neighbourhood=neighbourhood)
+    field = grid.distances_from(1.05, 1.05)
+    errors = []
+    for k in range(46):  # every degree from 0 to 45
+        a = math.radians(k)
+        d = 6.0
+        x, y = grid.center_of(grid.cell_of(1.05 + d * math.cos(a), 1.05 + d * math.sin(a)))
+        errors.append(field.grid_distance_to(x, y) / math.dist((1.05, 1.05), (x, y)) - 1.0)
+    assert max(errors) <= worst
+    assert max(errors) >= worst / 4  # and the coarser grids really are worse
+    assert min(errors) >= -1e-9  # never shorter than the straight line
+
+
+def test_unknown_neighbourhood_is_rejected() -> None:
+    with pytest.raises(ValueError, match="neighbourhood"):
+        GridMap.from_world(World.build((4.0, 4.0)), neighbourhood=12)
+
+
 def test_boundary_and_walls_are_inflated() -> None:
     grid = GridMap.from_world(World.build((10.0, 8.0), [[5.0, 0.0, 5.0, 6.0]]), 0.1, 0.35)
     assert not grid.is_free(0.2, 4.0)  # 0.2 m from the boundary wall
