@@ -7,12 +7,13 @@ lower-left corner is ``origin + (c, r) * resolution`` (x to the right, y up).
 
 :meth:`GridMap.distances_from` runs one Dijkstra sweep from the robot's cell over a 16-connected
 graph of free cells (the eight neighbours plus the eight knight moves, so the grid metric is
-within ~2.7 % of Euclidean; ``neighbourhood=32`` halves that for twice the cost) and returns a :class:`DistanceField`. One sweep answers the path
-length to *every* goal, which is why the behaviors can refresh all their time-to-goal estimates
-each 50 ms cycle. :meth:`DistanceField.distance_to` is exact (Euclidean) when the goal is in
-plain sight, else it "string-pulls" the grid path (drops waypoints while the straight segment
-stays free) and returns that length, never more than the grid metric. Points inside the
-inflated obstacles snap to the nearest free cell.
+within ~2.7 % of Euclidean; ``neighbourhood=32`` halves that for twice the cost) and returns a
+:class:`DistanceField`. One sweep answers the path length to *every* goal, which is why the
+behaviors can refresh all their time-to-goal estimates each 50 ms cycle.
+:meth:`DistanceField.distance_to` is exact (Euclidean) when the goal is in plain sight, else it
+"string-pulls" the grid path (drops waypoints while the straight segment stays free) and
+returns that length, never more than the grid metric. Points inside the inflated obstacles
+snap to the nearest free cell.
 
 ROS ``map_server`` maps (PGM + YAML) load with :meth:`GridMap.from_ros` (see ``rosmap.py``).
 """
