@@ -56,6 +56,7 @@ class Group:
         self.owners: list[Owner] = []
         self.behaviors: list[Behavior] = []
         self.index: dict[str, int] = {}
+        self.estimate: FloatArray | None = None
 
     def add(self, task: Goal, key: int) -> None:
         self.members[task.id] = (task, key)
@@ -73,7 +74,20 @@ class Group:
         if i is not None and not self._dirty:
             self.ever_won[i] = True
 
+    def estimate_of(self, task_id: str) -> float | None:
+        """The estimate of ``task_id`` from the latest collect (batch tasks' last_estimate)."""
+        i = self.index.get(task_id)
+        if i is None or self.estimate is None:
+            return None
+        return float(self.estimate[i])
+
     def _rebuild(self) -> None:
+        old = self.estimate.tolist() if self.estimate is not None else None
+        for i, o in enumerate(self.owners):  # estimates so far become plain values
+            if old is not None:
+                o.task._last_estimate = old[i]
+            if o.task.id not in self.members or o.task.status.finished:
+                o.task.estimate_source = None
         tasks = [(t, k) for t, k in self.members.values() if not t.status.finished]
         self.members = {t.id: (t, k) for t, k in tasks}
         self.owners = []
@@ -84,7 +98,11 @@ class Group:
             self.owners.append(Owner(t, t, b))
             self.behaviors.append(b)
         self.index = {t.id: i for i, (t, _) in enumerate(tasks)}
-        self.ids = np.array([b.id for b in self.behaviors], dtype=object)
+        self.id_list = [b.id for b in self.behaviors]
+        self.ids = np.array(self.id_list, dtype=object)
+        self.estimate = None
+        for t, _ in tasks:
+            t.estimate_source = self.estimate_of
         self.keys: IntArray = np.array([k for _, k in tasks], dtype=np.int64)
         nan = float("nan")
         self.deadline: FloatArray = np.array(
@@ -138,8 +156,7 @@ class Group:
             late_finish = ~self.by_start & (now + estimate > self.deadline)
             late_start = self.by_start & ~self.ever_won & (now > self.deadline)
         late = self.droppable & (late_finish | late_start)
-        for o, e in zip(self.owners, estimate.tolist(), strict=True):
-            o.task.last_estimate = e
+        self.estimate = estimate
         if late.any():
             out.missed = [(self.owners[i], float(estimate[i])) for i in np.flatnonzero(late)]
             bidding = bidding & ~late
@@ -164,7 +181,7 @@ class Group:
         out.block = Block(
             owners=self.owners,
             local=rows.astype(np.int64),
-            ids=self.ids.tolist() if every else self.ids[rows].tolist(),
+            ids=self.id_list if every else self.ids[rows].tolist(),
             values={k: v if every else v[rows] for k, v in values.items()},
             higher=dict(higher),
             deadline=self.deadline if every else self.deadline[rows],

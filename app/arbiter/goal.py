@@ -120,7 +120,9 @@ class Goal:
         self.ever_won = False
         self.finished_at: float | None = None
         self.error: str | None = None
-        self.last_estimate: float | None = None
+        self._last_estimate: float | None = None
+        self.estimate_source: Callable[[str], float | None] | None = None
+        """Set by the arbiter for batch-group tasks: reads the estimate from its columns."""
         for b in self.behaviors:
             if isinstance(b, ParallelBehavior):
                 for child in b.children:
@@ -155,6 +157,20 @@ class Goal:
                 return g.time, g.start
             g = g.parent
         return None, None
+
+    @property
+    def last_estimate(self) -> float | None:
+        """The estimated seconds to finish computed in the latest step (``None``: not yet)."""
+        if self.estimate_source is not None:
+            value = self.estimate_source(self.id)
+            if value is not None:
+                return value
+        return self._last_estimate
+
+    @last_estimate.setter
+    def last_estimate(self, value: float | None) -> None:
+        self.estimate_source = None
+        self._last_estimate = value
 
     # -- state --------------------------------------------------------------------------
     def achieved(self, snapshot: Any, now: float) -> bool:

@@ -83,6 +83,8 @@ def test_batch_group_steps_exactly_like_one_by_one_bidding(n: int, seed: int) ->
         assert ev_a == ev_b, k
         assert (cmd_a, hold_a) == (cmd_b, hold_b), k
         assert bids_a == bids_b, k
+        estimates = {tid: t.last_estimate for tid, t in one.tasks.items()}
+        assert estimates == {tid: t.last_estimate for tid, t in many.tasks.items()}, k
     statuses = {tid: t.status for tid, t in one.tasks.items()}
     assert statuses == {tid: t.status for tid, t in many.tasks.items()}
     assert {GoalStatus.COMPLETED, GoalStatus.MISSED, GoalStatus.CANCELLED} <= set(statuses.values())
