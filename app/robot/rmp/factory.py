@@ -13,15 +13,18 @@ model, a dataclass) with the same attribute names; missing attributes take the d
 from __future__ import annotations
 
 import argparse
+import math
 from typing import Any
 
-from app.robot.driver import RobotDriver
+from app.robot.driver import Pose, RobotDriver
 from app.robot.rmp.constants import DEFAULT_TURN_COUNTS_PER_RADPS, RmpModel
 from app.robot.rmp.driver import RmpConfig, RmpDriver
 from app.robot.rmp.shaping import ShapingLimits
 from app.robot.rmp.transport import CanTransport, SerialTransport
 
 RMP_KINDS = ("rmp-serial", "rmp-can")
+DEFAULT_START_POSE = (2.0, 2.0, 0.0)
+"""Odometry starts here: the service's default robot pose in ``default_world()``."""
 
 
 def add_rmp_arguments(parser: argparse.ArgumentParser) -> None:
@@ -71,6 +74,14 @@ def add_rmp_arguments(parser: argparse.ArgumentParser) -> None:
         help="speed limit applied by the driver (m/s)",
     )
     g.add_argument(
+        "--rmp-start-pose",
+        default=None,
+        metavar="X,Y,HEADING",
+        help="where the robot stands in the map at start, metres and radians "
+        f"(default {DEFAULT_START_POSE[0]:g},{DEFAULT_START_POSE[1]:g},{DEFAULT_START_POSE[2]:g},"
+        " the default world's start)",
+    )
+    g.add_argument(
         "--rmp-keep-power",
         action="store_true",
         help="do not send the 0x0412 shutdown when the service stops",
@@ -85,8 +96,24 @@ def _get(source: Any, name: str, default: Any) -> Any:
     return default if value is None else value
 
 
-def make_rmp_driver(kind: str, args_or_settings: Any) -> RobotDriver:
-    """An :class:`RmpDriver` for ``kind`` "rmp-serial" or "rmp-can"; clear errors otherwise."""
+def parse_pose(text: str) -> Pose:
+    """``"x,y,heading"`` (metres, radians) -> :class:`Pose`; ``ValueError`` naming the option."""
+    parts = [p.strip() for p in str(text).split(",")]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"--rmp-start-pose: expected X,Y,HEADING (three numbers), got {text!r}")
+    return Pose(values[0], values[1], values[2])
+
+
+def make_rmp_driver(kind: str, args_or_settings: Any, *, pose: Pose | None = None) -> RobotDriver:
+    """An :class:`RmpDriver` for ``kind`` "rmp-serial" or "rmp-can"; clear errors otherwise.
+
+    ``pose`` (e.g. a scenario's robot pose) is where odometry starts; without it the
+    ``rmp_start_pose`` option, else :data:`DEFAULT_START_POSE`.
+    """
     if kind not in RMP_KINDS:
         raise ValueError(f"driver: {kind!r} is not an RMP driver (expected one of {RMP_KINDS})")
     src = args_or_settings
@@ -113,17 +140,27 @@ def make_rmp_driver(kind: str, args_or_settings: Any) -> RobotDriver:
         limits=ShapingLimits(max_speed_mps=max_speed),
         power_off_on_close=not bool(_get(src, "rmp_keep_power", False)),
     )
+    if pose is None:
+        start = _get(src, "rmp_start_pose", None)
+        if isinstance(start, Pose):
+            pose = start
+        elif isinstance(start, tuple | list):
+            pose = parse_pose(",".join(str(v) for v in start))
+        elif start is not None:
+            pose = parse_pose(str(start))
+        else:
+            pose = Pose(*DEFAULT_START_POSE)
     if kind == "rmp-serial":
         port = _get(src, "serial_port", None)
         if not port:
             raise ValueError(
                 "--serial-port: required with --driver rmp-serial (e.g. --serial-port /dev/ttyUSB0)"
             )
-        return RmpDriver(SerialTransport(str(port)), config)
+        return RmpDriver(SerialTransport(str(port)), config, pose=pose)
     interface = str(_get(src, "can_interface", "socketcan"))
     channel = str(_get(src, "can_channel", "can0"))
     if not interface:
         raise ValueError("--can-interface: required with --driver rmp-can (e.g. socketcan)")
     if not channel:
         raise ValueError("--can-channel: required with --driver rmp-can (e.g. can0)")
-    return RmpDriver(CanTransport(interface, channel), config)
+    return RmpDriver(CanTransport(interface, channel), config, pose=pose)
