@@ -56,9 +56,13 @@ class DriveLimits:
 
 
 def _ramp(current: float, target: float, up: float, down: float) -> float:
-    """Move ``current`` toward ``target`` by at most ``up`` when speeding up, ``down`` else."""
-    speeding_up = abs(target) > abs(current) and (current == 0.0 or (target > 0) == (current > 0))
-    step = up if speeding_up else down
+    """Move ``current`` toward ``target`` by at most ``up`` when speeding up, ``down`` else.
+
+    Reversing brakes to a standstill first (never past zero in the same step).
+    """
+    if current * target < 0.0:  # opposite directions: brake toward zero
+        return current - max(-down, min(down, current)) if abs(current) > down else 0.0
+    step = up if abs(target) > abs(current) else down
     return current + max(-step, min(step, target - current))
 
 

@@ -47,6 +47,9 @@ def test_turning_on_the_spot_keeps_the_position() -> None:
         (0.0, 0.0, 0.0, 9.0, (0.0, 0.4)),  # angular acceleration 4 rad/s^2
         (0.0, 1.4, 0.0, 9.0, (0.0, 1.5)),  # capped turn rate
         (0.5, 0.5, math.nan, math.inf, (0.3, 0.1)),  # non-finite command = stop
+        (0.5, 0.0, -0.5, 0.0, (0.3, 0.0)),  # reversing brakes first
+        (0.1, 0.0, -0.5, 0.0, (0.0, 0.0)),  # ... to a standstill, not past it
+        (0.0, 0.0, -0.5, 0.0, (-0.1, 0.0)),  # then accelerates backwards
     ],
 )
 def test_limit_velocity(
