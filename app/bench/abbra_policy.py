@@ -1,0 +1,133 @@
+"""The paper's auction as a TSPTW policy, run every cycle through the real :class:`Arbiter`.
+
+Each customer node becomes a task (a :class:`~app.arbiter.Goal`) with one behavior on the
+``drive`` resource. Every cycle the behavior bids its travel time as the ``distance``
+metric (eq. 6) and, with ``time_left`` = that travel time (speed 1), the temporal term of
+eq. 7 against its critical deadline. The arbiter's drop policy ends a task as ``missed``
+as soon as its estimate no longer fits before its deadline (paper phase 3), and the
+mutex awards the drive to the highest activation level (eq. 5). The winner's command is
+the node to head for.
+
+With ``bidding="plus"`` the drive mutex uses :class:`app.arbiter.plus.PlusRule` instead of
+eqs. 5-7 (same bids, plus the travel times between task locations).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from app.arbiter import Arbiter, Behavior, EventKind, Goal, Metric, Offer, TimeConstraint
+from app.arbiter.goal import Constraint, LatePolicy
+from app.arbiter.plus import PlusConfig, plus_levels
+from app.bench.instances import FloatArray
+from app.bench.sim import Decision, View
+
+
+class VisitNode(Behavior):
+    """Bids to drive to one node: distance = travel time from the robot, time_left = same."""
+
+    def __init__(self, node: int, speed: float = 1.0) -> None:
+        super().__init__(f"visit:{node}", "drive", kind="visit")
+        self.node = node
+        self.speed = speed
+
+    def offer(self, snapshot: Any, now: float) -> Offer | None:
+        view: View = snapshot
+        d = float(view.times[self.node])
+        return Offer(metrics=(Metric("distance", d, "lower"),), time_left=d / self.speed)
+
+    def command(self, snapshot: Any, now: float) -> Any:
+        return self.node
+
+    def done(self, snapshot: Any, now: float) -> bool:
+        view: View = snapshot
+        return bool(view.done[self.node])
+
+
+def visit_goal(node: int, deadline: float, requested: float) -> Goal:
+    """The task for one customer: critical deadline, drop policy, finish-by reading."""
+    return Goal(
+        f"task:{node}",
+        [VisitNode(node)],
+        label=str(node),
+        time=TimeConstraint(deadline, Constraint.CRITICAL, LatePolicy.DROP),
+        start=requested,
+    )
+
+
+class ArbiterPolicy:
+    """The arbiter as a policy; ``bidding`` is ``paper`` (eqs. 5-7) or ``plus``."""
+
+    drops_itself = True
+
+    def __init__(self, bidding: str = "paper", config: PlusConfig | None = None) -> None:
+        self.name = "abbra" if bidding == "paper" else "abbra-plus-arbiter"
+        self.config = config or PlusConfig()
+        self.arbiter = Arbiter(resources=("drive",))
+        self.known: set[int] = set()
+        self.bidding = bidding
+        self._rule_set = False
+
+    def _install_plus(self, view: View) -> None:
+        from app.arbiter.plus import PlusRule
+
+        matrix = view.matrix
+
+        def between(ids: Sequence[str]) -> FloatArray:
+            nodes = np.array([int(b.split(":", 1)[1]) for b in ids], dtype=np.int64)
+            return matrix[np.ix_(nodes, nodes)]
+
+        self.arbiter.mutexes["drive"].rule = PlusRule(between, self.config)
+
+    def decide(self, view: View) -> Decision:
+        if self.bidding == "plus" and not self._rule_set:
+            self._install_plus(view)
+            self._rule_set = True
+        if view.new_requests:
+            for node in view.pending.tolist():
+                if node not in self.known:
+                    self.known.add(node)
+                    self.arbiter.add(
+                        visit_goal(node, float(view.deadline[node]), float(view.requested[node]))
+                    )
+        result = self.arbiter.step(view, view.now)
+        dropped = tuple(
+            int(e.task.split(":", 1)[1]) for e in result.events if e.kind is EventKind.MISSED
+        )
+        self.arbiter.remove_finished()
+        target = result.commands.get("drive")
+        return Decision(None if target is None else int(target), dropped)
+
+
+class PlusPolicy:
+    """ABBRA-plus as a direct column auction (same levels as the arbiter with PlusRule).
+
+    Every cycle each pending task bids its travel time (distance metric and ``time_left``)
+    and its deadline; :func:`app.arbiter.plus.plus_levels` gives the levels and the
+    highest wins. Tasks that can no longer make their deadline are dropped first (the drop
+    policy), as the arbiter does.
+    """
+
+    name = "abbra-plus"
+    drops_itself = True
+
+    def __init__(self, config: PlusConfig | None = None) -> None:
+        self.config = config or PlusConfig()
+
+    def decide(self, view: View) -> Decision:
+        p = view.pending
+        d = view.times[p]
+        dl = view.deadline[p]
+        late = view.now + d > dl
+        dropped = tuple(int(x) for x in p[late])
+        if late.any():
+            p, d, dl = p[~late], d[~late], dl[~late]
+        if len(p) == 0:
+            return Decision(None, dropped)
+        start = float(view.requested[p].min())
+        between = view.matrix[np.ix_(p, p)]
+        levels, _ = plus_levels(view.now, d, dl, d, between, start, self.config)
+        return Decision(int(p[int(np.argmax(levels))]), dropped)

@@ -1,0 +1,151 @@
+"""``abbra bench``: the benchmark verbs.
+
+* ``abbra bench tsptw PATH... --policy NAME --reading offline|online [--json]``: decision
+  quality on TSPTW instances (:mod:`app.bench.tsptw`).
+* ``abbra bench all``: every benchmark in one table (:mod:`app.bench.suite`).
+* ``abbra bench auction`` and ``abbra bench service`` come from
+  :mod:`app.bench.arbiter_speed` and :mod:`app.bench.service_load` when those exist.
+
+Heavy imports (numpy-heavy runners, OR-Tools) happen inside the command functions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+from typing import Any
+
+#: Modules of other work streams that add their own ``bench`` verbs (optional for now).
+OPTIONAL_VERBS = ("app.bench.arbiter_speed", "app.bench.service_load")
+
+
+def optional_module(name: str) -> Any | None:
+    """Import ``name``, or ``None`` when exactly that module does not exist (yet)."""
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        if exc.name == name:
+            return None
+        raise
+
+
+def register(subparsers: Any) -> None:
+    bench = subparsers.add_parser(
+        "bench", help="benchmarks: decision quality (TSPTW) and speed", description=__doc__
+    )
+    sub = bench.add_subparsers(dest="bench_command", metavar="BENCH")
+    sub.required = True
+
+    p = sub.add_parser(
+        "tsptw",
+        help="run a policy over TSPTW instances (files or folders)",
+        description="Decision quality on TSPTW instances: each customer is a visit task.",
+    )
+    p.add_argument("paths", nargs="+", metavar="PATH", help="instance files or folders of them")
+    p.add_argument(
+        "--policy",
+        default="abbra",
+        help="abbra | abbra-plus | nearest | edf | "
+        "slack | ortools (also abbra-plus-arbiter, ortools-soft); default abbra",
+    )
+    p.add_argument("--reading", default="offline", choices=("offline", "online"))
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--best-known", metavar="FILE", help="best-known costs (best_known_*.txt)")
+    p.add_argument(
+        "--ortools-time-limit",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="seconds per OR-Tools plan (default 1.0)",
+    )
+    p.add_argument(
+        "--every",
+        type=int,
+        default=1,
+        metavar="N",
+        help="take every N-th instance (a representative subset)",
+    )
+    p.add_argument("--out", metavar="FILE", help="also write the JSON object to FILE")
+    p.add_argument("--quiet", action="store_true", help="no per-instance lines")
+    p.set_defaults(func=cmd_tsptw)
+
+    a = sub.add_parser("all", help="every benchmark, one table (under 10 minutes)")
+    a.add_argument(
+        "--data",
+        default=None,
+        metavar="DIR",
+        help="TSPTW folder with Dumas/ etc. (default: ../shared/data/tsptw)",
+    )
+    a.add_argument("--json", action="store_true", help="print the rows as one JSON object")
+    a.add_argument("--out", metavar="FILE", help="also write the JSON rows to FILE")
+    a.add_argument("--quick", action="store_true", help="smaller subsets (about a minute)")
+    a.set_defaults(func=cmd_all)
+
+    for name in OPTIONAL_VERBS:
+        module = optional_module(name)
+        if module is not None:
+            module.register(sub)
+
+
+def cmd_tsptw(args: argparse.Namespace) -> int:
+    from app.bench.instances import InstanceError
+    from app.bench.tsptw import Options, bench
+
+    if not args.ortools_time_limit > 0:
+        print("error: --ortools-time-limit must be positive", file=sys.stderr)
+        return 2
+    if args.every < 1:
+        print("error: --every must be at least 1", file=sys.stderr)
+        return 2
+
+    def show(res: Any) -> None:
+        if args.json or args.quiet:
+            return
+        ratio = "" if res.travel_ratio is None else f"  ratio {res.travel_ratio:.3f}"
+        print(
+            f"{res.name:<18} missed {res.missed:>3}/{res.tasks:<3}  travel {res.travel:8.1f}"
+            f"{ratio}  decision {res.decision_ms_median:.3f} ms",
+            flush=True,
+        )
+
+    try:
+        summary = bench(
+            args.paths,
+            args.policy,
+            args.reading,
+            best_known_file=args.best_known,
+            options=Options(ortools_time_limit_s=args.ortools_time_limit),
+            every=args.every,
+            on_result=show,
+        )
+    except (InstanceError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    text = json.dumps(summary)
+    if args.out:
+        with open(args.out, "w") as fh:
+            fh.write(text + "\n")
+    if args.json:
+        print(text)
+    else:
+        print(human_summary(summary))
+    return 0
+
+
+def human_summary(s: dict[str, Any]) -> str:
+    ratio = s["travel_ratio_median"]
+    ratio_txt = "n/a (no best-known)" if ratio is None else f"{ratio:.3f}"
+    return (
+        f"{s['policy']} ({s['reading']}): {s['instances']} instances, {s['tasks']} tasks, "
+        f"missed {s['missed']} ({s['missed_pct']:.2f}%), travel/best-known median {ratio_txt}, "
+        f"lateness {s['lateness_total']:.1f}, decision median {s['decision_ms_median']:.3f} ms "
+        f"(p99 {s['decision_ms_p99']:.3f}, max {s['decision_ms_max']:.1f}), {s['wall_s']:.1f} s"
+    )
+
+
+def cmd_all(args: argparse.Namespace) -> int:
+    from app.bench.suite import run_all
+
+    return run_all(args)
