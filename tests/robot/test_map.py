@@ -151,5 +151,10 @@ def test_paths_in_random_worlds_are_free_and_bounded(
     for a, b in itertools.pairwise(inner):
         assert grid.segment_free(*a, *b)
     assert d >= math.dist(start, goal) - 1e-9
-    snap = math.dist(start, inner[0]) + math.dist(goal, inner[-1]) if inner else 0.0
-    assert d <= field.grid_distance_to(*goal) + snap + 1e-6
+    # the grid distance runs between cell centres: allow the way to and from them
+    assert field.start_cell is not None
+    goal_cell = grid.nearest_free_cell(*goal)
+    assert goal_cell is not None
+    ends = math.dist(start, grid.center_of(field.start_cell))
+    ends += math.dist(goal, grid.center_of(goal_cell))
+    assert d <= field.grid_distance_to(*goal) + ends + 1e-6
