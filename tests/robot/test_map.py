@@ -125,7 +125,7 @@ def test_bad_resolution_is_rejected_by_name() -> None:
         open_room().distances_from(math.nan, 1.0)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(
     walls=st.lists(
         st.tuples(*(st.floats(0.0, 6.0, allow_nan=False) for _ in range(4))), max_size=4
