@@ -149,24 +149,25 @@ class BidArrays:
 def _temporal(arrays: BidArrays, now: float, has: BoolArray) -> FloatArray:
     """Equation 7 per row (NaN where a row has no deadline), guarded like the scalar form."""
     deadline = arrays.deadline
+    latest = float(np.fmax.reduce(deadline))  # fmax skips the NaNs of rows without one
     starts = np.where(np.isnan(arrays.start), now, arrays.start)
-    latest = float(np.max(deadline[has]))
-    earliest = float(np.min(starts[has]))
+    earliest = float(np.min(np.where(has, starts, np.inf)))
     with np.errstate(over="ignore", invalid="ignore"):
         horizon = latest - earliest
         slack = deadline - now - arrays.time_left
-        quarter = ~np.isfinite(slack)
+        quarter = np.isinf(slack)
         if not math.isfinite(horizon):
-            quarter = np.ones_like(has)
-        h = np.full(slack.shape, horizon)
-        if quarter.any():
+            quarter = has.copy()
+        if quarter.any():  # recompute overflowing rows at a quarter scale (exact in binary)
             slack = np.where(quarter, deadline * 0.25 - now * 0.25 - arrays.time_left * 0.25, slack)
-            h = np.where(quarter, latest * 0.25 - earliest * 0.25, h)
-        h = np.where(h <= 0.0, MIN_HORIZON_S, h)
-        expo = np.clip(-slack / h, MIN_EXPONENT, MAX_EXPONENT)
-        expo = np.where(slack == 0.0, 0.0, expo)
-        t = np.exp(expo)
-    return np.where(has, t, np.nan)
+            h = np.where(quarter, latest * 0.25 - earliest * 0.25, horizon)
+            expo = -slack / np.where(h <= 0.0, MIN_HORIZON_S, h)
+        else:
+            expo = -slack / (horizon if horizon > 0.0 else MIN_HORIZON_S)
+        # slack == 0 gives -0.0 / h = -0.0 and exp(-0.0) = 1: the scalar special case holds;
+        # rows without a deadline are NaN all the way through.
+        np.clip(expo, MIN_EXPONENT, MAX_EXPONENT, out=expo)
+        return np.exp(expo)
 
 
 def auction_levels(arrays: BidArrays, now: float) -> tuple[FloatArray, dict[str, FloatArray]]:
@@ -178,35 +179,43 @@ def auction_levels(arrays: BidArrays, now: float) -> tuple[FloatArray, dict[str,
     """
     n = len(arrays.behaviors)
     total = np.zeros(n)
-    count = np.zeros(n)
+    count: FloatArray | float = 0.0
     parts: dict[str, FloatArray] = {}
     for kind, vals in arrays.values.items():
         present = ~np.isnan(vals)
+        every = bool(present.all())
         mags = np.abs(vals)
-        top = float(np.max(mags, where=present, initial=0.0))
-        if top == 0.0:
-            low_c: FloatArray = np.ones(n)
-            high_c: FloatArray = np.zeros(n)
+        top = float(np.fmax.reduce(mags)) if n else 0.0
+        if top != top or top == 0.0:  # all absent, or M_k == 0
+            low_c: FloatArray = np.where(present, 1.0, np.nan)
+            high_c: FloatArray = np.where(present, 0.0, np.nan)
         else:
-            high_c = mags / top
+            high_c = mags / top  # NaN where absent
             low_c = 1.0 - high_c
         rows = arrays.higher_rows.get(kind)
         if rows is not None:
             c = np.where(rows, high_c, low_c)
         else:
             c = high_c if arrays.higher[kind] else low_c
-        c = np.where(present, c, np.nan)
         parts[TIME_METRIC_KEY if kind == TIME_KEY else kind] = c
-        total += np.where(present, c, 0.0)
-        count += present
+        if every:
+            total += c
+            count = count + 1.0
+        else:
+            total += np.where(present, c, 0.0)
+            count = count + present
     has_deadline = ~np.isnan(arrays.deadline)
     if has_deadline.any():
         t = _temporal(arrays, now, has_deadline)
         parts[TIME_KEY] = t
-        total += np.where(has_deadline, t, 0.0)
-        count += has_deadline
+        if has_deadline.all():
+            total += t
+            count = count + 1.0
+        else:
+            total += np.where(has_deadline, t, 0.0)
+            count = count + has_deadline
     with np.errstate(invalid="ignore", divide="ignore"):
-        levels = total / count
+        levels: FloatArray = total / count
     return levels, parts
 
 

@@ -197,7 +197,9 @@ def merge(blocks: Sequence[Block]) -> Merged:
     higher: dict[str, bool] = {}
     higher_rows: dict[str, BoolArray] = {}
     for k in kinds:
-        values[k] = cat([b.values.get(k, np.full(len(b.ids), np.nan)) for b in blocks])
+        values[k] = cat(
+            [b.values[k] if k in b.values else np.full(len(b.ids), np.nan) for b in blocks]
+        )
         flags = catb(
             [
                 np.broadcast_to(np.asarray(b.higher.get(k, False), dtype=bool), len(b.ids))
@@ -209,11 +211,13 @@ def merge(blocks: Sequence[Block]) -> Merged:
         higher[k] = first
         if bool(np.any(flags[present] != first)):
             higher_rows[k] = flags
-    ids: list[str] = []
-    for b in blocks:
-        ids.extend(b.ids)
-    if perm is not None:
-        ids = [ids[i] for i in perm.tolist()]
+    ids: list[str]
+    if len(blocks) == 1 and perm is None:
+        ids = blocks[0].ids  # never mutated once built: no copy
+    else:
+        ids = [i for b in blocks for i in b.ids]
+        if perm is not None:
+            ids = [ids[i] for i in perm.tolist()]
     arrays = BidArrays(
         behaviors=ids,
         values=values,
