@@ -300,3 +300,23 @@ def test_vectorised_rays_agree_with_pymunk_queries() -> None:
         frac = physics.ray_fraction(6.0, 7.0, 6.0 + 5 * math.cos(a), 7.0 + 5 * math.sin(a))
         expected = 5.0 if frac is None else 5.0 * frac
         assert r == pytest.approx(expected, abs=0.01), a
+
+
+def test_random_driving_never_goes_through_a_wall() -> None:
+    import numpy as np
+
+    from app.robot.world import default_world
+
+    world = default_world()
+    sim = SimDriver(world, Pose(2.0, 2.0, 0.0), SimConfig(seed=9))
+    rng = np.random.default_rng(9)
+    closest = math.inf
+    for k in range(2400):  # two simulated minutes of erratic commands
+        obs = sim.advance(0.05 * k)
+        closest = min(closest, world.clearance(obs.pose.x_m, obs.pose.y_m))
+        if k % 10 == 0:
+            cmd = DriveCommand(float(rng.uniform(-0.5, 1.0)), float(rng.uniform(-1.5, 1.5)))
+        sim.apply({DRIVE: cmd})
+    assert sim.info()["collisions"] > 0  # it did hit walls ...
+    assert closest >= 0.3 + 0.02 - 0.03  # ... and never sank into one
+    assert world.contains(sim.pose.x_m, sim.pose.y_m)
