@@ -15,9 +15,10 @@ How the unseen search bids is what makes the paper's effects emerge from the auc
   alone, which grows as the deadline nears and wins the base: the robot wanders (Test 2.3);
 * without one it bids (``blob_size`` 0, level 0) only when no goal with a known target waits,
   so it never displaces a known goal yet the robot searches once nothing else is left;
-* once seen it bids ``distance`` plus ``blob_size``: a blob close by beats farther goals and
-  wins the base opportunistically (Tests 1.3, 2.1), while a tight deadline still beats it
-  (Test 2.2).
+* once seen its position is known and it bids ``distance`` like any known target; while the
+  blob is close by (tracked, within ``CLOSE_BY_M``) it adds ``blob_size``, the only bid on the
+  base that carries it, so a green close by beats farther goals and wins the base
+  opportunistically (Tests 1.3, 2.1), while a tight deadline still beats it (Test 2.2).
 
 A ``visit`` of a marker of unknown location uses :class:`SeekDrive` alone, done on arrival.
 """
@@ -29,7 +30,7 @@ import math
 from app.arbiter import Behavior, Metric, Offer
 from app.behaviors.drive import Navigator
 from app.behaviors.navigation import bearing_to, steer
-from app.behaviors.snapshot import Sighting, Snapshot
+from app.behaviors.snapshot import Sighting, Snapshot, blob_distance
 from app.robot.driver import CAMERA, DRIVE, Blob, CameraCommand, DriveCommand
 from app.robot.world import World, WorldObject
 
@@ -40,16 +41,28 @@ CENTER_BEARING_RAD = 0.18
 CENTER_DISTANCE_M = 1.6
 #: How close a ``find`` approaches before only turning to face the object.
 APPROACH_M = 1.1
+#: A blob this close is being *tracked*: its size joins the bid (opportunism close by);
+#: farther away a sighting is only a location, bid like any known target.
+CLOSE_BY_M = 5.0
+#: Tracking survives the blob dropping out of view (noise, turning) for this long.
+TRACK_LOST_S = 3.0
 #: The camera is centred when the blob is this near the middle of the image (-1..1).
 CENTER_IMAGE_X = 0.15
+#: Exploration: metres of detour one full reversal of heading is worth.
+TURN_COST_M = 2.0
 #: Pan-scan amplitude and the tolerance to flip direction.
 SCAN_PAN_RAD = 1.4
 
 
 class Explorer:
-    """Best-guess exploration: visit the nearest coarse cell the robot has not been near."""
+    """Best-guess exploration: sweep coarse cells the robot has not been near yet.
 
-    def __init__(self, world: World, cell_m: float = 2.5, seen_m: float = 1.6) -> None:
+    The next cell is the cheapest by distance plus a penalty for turning away from the current
+    heading, so the robot sweeps rows instead of zigzagging; a cell counts as visited once the
+    robot passes within ``seen_m`` of its centre.
+    """
+
+    def __init__(self, world: World, cell_m: float = 2.5, seen_m: float = 1.0) -> None:
         self.seen_m = seen_m
         w, h = world.size_m
         nx, ny = max(1, round(w / cell_m)), max(1, round(h / cell_m))
@@ -70,7 +83,9 @@ class Explorer:
             if i not in self.visited and math.hypot(c[0] - x_m, c[1] - y_m) <= self.seen_m:
                 self.visited.add(i)
 
-    def goal(self, x_m: float, y_m: float, now: float, give_up_s: float = 40.0) -> Point:
+    def goal(
+        self, x_m: float, y_m: float, heading: float, now: float, give_up_s: float = 40.0
+    ) -> Point:
         if self.target is not None and now - self._target_since > give_up_s:
             self.visited.add(self.target)
             self.target = None
@@ -83,9 +98,14 @@ class Explorer:
             left = [i for i in range(len(self.cells)) if i not in self.visited]
             if not left:
                 left = list(range(len(self.cells)))
-            self.target = min(
-                left, key=lambda i: math.hypot(self.cells[i][0] - x_m, self.cells[i][1] - y_m)
-            )
+
+            def cost(i: int) -> float:
+                cx, cy = self.cells[i]
+                d = math.hypot(cx - x_m, cy - y_m)
+                turn = 0.0 if d < 1e-9 else 1.0 - math.cos(math.atan2(cy - y_m, cx - x_m) - heading)
+                return d + TURN_COST_M * turn
+
+            self.target = min(left, key=cost)
             self._target_since = now
         return self.cells[self.target]
 
@@ -110,6 +130,7 @@ class SeekDrive(Behavior):
         """``None``: centre on it (find); a number: done within that distance (visit)."""
         self.explorer = Explorer(world)
         self.nav = Navigator()
+        self.tracking = False
 
     def _sighting(self, snapshot: Snapshot) -> Sighting | None:
         return snapshot.sightings.get(self.obj.name)
@@ -123,11 +144,16 @@ class SeekDrive(Behavior):
         seen = self._sighting(snapshot)
         if seen is not None:
             d = snapshot.straight_to(seen.position)
+            metrics = [Metric("distance", d, "lower")]
             blob = snapshot.blob_of(self.obj)
-            size = blob.size if blob is not None else seen.size
+            close = blob is not None and blob_distance(pose, blob) <= CLOSE_BY_M
+            recent = now - seen.t_s <= TRACK_LOST_S
+            self.tracking = close or (self.tracking and recent)
+            if self.tracking:
+                size = blob.size if blob is not None else seen.size
+                metrics.append(Metric("blob_size", size, "higher"))
             return Offer(
-                [Metric("distance", d, "lower"), Metric("blob_size", size, "higher")],
-                time_left=max(0.0, d - self._stand_off()) / snapshot.max_speed_mps,
+                metrics, time_left=max(0.0, d - self._stand_off()) / snapshot.max_speed_mps
             )
         if self.has_deadline:
             return Offer([], time_left=0.0)
@@ -142,7 +168,7 @@ class SeekDrive(Behavior):
         pose = snapshot.pose
         seen = self._sighting(snapshot)
         if seen is None:
-            goal = self.explorer.goal(pose.x_m, pose.y_m, now)
+            goal = self.explorer.goal(pose.x_m, pose.y_m, pose.heading_rad, now)
             return self.nav.command(snapshot, goal, now)
         d = snapshot.straight_to(seen.position)
         blob = snapshot.blob_of(self.obj)
