@@ -171,7 +171,7 @@ class SimDriver:
                 self.bad_commands += 1
             self._cmd = STOP
         cam = commands.get(CAMERA)
-        if isinstance(cam, CameraCommand):
+        if isinstance(cam, CameraCommand) and math.isfinite(cam.pan_rad):
             self._camera.command(cam.pan_rad)
         else:
             if cam is not None:
