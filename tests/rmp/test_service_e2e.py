@@ -15,7 +15,7 @@ import math
 import time
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import httpx
 import pytest
@@ -73,7 +73,8 @@ async def served(request: pytest.FixtureRequest) -> AsyncIterator[Served]:
     kind = request.param
     emu, _ = make_emulator(kind, EmulatorConfig())
     await emu.start()
-    settings = Settings(driver=f"rmp-{kind}", db=":memory:", rate_hz=20.0)
+    driver: Literal["rmp-serial", "rmp-can"] = "rmp-serial" if kind == "serial" else "rmp-can"
+    settings = Settings(driver=driver, db=":memory:", rate_hz=20.0)
     app = create_app(settings, args=serve_args(kind, emu))
     try:
         async with app.router.lifespan_context(app):
@@ -140,7 +141,9 @@ async def test_stopping_status_frames_faults_the_robot_and_stops_it(served: Serv
 
 
 async def test_pulling_the_link_faults_the_robot_and_zeroes_the_command(served: Served) -> None:
-    r = await served.client.post("/api/v1/tasks", json={"kind": "goto", "target": {"x": 6.0, "y": 2.0}})
+    r = await served.client.post(
+        "/api/v1/tasks", json={"kind": "goto", "target": {"x": 6.0, "y": 2.0}}
+    )
     assert r.status_code == 201, r.text
     core = served.emu.core
 

@@ -186,10 +186,12 @@ class ModelConstants:
     """Motor torque."""
 
 
-_SMALL = ModelConstants(counts_per_mps=401, counts_per_m=40181, counts_per_rev=117031,
-                        counts_per_nm=1463)  # fmt: skip
-_BIG = ModelConstants(counts_per_mps=332, counts_per_m=33215, counts_per_rev=112644,
-                      counts_per_nm=1094)  # fmt: skip
+_SMALL = ModelConstants(
+    counts_per_mps=401, counts_per_m=40181, counts_per_rev=117031, counts_per_nm=1463
+)
+_BIG = ModelConstants(
+    counts_per_mps=332, counts_per_m=33215, counts_per_rev=112644, counts_per_nm=1094
+)
 
 
 def model_constants(model: RmpModel | str) -> ModelConstants:

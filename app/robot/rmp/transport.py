@@ -182,8 +182,11 @@ class CanTransport(_Threaded):
                 bus.shutdown()
 
     def stats(self) -> dict[str, int]:
-        return {"frames_sent": self._sent, "frames_received": self._received,
-                "bad_frames": self._bad}  # fmt: skip
+        return {
+            "frames_sent": self._sent,
+            "frames_received": self._received,
+            "bad_frames": self._bad,
+        }
 
 
 class SerialTransport(_Threaded):
