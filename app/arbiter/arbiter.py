@@ -30,7 +30,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-from app.arbiter.batch import Group, batchable
+from app.arbiter.batch import Group, batchable, simple
 from app.arbiter.behavior import Behavior, Retirement
 from app.arbiter.events import AuctionRecord, Event, EventKind
 from app.arbiter.goal import DeadlineReading, Goal, GoalStatus, ParallelBehavior
@@ -74,6 +74,7 @@ class Arbiter:
         self._pending_cancel: list[str] = []
         self._holders: dict[str, tuple[Goal, Behavior] | None] = dict.fromkeys(self.mutexes)
         self._general: dict[str, Goal] = {}
+        self._simple: set[str] = set()
         self._groups: dict[tuple[type[Behavior], str], Group] = {}
         self._group_of: dict[str, Group] = {}
         self._seq: dict[str, int] = {}
@@ -192,6 +193,8 @@ class Arbiter:
                 self._group_of[task.id] = group
             else:
                 self._general[task.id] = task
+                if simple(task):
+                    self._simple.add(task.id)
         self._pending_add.clear()
         self._pending_ids.clear()
         for tid in self._pending_cancel:
@@ -219,9 +222,17 @@ class Arbiter:
             out[e.owner.behavior.resource].append(e)
 
     def _collect(self, task: Goal, snapshot: Any, now: float, events: list[Event]) -> list[Entry]:
-        leaves = self._expand(task, task, snapshot, now, events)
-        if task.status.finished:
-            return []
+        if task.id in self._simple:  # one plain behavior: _expand reduces to this
+            only = task.behaviors[0]
+            assert isinstance(only, Behavior)
+            if only.done(snapshot, now):
+                self._finish(task, GoalStatus.COMPLETED, now, events, task=task)
+                return []
+            leaves = [(task, only)]
+        else:
+            leaves = self._expand(task, task, snapshot, now, events)
+            if task.status.finished:
+                return []
         base = self._seq.get(task.id, 0) * _LEAF_SLOTS
         entries: list[Entry] = []
         for i, (leaf, b) in enumerate(leaves):
@@ -450,6 +461,7 @@ class Arbiter:
                 sub.finished_at = now
         if goal is root:
             self._general.pop(goal.id, None)
+            self._simple.discard(goal.id)
             group = self._group_of.pop(goal.id, None)
             if group is not None:
                 group.discard(goal.id)

@@ -25,11 +25,18 @@ from app.arbiter.goal import DeadlineReading, Goal, GoalStatus
 from app.arbiter.rounds import Block, IntArray, Owner
 
 
-def batchable(task: Goal) -> bool:
+def simple(task: Goal) -> bool:
+    """One behavior, no prerequisites, no parallel children, default achieved/estimate."""
     if len(task.behaviors) != 1 or task._achieved is not None or task._estimate is not None:
         return False
     b = task.behaviors[0]
-    return isinstance(b, Behavior) and not b.prerequisites and type(b).batched()
+    return isinstance(b, Behavior) and not b.prerequisites
+
+
+def batchable(task: Goal) -> bool:
+    """A simple task whose behavior class bids in columns."""
+    b = task.behaviors[0]
+    return simple(task) and isinstance(b, Behavior) and type(b).batched()
 
 
 @dataclass(slots=True)

@@ -82,7 +82,7 @@ class GoalStatus(StrEnum):
 
     @property
     def finished(self) -> bool:
-        return self not in (GoalStatus.QUEUED, GoalStatus.ACTIVE)
+        return self is not GoalStatus.QUEUED and self is not GoalStatus.ACTIVE
 
 
 class Goal:

@@ -11,6 +11,7 @@ and returns an :class:`Outcome`. :class:`LazyBids` turns rows into
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, overload
@@ -77,14 +78,23 @@ class Entry:
 def scalar_block(entries: Sequence[Entry], fail: Callable[[Owner, str], None]) -> Block | None:
     """A block from per-behavior offers; an invalid offer fails its task (via ``fail``)."""
     rows: list[Entry] = []
+    isfinite = math.isfinite
     for e in entries:
-        tl = e.offer.time_left
-        bid = Bid(e.owner.behavior.id, e.offer.metrics, e.deadline, tl, e.start)
-        try:
-            validate_bid(bid)
-        except ValueError as exc:
-            fail(e.owner, str(exc))
-            continue
+        offer = e.offer
+        try:  # the quick check; the full one (for its message) only when this fails
+            ok = (bool(offer.metrics) or e.deadline is not None) and isfinite(offer.time_left)
+            for m in offer.metrics:
+                ok = ok and isfinite(m.value) and (m.better == "lower" or m.better == "higher")
+            ok = ok and (e.start is None or isfinite(e.start))
+        except TypeError:
+            ok = False
+        if not ok:
+            bid = Bid(e.owner.behavior.id, offer.metrics, e.deadline, offer.time_left, e.start)
+            try:
+                validate_bid(bid)
+            except ValueError as exc:
+                fail(e.owner, str(exc))
+                continue
         rows.append(e)
     if not rows:
         return None
