@@ -9,8 +9,12 @@ there were none.
 from __future__ import annotations
 
 import os
+import signal
 import socket
+import subprocess
+import sys
 import threading
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,19 +22,18 @@ from typing import Any
 
 import httpx
 import pytest
-import uvicorn
 from playwright.sync_api import (
     Browser,
     BrowserContext,
     ConsoleMessage,
     Page,
     ViewportSize,
+    expect,
     sync_playwright,
 )
 
-from tests.browser.standin import create_standin
-
-ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
+REPO = Path(__file__).resolve().parents[2]
+ARTIFACTS = REPO / "test-artifacts"
 CHROMIUM_ARGS = [
     "--headless=new",
     "--no-sandbox",
@@ -41,6 +44,9 @@ CHROMIUM_ARGS = [
     "--disable-component-update",
     "--disable-sync",
 ]
+# The machine may be busy (2 cores shared): generous waits, never sleeps.
+expect.set_options(timeout=20_000)
+
 DESKTOP: ViewportSize = {"width": 1280, "height": 800}
 PHONE: ViewportSize = {"width": 390, "height": 844}
 
@@ -54,41 +60,63 @@ def free_port() -> int:
 
 @dataclass
 class Server:
-    """A running server: its base URL and an HTTP client for checking what the page did."""
+    """A real ``abbra serve`` process on a loopback port, and how to check what the page did."""
 
     url: str
+    port: int
+    db: Path
+    log: Path
     token: str | None = None
-    stop: Any = None
+    process: subprocess.Popen[bytes] | None = None
 
     def client(self) -> httpx.Client:
         headers = {"Authorization": f"Bearer {self.token}"} if self.token else {}
         return httpx.Client(base_url=self.url, headers=headers, timeout=10.0)
 
+    def start(self) -> None:
+        """Start (or restart, on the same port and database) and wait until it answers."""
+        env = {k: v for k, v in os.environ.items() if not k.startswith("ABBRA_")}
+        if self.token:
+            env["ABBRA_API_TOKEN"] = self.token
+        cmd = [sys.executable, "-m", "app.api", "serve", "--port", str(self.port)]
+        cmd += ["--db", str(self.db), "--speed", "10", "--log-level", "warning"]
+        with self.log.open("ab") as log:
+            self.process = subprocess.Popen(cmd, stdout=log, stderr=log, env=env, cwd=REPO)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if self.process.poll() is not None:
+                raise RuntimeError(f"abbra serve exited: {self.log.read_text()[-2000:]}")
+            try:
+                if httpx.get(self.url + "healthz", timeout=0.5).status_code == 200:
+                    return
+            except httpx.HTTPError:
+                pass
+            threading.Event().wait(0.1)
+        raise RuntimeError(f"abbra serve did not answer in 60 s: {self.log.read_text()[-2000:]}")
 
-def start_standin(token: str | None = None) -> Server:
-    port = free_port()
-    config = uvicorn.Config(
-        create_standin(speed=10.0, token=token), host="127.0.0.1", port=port, log_level="warning"
-    )
-    server = uvicorn.Server(config)
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    url = f"http://127.0.0.1:{port}/"
-    for _ in range(200):
+    def stop(self) -> None:
+        if self.process is None or self.process.poll() is not None:
+            return
+        self.process.send_signal(signal.SIGTERM)
         try:
-            if httpx.get(url + "healthz", timeout=0.5).status_code == 200:
-                break
-        except httpx.HTTPError:
-            pass
-        threading.Event().wait(0.05)
-    else:
-        raise RuntimeError("the server did not come up")
+            self.process.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait(timeout=5)
 
-    def stop() -> None:
-        server.should_exit = True
-        thread.join(timeout=10)
 
-    return Server(url=url, token=token, stop=stop)
+def start_server(folder: Path, token: str | None = None) -> Server:
+    folder.mkdir(parents=True, exist_ok=True)
+    port = free_port()
+    server = Server(
+        url=f"http://127.0.0.1:{port}/",
+        port=port,
+        db=folder / "abbra.db",
+        log=folder / "serve.log",
+        token=token,
+    )
+    server.start()
+    return server
 
 
 @pytest.fixture(scope="session")
@@ -108,8 +136,8 @@ def browser(chromium_path: str) -> Iterator[Browser]:
 
 
 @pytest.fixture(scope="module")
-def server() -> Iterator[Server]:
-    s = start_standin()
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    s = start_server(tmp_path_factory.mktemp("serve"))
     yield s
     s.stop()
 

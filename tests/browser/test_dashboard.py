@@ -48,6 +48,7 @@ def far_points(page: Page, n: int) -> list[tuple[float, float]]:
 
 def submit_goto(page: Page, x_m: float, y_m: float, label: str, deadline_s: str = "") -> str:
     """Place a goto on the map, submit it and return the new task's id."""
+    choose(page, "task-filter", "all")
     choose(page, "kind-group", "goto")
     click_world(page, x_m, y_m)
     page.fill("#task-label", label)
@@ -70,6 +71,7 @@ def test_a_task_placed_on_the_map_runs_to_completion_and_joins_the_winners_chart
     expect(page.locator("#target-y")).to_have_value("4.0")
     page.fill("#task-label", "kitchen")
     page.fill("#deadline", "120")
+    choose(page, "task-filter", "all")  # a short trip may finish before we look
     expect(page.locator("#feasibility")).to_have_attribute("data-state", "ok")
     expect(page.locator("#feasibility")).to_contain_text("Looks feasible")
 
@@ -82,7 +84,6 @@ def test_a_task_placed_on_the_map_runs_to_completion_and_joins_the_winners_chart
     page.wait_for_function(
         "id => window.abbra.store.tasks.get(id)?.status === 'completed'", arg=task_id
     )
-    choose(page, "task-filter", "done")
     expect(task_row(page, "kitchen").locator(".status")).to_have_text("completed")
     page.wait_for_function("() => (window.abbra.chart.drawn?.drive || []).includes('kitchen')")
     with server.client() as http:
@@ -155,6 +156,7 @@ def test_the_emergency_stop_halts_a_moving_robot_and_release_lets_it_go(
     page.fill("#deadline", "")
     page.click("#submit-task")
     expect(task_row(page, "cup")).to_have_count(1)
+    choose(page, "task-filter", "open")
     page.wait_for_function("() => Math.abs(window.abbra.store.robot?.velocity?.linear ?? 0) > 0.05")
     page.wait_for_function("() => (window.abbra.store.robot?.trail || []).length > 5")
     expect(page.locator(".bid").first).to_be_visible()

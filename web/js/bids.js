@@ -1,7 +1,7 @@
 // The current bids on one resource: activation level (eq. 5) as a bar, each metric's
 // contribution (eq. 6) and the temporal term (eq. 7), with the raw metric values.
 
-import { duration, esc, num, taskColor } from "./format.js";
+import { duration, esc, num } from "./format.js";
 import { resourceOrder } from "./winners.js";
 
 export class BidsView {
@@ -48,7 +48,7 @@ export class BidsView {
     this.body.innerHTML = bids
       .map((b) => {
         const winner = b.behavior === a.winner;
-        const color = taskColor(b.task);
+        const color = this.store.color(b.task);
         const level = b.level ?? 0;
         const contribs = Object.entries(b.contributions || {})
           .map(([k, c]) => {

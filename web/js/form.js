@@ -226,7 +226,7 @@ export class TaskForm {
       } else {
         this.serverVerdict = { state: "ok", html: `<b>Added “${name}”.</b> Server estimate ${eta}.` };
       }
-      this.toast(`Added ${task?.label || task?.id || "task"}`, est.feasible === false ? "warn" : "ok");
+      if (est.feasible === false) this.toast(`${task?.label || task?.id || "Task"}: deadline not feasible`, "warn");
       this.label.value = "";
       if (TARGET_KINDS.has(this.kind)) {
         this.x.value = "";

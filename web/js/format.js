@@ -21,24 +21,31 @@ export function duration(s) {
 }
 
 const TASK_PALETTE = [
-  "#4f8cff", "#f5a524", "#2fd39a", "#ec6aa8", "#a78bfa",
-  "#22c3e6", "#ff7a59", "#b7d94c", "#f0c24b", "#7dd3fc",
-  "#f472b6", "#34d399",
+  "#4f8cff", "#f5a524", "#2fd39a", "#ec6aa8", "#a78bfa", "#22c3e6",
+  "#ff7a59", "#b7d94c", "#f0c24b", "#f472b6", "#7dd3fc", "#c084fc",
 ];
+const NO_TASK = "#8793a8";
 
-function hash(s) {
-  let h = 2166136261;
-  for (let i = 0; i < s.length; i++) {
-    h ^= s.charCodeAt(i);
-    h = Math.imul(h, 16777619);
+/**
+ * A colour per task, handed out in the order tasks are first seen so that the first dozen
+ * are all different; the map pin, list stripe, winners bar and bid row agree. Behaviors of
+ * no known task (standing goals such as obstacle avoidance) are grey.
+ */
+export class Palette {
+  constructor(isKnown) {
+    this.isKnown = isKnown;
+    this.assigned = new Map();
   }
-  return h >>> 0;
-}
 
-/** A stable colour per task id (map pin, list dot, winners bar and bid row agree). */
-export function taskColor(taskId) {
-  if (taskId == null) return "#8793a8";
-  return TASK_PALETTE[hash(String(taskId)) % TASK_PALETTE.length];
+  color(taskId) {
+    if (taskId == null) return NO_TASK;
+    let c = this.assigned.get(taskId);
+    if (c) return c;
+    if (!this.isKnown(taskId)) return NO_TASK;
+    c = TASK_PALETTE[this.assigned.size % TASK_PALETTE.length];
+    this.assigned.set(taskId, c);
+    return c;
+  }
 }
 
 const OBJECT_COLORS = {

@@ -299,7 +299,13 @@ const stream = new Stream({
     // The socket never opened twice in a row: is the server up (then it wants a token)?
     try {
       const res = await fetch("healthz", { cache: "no-store" });
-      if (res.ok && !getToken()) askToken("The server is up but refused the live stream: it probably needs an access token.");
+      if (!res.ok) return;
+      stream.markRefused();
+      askToken(
+        getToken()
+          ? "The server refused the live stream with the stored token. Enter the right one."
+          : "The server is up but refused the live stream: it needs an access token.",
+      );
     } catch {
       /* down: keep reconnecting */
     }

@@ -1,7 +1,7 @@
 // The live map on a canvas: walls, objects, goals with labels, the robot with its heading,
 // trail, camera field of view and the drive winner's planned path. World metres, y up.
 
-import { objectColor, taskColor, taskTitle, xy } from "./format.js";
+import { objectColor, taskTitle, xy } from "./format.js";
 import { isOpen } from "./store.js";
 
 const ROBOT_RADIUS_M = 0.3;
@@ -197,7 +197,7 @@ export class MapView {
     const path = robot?.path;
     if (!Array.isArray(path) || path.length < 1 || !robot.pose) return;
     const holder = robot.resources?.drive;
-    const color = taskColor(holder?.task);
+    const color = this.store.color(holder?.task);
     ctx.save();
     ctx.strokeStyle = color;
     ctx.globalAlpha = 0.9;
@@ -233,7 +233,11 @@ export class MapView {
     ctx.textBaseline = "top";
     for (const o of map?.objects || []) {
       const op = xy(o.position);
-      if (!op || o.name === robot?.holding) continue;
+      if (o.name === robot?.holding) continue;
+      if (!op) {
+        this.drawGhost(ctx, v, o);
+        continue;
+      }
       const [px, py] = this.toPx(op[0], op[1]);
       const r = Math.max(6, 0.18 * v.s);
       const selected = this.selectedObject === o.name;
@@ -258,6 +262,25 @@ export class MapView {
     }
   }
 
+  /** Where the simulator put an object the robot has not seen yet (ground truth, sim only). */
+  drawGhost(ctx, v, o) {
+    const tp = xy(o.true_position);
+    if (!tp) return;
+    const [px, py] = this.toPx(tp[0], tp[1]);
+    const r = Math.max(6, 0.18 * v.s);
+    ctx.save();
+    ctx.globalAlpha = 0.5;
+    ctx.strokeStyle = objectColor(o.color);
+    ctx.lineWidth = 1.5;
+    ctx.setLineDash([3, 3]);
+    ctx.beginPath();
+    ctx.arc(px, py, r, 0, 2 * Math.PI);
+    ctx.stroke();
+    ctx.setLineDash([]);
+    this.textWithHalo(ctx, `${o.name}?`, px, py + r + 4, "rgba(148,163,184,0.9)");
+    ctx.restore();
+  }
+
   drawGoals(ctx, v, map) {
     const objects = new Map((map?.objects || []).map((o) => [o.name, o]));
     const byPlace = new Map();
@@ -274,7 +297,7 @@ export class MapView {
   }
 
   drawPin(ctx, v, p, task, stack, isObject) {
-    const color = taskColor(task.id);
+    const color = this.store.color(task.id);
     const [px, py] = this.toPx(p[0], p[1]);
     ctx.save();
     ctx.strokeStyle = color;

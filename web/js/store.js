@@ -3,6 +3,8 @@
 //
 // Views never write here; `main.js` feeds messages in with `apply(msg)` and views read.
 
+import { Palette } from "./format.js";
+
 const MAX_SEGMENTS = 4000;
 const MAX_HISTORY_T = 3600;
 
@@ -22,6 +24,12 @@ export class Store {
     this.metrics = null;
     this.version = { robot: 0, map: 0, tasks: 0, auctions: 0, metrics: 0 };
     this.listeners = new Set();
+    this.palette = new Palette((id) => this.tasks.has(id));
+  }
+
+  /** The colour of a task everywhere on the page. */
+  color(taskId) {
+    return this.palette.color(taskId);
   }
 
   subscribe(fn) {
@@ -134,7 +142,8 @@ export class Store {
     if (msg.robot) this.robot = msg.robot;
     if (msg.map) this.map = msg.map;
     if (Array.isArray(msg.tasks)) {
-      this.tasks = new Map(msg.tasks.map((task) => [task.id, task]));
+      const sorted = [...msg.tasks].sort((a, b) => (a.requested_t ?? 0) - (b.requested_t ?? 0));
+      this.tasks = new Map(sorted.map((task) => [task.id, task]));
     }
     this._closeOpenSegments(msg.t);
     this.auctions = {};

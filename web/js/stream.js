@@ -23,6 +23,13 @@ export class Stream {
     this.stopped = true;
     this.state = "connecting";
     this.retryAt = null;
+    this.refused = false;
+  }
+
+  /** The server is up but refuses us (no or wrong token): say so until a socket opens. */
+  markRefused() {
+    this.refused = true;
+    if (this.state !== "live") this._set("auth", this.retryAt);
   }
 
   start() {
@@ -45,6 +52,7 @@ export class Stream {
   /** Drop the current socket (if any) and connect again at once (e.g. a new token). */
   restart() {
     this.stop();
+    this.refused = false;
     this.attempt = 0;
     this.failedBeforeOpen = 0;
     this._set(this.state === "live" ? "reconnecting" : "connecting");
@@ -84,6 +92,7 @@ export class Stream {
       this._feedWatchdog();
       if (this.state !== "live") {
         this.attempt = 0;
+        this.refused = false;
         this._set("live");
       }
       let msg;
@@ -103,9 +112,9 @@ export class Stream {
       clearTimeout(this.watchdog);
       if (this.stopped) return;
       if (AUTH_CLOSE_CODES.has(ev.code)) {
-        this._set("auth");
+        this.refused = true;
         this.onRefused?.("closed", ev.code);
-        this._scheduleRetry(this.maxDelayMs, "auth");
+        this._scheduleRetry(this.maxDelayMs);
         return;
       }
       if (!opened) {
@@ -124,14 +133,14 @@ export class Stream {
     }, this.silenceMs);
   }
 
-  _scheduleRetry(delayMs = null, state = "reconnecting") {
+  _scheduleRetry(delayMs = null) {
+    const state = "reconnecting";
     if (this.stopped) return;
     const base = Math.min(this.maxDelayMs, this.minDelayMs * 2 ** this.attempt);
     const delay = delayMs ?? base * (0.8 + 0.4 * Math.random());
     this.attempt += 1;
     const at = Date.now() + delay;
-    if (state === "auth") this.retryAt = at;
-    else this._set(state, at);
+    this._set(this.refused ? "auth" : state, at);
     this.timer = setTimeout(() => this._connect(), delay);
   }
 }

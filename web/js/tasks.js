@@ -1,7 +1,7 @@
 // The task list (status, deadline countdown, estimate and slack, resources held, cancel) and
 // the "who holds which resource" strip above it.
 
-import { duration, esc, taskColor, taskTitle, taskWhat } from "./format.js";
+import { duration, esc, taskTitle, taskWhat } from "./format.js";
 import { isOpen } from "./store.js";
 import { resourceOrder } from "./winners.js";
 
@@ -117,7 +117,7 @@ export class TasksView {
       : "";
     const error = task.error ? `<div class="task-error">${esc(task.error)}</div>` : "";
     const html = `
-      <i class="task-color" style="background:${taskColor(task.id)}"></i>
+      <i class="task-color" style="background:${this.store.color(task.id)}"></i>
       <div class="task-main">
         <div class="task-line">
           <span class="task-title">${esc(taskTitle(task))}</span>
@@ -144,7 +144,7 @@ export class TasksView {
         const h = resources[r];
         const task = h?.task != null ? this.store.tasks.get(h.task) : null;
         const who = h?.task != null ? taskTitle(task ?? { id: h.task }) : h?.behavior ?? null;
-        return `<span class="holder${who ? "" : " idle"}"><span class="holder-res">${esc(r)}</span><i class="dot" style="background:${who ? taskColor(h?.task) : "#3b4558"}"></i><span class="holder-who">${who ? esc(who) : "idle"}</span></span>`;
+        return `<span class="holder${who ? "" : " idle"}"><span class="holder-res">${esc(r)}</span><i class="dot" style="background:${who ? this.store.color(h?.task) : "#3b4558"}"></i><span class="holder-who">${who ? esc(who) : "idle"}</span></span>`;
       })
       .join("");
     if (this.holders._html !== html) {

@@ -2,7 +2,6 @@
 // that won an auction in the window and a bar for each stretch it held the resource, joined
 // by a thin step line at every hand-over (the paper's figures 2-22, drawn as it happens).
 
-import { taskColor } from "./format.js";
 import { roundRect } from "./mapview.js";
 
 const RESOURCE_ORDER = ["drive", "camera", "gripper"];
@@ -137,7 +136,7 @@ export class WinnersChart {
         const cy = top + i * ROW_H + ROW_H / 2;
         ctx.fillStyle = i % 2 ? "rgba(148,163,184,0.025)" : "rgba(148,163,184,0.05)";
         ctx.fillRect(x0, top + i * ROW_H, x1 - x0, ROW_H);
-        ctx.fillStyle = taskColor(row.task);
+        ctx.fillStyle = this.store.color(row.task);
         ctx.beginPath();
         ctx.arc(14, cy, 4, 0, 2 * Math.PI);
         ctx.fill();
@@ -164,7 +163,7 @@ export class WinnersChart {
         const i = band.index.get(s.behavior);
         const a = tx(Math.max(t0, s.t0));
         const b = Math.max(a + 2, tx(Math.min(t1, s.t1 ?? now)));
-        ctx.fillStyle = taskColor(s.task);
+        ctx.fillStyle = this.store.color(s.task);
         roundRect(ctx, a, top + i * ROW_H + 4, b - a, ROW_H - 8, 3);
         ctx.fill();
       }
