@@ -88,11 +88,20 @@ class AuctionRecord:
     winner_task: str | None
     bids: Sequence[BidRecord] = field(default_factory=tuple)
 
-    def to_dict(self) -> dict[str, Any]:
+    def top(self, n: int) -> list[BidRecord]:
+        """The ``n`` bids with the highest levels, best first (cheap for huge rounds)."""
+        fast = getattr(self.bids, "top", None)
+        if fast is not None:
+            return list(fast(n))
+        return sorted(self.bids, key=lambda b: -b.level)[:n]
+
+    def to_dict(self, limit: int | None = None) -> dict[str, Any]:
+        """Plain JSON-ready form; ``limit`` keeps only the best ``limit`` bids."""
+        bids = self.bids if limit is None or limit >= len(self.bids) else self.top(limit)
         return {
             "resource": self.resource,
             "t": self.t,
             "winner": self.winner,
             "winner_task": self.winner_task,
-            "bids": [b.to_dict() for b in self.bids],
+            "bids": [b.to_dict() for b in bids],
         }

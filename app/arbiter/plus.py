@@ -42,22 +42,19 @@ KILL_WEIGHT = 1000.0
 PAIR_WEIGHT = 10.0
 #: Penalty per task missed in the short earliest-deadline-first look-ahead.
 CHAIN_WEIGHT = 10.0
-#: Penalty per task the best earliest-deadline second step would still doom.
-SECOND_WEIGHT = 10.0
 #: Arrivals within this of a deadline count as on time.
 EPS = 1e-9
 
 
 @dataclass(frozen=True, slots=True)
 class PlusConfig:
-    urgent: int = 8
-    """How many earliest-deadline tasks the pair check looks at (0: off)."""
-    chain: int = 2
+    urgent: int = 0
+    """How many earliest-deadline tasks the pair check looks at (0: off; on Dumas it
+    changed nothing beyond noise, so it is off by default)."""
+    chain: int = 4
     """Length of the earliest-deadline-first look-ahead (0: off)."""
     horizon_scale: float = 1.0
     """Scale of eq. 7's horizon ``D`` in the base level (1.0: the paper's)."""
-    second: int = 0
-    """Two-step look-ahead: the best of the ``second`` earliest-deadline next steps (0: off)."""
 
 
 def base_levels(
@@ -119,21 +116,6 @@ def penalties(
     else:
         out["pairs"] = np.zeros(n)
 
-    if config.second > 0 and len(order) > 1:
-        u = order[: config.second + 1]
-        t_b = after[:, u]  # (n, U)
-        ok_b = (t_b <= dl[u][None, :] + EPS) & (u[None, :] != np.arange(n)[:, None])
-        t_c = t_b[:, :, None] + between[u][None, :, :]  # (n, U, n)
-        alive = (after <= dl[None, :] + EPS) & feasible[None, :] & ~eye  # c alive after a
-        dead = (t_c > dl[None, None, :] + EPS) & alive[:, None, :]
-        dead[:, np.arange(len(u)), u] = False
-        counts = dead.sum(axis=2).astype(np.float64)
-        counts = np.where(ok_b, counts, np.inf)
-        best = counts.min(axis=1)
-        out["second"] = np.where(np.isfinite(best), best, 0.0)
-    else:
-        out["second"] = np.zeros(n)
-
     if config.chain > 0 and len(order) > 1:
         seq = order[: config.chain + 1]
         cur = np.arange(n)
@@ -162,7 +144,6 @@ def combine(base: FloatArray, parts: dict[str, FloatArray]) -> FloatArray:
         - KILL_WEIGHT * parts["kill"]
         - PAIR_WEIGHT * parts["pairs"]
         - CHAIN_WEIGHT * parts["chain"]
-        - SECOND_WEIGHT * parts["second"]
     )
 
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import statistics
 import time
 from collections.abc import Callable, Sequence
@@ -60,7 +61,7 @@ class BenchGoto(Behavior):
 
     def offer(self, snapshot: Any, now: float) -> Offer | None:
         rx, ry = snapshot
-        d = float(np.hypot(self.x_m - rx, self.y_m - ry))
+        d = math.hypot(self.x_m - rx, self.y_m - ry)
         return Offer([Metric("distance", d)], time_left=d / SPEED_MPS)
 
     def command(self, snapshot: Any, now: float) -> Any:

@@ -361,3 +361,20 @@ def test_event_to_dict_is_plain() -> None:
         "resource": "drive",
         "detail": None,
     }
+
+
+def test_auction_record_top_and_limited_dict_keep_the_best_bids() -> None:
+    arb = Arbiter()
+    for i in range(3):
+        arb.add(Goal(f"t{i}", [Probe(f"b{i}")]))
+    rec = arb.step(snap({"b0": 5.0, "b1": 1.0, "b2": 3.0}), now=0.0).auctions["drive"]
+    assert [r.behavior for r in rec.top(2)] == ["b1", "b2"]
+    assert [b["behavior"] for b in rec.to_dict(limit=1)["bids"]] == ["b1"]
+    assert len(rec.to_dict()["bids"]) == 3
+
+
+def test_task_estimate_is_the_offered_time_left() -> None:
+    arb = Arbiter()
+    arb.add(Goal("t", [Probe("x")]))
+    assert arb.step(snap({"x": 4.0}, tl={"x": 9.5}), now=0.0) is not None
+    assert arb.tasks["t"].last_estimate == 9.5

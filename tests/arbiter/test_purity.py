@@ -63,4 +63,8 @@ def test_arbiter_module_imports_nothing_impure(path: Path) -> None:
 def test_purity_check_catches_a_clock_import(tmp_path: Path) -> None:
     probe = tmp_path / "probe.py"
     probe.write_text("import time\nfrom asyncio import sleep\nfrom app.robot.sim import X\n")
-    assert sorted(n for n in _imports(probe) if _forbidden(n)) == ["app.robot.sim", "asyncio", "time"]
+    assert sorted(n for n in _imports(probe) if _forbidden(n)) == [
+        "app.robot.sim",
+        "asyncio",
+        "time",
+    ]
