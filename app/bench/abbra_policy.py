@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from app.arbiter import Arbiter, Behavior, EventKind, Goal, Metric, Offer, TimeConstraint
+from app.arbiter.auction import tie_tolerance
 from app.arbiter.goal import Constraint, LatePolicy
 from app.arbiter.plus import PlusConfig, plus_levels
 from app.bench.instances import FloatArray
@@ -116,6 +117,7 @@ class PlusPolicy:
 
     def __init__(self, config: PlusConfig | None = None) -> None:
         self.config = config or PlusConfig()
+        self.incumbent: int | None = None
 
     def decide(self, view: View) -> Decision:
         p = view.pending
@@ -130,4 +132,10 @@ class PlusPolicy:
         start = float(view.requested[p].min())
         between = view.matrix[np.ix_(p, p)]
         levels, _ = plus_levels(view.now, d, dl, d, between, start, self.config)
-        return Decision(int(p[int(np.argmax(levels))]), dropped)
+        best = float(levels.max())
+        tied = np.flatnonzero(levels >= best - tie_tolerance(best))
+        winner = int(p[int(tied[0])])
+        if self.incumbent is not None and len(tied) > 1 and self.incumbent in p[tied]:
+            winner = self.incumbent  # the mutex's tie rule: ties go to the holder
+        self.incumbent = winner
+        return Decision(winner, dropped)
