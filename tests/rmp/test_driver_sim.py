@@ -112,21 +112,38 @@ async def test_estop_switch_and_disabled_motors_are_faults() -> None:
     assert obs.fault == "estop_open_a, motors_disabled"
 
 
-async def test_status_silence_disconnects_then_resumes_with_a_fresh_reset() -> None:
+async def test_short_status_silence_disconnects_then_resumes_keeping_odometry() -> None:
     link = await connected()
-    await link.run(1.0, DriveCommand(0.5, 0.0))
+    await link.run(1.0, DriveCommand(0.5, 0.2))
     link.core.streaming = False
-    await link.run(0.4, DriveCommand(0.5, 0.0))
+    await link.run(0.4, DriveCommand(0.5, 0.2))
     obs = await link.driver.read(link.t_s)
     assert obs.mode is DriverMode.DISCONNECTED and obs.linear_mps == 0.0
     assert "no status" in (obs.fault or "")
     assert link.motion_sent()[-1][1:] == (0, 0)
-    x_before = obs.pose.x_m
+    link.core.streaming = True
+    await link.run(1.0, DriveCommand(0.5, 0.2))
+    assert link.driver.mode is DriverMode.RUNNING
+    info = link.driver.info()
+    assert (info["connections"], info["link_losses"], info["resumes"]) == (1, 1, 1)
+    resets = [f for _, f in link.transport.sent if f.data[4:6] == b"\x00\x32"]
+    assert len(resets) == 1
+    pose = link.driver.odometer.pose  # the motion during the gap is not lost
+    assert pose.x_m == pytest.approx(link.core.x_m, abs=0.005)
+    assert pose.y_m == pytest.approx(link.core.y_m, abs=0.005)
+
+
+async def test_long_status_silence_reconnects_with_a_fresh_reset() -> None:
+    link = await connected()
+    await link.run(1.0, DriveCommand(0.5, 0.0))
+    link.core.streaming = False
+    await link.run(3.0, DriveCommand(0.5, 0.0))
+    x_before = link.driver.odometer.pose.x_m
     link.core.streaming = True
     await link.run(1.0, DriveCommand(0.5, 0.0))
     assert link.driver.mode is DriverMode.RUNNING
     info = link.driver.info()
-    assert info["connections"] == 2 and info["link_losses"] == 1
+    assert (info["connections"], info["resumes"]) == (2, 0)
     resets = [f for _, f in link.transport.sent if f.data[4:6] == b"\x00\x32"]
     assert len(resets) == 2
     assert link.driver.odometer.jumps == 0

@@ -97,7 +97,7 @@ async def test_stopping_status_frames_disconnects_and_commands_zero(rig: Rig) ->
     core.streaming = True
     await drive_until(rig, DriveCommand(0.5, 0.0), lambda: core.cmd_velocity_counts > 0)
     assert rig.driver.mode is DriverMode.RUNNING
-    assert rig.driver.info()["connections"] == 2
+    assert rig.driver.info()["resumes"] == 1
 
 
 async def test_pulling_the_link_disconnects(rig: Rig) -> None:

@@ -17,8 +17,10 @@ link. Modes (``DriverMode``):
   zero motion until the condition clears (the ramp then restarts from zero).
 * ``RUNNING``: commands are applied. ``STOPPED`` after :meth:`close`.
 
-Every (re)connection resets the integrators and lets the counters settle
-(``reset_settle_s``) before odometry integrates and motion is allowed. ``close()`` sends zero
+Every connection (and every reconnection after the port/bus failed or a silence longer than
+``resume_window_s``) resets the integrators and lets the counters settle (``reset_settle_s``)
+before odometry integrates and motion is allowed; after a short silence the driver resumes
+with its odometry baseline, so motion during the gap is not lost. ``close()`` sends zero
 motion, then (``power_off_on_close``) the 0x0412 shutdown.
 """
 
@@ -75,6 +77,9 @@ class RmpConfig:
     limits: ShapingLimits = field(default_factory=ShapingLimits)
     status_timeout_s: float = 0.3
     reconnect_interval_s: float = 0.5
+    resume_window_s: float = 2.0
+    """Status back within this after a silence: same base, keep odometry, no reset. Longer
+    (or after the port/bus failed): reconnect fully (the base may have been power-cycled)."""
     connect_timeout_s: float = 2.0
     reset_settle_s: float = 0.25
     turn_counts_per_radps: float = DEFAULT_TURN_COUNTS_PER_RADPS
@@ -109,7 +114,12 @@ class RmpConfig:
             raise ValueError(f"turn_scale: {self.turn_counts_per_radps} must be > 0 counts/(rad/s)")
         if self.velocity_scale is not None and not 0.0 < self.velocity_scale <= 1.0:
             raise ValueError(f"velocity_scale: {self.velocity_scale} must be in (0, 1]")
-        for name in ("status_timeout_s", "reconnect_interval_s", "reset_settle_s"):
+        for name in (
+            "status_timeout_s",
+            "reconnect_interval_s",
+            "reset_settle_s",
+            "resume_window_s",
+        ):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}: must be >= 0")
 
@@ -158,12 +168,15 @@ class RmpDriver:
         self.frames_received = 0
         self.connections = 0
         self.link_losses = 0
+        self.resumes = 0
         self.last_error: str | None = None
         self.send_times: deque[float] = deque(maxlen=64)
         self.last_sent: CanFrame | None = None
         self._closed = False
         self._started = False
         self._link_up = False  # status frames are fresh
+        self._needs_reset = True  # next link-up resets the integrators
+        self._lost_at_s: float | None = None
         self._last_status_s: float | None = None
         self._settle_until_s = math.inf
         self._pending: deque[CanFrame] = deque()
@@ -293,6 +306,7 @@ class RmpDriver:
             "send_period_ms_max": round(max(periods) * 1000.0, 2) if periods else None,
             "connections": self.connections,
             "link_losses": self.link_losses,
+            "resumes": self.resumes,
             "watchdog_trips": self.shaper.watchdog_trips,
             "odometry_jumps": self.odometer.jumps,
             "last_error": self.last_error,
@@ -352,6 +366,18 @@ class RmpDriver:
     def _on_link_up(self, now_s: float) -> None:
         self._link_up = True
         self._power_off_seen = False
+        lost = self._lost_at_s
+        if (
+            not self._needs_reset
+            and lost is not None
+            and now_s - lost <= self.config.resume_window_s
+        ):
+            # A short silence (a stalled host, a busy bus): same base, same counters. Keep
+            # the odometry baseline so motion during the gap is integrated, skip the reset.
+            self.resumes += 1
+            log.info("RMP status resumed on %s", self.transport.description)
+            return
+        self._needs_reset = False
         self.connections += 1
         self.odometer.rebaseline()
         self.shaper.stop_now()
@@ -359,14 +385,17 @@ class RmpDriver:
         self._settle_until_s = math.inf  # set when the reset is actually sent
         log.info("RMP link up on %s", self.transport.description)
 
-    def _on_link_lost(self, reason: str) -> None:
+    def _on_link_lost(self, reason: str, link_failed: bool = False) -> None:
+        """Status went stale (``link_failed=False``) or the port/bus failed (``True``)."""
         if self._link_up:
             self.link_losses += 1
+            self._lost_at_s = self.clock()
             log.warning("RMP link lost on %s: %s", self.transport.description, reason)
+        if link_failed:
+            self._needs_reset = True
         self._link_up = False
         self._ready.clear()
         self.shaper.stop_now()
-        self.odometer.rebaseline()
 
     def handle_frame(self, frame: CanFrame, now_s: float) -> None:
         """Take one frame from the RMP (the receive task calls this; tests may too)."""
@@ -413,7 +442,7 @@ class RmpDriver:
                 frames = await self.transport.receive()
             except LinkError as exc:
                 self.last_error = str(exc)
-                self._on_link_lost(str(exc))
+                self._on_link_lost(str(exc), link_failed=True)
                 with contextlib.suppress(Exception):
                     await self.transport.close()
                 await asyncio.sleep(cfg.reconnect_interval_s)
@@ -430,7 +459,7 @@ class RmpDriver:
                 await self.tick(self.clock())
             except LinkError as exc:
                 self.last_error = str(exc)
-                self._on_link_lost(str(exc))
+                self._on_link_lost(str(exc), link_failed=True)
                 with contextlib.suppress(Exception):
                     await self.transport.close()
             except Exception as exc:  # never let the keep-alive die

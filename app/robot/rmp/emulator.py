@@ -25,6 +25,7 @@ import asyncio
 import contextlib
 import math
 import os
+import signal
 import struct
 import sys
 import time
@@ -454,10 +455,15 @@ class RmpEmulator:
 
 
 async def _serve(emulator: RmpEmulator) -> None:
+    """Run until SIGINT or SIGTERM, then close the wire."""
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError, RuntimeError):
+            loop.add_signal_handler(sig, stop.set)
     async with emulator:
         print(emulator.path, flush=True)
-        while True:
-            await asyncio.sleep(3600)
+        await stop.wait()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
