@@ -34,8 +34,20 @@ from app.arbiter.batch import Group, batchable, simple
 from app.arbiter.behavior import Behavior, Retirement
 from app.arbiter.events import AuctionRecord, Event, EventKind
 from app.arbiter.goal import DeadlineReading, Goal, GoalStatus, ParallelBehavior
-from app.arbiter.mutex import Mutex
-from app.arbiter.rounds import Block, Entry, LazyBids, Outcome, Owner, decide, merge, scalar_block
+from app.arbiter.mutex import VECTORISE_FROM, Mutex
+from app.arbiter.rounds import (
+    Block,
+    Entry,
+    LazyBids,
+    Outcome,
+    Owner,
+    ScalarRows,
+    decide,
+    decide_small,
+    merge,
+    scalar_block,
+    valid_entries,
+)
 
 _RETIREMENT = {
     GoalStatus.COMPLETED: Retirement.COMPLETED,
@@ -153,9 +165,14 @@ class Arbiter:
         for resource, mutex in self.mutexes.items():
             live = [e for e in entries[resource] if not e.owner.task.status.finished]
             fail = self._failer(now, events)
-            scalar = scalar_block(live, fail) if live else None
-            rblocks = ([scalar] if scalar is not None else []) + blocks[resource]
-            outcome = decide(mutex, merge(rblocks), now) if rblocks else None
+            outcome: Outcome | None = None
+            if not blocks[resource] and len(live) < VECTORISE_FROM:  # plain Python round
+                rows = valid_entries(live, fail)
+                outcome = decide_small(mutex, ScalarRows(rows), now) if rows else None
+            else:
+                scalar = scalar_block(live, fail) if live else None
+                rblocks = ([scalar] if scalar is not None else []) + blocks[resource]
+                outcome = decide(mutex, merge(rblocks), now) if rblocks else None
             if outcome is None:
                 mutex.holder = None
             record, command = self._settle(resource, outcome, snapshot, now, events)

@@ -75,8 +75,8 @@ class Entry:
     key: int
 
 
-def scalar_block(entries: Sequence[Entry], fail: Callable[[Owner, str], None]) -> Block | None:
-    """A block from per-behavior offers; an invalid offer fails its task (via ``fail``)."""
+def valid_entries(entries: Sequence[Entry], fail: Callable[[Owner, str], None]) -> list[Entry]:
+    """The entries whose offers make valid bids; each invalid one fails its task."""
     rows: list[Entry] = []
     isfinite = math.isfinite
     for e in entries:
@@ -96,6 +96,47 @@ def scalar_block(entries: Sequence[Entry], fail: Callable[[Owner, str], None]) -
                 fail(e.owner, str(exc))
                 continue
         rows.append(e)
+    return rows
+
+
+class ScalarRows:
+    """A small round of per-behavior offers, kept as Python objects (no numpy)."""
+
+    def __init__(self, rows: Sequence[Entry]) -> None:
+        self.rows = rows
+        self.ids = [e.owner.behavior.id for e in rows]
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def owner(self, row: int) -> Owner:
+        return self.rows[row].owner
+
+    def metrics(self, row: int) -> tuple[Metric, ...]:
+        return tuple(self.rows[row].offer.metrics)
+
+    def deadline_at(self, row: int) -> float | None:
+        return self.rows[row].deadline
+
+    def offered_at(self, row: int) -> float:
+        return float(self.rows[row].offer.time_left)
+
+    def bids(self) -> list[Bid]:
+        return [
+            Bid(
+                e.owner.behavior.id,
+                e.offer.metrics,
+                e.deadline,
+                0.0 if e.by_start else e.offer.time_left,
+                e.start,
+            )
+            for e in self.rows
+        ]
+
+
+def scalar_block(entries: Sequence[Entry], fail: Callable[[Owner, str], None]) -> Block | None:
+    """A block from per-behavior offers; an invalid offer fails its task (via ``fail``)."""
+    rows = valid_entries(entries, fail)
     if not rows:
         return None
     n = len(rows)
@@ -139,6 +180,20 @@ class Merged:
     block_of: IntArray
     row_in_block: IntArray
     offered: FloatArray
+
+    @property
+    def ids(self) -> Sequence[str]:
+        return self.arrays.behaviors
+
+    def __len__(self) -> int:
+        return len(self.arrays)
+
+    def deadline_at(self, row: int) -> float | None:
+        dl = float(self.arrays.deadline[row])
+        return None if dl != dl else dl
+
+    def offered_at(self, row: int) -> float:
+        return float(self.offered[row])
 
     def owner(self, row: int) -> Owner:
         b = self.blocks[int(self.block_of[row])]
@@ -248,7 +303,7 @@ def merge(blocks: Sequence[Block]) -> Merged:
 class Outcome:
     """A decided round: the winning row, and each row's level and contributions."""
 
-    merged: Merged
+    merged: Merged | ScalarRows
     index: int | None
     columns: ColumnAward | None = None
     result: AuctionResult | None = None
@@ -257,13 +312,13 @@ class Outcome:
         if self.columns is not None:
             return float(self.columns.levels[row])
         assert self.result is not None
-        return self.result.levels[self.merged.arrays.behaviors[row]]
+        return self.result.levels[self.merged.ids[row]]
 
     def contributions(self, row: int) -> dict[str, float]:
         if self.columns is not None:
             return self.columns.contributions(row)
         assert self.result is not None
-        return dict(self.result.contributions[self.merged.arrays.behaviors[row]])
+        return dict(self.result.contributions[self.merged.ids[row]])
 
 
 def decide(mutex: Mutex, merged: Merged, now: float) -> Outcome:
@@ -276,6 +331,13 @@ def decide(mutex: Mutex, merged: Merged, now: float) -> Outcome:
         return Outcome(merged, index, result=result)
     award = mutex.award_columns(arrays, now)
     return Outcome(merged, award.index, columns=award)
+
+
+def decide_small(mutex: Mutex, rows: ScalarRows, now: float) -> Outcome:
+    """Award a small round of per-behavior offers with the scalar ``auction``."""
+    result = mutex.award(rows.bids(), now)
+    index = None if result.winner is None else rows.ids.index(result.winner)
+    return Outcome(rows, index, result=result)
 
 
 def _scalar(mutex: Mutex, merged: Merged, now: float) -> AuctionResult:
@@ -296,7 +358,7 @@ class LazyBids(Sequence[BidRecord]):
         self._cache: dict[int, BidRecord] = {}
 
     def __len__(self) -> int:
-        return 0 if self._outcome is None else len(self._outcome.merged.arrays)
+        return 0 if self._outcome is None else len(self._outcome.merged)
 
     @overload
     def __getitem__(self, i: int) -> BidRecord: ...
@@ -345,14 +407,13 @@ class LazyBids(Sequence[BidRecord]):
         assert out is not None
         m = out.merged
         owner = m.owner(row)
-        dl = float(m.arrays.deadline[row])
         return BidRecord(
-            behavior=m.arrays.behaviors[row],
+            behavior=m.ids[row],
             task=owner.task.id,
             kind=owner.behavior.kind,
             metrics=m.metrics(row),
             contributions=out.contributions(row),
             level=out.level(row),
-            deadline=None if dl != dl else dl,
-            time_left=float(m.offered[row]),
+            deadline=m.deadline_at(row),
+            time_left=m.offered_at(row),
         )

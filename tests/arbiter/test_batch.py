@@ -82,7 +82,10 @@ def test_batch_group_steps_exactly_like_one_by_one_bidding(n: int, seed: int) ->
         ev_b, cmd_b, hold_b, bids_b = _view(b)
         assert ev_a == ev_b, k
         assert (cmd_a, hold_a) == (cmd_b, hold_b), k
-        assert bids_a == bids_b, k
+        assert len(bids_a) == len(bids_b), k
+        for x, y in zip(bids_a, bids_b, strict=True):  # numbers: np.exp may differ by an ulp
+            assert (x[:3], x[5:]) == (y[:3], y[5:]), k
+            assert x[3] == pytest.approx(y[3], rel=1e-12) and x[4] == pytest.approx(y[4], rel=1e-12)
         estimates = {tid: t.last_estimate for tid, t in one.tasks.items()}
         assert estimates == {tid: t.last_estimate for tid, t in many.tasks.items()}, k
     statuses = {tid: t.status for tid, t in one.tasks.items()}
