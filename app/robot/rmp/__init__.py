@@ -3,6 +3,7 @@
 Layers, from the wire up: :mod:`constants` (protocol numbers), :mod:`codec` (sans-I/O:
 commands to frames, frames to typed status, the USB framing), :mod:`odometry` and
 :mod:`shaping` (pure state machines), :mod:`transport` (python-can / pyserial I/O only),
-:mod:`driver` (the :class:`~app.robot.driver.RobotDriver` for the runtime),
-:mod:`emulator` (the other end of the wire) and :mod:`factory` (CLI options).
+:mod:`config` and :mod:`driver` (the :class:`~app.robot.driver.RobotDriver` for the
+runtime), :mod:`emulator_core` and :mod:`emulator` (the other end of the wire) and
+:mod:`factory` (CLI options). :mod:`messages` holds the decoded status types.
 """
