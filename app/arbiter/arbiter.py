@@ -86,7 +86,7 @@ class Arbiter:
         self._pending_cancel: list[str] = []
         self._holders: dict[str, tuple[Goal, Behavior] | None] = dict.fromkeys(self.mutexes)
         self._general: dict[str, Goal] = {}
-        self._simple: set[str] = set()
+        self._simple: dict[str, tuple[Owner, int]] = {}
         self._groups: dict[tuple[type[Behavior], str], Group] = {}
         self._group_of: dict[str, Group] = {}
         self._seq: dict[str, int] = {}
@@ -211,7 +211,10 @@ class Arbiter:
             else:
                 self._general[task.id] = task
                 if simple(task):
-                    self._simple.add(task.id)
+                    only = task.behaviors[0]
+                    assert isinstance(only, Behavior)
+                    order = self._seq[task.id] * _LEAF_SLOTS
+                    self._simple[task.id] = (Owner(task, task, only), order)
         self._pending_add.clear()
         self._pending_ids.clear()
         for tid in self._pending_cancel:
@@ -239,17 +242,12 @@ class Arbiter:
             out[e.owner.behavior.resource].append(e)
 
     def _collect(self, task: Goal, snapshot: Any, now: float, events: list[Event]) -> list[Entry]:
-        if task.id in self._simple:  # one plain behavior: _expand reduces to this
-            only = task.behaviors[0]
-            assert isinstance(only, Behavior)
-            if only.done(snapshot, now):
-                self._finish(task, GoalStatus.COMPLETED, now, events, task=task)
-                return []
-            leaves = [(task, only)]
-        else:
-            leaves = self._expand(task, task, snapshot, now, events)
-            if task.status.finished:
-                return []
+        simple_task = self._simple.get(task.id)
+        if simple_task is not None:
+            return self._collect_simple(task, *simple_task, snapshot, now, events)
+        leaves = self._expand(task, task, snapshot, now, events)
+        if task.status.finished:
+            return []
         base = self._seq.get(task.id, 0) * _LEAF_SLOTS
         entries: list[Entry] = []
         for i, (leaf, b) in enumerate(leaves):
@@ -277,6 +275,36 @@ class Arbiter:
             task.status = GoalStatus.ACTIVE
             events.append(Event(EventKind.ACTIVE, task.id, now, goal=task.id))
         return entries
+
+    def _collect_simple(
+        self, task: Goal, owner: Owner, key: int, snapshot: Any, now: float, events: list[Event]
+    ) -> list[Entry]:
+        """:meth:`_collect` for a task of one plain behavior (the same rules, less work)."""
+        b = owner.behavior
+        if b.done(snapshot, now):
+            self._finish(task, GoalStatus.COMPLETED, now, events, task=task)
+            return []
+        offer = b.offer(snapshot, now)
+        estimate = 0.0 if offer is None else offer.time_left
+        task.last_estimate = estimate
+        tc = task.time
+        if tc is not None and tc.droppable:
+            if tc.reading is DeadlineReading.FINISH:
+                late = now + estimate > tc.deadline
+            else:
+                late = not task.ever_won and now > tc.deadline
+            if late:
+                self._miss(task, estimate, now, events)
+                return []
+        if offer is None:
+            return []
+        if task.status is GoalStatus.QUEUED:
+            task.status = GoalStatus.ACTIVE
+            events.append(Event(EventKind.ACTIVE, task.id, now, goal=task.id))
+        if tc is None:
+            return [Entry(owner, offer, None, task.start, False, key)]
+        by_start = tc.reading is DeadlineReading.START
+        return [Entry(owner, offer, tc.deadline, task.start, by_start, key)]
 
     def _expand(
         self,
@@ -478,7 +506,7 @@ class Arbiter:
                 sub.finished_at = now
         if goal is root:
             self._general.pop(goal.id, None)
-            self._simple.discard(goal.id)
+            self._simple.pop(goal.id, None)
             group = self._group_of.pop(goal.id, None)
             if group is not None:
                 group.discard(goal.id)

@@ -63,7 +63,7 @@ class Block:
     """A row repeats a metric kind: only the scalar auction can take the round."""
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Entry:
     """A behavior that offered this cycle (scalar path)."""
 
