@@ -168,7 +168,7 @@ def run(sizes: Sequence[int] = DEFAULT_SIZES, repeat: int = 20) -> dict[str, Any
         "bench": "auction",
         "repeat": repeat,
         "target": {"bidders": TARGET_BIDDERS, "step_ms": TARGET_STEP_MS},
-        "meets_target": bool(at_target) and at_target[0]["step_ms"] < TARGET_STEP_MS,
+        "meets_target": (at_target[0]["step_ms"] < TARGET_STEP_MS) if at_target else None,
         "results": rows,
     }
 

@@ -70,8 +70,11 @@ class ServerProcess:
         env.pop("ABBRA_API_TOKEN", None)
         if token:
             env["ABBRA_API_TOKEN"] = token
-        argv = [sys.executable, "-m", "app.cli", "serve", "--port", str(self.port)]
-        argv += ["--db", str(folder / "bench.db")]
+        # ``python -m app.api`` is ``abbra serve`` without the other sub-commands.
+        argv = [sys.executable, "-m", "app.api", "serve", "--port", str(self.port)]
+        argv += ["--db", str(folder / "bench.db"), "--driver", "sim", "--rate-hz", str(rate_hz)]
+        argv += ["--max-active-tasks", "1000000", "--rate-limit", "1000000"]
+        argv += ["--log-level", "warning"]
         self._log = self.log_path.open("wb")
         self.process = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT, env=env)
 

@@ -1,0 +1,89 @@
+"""ABBRA-plus bidding (app.arbiter.plus): the look-ahead counts and the mutex hook."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from app.arbiter import Bid, Metric, Mutex
+from app.arbiter.auction import auction
+from app.arbiter.plus import KILL_WEIGHT, PlusConfig, PlusRule, base_levels, penalties, plus_levels
+
+# Three goals. From the robot: A 1, B 10, C 4. Deadlines: A 100, B 10, C 30.
+TIME_LEFT = np.array([1.0, 10.0, 4.0])
+DEADLINE = np.array([100.0, 10.0, 30.0])
+BETWEEN = np.array([[0.0, 10.0, 3.0], [10.0, 0.0, 12.0], [3.0, 12.0, 0.0]])
+
+
+def test_kill_counts_the_tasks_that_serving_a_bid_first_makes_unreachable() -> None:
+    parts = penalties(0.0, TIME_LEFT, DEADLINE, BETWEEN, PlusConfig(urgent=0, chain=0))
+    # A first: B at 1 + 10 = 11 > 10 (killed), C at 4 <= 30. B first: A 20, C 22 fine.
+    # C first: B at 4 + 12 = 16 > 10 (killed).
+    assert parts["kill"].tolist() == [1.0, 0.0, 1.0]
+
+
+def test_chain_counts_misses_of_the_short_deadline_order_look_ahead() -> None:
+    parts = penalties(0.0, TIME_LEFT, DEADLINE, BETWEEN, PlusConfig(urgent=0, chain=2))
+    # after A: B (11, late) is missed; after B: C at 22 ok then A at 25 ok.
+    assert parts["chain"].tolist() == [1.0, 0.0, 1.0]
+
+
+def test_pairs_counts_urgent_pairs_that_no_order_can_save() -> None:
+    # A and B are 3 away, 10 apart, both due at 6; C is 1 away and 3 from each.
+    # After C (t=1) each of A, B is still reachable (t=4), but not both.
+    tl = np.array([3.0, 3.0, 1.0])
+    dl = np.array([6.0, 6.0, 100.0])
+    between = np.array([[0.0, 10.0, 3.0], [10.0, 0.0, 3.0], [3.0, 3.0, 0.0]])
+    parts = penalties(0.0, tl, dl, between, PlusConfig(urgent=4, chain=0))
+    assert parts["kill"].tolist() == [1.0, 1.0, 0.0]
+    assert parts["pairs"].tolist() == [0.0, 0.0, 1.0]
+
+
+def test_plus_level_is_the_paper_level_minus_whole_penalties() -> None:
+    levels, _ = plus_levels(0.0, TIME_LEFT, DEADLINE, TIME_LEFT, BETWEEN, 0.0)
+    base = base_levels(0.0, TIME_LEFT, DEADLINE, TIME_LEFT, 0.0)
+    # paper: A (0.9 + e^-0.99) / 2 = 0.636, B (0 + 1) / 2 = 0.5, C (0.6 + e^-0.26) / 2 = 0.686
+    assert np.round(base, 3).tolist() == [0.636, 0.5, 0.686]
+    assert int(np.argmax(levels)) == 1  # B: the only bid that dooms nobody
+    assert levels[0] <= base[0] - KILL_WEIGHT
+    assert levels[2] <= base[2] - KILL_WEIGHT
+
+
+def test_base_level_matches_the_paper_auction() -> None:
+    bids = [
+        Bid(f"b{i}", [Metric("distance", float(d))], deadline=float(dl), time_left=float(d))
+        for i, (d, dl) in enumerate(zip(TIME_LEFT, DEADLINE, strict=True))
+    ]
+    paper = auction(bids, now=0.0)
+    base = base_levels(0.0, TIME_LEFT, DEADLINE, TIME_LEFT, 0.0)
+    for i, b in enumerate(bids):
+        assert math.isclose(paper.levels[b.behavior], float(base[i]), rel_tol=1e-12)
+
+
+def test_mutex_with_the_plus_rule_awards_the_bid_that_dooms_nobody() -> None:
+    names = ["a", "b", "c"]
+    where = {n: i for i, n in enumerate(names)}
+
+    def between(ids: Sequence[str]) -> np.ndarray:
+        idx = [where[i] for i in ids]
+        return BETWEEN[np.ix_(idx, idx)]
+
+    bids = [
+        Bid(n, [Metric("distance", float(d))], deadline=float(dl), time_left=float(d))
+        for n, d, dl in zip(names, TIME_LEFT, DEADLINE, strict=True)
+    ]
+    assert Mutex("drive").award(bids, 0.0).winner == "c"  # eqs. 5-7
+    plus = Mutex("drive", rule=PlusRule(between))
+    result = plus.award(bids, 0.0)
+    assert result.winner == "b"
+    assert result.contributions["a"]["plus:kill"] == 1.0
+
+
+def test_bids_without_a_deadline_are_never_doomed_but_can_doom_others() -> None:
+    dl = np.array([math.nan, 10.0])
+    tl = np.array([1.0, 10.0])
+    between = np.array([[0.0, 10.0], [10.0, 0.0]])
+    parts = penalties(0.0, tl, dl, between, PlusConfig())
+    assert parts["kill"].tolist() == [1.0, 0.0]
