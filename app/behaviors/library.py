@@ -52,6 +52,8 @@ RESOURCES: dict[TaskKind, frozenset[str]] = {
     TaskKind.DROP: frozenset({DRIVE, GRIPPER}),
 }
 
+#: Planning keeps the robot's centre this far from walls (body radius ~0.3 m plus a margin).
+PLAN_INFLATE_M = 0.5
 #: A visit is done when the robot is this close to the marker.
 VISIT_ARRIVE_M = 0.6
 #: Weight of a new sighting in the running estimate of an object's position.
@@ -87,7 +89,7 @@ class Library:
         if grid is None and map_known:
             from app.robot.map import GridMap
 
-            grid = GridMap.from_world(world)
+            grid = GridMap.from_world(world, inflate_m=PLAN_INFLATE_M)
         self.grid = grid
         self.oracle = DistanceOracle(grid if map_known else None)
         self._entries: dict[str, _Entry] = {}

@@ -157,7 +157,7 @@ def lookahead_point(path: list[Point], x_m: float, y_m: float, ahead_m: float) -
 class PathFollower:
     """Pure pursuit along a planned path, re-planned when the robot strays or every few s."""
 
-    def __init__(self, replan_s: float = 2.0, stray_m: float = 0.6) -> None:
+    def __init__(self, replan_s: float = 15.0, stray_m: float = 0.6) -> None:
         self.replan_s = replan_s
         self.stray_m = stray_m
         self.path: list[Point] = []

@@ -30,7 +30,7 @@ from app.scenarios.loader import Scenario, ScenarioError, TaskDef
 from app.tasks import TaskSpec
 
 #: Physics step of scenario runs (the sim's largest allowed step keeps long runs fast).
-PHYSICS_DT_S = 0.025
+PHYSICS_DT_S = 0.05
 #: How often the trajectory is sampled for the plots.
 TRAIL_EVERY_S = 0.25
 
