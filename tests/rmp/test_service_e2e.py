@@ -71,7 +71,8 @@ def serve_args(kind: str, emu: RmpEmulator) -> argparse.Namespace:
 @pytest.fixture(params=["serial", "can"])
 async def served(request: pytest.FixtureRequest) -> AsyncIterator[Served]:
     kind = request.param
-    emu, _ = make_emulator(kind, EmulatorConfig())
+    # on serial, every 50th message is corrupted: bad frames must be counted and skipped
+    emu, _ = make_emulator(kind, EmulatorConfig(), corrupt_every=50 if kind == "serial" else 0)
     await emu.start()
     driver: Literal["rmp-serial", "rmp-can"] = "rmp-serial" if kind == "serial" else "rmp-can"
     settings = Settings(driver=driver, db=":memory:", rate_hz=20.0)
@@ -105,6 +106,10 @@ async def test_goto_is_driven_to_completion_from_odometry(served: Served) -> Non
     assert math.hypot(pose["x"] - 3.0, pose["y"] - 3.0) < 0.5
     core = served.emu.core
     assert math.hypot(core.x_m + 2.0 - pose["x"], core.y_m + 2.0 - pose["y"]) < 0.05
+    driver = (await served.robot())["driver"]
+    if driver["transport"] == "serial":
+        assert driver["frames_bad"] > 0
+    assert driver["odometry_jumps"] == 0
 
 
 async def test_camera_tasks_are_refused_naming_the_missing_resource(served: Served) -> None:
