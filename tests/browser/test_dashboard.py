@@ -160,7 +160,7 @@ def test_the_emergency_stop_halts_a_moving_robot_and_release_lets_it_go(
     page.wait_for_function("() => Math.abs(window.abbra.store.robot?.velocity?.linear ?? 0) > 0.05")
     page.wait_for_function("() => (window.abbra.store.robot?.trail || []).length > 5")
     expect(page.locator(".bid").first).to_be_visible()
-    page.screenshot(path=str(artifacts / "dashboard-desktop.png"))
+    page.screenshot(path=str(artifacts / "dashboard-desktop.png"), full_page=True)
 
     page.click("#estop")
     expect(page.locator("#mode-pill")).to_have_attribute("data-mode", "estopped")
@@ -200,3 +200,24 @@ def test_the_phone_layout_keeps_the_emergency_stop_in_reach(
     expect(estop).to_be_in_viewport()
     page.screenshot(path=str(artifacts / "dashboard-phone-scrolled.png"))
     phone.assert_no_errors()
+
+
+@pytest.mark.parametrize(
+    ("deadline_s", "state"),
+    [(None, "none"), (100.0, "ok"), (6.0, "tight"), (4.0, "infeasible")],
+)
+def test_the_form_judges_a_deadline_against_the_straight_line_bound(
+    desktop: Watched, deadline_s: float | None, state: str
+) -> None:
+    """5 m at 1 m/s needs at least 5 s: 4 s cannot work, 6 s is tight, 100 s is fine."""
+    verdict = desktop.page.evaluate(
+        """async (deadline) => {
+            const { judgeDeadline } = await import("./js/feasibility.js");
+            return judgeDeadline({ pose: { x: 1, y: 1 }, point: { x: 4, y: 5 }, speedMps: 1,
+                                   deadlineS: deadline ?? NaN });
+        }""",
+        deadline_s,
+    )
+    assert verdict["state"] == state
+    assert verdict["needed_s"] == pytest.approx(5.0)
+    desktop.assert_no_errors()

@@ -68,7 +68,7 @@ const tasks = new TasksView(
     onCancel: async (id, btn) => {
       try {
         const task = await api(`api/v1/tasks/${encodeURIComponent(id)}`, { method: "DELETE" });
-        if (task && task.id) store.apply({ type: "task", task });
+        store.mergeRestTask(task);
         toast(`Cancelled ${taskTitle(task ?? { id })}`);
       } catch (err) {
         btn.disabled = false;
@@ -79,9 +79,7 @@ const tasks = new TasksView(
   },
 );
 const form = new TaskForm(store, mapView, {
-  onCreated: (task) => {
-    if (task && task.id != null) store.apply({ type: "task", task });
-  },
+  onCreated: (task) => store.mergeRestTask(task),
   onAuth: (msg) => askToken(msg),
   toast,
 });

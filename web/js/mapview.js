@@ -38,7 +38,9 @@ export class MapView {
     const wrap = this.canvas.parentElement;
     const [w, h] = this.worldSize();
     const cssW = wrap.clientWidth;
-    const maxH = Math.max(240, window.innerHeight * 0.62);
+    // Leave room below the map for the winners chart on a desktop; phones scroll anyway.
+    const share = window.innerWidth > 860 ? 0.5 : 0.62;
+    const maxH = Math.max(240, window.innerHeight * share);
     const cssH = Math.min(maxH, Math.round((cssW * h) / w) + 16);
     if (cssW === this.cssW && cssH === this.cssH) return;
     this.cssW = cssW;

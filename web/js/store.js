@@ -118,6 +118,18 @@ export class Store {
     }
   }
 
+  /**
+   * A task from a REST answer (POST, DELETE). The stream may already have told us something
+   * newer (a short trip can finish before the POST's answer arrives), so never step back.
+   */
+  mergeRestTask(task) {
+    if (!task || task.id == null) return;
+    const have = this.tasks.get(task.id);
+    if (have && statusRank(have.status) >= statusRank(task.status)) return;
+    this.tasks.set(task.id, task);
+    this._changed("tasks");
+  }
+
   /** REST fallback / first paint: the same pieces a snapshot carries. */
   applyRest({ time, robot, map, tasks, auctions }) {
     if (time) this._setTime(time);
@@ -226,6 +238,12 @@ export function normaliseAuctions(auctions) {
   }
   if (auctions && typeof auctions === "object" && auctions.auctions) return normaliseAuctions(auctions.auctions);
   return auctions || {};
+}
+
+function statusRank(status) {
+  if (status === "queued" || status === "pending") return 0;
+  if (status === "active" || status === "running") return 1;
+  return 2;
 }
 
 export const OPEN_STATUSES = new Set(["queued", "active", "pending", "running"]);

@@ -108,7 +108,10 @@ export class TasksView {
     } else if (task.deadline_at && !open) {
       deadlineHtml = task.late ? `<span class="meta-item bad">finished late</span>` : "";
     }
-    const etaHtml = eta != null ? `<span class="meta-item" title="Estimated time to finish"><i class="ic ic-eta"></i>ETA <b class="mono">${duration(eta)}</b></span>` : "";
+    const searching = open && task.object && !this.knownObject(task.object);
+    let etaHtml = "";
+    if (searching) etaHtml = `<span class="meta-item" title="The robot does not know where it is yet"><i class="ic ic-eta"></i>searching</span>`;
+    else if (eta != null) etaHtml = `<span class="meta-item" title="Estimated time to finish"><i class="ic ic-eta"></i>ETA <b class="mono">${duration(eta)}</b></span>`;
     let feasible = "";
     if (open && task.estimate && task.estimate.feasible === false) feasible = `<span class="chip chip-bad" title="The server's estimate does not fit before the deadline">infeasible</span>`;
     const constraint = task.deadline_at || task.deadline_t != null ? `<span class="chip chip-${task.constraint === "preferred" ? "soft" : "hard"}">${esc(task.constraint ?? "critical")}</span>` : "";
@@ -134,6 +137,11 @@ export class TasksView {
       li.innerHTML = html;
     }
     li.dataset.status = task.status;
+  }
+
+  knownObject(name) {
+    const o = (this.store.map?.objects || []).find((obj) => obj.name === name);
+    return o != null && o.position != null;
   }
 
   renderHolders() {
