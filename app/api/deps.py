@@ -18,12 +18,12 @@ from app.runtime.loop import Runtime
 from app.settings import Settings
 
 
-def get_runtime(request: Request) -> Runtime:
+async def get_runtime(request: Request) -> Runtime:
     runtime: Runtime = request.app.state.runtime
     return runtime
 
 
-def get_settings_dep(request: Request) -> Settings:
+async def get_settings_dep(request: Request) -> Settings:
     settings: Settings = request.app.state.settings
     return settings
 
@@ -50,7 +50,7 @@ def token_ok(
     return hmac.compare_digest(supplied.encode(), expected.encode())
 
 
-def require_token(request: Request) -> None:
+async def require_token(request: Request) -> None:
     settings: Settings = request.app.state.settings
     if not token_ok(settings.token, request.headers.get("authorization")):
         raise HTTPException(
@@ -92,7 +92,7 @@ class RateLimiter:
         return (1.0 - tokens) / self.rate_per_s
 
 
-def rate_limit(request: Request) -> None:
+async def rate_limit(request: Request) -> None:
     limiter: RateLimiter = request.app.state.rate_limiter
     client = request.client.host if request.client is not None else "unknown"
     wait_s = limiter.take(client)

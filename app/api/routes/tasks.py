@@ -30,6 +30,12 @@ ERRORS: dict[int | str, dict[str, Any]] = {
 }
 
 
+def _json(content: Any, status_code: int = 200, headers: dict[str, str] | None = None) -> Response:
+    """A JSON answer without re-validating it against the response model (the hot path)."""
+    body = json.dumps(content, separators=(",", ":"), allow_nan=False).encode()
+    return Response(body, status_code, headers, media_type="application/json")
+
+
 def _request_of(body: TaskCreate) -> TaskRequest:
     return TaskRequest(
         kind=body.kind,
@@ -49,9 +55,8 @@ def _request_of(body: TaskCreate) -> TaskRequest:
 async def create_task(
     body: TaskCreate,
     runtime: RuntimeDep,
-    response: Response,
     idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
-) -> dict[str, Any]:
+) -> Response:
     """Accept a task; the answer tells the estimate and whether the deadline looks feasible."""
     digest = None
     if idempotency_key is not None:
@@ -60,22 +65,21 @@ async def create_task(
     record, replayed = await runtime.submit(
         _request_of(body), idempotency_key=idempotency_key, request_hash=digest
     )
-    response.headers["Location"] = f"/api/v1/tasks/{record.id}"
+    headers = {"Location": f"/api/v1/tasks/{record.id}"}
     if replayed:
-        response.headers["Idempotent-Replayed"] = "true"
-    return record.public(runtime.now)
+        headers["Idempotent-Replayed"] = "true"
+    return _json(record.public(runtime.now), 201, headers)
 
 
 @router.get("", response_model=list[TaskOut])
 async def list_tasks(
     runtime: RuntimeDep,
-    response: Response,
     status: Annotated[
         str | None, Query(description="comma-separated: " + ", ".join(STATUSES))
     ] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     offset: Annotated[int, Query(ge=0)] = 0,
-) -> list[dict[str, Any]]:
+) -> Response:
     """Tasks in submission order; ``X-Total-Count`` gives the number matching the filter."""
     statuses = None
     if status:
@@ -87,17 +91,16 @@ async def list_tasks(
                 "status",
             )
     page, total = runtime.tasks.page(statuses, limit, offset)
-    response.headers["X-Total-Count"] = str(total)
     now = runtime.now
-    return [r.public(now) for r in page]
+    return _json([r.public(now) for r in page], headers={"X-Total-Count": str(total)})
 
 
 @router.get("/{task_id}", response_model=TaskOut, responses=ERRORS)
-async def get_task(task_id: str, runtime: RuntimeDep) -> dict[str, Any]:
+async def get_task(task_id: str, runtime: RuntimeDep) -> Response:
     record = runtime.tasks.get(task_id)
     if record is None:
         raise NotFound(f"id: no task {task_id!r}", "id")
-    return record.public(runtime.now)
+    return _json(record.public(runtime.now))
 
 
 @router.get("/{task_id}/events", response_model=list[EventOut], responses=ERRORS)
@@ -114,7 +117,7 @@ async def task_events(
 
 
 @router.delete("/{task_id}", response_model=TaskOut, dependencies=Mutating, responses=ERRORS)
-async def cancel_task(task_id: str, runtime: RuntimeDep) -> dict[str, Any]:
+async def cancel_task(task_id: str, runtime: RuntimeDep) -> Response:
     """Cancel: the task ends ``cancelled`` and leaves the auctions on the next cycle."""
     record = await runtime.cancel(task_id)
-    return record.public(runtime.now)
+    return _json(record.public(runtime.now))
