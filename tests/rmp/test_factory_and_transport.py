@@ -42,6 +42,7 @@ def test_serial_driver_is_built_from_options() -> None:
     assert d.config.turn_counts_per_radps == 300 and d.config.turn_sign == -1
     assert d.model.counts_per_mps == 401
     assert d.odometer.pose == Pose(2.0, 2.0, 0.0)
+    assert d.config.limits.max_accel_mps2 == 1.0 and d.config.power_off_on_close
 
 
 def test_can_driver_is_built_from_settings_like_objects() -> None:
@@ -63,6 +64,7 @@ def test_an_explicit_pose_wins() -> None:
         ("rmp-serial", [], "--serial-port"),
         ("rmp-can", ["--can-channel", ""], "--can-channel"),
         ("rmp-serial", ["--serial-port", "/dev/x", "--turn-scale", "0"], "--turn-scale"),
+        ("rmp-serial", ["--serial-port", "/dev/x", "--rmp-max-accel", "-1"], "--rmp-max-accel"),
         ("rmp-serial", ["--serial-port", "/dev/x", "--rmp-start-pose", "1,2"], "--rmp-start-pose"),
         ("sim", [], "driver"),
     ],

@@ -237,6 +237,12 @@ async def _serve(emulator: RmpEmulator) -> None:
             loop.add_signal_handler(sig, stop.set)
     async with emulator:
         print(emulator.path, flush=True)
+        if isinstance(emulator.endpoint, PtyEndpoint):
+            hint = f"--driver rmp-serial --serial-port {emulator.path}"
+        else:
+            interface, _, channel = emulator.path.partition(":")
+            hint = f"--driver rmp-can --can-interface {interface} --can-channel {channel}"
+        print(f"RMP emulator ready; try: abbra serve {hint}  (Ctrl-C stops)", file=sys.stderr)
         await stop.wait()
 
 

@@ -74,6 +74,13 @@ def add_rmp_arguments(parser: argparse.ArgumentParser) -> None:
         help="speed limit applied by the driver (m/s)",
     )
     g.add_argument(
+        "--rmp-max-accel",
+        type=float,
+        default=1.0,
+        metavar="MPS2",
+        help="acceleration limit applied by the driver (m/s^2; braking may be twice that)",
+    )
+    g.add_argument(
         "--rmp-start-pose",
         default=None,
         metavar="X,Y,HEADING",
@@ -133,11 +140,16 @@ def make_rmp_driver(kind: str, args_or_settings: Any, *, pose: Pose | None = Non
     max_speed = float(_get(src, "rmp_max_speed", 1.0))
     if not max_speed > 0:
         raise ValueError(f"--rmp-max-speed: {max_speed} must be > 0 m/s")
+    max_accel = float(_get(src, "rmp_max_accel", 1.0))
+    if not max_accel > 0:
+        raise ValueError(f"--rmp-max-accel: {max_accel} must be > 0 m/s^2")
     config = RmpConfig(
         model=model,
         turn_counts_per_radps=turn_scale,
         turn_sign=turn_sign,
-        limits=ShapingLimits(max_speed_mps=max_speed),
+        limits=ShapingLimits(
+            max_speed_mps=max_speed, max_accel_mps2=max_accel, max_decel_mps2=2.0 * max_accel
+        ),
         power_off_on_close=not bool(_get(src, "rmp_keep_power", False)),
     )
     if pose is None:
