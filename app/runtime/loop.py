@@ -157,11 +157,19 @@ class Runtime:
         idempotency_key: str | None = None,
         request_hash: str | None = None,
     ) -> tuple[TaskRecord, bool]:
-        """Accept a task: validated, persisted, queued. Returns (record, replayed)."""
+        """Accept a task: validated, persisted, queued. Returns (record, replayed).
+
+        Once validated, persisting and registering run shielded: a request cancelled while
+        the store writes still ends with the task both on disk and in the registry.
+        """
         if idempotency_key is not None:
             existing = self.tasks.by_key(idempotency_key)
-            if existing is None and idempotency_key in self._inflight:
-                existing = await asyncio.shield(self._inflight[idempotency_key])
+            inflight = self._inflight.get(idempotency_key)
+            if existing is None and inflight is not None:
+                with contextlib.suppress(asyncio.CancelledError):
+                    existing = await asyncio.shield(inflight)
+                if existing is None and not inflight.cancelled():
+                    raise asyncio.CancelledError  # this request itself was cancelled
             if existing is not None:
                 if request_hash is not None and existing.request_hash not in (None, request_hash):
                     raise Conflict(
@@ -175,35 +183,40 @@ class Runtime:
                 f"too many active tasks ({self.tasks.active_count}, limit "
                 f"{self.settings.max_active_tasks}); cancel some or wait for them to finish"
             )
+        record, goal = self._accept(req, idempotency_key, request_hash)
         fut: asyncio.Future[TaskRecord] | None = None
         if idempotency_key is not None:
             fut = asyncio.get_running_loop().create_future()
             self._inflight[idempotency_key] = fut
         self._pending += 1
+        commit = asyncio.ensure_future(self._commit(record, goal, fut))
+        return await asyncio.shield(commit), False
+
+    async def _commit(
+        self, record: TaskRecord, goal: Goal, fut: asyncio.Future[TaskRecord] | None
+    ) -> TaskRecord:
+        first = record.events[-1]
         try:
-            record, goal = self._accept(req, idempotency_key, request_hash)
-            first = record.events[-1]
-            try:
-                await self.store.insert_task(record.stored(), first)
-            except Exception as exc:
-                raise Unavailable(f"store: the task could not be saved ({exc})") from exc
-        except BaseException as exc:
-            if fut is not None and idempotency_key is not None:
-                fut.set_exception(exc)
-                fut.exception()  # retrieved: waiting retries re-raise it themselves
-                del self._inflight[idempotency_key]
-            raise
+            await self.store.insert_task(record.stored(), first)
+        except Exception as exc:
+            error = Unavailable(f"store: the task could not be saved ({exc})")
+            if fut is not None:
+                fut.set_exception(error)
+                fut.exception()  # retrieved: waiting retries raise it themselves
+            raise error from exc
+        else:
+            self.tasks.add(record)
+            self._inbox.append(("add", goal))
+            self.metrics.tasks_submitted.inc()
+            self.metrics.tasks_active.set(self.tasks.active_count)
+            if fut is not None:
+                fut.set_result(record)
+            self._publish_task(record, first)
+            return record
         finally:
             self._pending -= 1
-        self.tasks.add(record)
-        self._inbox.append(("add", goal))
-        self.metrics.tasks_submitted.inc()
-        self.metrics.tasks_active.set(self.tasks.active_count)
-        if fut is not None and idempotency_key is not None:
-            fut.set_result(record)
-            del self._inflight[idempotency_key]
-        self._publish_task(record, first)
-        return record, False
+            if record.idempotency_key is not None:
+                self._inflight.pop(record.idempotency_key, None)
 
     def _accept(
         self, req: TaskRequest, key: str | None, request_hash: str | None

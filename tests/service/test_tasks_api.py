@@ -157,3 +157,13 @@ async def test_idempotency_key_survives_a_restart(tmp_path: Path) -> None:
         again = await b.post(BODIES["visit"], headers=headers)
         assert again.json()["id"] == first["id"]
         assert len((await b.client.get("/api/v1/tasks")).json()) == 1
+
+
+async def test_concurrent_retries_with_one_key_make_one_task(svc: Service) -> None:
+    import asyncio
+
+    headers = {"Idempotency-Key": "burst"}
+    answers = await asyncio.gather(*(svc.post(BODIES["find"], headers=headers) for _ in range(5)))
+    assert {r.status_code for r in answers} == {201}
+    assert len({r.json()["id"] for r in answers}) == 1
+    assert len((await svc.client.get("/api/v1/tasks")).json()) == 1
