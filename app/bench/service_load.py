@@ -30,7 +30,7 @@ import secrets
 import sys
 import tempfile
 import time
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -75,6 +75,33 @@ def _loop_figures(before: str, after: str, seconds: float) -> dict[str, Any]:
     }
 
 
+@dataclass(frozen=True, slots=True)
+class Mark:
+    """What the meters read at one instant: the server's metrics, clocks and CPU times."""
+
+    metrics: str
+    wall_s: float
+    server_cpu_s: float
+    bench_cpu_s: float
+
+
+async def mark(client: Any, server: ServerProcess) -> Mark:
+    text = await client.metrics_text()
+    return Mark(text, time.perf_counter(), server.cpu_s(), time.process_time())
+
+
+def between(before: Mark, after: Mark) -> dict[str, Any]:
+    seconds = after.wall_s - before.wall_s
+    figures = _loop_figures(before.metrics, after.metrics, seconds)
+    server_cpu = after.server_cpu_s - before.server_cpu_s
+    figures["server_cpu_pct"] = round(100.0 * server_cpu / seconds, 1) if seconds > 0 else None
+    figures["bench_cpu_pct"] = (
+        round(100.0 * (after.bench_cpu_s - before.bench_cpu_s) / seconds, 1) if seconds else None
+    )
+    figures["server_cpu_s"] = round(server_cpu, 3)
+    return figures
+
+
 async def measure(server: ServerProcess, config: LoadConfig) -> dict[str, Any]:
     """Run the phases against a ready server."""
     from app.client import AsyncAbbraClient
@@ -83,41 +110,42 @@ async def measure(server: ServerProcess, config: LoadConfig) -> dict[str, Any]:
     submissions: list[dict[str, Any]] = []
     async with AsyncAbbraClient(server.url, token=server.token, timeout_s=60.0) as client:
         world = await client.map()
-        bodies = task_bodies(world, config, 2 * config.posts + 10)
-        spare = iter(bodies)
+        spare = iter(task_bodies(world, config, 2 * config.posts + 10))
 
-        async def phase(name: str) -> None:
-            before = await client.metrics_text()
-            started = time.perf_counter()
-            extra: dict[str, Any] = {}
-            if name == "idle":
-                await asyncio.sleep(config.window_s)  # measuring an idle loop means waiting
-            elif name == "ws50":
-                for _ in range(10):
-                    await client.submit(next(spare))
-                async with Watchers(server.url, server.token, config.ws_clients) as watchers:
-                    begun = time.perf_counter()
-                    before = await client.metrics_text()
-                    started = begun
-                    await asyncio.sleep(config.window_s)
-                extra = _watch_figures(watchers, time.perf_counter() - begun)
-            else:
-                batch = [next(spare) for _ in range(config.posts)]
-                if name == "load":
-                    result = await submit_all(server.url, server.token, batch, config)
-                else:
-                    async with Watchers(server.url, server.token, config.ws_clients) as watchers:
-                        before = await client.metrics_text()
-                        started = time.perf_counter()
-                        result = await submit_all(server.url, server.token, batch, config)
-                    extra = _watch_figures(watchers, time.perf_counter() - started)
-                submissions.append({"phase": name, **result})
-            after = await client.metrics_text()
-            figures = _loop_figures(before, after, time.perf_counter() - started)
-            phases.append({"name": name, **figures, **extra})
+        async def load(name: str, watchers: Watchers | None) -> dict[str, Any]:
+            batch = [next(spare) for _ in range(config.posts)]
+            before = await mark(client, server)
+            result = await submit_all(server.url, server.token, batch, config)
+            figures = between(before, await mark(client, server))
+            accepted = result["accepted"]
+            cpu_s = figures["server_cpu_s"]
+            result["per_server_cpu_s"] = round(accepted / cpu_s, 1) if cpu_s > 0 else None
+            submissions.append({"phase": name, **result})
+            if watchers is not None:
+                figures |= _watch_figures(watchers, result["wall_s"])
+            return figures
+
+        async def window() -> dict[str, Any]:
+            before = await mark(client, server)
+            await asyncio.sleep(config.window_s)  # measuring a steady state means waiting
+            return between(before, await mark(client, server))
 
         for name in config.phases:
-            await phase(name)
+            print(f"abbra bench service: phase {name} ...", file=sys.stderr, flush=True)
+            if name == "idle":
+                figures = await window()
+            elif name == "ws50":
+                for _ in range(10):  # a few tasks so that auctions have bids to show
+                    await client.submit(next(spare))
+                async with Watchers(server.url, server.token, config.ws_clients) as watchers:
+                    figures = await window()
+                figures |= _watch_figures(watchers, figures["seconds"])
+            elif name == "load":
+                figures = await load(name, None)
+            else:
+                async with Watchers(server.url, server.token, config.ws_clients) as watchers:
+                    figures = await load(name, watchers)
+            phases.append({"name": name, **figures})
     return {"phases": phases, "submissions": submissions}
 
 
@@ -190,7 +218,8 @@ def render(result: dict[str, Any]) -> str:
             f"  {sub['phase']:<10} {sub['accepted']}/{sub['posts']} accepted by {sub['clients']} "
             f"clients in {sub['wall_s']:.2f} s = {sub['per_s']:.0f}/s "
             f"(target {SUBMIT_TARGET_PER_S:.0f}/s); latency p50 {_cell(sub['latency_ms_p50'])} ms, "
-            f"p99 {_cell(sub['latency_ms_p99'])} ms; statuses {sub['statuses']}"
+            f"p99 {_cell(sub['latency_ms_p99'])} ms; {_cell(sub['per_server_cpu_s'])} per "
+            f"server CPU-second; {sub['cancels']} cancels; statuses {sub['statuses']}"
         )
     columns = [
         ("phase", "name"),
@@ -203,6 +232,8 @@ def render(result: dict[str, Any]) -> str:
         ("late>5ms %", "jitter_over_5ms_pct"),
         ("overruns", "overruns"),
         ("active", "active_tasks"),
+        ("server cpu %", "server_cpu_pct"),
+        ("bench cpu %", "bench_cpu_pct"),
         ("ws msg/s", "ws_msgs_per_client_s"),
         ("dropped", "stream_dropped"),
     ]
@@ -225,7 +256,10 @@ def render(result: dict[str, Any]) -> str:
 def register(bench_subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``abbra bench service``."""
     p = bench_subparsers.add_parser(
-        "service", help="task submissions/s over HTTP and the loop's jitter under load"
+        "service",
+        help="task submissions/s over HTTP and the loop's jitter under load",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     defaults = LoadConfig()
     p.add_argument("--posts", type=int, default=defaults.posts, help="POSTs per load phase")
@@ -257,6 +291,13 @@ def register(bench_subparsers: argparse._SubParsersAction[argparse.ArgumentParse
         default=",".join(defaults.phases),
         help="comma-separated subset of idle,ws50,load,load+ws50",
     )
+    p.add_argument(
+        "--load-max-s",
+        type=float,
+        default=defaults.load_max_s,
+        metavar="S",
+        help="stop a load phase after S seconds even if posts are left",
+    )
     p.add_argument("--seed", type=int, default=defaults.seed)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_main)
@@ -275,7 +316,7 @@ def config_from(args: argparse.Namespace) -> LoadConfig:
             raise ValueError(f"--{name.replace('_', '-')}: must be positive")
     if args.keep_active < 0:
         raise ValueError("--keep-active: must be 0 or more")
-    for name in ("window", "rate_hz"):
+    for name in ("window", "rate_hz", "load_max_s"):
         value = getattr(args, name)
         if not math.isfinite(value) or value <= 0:
             raise ValueError(f"--{name.replace('_', '-')}: must be a positive number")
@@ -287,6 +328,7 @@ def config_from(args: argparse.Namespace) -> LoadConfig:
         rate_hz=args.rate_hz,
         targets=args.targets,
         keep_active=args.keep_active,
+        load_max_s=args.load_max_s,
         seed=args.seed,
         phases=phases,
     )
@@ -308,8 +350,8 @@ def _main(args: argparse.Namespace) -> int:
 
 
 def summary(**overrides: Any) -> list[dict[str, Any]]:
-    """A short run (2,000 POSTs, 5 s windows) as rows ``{bench, metric, value, unit, target}``."""
-    config = LoadConfig(**{"posts": 2000, "window_s": 5.0, **overrides})
+    """A short run (1,500 POSTs, 5 s windows) as rows ``{bench, metric, value, unit, target}``."""
+    config = LoadConfig(**{"posts": 1500, "window_s": 5.0, "load_max_s": 20.0, **overrides})
     result = asyncio.run(run(config))
     rows: list[dict[str, Any]] = []
     for sub in result["submissions"]:

@@ -36,8 +36,10 @@ class LoadConfig:
     rate_hz: float = 20.0
     targets: int = 16
     """Distinct goto targets (the map caches one distance field per goal cell)."""
-    keep_active: int = 0
+    keep_active: int = 100
     """When > 0, cancel the oldest bench tasks so at most this many stay active."""
+    load_max_s: float = 60.0
+    """A load phase stops sending after this long, whatever is left of its posts."""
     seed: int = 1
     phases: tuple[str, ...] = ("idle", "ws50", "load", "load+ws50")
 
@@ -77,6 +79,15 @@ class ServerProcess:
         argv += ["--log-level", "warning"]
         self._log = self.log_path.open("wb")
         self.process = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT, env=env)
+
+    def cpu_s(self) -> float:
+        """CPU seconds (user + system, all threads) the server has used so far (Linux)."""
+        try:
+            fields = Path(f"/proc/{self.process.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            return math.nan
+        ticks = os.sysconf("SC_CLK_TCK")
+        return (int(fields[11]) + int(fields[12])) / ticks
 
     def log_tail(self, lines: int = 15) -> str:
         text = self.log_path.read_text(errors="replace").splitlines()
@@ -148,6 +159,7 @@ async def submit_all(
     from app.client import ApiError, AsyncAbbraClient, ServerUnreachable
 
     queue = iter(bodies)
+    stop_at = time.perf_counter() + config.load_max_s
     latencies_s: list[float] = []
     statuses: Counter[int] = Counter()
     created: list[str] = []
@@ -158,6 +170,8 @@ async def submit_all(
         async with AsyncAbbraClient(url, token=token, timeout_s=60.0) as client:
             for body in queue:
                 started = time.perf_counter()
+                if started > stop_at:
+                    break
                 try:
                     task = await client.submit(body)
                     statuses[201] += 1
@@ -181,7 +195,7 @@ async def submit_all(
         return latencies_s[min(len(latencies_s) - 1, int(q * len(latencies_s)))] * 1000.0
 
     return {
-        "posts": len(bodies),
+        "posts": sum(statuses.values()),
         "clients": config.clients,
         "accepted": statuses[201],
         "statuses": {str(k): v for k, v in sorted(statuses.items())},
