@@ -216,7 +216,8 @@ export class TaskForm {
       const task = await api("api/v1/tasks", { method: "POST", body, headers: { "Idempotency-Key": uuid() } });
       this.onCreated(task);
       const est = task?.estimate ?? {};
-      const eta = typeof est.time_left_s === "number" ? duration(est.time_left_s) : "unknown";
+      const unknown = !TARGET_KINDS.has(this.kind) && !taskPoint(this.kind, this.values(), this.store.map);
+      const eta = unknown ? "unknown until it is found" : typeof est.time_left_s === "number" ? duration(est.time_left_s) : "unknown";
       const name = esc(task?.label || task?.id || "task");
       if (body.deadline_s != null) {
         this.serverVerdict =

@@ -286,6 +286,7 @@ export class MapView {
   drawGoals(ctx, v, map) {
     const objects = new Map((map?.objects || []).map((o) => [o.name, o]));
     const byPlace = new Map();
+    this.labelRects = [];
     for (const task of this.store.tasks.values()) {
       if (!isOpen(task)) continue;
       let p = xy(task.target);
@@ -331,11 +332,17 @@ export class MapView {
       ctx.arc(px, py, 2.5, 0, 2 * Math.PI);
       ctx.fill();
     }
-    const text = taskTitle(task);
+    let text = taskTitle(task);
+    if (text.length > 18) text = `${text.slice(0, 17)}…`;
     ctx.font = "600 11px Inter, system-ui, sans-serif";
     const tw = ctx.measureText(text).width;
-    const lx = px + 14;
-    const ly = (isObject ? py - 10 : py - 30) - stack * 18;
+    let lx = px + 14;
+    let ly = (isObject ? py - 10 : py - 30) - stack * 18;
+    if (lx + tw + 8 > this.cssW) lx = px - 14 - tw;
+    // Step the label up past any label already drawn where it would go.
+    const overlaps = (r) => this.labelRects.some((q) => r.x < q.x + q.w && q.x < r.x + r.w && r.y < q.y + q.h && q.y < r.y + r.h);
+    for (let i = 0; i < 6 && overlaps({ x: lx - 5, y: ly - 8, w: tw + 10, h: 16 }); i++) ly -= 18;
+    this.labelRects.push({ x: lx - 5, y: ly - 8, w: tw + 10, h: 16 });
     ctx.globalAlpha = 0.95;
     ctx.fillStyle = "rgba(13,18,28,0.88)";
     roundRect(ctx, lx - 5, ly - 8, tw + 10, 16, 5);
