@@ -5,7 +5,8 @@ commands to frames, frames to typed status, the USB framing), :mod:`odometry` an
 :mod:`shaping` (pure state machines), :mod:`transport` (python-can / pyserial I/O only),
 :mod:`config` and :mod:`driver` (the :class:`~app.robot.driver.RobotDriver` for the
 runtime), :mod:`emulator_core` and :mod:`emulator` (the other end of the wire) and
-:mod:`factory` (CLI options). :mod:`messages` holds the decoded status types.
+:mod:`factory` (CLI options). :mod:`messages` holds the decoded status types. The
+emulator is not imported here, so ``python -m app.robot.rmp.emulator`` runs it cleanly.
 """
 
 from __future__ import annotations
@@ -13,20 +14,15 @@ from __future__ import annotations
 from app.robot.rmp.config import RmpConfig
 from app.robot.rmp.constants import RmpModel
 from app.robot.rmp.driver import RmpDriver
-from app.robot.rmp.emulator import RmpEmulator
-from app.robot.rmp.emulator_core import EmulatorConfig, EmulatorCore
 from app.robot.rmp.factory import add_rmp_arguments, make_rmp_driver
 from app.robot.rmp.shaping import ShapingLimits
 from app.robot.rmp.transport import CanTransport, LinkError, SerialTransport
 
 __all__ = [
     "CanTransport",
-    "EmulatorConfig",
-    "EmulatorCore",
     "LinkError",
     "RmpConfig",
     "RmpDriver",
-    "RmpEmulator",
     "RmpModel",
     "SerialTransport",
     "ShapingLimits",
