@@ -25,15 +25,15 @@ error is in the ``failed`` event) and the step goes on with everything else.
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
 from app.arbiter.batch import Group, batchable, simple
-from app.arbiter.behavior import Behavior, Retirement
+from app.arbiter.behavior import Behavior
 from app.arbiter.events import AuctionRecord, Event, EventKind
-from app.arbiter.goal import DeadlineReading, Goal, GoalStatus, ParallelBehavior
+from app.arbiter.goal import DeadlineReading, Goal, GoalStatus
+from app.arbiter.lifecycle import Lifecycle, all_goals, all_leaves, describe
 from app.arbiter.mutex import VECTORISE_FROM, Mutex
 from app.arbiter.rounds import (
     Block,
@@ -49,12 +49,6 @@ from app.arbiter.rounds import (
     valid_entries,
 )
 
-_RETIREMENT = {
-    GoalStatus.COMPLETED: Retirement.COMPLETED,
-    GoalStatus.MISSED: Retirement.MISSED,
-    GoalStatus.CANCELLED: Retirement.CANCELLED,
-    GoalStatus.FAILED: Retirement.FAILED,
-}
 #: Order keys: task sequence number times this, plus the leaf's index within the task.
 _LEAF_SLOTS = 4096
 
@@ -72,7 +66,7 @@ class StepResult:
     """Per resource: (task id, behavior id) of the winner, or ``None``."""
 
 
-class Arbiter:
+class Arbiter(Lifecycle):
     """Owns the tasks and one :class:`Mutex` per resource. Pure: ``now`` is passed in."""
 
     def __init__(self, resources: Iterable[str] = ("drive", "camera", "gripper")) -> None:
@@ -102,7 +96,7 @@ class Arbiter:
         if task.id in self.tasks or any(t.id == task.id for t in self._pending_add):
             raise ValueError(f"task id {task.id!r} is already in use")
         ids: set[str] = set()
-        for _, b in _all_leaves(task):
+        for _, b in all_leaves(task):
             if b.resource not in self.mutexes:
                 raise ValueError(
                     f"task {task.id!r}: behavior {b.id!r} needs resource {b.resource!r}, "
@@ -132,7 +126,7 @@ class Arbiter:
         for tid in gone:
             task = self.tasks.pop(tid)
             self._seq.pop(tid, None)
-            for _, b in _all_leaves(task):
+            for _, b in all_leaves(task):
                 self._behaviors.pop(b.id, None)
         return gone
 
@@ -190,7 +184,7 @@ class Arbiter:
             self._next_seq += 1
             if task.start is None:
                 task.start = now
-            for sub in _all_goals(task):
+            for sub in all_goals(task):
                 if sub.start is None:
                     sub.start = task.start
                 for b in sub.behaviors:
@@ -236,7 +230,7 @@ class Arbiter:
         try:
             found = self._collect(task, snapshot, now, events)
         except Exception as exc:  # a behavior's bug fails its task, not the loop
-            self._finish(task, GoalStatus.FAILED, now, events, detail=_describe(exc))
+            self._finish(task, GoalStatus.FAILED, now, events, detail=describe(exc))
             return
         for e in found:
             out[e.owner.behavior.resource].append(e)
@@ -305,51 +299,6 @@ class Arbiter:
             return [Entry(owner, offer, None, task.start, False, key)]
         by_start = tc.reading is DeadlineReading.START
         return [Entry(owner, offer, tc.deadline, task.start, by_start, key)]
-
-    def _expand(
-        self,
-        task: Goal,
-        goal: Goal,
-        snapshot: Any,
-        now: float,
-        events: list[Event],
-        hold: bool = False,
-    ) -> list[tuple[Goal, Behavior]]:
-        """Bidding leaves under ``goal``; marks achieved goals completed on the way.
-
-        ``hold``: ``goal`` is a child of a non-latching parallel behavior, which keeps
-        bidding after reaching its goal state until all its siblings hold theirs too.
-        """
-        if goal.status.finished:
-            return []
-        for b in goal.behaviors:
-            if isinstance(b, ParallelBehavior) and b.latch:
-                for child in b.children:
-                    if not child.status.finished and child.achieved(snapshot, now):
-                        self._finish(child, GoalStatus.COMPLETED, now, events, task=task)
-                        b.done_children.add(child.id)
-        if not hold and goal.achieved(snapshot, now):
-            self._finish(goal, GoalStatus.COMPLETED, now, events, task=task)
-            return []
-        leaves: list[tuple[Goal, Behavior]] = []
-        for b in goal.behaviors:
-            if isinstance(b, ParallelBehavior):
-                for child in b.children:
-                    if b.child_active(child):
-                        leaves.extend(
-                            self._expand(task, child, snapshot, now, events, hold=not b.latch)
-                        )
-                continue
-            unmet = [p for p in b.prerequisites if p.status is not GoalStatus.COMPLETED]
-            for pre in unmet:
-                if pre.parent is None:
-                    pre.parent = goal
-                leaves.extend(self._expand(task, pre, snapshot, now, events))
-            if all(p.status is GoalStatus.COMPLETED for p in unmet):
-                leaves.append((goal, b))  # prerequisites met (maybe just now): it bids
-        if goal is not task and goal.status is GoalStatus.QUEUED and leaves:
-            goal.status = GoalStatus.ACTIVE
-        return leaves
 
     def _collect_group(
         self,
@@ -429,7 +378,7 @@ class Arbiter:
                 try:
                     command = w.behavior.command(snapshot, now)
                 except Exception as exc:
-                    self._finish(w.task, GoalStatus.FAILED, now, events, detail=_describe(exc))
+                    self._finish(w.task, GoalStatus.FAILED, now, events, detail=describe(exc))
                     command = None
         holder = self._holders[resource]
         if holder is None:
@@ -442,99 +391,3 @@ class Arbiter:
             bids=LazyBids(outcome),
         )
         return record, command if holder else None
-
-    # -- internals: endings ---------------------------------------------------------------
-    def _failer(self, now: float, events: list[Event]) -> Callable[[Owner, str], None]:
-        def fail(owner: Owner, message: str) -> None:
-            self._finish(owner.task, GoalStatus.FAILED, now, events, detail=message)
-
-        return fail
-
-    def _hook(self, task: Goal, call: Callable[[], None], now: float, events: list[Event]) -> None:
-        try:
-            call()
-        except Exception as exc:
-            self._finish(task, GoalStatus.FAILED, now, events, detail=_describe(exc))
-
-    def _miss(self, task: Goal, estimate: float, now: float, events: list[Event]) -> None:
-        tc, _ = task.effective_time()
-        assert tc is not None
-        if tc.reading is DeadlineReading.FINISH:
-            detail = (
-                f"estimate {estimate:.1f} s does not fit before deadline {tc.deadline:.1f} "
-                f"(now {now:.1f})"
-            )
-        else:
-            detail = f"not started by deadline {tc.deadline:.1f} (now {now:.1f})"
-        self._finish(task, GoalStatus.MISSED, now, events, detail=detail)
-
-    def _finish(
-        self,
-        goal: Goal,
-        status: GoalStatus,
-        now: float,
-        events: list[Event],
-        *,
-        detail: str | None = None,
-        task: Goal | None = None,
-    ) -> None:
-        if goal.status.finished:
-            return
-        goal.status = status
-        goal.finished_at = now
-        if status is GoalStatus.FAILED:
-            goal.error = detail
-        root = task or goal.root()
-        if goal is root or status is not GoalStatus.COMPLETED:
-            events.append(Event(EventKind(status.value), root.id, now, goal=goal.id, detail=detail))
-        else:
-            events.append(Event(EventKind.COMPLETED, root.id, now, goal=goal.id, detail="sub-goal"))
-        why = _RETIREMENT[status]
-        for leaf_goal, b in _all_leaves(goal):
-            if leaf_goal.status.finished and leaf_goal is not goal:
-                continue  # retired when its own goal ended
-            for resource, held in self._holders.items():
-                if held is not None and held[1] is b:
-                    self._holders[resource] = None
-                    self.mutexes[resource].release(b.id)
-            b.winning = False
-            with contextlib.suppress(Exception):  # it is over anyway; the step goes on
-                b.retired(why, now)
-        for sub in _all_goals(goal)[1:]:
-            if not sub.status.finished:
-                sub.status = status
-                sub.finished_at = now
-        if goal is root:
-            self._general.pop(goal.id, None)
-            self._simple.pop(goal.id, None)
-            group = self._group_of.pop(goal.id, None)
-            if group is not None:
-                group.discard(goal.id)
-        if status is GoalStatus.FAILED and goal is not root:
-            self._finish(root, GoalStatus.FAILED, now, events, detail=detail)
-
-
-def _all_goals(goal: Goal) -> list[Goal]:
-    """``goal`` and every goal under it (parallel children, prerequisites), depth first."""
-    out: list[Goal] = [goal]
-    for b in goal.behaviors:
-        if isinstance(b, ParallelBehavior):
-            for child in b.children:
-                out.extend(_all_goals(child))
-        else:
-            for pre in b.prerequisites:
-                out.extend(_all_goals(pre))
-    return out
-
-
-def _all_leaves(goal: Goal) -> list[tuple[Goal, Behavior]]:
-    out: list[tuple[Goal, Behavior]] = []
-    for g in _all_goals(goal):
-        for b in g.behaviors:
-            if isinstance(b, Behavior):
-                out.append((g, b))
-    return out
-
-
-def _describe(exc: BaseException) -> str:
-    return f"{type(exc).__name__}: {exc}"

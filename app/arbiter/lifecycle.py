@@ -1,0 +1,185 @@
+"""How a task moves through its life inside the arbiter: expansion and endings.
+
+:class:`Lifecycle` is the part of :class:`~app.arbiter.arbiter.Arbiter` that walks a goal
+tree and ends goals:
+
+* :meth:`Lifecycle._expand` finds the behaviors that bid under a goal this cycle: it
+  completes achieved goals (latching parallel children as they get done; non-latching
+  children only together with their parent), and expands behavior chains: a behavior whose
+  prerequisite goals are not achieved does not bid, its prerequisites bid instead;
+* :meth:`Lifecycle._finish` ends a goal (completed, missed, cancelled, failed): it reports
+  the event, releases the resources its behaviors hold, calls their ``retired`` hook and
+  takes a finished task out of the step's working sets.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable
+from typing import Any
+
+from app.arbiter.batch import Group
+from app.arbiter.behavior import Behavior, Retirement
+from app.arbiter.events import Event, EventKind
+from app.arbiter.goal import DeadlineReading, Goal, GoalStatus, ParallelBehavior
+from app.arbiter.mutex import Mutex
+from app.arbiter.rounds import Owner
+
+_RETIREMENT = {
+    GoalStatus.COMPLETED: Retirement.COMPLETED,
+    GoalStatus.MISSED: Retirement.MISSED,
+    GoalStatus.CANCELLED: Retirement.CANCELLED,
+    GoalStatus.FAILED: Retirement.FAILED,
+}
+
+
+class Lifecycle:
+    """Goal expansion and endings; the arbiter's state they touch is declared here."""
+
+    mutexes: dict[str, Mutex]
+    _holders: dict[str, tuple[Goal, Behavior] | None]
+    _general: dict[str, Goal]
+    _simple: dict[str, tuple[Owner, int]]
+    _group_of: dict[str, Group]
+
+    def _expand(
+        self,
+        task: Goal,
+        goal: Goal,
+        snapshot: Any,
+        now: float,
+        events: list[Event],
+        hold: bool = False,
+    ) -> list[tuple[Goal, Behavior]]:
+        """Bidding leaves under ``goal``; marks achieved goals completed on the way.
+
+        ``hold``: ``goal`` is a child of a non-latching parallel behavior, which keeps
+        bidding after reaching its goal state until all its siblings hold theirs too.
+        """
+        if goal.status.finished:
+            return []
+        for b in goal.behaviors:
+            if isinstance(b, ParallelBehavior) and b.latch:
+                for child in b.children:
+                    if not child.status.finished and child.achieved(snapshot, now):
+                        self._finish(child, GoalStatus.COMPLETED, now, events, task=task)
+                        b.done_children.add(child.id)
+        if not hold and goal.achieved(snapshot, now):
+            self._finish(goal, GoalStatus.COMPLETED, now, events, task=task)
+            return []
+        leaves: list[tuple[Goal, Behavior]] = []
+        for b in goal.behaviors:
+            if isinstance(b, ParallelBehavior):
+                for child in b.children:
+                    if b.child_active(child):
+                        leaves.extend(
+                            self._expand(task, child, snapshot, now, events, hold=not b.latch)
+                        )
+                continue
+            unmet = [p for p in b.prerequisites if p.status is not GoalStatus.COMPLETED]
+            for pre in unmet:
+                if pre.parent is None:
+                    pre.parent = goal
+                leaves.extend(self._expand(task, pre, snapshot, now, events))
+            if all(p.status is GoalStatus.COMPLETED for p in unmet):
+                leaves.append((goal, b))  # prerequisites met (maybe just now): it bids
+        if goal is not task and goal.status is GoalStatus.QUEUED and leaves:
+            goal.status = GoalStatus.ACTIVE
+        return leaves
+
+    def _failer(self, now: float, events: list[Event]) -> Callable[[Owner, str], None]:
+        def fail(owner: Owner, message: str) -> None:
+            self._finish(owner.task, GoalStatus.FAILED, now, events, detail=message)
+
+        return fail
+
+    def _hook(self, task: Goal, call: Callable[[], None], now: float, events: list[Event]) -> None:
+        try:
+            call()
+        except Exception as exc:
+            self._finish(task, GoalStatus.FAILED, now, events, detail=describe(exc))
+
+    def _miss(self, task: Goal, estimate: float, now: float, events: list[Event]) -> None:
+        tc, _ = task.effective_time()
+        assert tc is not None
+        if tc.reading is DeadlineReading.FINISH:
+            detail = (
+                f"estimate {estimate:.1f} s does not fit before deadline {tc.deadline:.1f} "
+                f"(now {now:.1f})"
+            )
+        else:
+            detail = f"not started by deadline {tc.deadline:.1f} (now {now:.1f})"
+        self._finish(task, GoalStatus.MISSED, now, events, detail=detail)
+
+    def _finish(
+        self,
+        goal: Goal,
+        status: GoalStatus,
+        now: float,
+        events: list[Event],
+        *,
+        detail: str | None = None,
+        task: Goal | None = None,
+    ) -> None:
+        if goal.status.finished:
+            return
+        goal.status = status
+        goal.finished_at = now
+        if status is GoalStatus.FAILED:
+            goal.error = detail
+        root = task or goal.root()
+        if goal is root or status is not GoalStatus.COMPLETED:
+            events.append(Event(EventKind(status.value), root.id, now, goal=goal.id, detail=detail))
+        else:
+            events.append(Event(EventKind.COMPLETED, root.id, now, goal=goal.id, detail="sub-goal"))
+        why = _RETIREMENT[status]
+        for leaf_goal, b in all_leaves(goal):
+            if leaf_goal.status.finished and leaf_goal is not goal:
+                continue  # retired when its own goal ended
+            for resource, held in self._holders.items():
+                if held is not None and held[1] is b:
+                    self._holders[resource] = None
+                    self.mutexes[resource].release(b.id)
+            b.winning = False
+            with contextlib.suppress(Exception):  # it is over anyway; the step goes on
+                b.retired(why, now)
+        for sub in all_goals(goal)[1:]:
+            if not sub.status.finished:
+                sub.status = status
+                sub.finished_at = now
+        if goal is root:
+            self._general.pop(goal.id, None)
+            self._simple.pop(goal.id, None)
+            group = self._group_of.pop(goal.id, None)
+            if group is not None:
+                group.discard(goal.id)
+        if status is GoalStatus.FAILED and goal is not root:
+            self._finish(root, GoalStatus.FAILED, now, events, detail=detail)
+
+
+def all_goals(goal: Goal) -> list[Goal]:
+    """``goal`` and every goal under it (parallel children, prerequisites), depth first."""
+    out: list[Goal] = [goal]
+    for b in goal.behaviors:
+        if isinstance(b, ParallelBehavior):
+            for child in b.children:
+                out.extend(all_goals(child))
+        else:
+            for pre in b.prerequisites:
+                out.extend(all_goals(pre))
+    return out
+
+
+def all_leaves(goal: Goal) -> list[tuple[Goal, Behavior]]:
+    """Every behavior under ``goal`` with the goal that owns it."""
+    out: list[tuple[Goal, Behavior]] = []
+    for g in all_goals(goal):
+        for b in g.behaviors:
+            if isinstance(b, Behavior):
+                out.append((g, b))
+    return out
+
+
+def describe(exc: BaseException) -> str:
+    """An exception as ``Type: message`` for event details."""
+    return f"{type(exc).__name__}: {exc}"
