@@ -47,7 +47,9 @@ class Settings(BaseSettings):
     rate_burst: int = Field(default=4000, ge=1)
     max_body_bytes: int = Field(default=64 * 1024, ge=256)
     watchdog_periods: int = Field(default=5, ge=2)
-    """Stop the robot when no cycle completed within this many periods."""
+    """Stop the robot when no cycle completed within this many periods..."""
+    watchdog_min_s: float = Field(default=0.25, gt=0.0)
+    """... and at least this many wall seconds (a busy shared machine is not a stall)."""
     stream_queue: int = Field(default=256, ge=4)
     """Messages buffered per WebSocket client before the oldest are dropped."""
     stream_hz: float = Field(default=20.0, gt=0.0)

@@ -89,7 +89,7 @@ class Runtime:
         self.last_snap: Any = None
         self.last_result: StepResult | None = None
         self.last_cycle_mono = monotonic()
-        self.trail: deque[tuple[float, float]] = deque(maxlen=400)
+        self.trail: deque[tuple[float, float]] = deque(maxlen=300)
         self.seen_objects: set[str] = set()
         self.standing: dict[str, Goal] = {}
         self._inbox: deque[tuple[str, Any]] = deque()
@@ -370,16 +370,19 @@ class Runtime:
         finally:
             self.running = False
 
+    def watchdog_limit_s(self) -> float:
+        """Wall seconds without a completed cycle after which the watchdog stops the robot."""
+        tick_s = max(self.period_s / self.settings.speed, self.settings.min_tick_s)
+        return max(self.settings.watchdog_periods * tick_s, self.settings.watchdog_min_s)
+
     def watchdog_check(self) -> bool:
         """Whether the loop has stalled past the watchdog limit (and not yet been stopped)."""
-        limit_s = self.settings.watchdog_periods * max(
-            self.period_s / self.settings.speed, self.settings.min_tick_s
-        )
-        return (self.monotonic() - self.last_cycle_mono) > limit_s and not self.watchdog_tripped
+        stalled_s = self.monotonic() - self.last_cycle_mono
+        return stalled_s > self.watchdog_limit_s() and not self.watchdog_tripped
 
     async def watchdog(self) -> None:
         """Stop the robot when no cycle completed within the limit; runs until cancelled."""
-        interval_s = max(self.period_s / self.settings.speed, self.settings.min_tick_s)
+        interval_s = self.watchdog_limit_s() / 4
         while True:
             await asyncio.sleep(interval_s)
             if self.watchdog_check():
@@ -418,7 +421,7 @@ class Runtime:
 
     def _note_pose(self, obs: Observation) -> None:
         p = obs.pose
-        if not self.trail or math.dist(self.trail[-1], (p.x_m, p.y_m)) >= 0.05:
+        if not self.trail or math.dist(self.trail[-1], (p.x_m, p.y_m)) >= 0.1:
             self.trail.append((round(p.x_m, 3), round(p.y_m, 3)))
         for blob in obs.blobs:
             if blob.object is not None:

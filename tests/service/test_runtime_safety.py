@@ -76,7 +76,10 @@ async def test_watchdog_stops_the_robot_when_no_cycle_completes(svc: Service) ->
     await svc.cycles(5)
     rt = svc.runtime
     assert not rt.watchdog_check()
-    svc.mono.t_s += rt.period_s * (svc.settings.watchdog_periods + 1)  # the loop stalls
+    assert rt.watchdog_limit_s() == 0.25  # 5 periods of 50 ms
+    svc.mono.t_s += 0.2
+    assert not rt.watchdog_check()
+    svc.mono.t_s += 0.1  # the loop stalls past the limit
     assert rt.watchdog_check()
     stops = svc.driver.stops
     await rt.trip_watchdog()
