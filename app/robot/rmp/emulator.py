@@ -145,9 +145,8 @@ class CanEndpoint:
         self._task = asyncio.create_task(pump(), name="rmp-emulator-can")
 
     async def send(self, frames: list[CanFrame]) -> None:
-        for f in frames:
-            with contextlib.suppress(LinkError):
-                await self.transport.send(f)
+        with contextlib.suppress(LinkError):
+            await self.transport.send_many(frames)
 
     async def close(self) -> None:
         task, self._task = self._task, None

@@ -146,6 +146,27 @@ class CanTransport(_Threaded):
             raise LinkError(f"CAN {self.description} send failed: {exc}") from exc
         self._sent += 1
 
+    async def send_many(self, frames: list[CanFrame]) -> None:
+        """Send several frames in one trip to the writer thread (the emulator's 9 per cycle)."""
+        import can
+
+        bus = self._bus
+        if bus is None:
+            raise LinkError(f"CAN {self.description} is not open")
+        msgs = [
+            can.Message(arbitration_id=f.can_id, data=f.data, is_extended_id=False) for f in frames
+        ]
+
+        def send_all() -> None:
+            for m in msgs:
+                bus.send(m, READ_TIMEOUT_S)
+
+        try:
+            await self._run(send_all)
+        except (can.CanError, OSError, ValueError) as exc:
+            raise LinkError(f"CAN {self.description} send failed: {exc}") from exc
+        self._sent += len(msgs)
+
     def _recv_blocking(self, timeout_s: float) -> list[Any]:
         bus = self._bus
         if bus is None:
