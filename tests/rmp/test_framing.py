@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from app.robot.rmp import codec
 from app.robot.rmp.codec import CanFrame, UsbDecoder
 
@@ -89,3 +92,31 @@ def test_partial_frame_waits_for_the_rest() -> None:
     assert dec.feed(msg[:10]) == []
     assert dec.pending == 10
     assert dec.feed(msg[10:]) == [CanFrame(0x0405, bytes(8))]
+
+
+@settings(max_examples=100, deadline=None, derandomize=True)
+@given(
+    ids=st.lists(
+        st.sampled_from([0x0400 + i for i in range(8)] + [0x0680]), min_size=1, max_size=12
+    ),
+    payload=st.binary(min_size=8, max_size=8),
+    garbage=st.lists(
+        st.binary(max_size=30).map(lambda b: b.replace(b"\xf0", b"\x0f")), max_size=12
+    ),
+    chunk=st.integers(min_value=1, max_value=40),
+)
+def test_every_frame_survives_garbage_between_frames_and_any_chunking(
+    ids: list[int], payload: bytes, garbage: list[bytes], chunk: int
+) -> None:
+    frames = [CanFrame(i, payload) for i in ids]
+    parts = []
+    for k, f in enumerate(frames):
+        parts.append(garbage[k] if k < len(garbage) else b"")
+        parts.append(codec.encode_usb_from_rmp(f))
+    stream = b"".join(parts)
+    dec = UsbDecoder()
+    got: list[CanFrame] = []
+    for i in range(0, len(stream), chunk):
+        got += dec.feed(stream[i : i + chunk])
+    assert got == frames
+    assert dec.stats.skipped_bytes == sum(len(g) for g in garbage[: len(frames)])
