@@ -2,20 +2,17 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 
 import pytest
 
-from app.client.cli import register
+from app.cli import main
 from tests.client.conftest import Live
 
 
 def _abbra(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    parser = argparse.ArgumentParser(prog="abbra")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(list(argv))
-    status: int = args.func(args)
+    """``abbra ARGV...`` through the real entry point."""
+    status = main(list(argv))
     out, err = capsys.readouterr()
     return status, out, err
 
