@@ -38,6 +38,10 @@ FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
 
+class RepeatedKind(ValueError):
+    """A bid carries one metric kind twice: only the scalar ``auction`` takes that."""
+
+
 @dataclass(frozen=True, slots=True)
 class BidArrays:
     """Column form of a set of bids on one resource.
@@ -62,50 +66,23 @@ class BidArrays:
 
     @classmethod
     def from_bids(cls, bids: Sequence[Bid], *, validate: bool = True) -> BidArrays:
-        """Columns of ``bids``; validates them first unless ``validate`` is false.
+        """Columns of ``bids``, validated unless ``validate`` is false.
 
         Raises ``ValueError`` (naming the behavior) for malformed bids and for a bid that
         repeats a metric kind, which only :func:`~app.arbiter.auction.auction` can take.
+        Validation runs on the columns; the per-bid check only runs to word an error.
         """
-        if validate:
-            validate_bids(bids)
-        n = len(bids)
-        nan = math.nan
-        cols: dict[str, list[float]] = {}
-        highs: dict[str, list[bool]] = {}
-        for i, b in enumerate(bids):
-            for m in b.metrics:
-                col = cols.get(m.kind)
-                if col is None:
-                    col = cols[m.kind] = [nan] * n
-                    highs[m.kind] = [False] * n
-                elif col[i] == col[i]:
-                    raise ValueError(
-                        f"bid of behavior {b.behavior!r}: metric kind {m.kind!r} appears twice; "
-                        "the column form takes each kind once (use auction())"
-                    )
-                col[i] = m.value
-                highs[m.kind][i] = m.better == "higher"
-        values = {k: np.array(v, dtype=float) for k, v in cols.items()}
-        higher: dict[str, bool] = {}
-        higher_rows: dict[str, BoolArray] = {}
-        for k, flags in highs.items():
-            present = ~np.isnan(values[k])
-            rows = np.array(flags, dtype=bool)
-            first = bool(rows[present][0]) if present.any() else False
-            higher[k] = first
-            if bool(np.any(rows[present] != first)):
-                higher_rows[k] = rows
-        time_left = np.array([b.time_left for b in bids], dtype=float)
-        return cls(
-            behaviors=[b.behavior for b in bids],
-            values=values,
-            higher=higher,
-            deadline=np.array([b.deadline for b in bids], dtype=float),
-            time_left=np.where(np.isnan(time_left), 0.0, time_left),
-            start=np.array([b.start for b in bids], dtype=float),
-            higher_rows=higher_rows,
-        )
+        try:
+            arrays, clean = _columns_of(bids)
+        except RepeatedKind:
+            raise
+        except (TypeError, ValueError):
+            arrays, clean = None, False
+        if validate and not clean:
+            validate_bids(bids)  # raises with the behavior's name
+        if arrays is None:
+            raise ValueError("bid columns: a bid is malformed")
+        return arrays
 
     def problems(self) -> list[tuple[int, str]]:
         """``(row, message)`` for every malformed row; messages name the behavior."""
@@ -245,3 +222,69 @@ def auction_vectorised(
     levels, _ = auction_levels(arrays, now)
     i = pick_index(levels, arrays.behaviors, incumbent)
     return (None if i is None else arrays.behaviors[i]), levels
+
+
+def _columns_of(bids: Sequence[Bid]) -> tuple[BidArrays, bool]:
+    """Build the columns with list comprehensions and numpy; also whether all looks valid.
+
+    Raises :class:`RepeatedKind` for a repeated metric kind; ``TypeError``/``ValueError``
+    for values that are not numbers.
+    """
+    n = len(bids)
+    ids = [b.behavior for b in bids]
+    counts = np.array([len(b.metrics) for b in bids], dtype=np.int64)
+    flat = [m for b in bids for m in b.metrics]
+    kinds = [m.kind for m in flat]
+    vals = np.array([m.value for m in flat], dtype=float)
+    betters = [m.better for m in flat]
+    owner = np.repeat(np.arange(n, dtype=np.int64), counts)
+    kind_arr = np.array(kinds, dtype=object)
+    higher_flat = np.array([b == "higher" for b in betters], dtype=bool)
+    values: dict[str, FloatArray] = {}
+    higher: dict[str, bool] = {}
+    higher_rows: dict[str, BoolArray] = {}
+    distinct = list(dict.fromkeys(kinds))
+    for k in distinct:
+        sel = slice(None) if len(distinct) == 1 else kind_arr == k
+        rows = owner[sel]
+        if len(rows) > 1 and int(np.bincount(rows).max()) > 1:
+            i = int(rows[np.flatnonzero(np.bincount(rows)[rows] > 1)[0]])
+            raise RepeatedKind(
+                f"bid of behavior {ids[i]!r}: metric kind {k!r} appears twice; "
+                "the column form takes each kind once (use auction())"
+            )
+        col = np.full(n, np.nan)
+        col[rows] = vals[sel]
+        values[k] = col
+        flags = higher_flat[sel]
+        higher[k] = bool(flags[0]) if len(flags) else False
+        if bool(np.any(flags != higher[k])):
+            per_row = np.zeros(n, dtype=bool)
+            per_row[rows] = flags
+            higher_rows[k] = per_row
+    dl = [b.deadline for b in bids]
+    tl = [b.time_left for b in bids]
+    st = [b.start for b in bids]
+    deadline = np.array(dl, dtype=float)
+    time_left = np.array(tl, dtype=float)
+    start = np.array(st, dtype=float)
+    clean = (
+        len(set(ids)) == n
+        and bool(np.isfinite(vals).all())
+        and set(betters) <= {"lower", "higher"}
+        and all(
+            int(np.isnan(a).sum()) == raw.count(None) and not bool(np.isinf(a).any())
+            for a, raw in ((deadline, dl), (time_left, tl), (start, st))
+        )
+        and not bool(np.any((counts == 0) & np.isnan(deadline)))
+    )
+    arrays = BidArrays(
+        behaviors=ids,
+        values=values,
+        higher=higher,
+        deadline=deadline,
+        time_left=np.where(np.isnan(time_left), 0.0, time_left),
+        start=start,
+        higher_rows=higher_rows,
+    )
+    return arrays, clean

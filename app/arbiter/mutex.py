@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from app.arbiter.auction import AuctionResult, Bid, auction, validate_bids
+from app.arbiter.auction import AuctionResult, Bid, auction
 from app.arbiter.columns import BidArrays, FloatArray, auction_levels, pick_index
 
 #: From this many bidders on, :meth:`Mutex.award` uses the column form.
@@ -48,11 +48,18 @@ class ColumnAward:
     def to_result(self) -> AuctionResult:
         names = list(self.arrays.behaviors)
         levels = dict(zip(names, self.levels.tolist(), strict=True))
-        columns = [(k, c.tolist()) for k, c in self.parts.items()]
-        contributions = {
-            name: {k: col[i] for k, col in columns if col[i] == col[i]}
-            for i, name in enumerate(names)
-        }
+        keys = list(self.parts)
+        cols = [c.tolist() for c in self.parts.values()]
+        if keys and not any(bool(np.isnan(c).any()) for c in self.parts.values()):  # all rows
+            contributions = {
+                name: dict(zip(keys, row, strict=True))
+                for name, row in zip(names, zip(*cols, strict=True), strict=True)
+            }
+        else:
+            contributions = {
+                name: {k: col[i] for k, col in zip(keys, cols, strict=True) if col[i] == col[i]}
+                for i, name in enumerate(names)
+            }
         return AuctionResult(winner=self.winner, levels=levels, contributions=contributions)
 
 
@@ -72,8 +79,7 @@ class Mutex:
             result = auction(bids, now, incumbent=self.holder)
             self.holder = result.winner
             return result
-        validate_bids(bids)
-        arrays = BidArrays.from_bids(bids, validate=False)
+        arrays = BidArrays.from_bids(bids)  # validates (on the columns)
         return self.award_columns(arrays, now).to_result()
 
     def award_columns(self, arrays: BidArrays, now: float) -> ColumnAward:

@@ -209,3 +209,25 @@ def test_column_problems_name_each_bad_row() -> None:
     assert "time_left" in problems[2][1]
     with pytest.raises(ValueError, match="'inf'"):
         arrays.validate()
+
+
+@pytest.mark.parametrize(
+    ("bad", "words"),
+    [
+        (Bid("bad-one", [Metric("d", math.nan)]), "finite"),
+        (Bid("bad-one", [Metric("d", -math.inf)]), "finite"),
+        (Bid("bad-one"), "neither metrics nor a deadline"),
+        (Bid("bad-one", deadline=math.nan), "deadline"),
+        (Bid("bad-one", deadline=1.0, time_left=math.inf), "time_left"),
+        (Bid("bad-one", deadline=1.0, start=-math.inf), "start"),
+        (Bid("bad-one", [Metric("d", "far")]), "not a number"),  # type: ignore[arg-type]
+        (Bid("bad-one", [Metric("d", 1.0, "most")]), "better"),  # type: ignore[arg-type]
+        (Bid("good", [Metric("d", 2.0)]), "duplicate"),
+    ],
+)
+def test_big_mutex_round_rejects_malformed_bids_naming_the_behavior(bad: Bid, words: str) -> None:
+    bids = [Bid(f"ok{i}", [Metric("d", float(i))]) for i in range(VECTORISE_FROM)]
+    bids[5] = Bid("good", [Metric("d", 1.0)])
+    with pytest.raises(ValueError, match=bad.behavior) as info:
+        Mutex("drive").award([*bids, bad], now=0.0)
+    assert words in str(info.value)
