@@ -30,6 +30,8 @@ class Settings(BaseSettings):
     driver: DriverName = "sim"
     scenario: str | None = None
     """A bundled scenario name or a TOML path whose world (and robot) the sim starts in."""
+    scenario_tasks: bool = True
+    """With ``scenario``: also request its tasks on its timetable."""
     db: str = "abbra.db"
     """SQLite file; ``:memory:`` keeps nothing across restarts (tests)."""
     speed: float = Field(default=1.0, gt=0.0, le=1000.0)

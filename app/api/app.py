@@ -26,6 +26,7 @@ from app import __version__
 from app.api.deps import RateLimiter
 from app.api.errors import BodyLimit, install_handlers
 from app.api.routes import robot, stream, system, tasks, world
+from app.runtime.feeder import feed
 from app.runtime.loop import Runtime
 from app.settings import Settings, get_settings
 
@@ -73,8 +74,11 @@ def create_app(
                 asyncio.create_task(rt.run(), name="abbra-loop"),
                 asyncio.create_task(rt.watchdog(), name="abbra-watchdog"),
             ]
-            for task in background:
-                task.add_done_callback(_report_crash)
+        if rt.schedule is not None:
+            feeder = feed(rt, rt.schedule, rt.scenario_name)
+            background.append(asyncio.create_task(feeder, name="abbra-scenario"))
+        for task in background:
+            task.add_done_callback(_report_crash)
         try:
             yield
         finally:

@@ -42,6 +42,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "--driver", choices=("sim", "rmp-can", "rmp-serial", "fake"), help="robot (default sim)"
     )
     p.add_argument("--scenario", metavar="NAME_OR_PATH", help="start in a scenario's world")
+    p.add_argument(
+        "--no-scenario-tasks",
+        action="store_true",
+        help="with --scenario: only its world and robot, not its tasks",
+    )
     p.add_argument("--db", metavar="PATH", help="SQLite file (default abbra.db)")
     p.add_argument(
         "--speed", type=float, metavar="FACTOR", help="simulated time per real second (sim only)"
@@ -82,6 +87,8 @@ def settings_from_args(args: argparse.Namespace) -> Any:
     }
     if getattr(args, "insecure", False):
         overrides["insecure"] = True
+    if getattr(args, "no_scenario_tasks", False):
+        overrides["scenario_tasks"] = False
     try:
         return Settings(**overrides)
     except ValidationError as exc:

@@ -17,11 +17,13 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from app.arbiter.goal import LatePolicy
 from app.robot.driver import FakeDriver, Pose, RobotDriver
 from app.robot.world import World, default_world
 from app.runtime.clock import Clock, RealClock, SimulatedClock
+from app.runtime.feeder import schedule_of
 from app.runtime.loop import Runtime
 from app.runtime.metrics import LoopMetrics
 from app.runtime.ports import BehaviorLibrary
@@ -39,6 +41,8 @@ class RobotSetup:
     max_speed_mps: float = 1.0
     map_known: bool = True
     late_policy: str = "drop"
+    scenario: Any = None
+    """The loaded scenario (``app.scenarios.loader.Scenario``) with ``--scenario``."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -52,6 +56,7 @@ class ScenarioSetup:
     map_known: bool
     late_policy: str
     seed: int
+    scenario: Any
 
 
 def load_scenario_setup(name_or_path: str) -> ScenarioSetup:
@@ -68,6 +73,7 @@ def load_scenario_setup(name_or_path: str) -> ScenarioSetup:
         map_known=s.map_known,
         late_policy=s.late_policy,
         seed=s.seed,
+        scenario=s,
     )
 
 
@@ -81,27 +87,37 @@ def make_robot(settings: Settings, args: argparse.Namespace | None = None) -> Ro
     seed = settings.seed
     map_known: bool = settings.map_known
     late_policy: str = settings.late_policy
+    scenario: Any = None
     if settings.scenario:
         scen = load_scenario_setup(settings.scenario)
         world, pose, holding = scen.world, scen.pose, scen.holding
         max_speed_mps, seed = scen.max_speed_mps, scen.seed
         map_known, late_policy = scen.map_known, scen.late_policy
+        scenario = scen.scenario
     if kind == "sim":
         from app.robot.sim import SimConfig, SimDriver
 
         config = SimConfig(seed=seed, max_speed_mps=max_speed_mps)
         driver: RobotDriver = SimDriver(world, pose=pose, config=config, holding=holding)
-        return RobotSetup(driver, world, SimulatedClock(), max_speed_mps, map_known, late_policy)
+        return RobotSetup(
+            driver, world, SimulatedClock(), max_speed_mps, map_known, late_policy, scenario
+        )
     if kind == "fake":
         return RobotSetup(
-            FakeDriver(pose=pose), world, SimulatedClock(), max_speed_mps, map_known, late_policy
+            FakeDriver(pose=pose),
+            world,
+            SimulatedClock(),
+            max_speed_mps,
+            map_known,
+            late_policy,
+            scenario,
         )
     if kind in ("rmp-serial", "rmp-can"):
         from app.robot.rmp.factory import make_rmp_driver
 
         driver = make_rmp_driver(kind, args if args is not None else argparse.Namespace())
         return RobotSetup(
-            driver, world, RealClock(speed=1.0), max_speed_mps, map_known, late_policy
+            driver, world, RealClock(speed=1.0), max_speed_mps, map_known, late_policy, scenario
         )
     raise ValueError(f"driver: unknown driver {kind!r} (sim, rmp-can, rmp-serial, fake)")
 
@@ -141,4 +157,7 @@ def build_runtime(
         monotonic=monotonic,
     )
     runtime.late_policy = LatePolicy(setup.late_policy)
+    if setup.scenario is not None and settings.scenario_tasks:
+        runtime.schedule = schedule_of(setup.scenario)
+        runtime.scenario_name = str(setup.scenario.name)
     return runtime

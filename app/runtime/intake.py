@@ -14,7 +14,7 @@ from collections.abc import Collection
 from dataclasses import dataclass
 from datetime import datetime
 
-from app.arbiter.goal import Constraint, LatePolicy
+from app.arbiter.goal import Constraint, DeadlineReading, LatePolicy
 from app.runtime.clock import Clock, from_wall, iso, to_wall
 from app.runtime.ports import BehaviorLibrary
 from app.tasks import NEEDS_OBJECT, NEEDS_TARGET, TaskKind, TaskSpec
@@ -68,6 +68,8 @@ class TaskRequest:
     """Absolute, on the robot's UTC (see ``GET /api/v1/time``)."""
     constraint: Constraint | None = None
     late_policy: LatePolicy | None = None
+    reading: DeadlineReading | None = None
+    """``finish`` (default: done by the deadline) or ``start`` (paper phase 2)."""
     label: str | None = None
     requester: str | None = None
     bidding: str | None = None
@@ -132,6 +134,7 @@ def make_spec(
             deadline_t=deadline_t,
             constraint=constraint,
             late_policy=req.late_policy or late_policy,
+            reading=req.reading or DeadlineReading.FINISH,
             requester=req.requester,
             bidding=req.bidding or "paper",
         )

@@ -32,8 +32,18 @@ from app.arbiter.goal import Goal, LatePolicy
 from app.robot.driver import DRIVE, STOP, DriverMode, Observation, RobotDriver
 from app.robot.world import World
 from app.runtime.clock import Clock, Pacer, iso, parse_iso, to_wall
+from app.runtime.feeder import Schedule
 from app.runtime.hub import Hub
-from app.runtime.intake import Conflict, NotFound, TaskRequest, TooMany, Unavailable, make_spec
+from app.runtime.intake import (
+    Conflict,
+    NotFound,
+    Rejected,
+    TaskRequest,
+    TooMany,
+    Unavailable,
+    field_of,
+    make_spec,
+)
 from app.runtime.metrics import LoopMetrics
 from app.runtime.ports import BehaviorLibrary
 from app.runtime.registry import TaskRecord, TaskRegistry
@@ -98,6 +108,10 @@ class Runtime:
         self._next_stream = 0.0
         self._next_metrics = 0.0
         self._next_meta = 0.0
+        self._cycle_done = asyncio.Event()
+        self.schedule: Schedule | None = None
+        """Tasks to request on a timetable (``--scenario``); fed by the lifespan."""
+        self.scenario_name = ""
         self.started = False
         self.running = False
 
@@ -238,8 +252,6 @@ class Runtime:
         try:
             goal = self.library.build_goal(spec)
         except ValueError as exc:
-            from app.runtime.intake import Rejected, field_of
-
             raise Rejected(str(exc), field_of(str(exc))) from exc
         record = TaskRecord(
             spec=spec,
@@ -337,7 +349,13 @@ class Runtime:
         self.watchdog_tripped = False
         self.clock.tick(self.period_s)
         self._publish_periodic(now)
+        done, self._cycle_done = self._cycle_done, asyncio.Event()
+        done.set()
         return result
+
+    async def next_cycle(self) -> None:
+        """Wait until the next control cycle has completed."""
+        await self._cycle_done.wait()
 
     async def run_cycles(self, n: int) -> list[StepResult | None]:
         """Run ``n`` cycles back to back (tests and headless use; no sleeping)."""

@@ -7,6 +7,7 @@ fake driver moves by integrating its last command, so tasks really complete.
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
@@ -56,6 +57,7 @@ class Service:
         for _ in range(n):
             await self.runtime.step_once()
             self.mono.t_s += self.runtime.period_s
+            await asyncio.sleep(0)  # let woken tasks (the scenario feeder) take their turn
 
     async def post(self, body: dict[str, Any], **kw: Any) -> httpx.Response:
         return await self.client.post("/api/v1/tasks", json=body, **kw)
