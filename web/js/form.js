@@ -167,6 +167,14 @@ export class TaskForm {
     } else {
       html = `<b>Looks feasible.</b> At least ${duration(j.needed_s)} needed, ${duration(j.slack_s)} to spare.`;
     }
+    const holding = this.store.robot?.holding ?? null;
+    let note = "";
+    if (this.kind === "drop" && this.store.robot && !holding) note = "The gripper is empty: a drop needs a pick first.";
+    else if (this.kind === "pick" && holding) note = `The gripper already holds ${esc(holding)}.`;
+    if (note) {
+      html = html ? `${html}<br><span class="note">${note}</span>` : `<span class="note">${note}</span>`;
+      if (state === "none" || state === "ok") state = "tight";
+    }
     el.dataset.state = state;
     if (el._html !== html) {
       el._html = html;

@@ -15,14 +15,40 @@ const $ = (id) => document.getElementById(id);
 const store = new Store();
 
 // ---- toasts ---------------------------------------------------------------------------------
-function toast(text, kind = "info") {
+const TOAST_MS = 3800;
+
+/** A short notice. Notices of one `group` (e.g. completions) coalesce into one while visible. */
+function toast(text, kind = "info", group = null) {
+  const box = $("toasts");
+  if (group) {
+    const el = [...box.children].find((c) => c.dataset.group === group && !c.classList.contains("out"));
+    if (el) {
+      el._items.push(text);
+      const n = el._items.length;
+      el.textContent = `${el._prefix}${el._items.slice(-2).join(", ")}${n > 2 ? ` and ${n - 2} more` : ""}${el._suffix}`;
+      clearTimeout(el._timer);
+      el._timer = setTimeout(() => dismiss(el), TOAST_MS);
+      return;
+    }
+  }
   const el = document.createElement("div");
   el.className = `toast toast-${kind}`;
-  el.textContent = text;
-  $("toasts").appendChild(el);
-  setTimeout(() => el.classList.add("out"), 3800);
-  setTimeout(() => el.remove(), 4300);
-  while ($("toasts").children.length > 4) $("toasts").firstChild.remove();
+  if (group) {
+    el.dataset.group = group;
+    el._items = [text];
+    [el._prefix, el._suffix] = group === "completed" ? ["✓ ", " completed"] : group === "missed" ? ["", " missed the deadline"] : ["", ""];
+    el.textContent = `${el._prefix}${text}${el._suffix}`;
+  } else {
+    el.textContent = text;
+  }
+  box.appendChild(el);
+  el._timer = setTimeout(() => dismiss(el), TOAST_MS);
+  while (box.children.length > 3) box.firstChild.remove();
+}
+
+function dismiss(el) {
+  el.classList.add("out");
+  setTimeout(() => el.remove(), 450);
 }
 
 // ---- token dialog ---------------------------------------------------------------------------
@@ -121,7 +147,10 @@ function renderStatus() {
 
   let banner = null;
   if (mode === "estopped") banner = { kind: "stop", text: "Emergency stop engaged — the robot is halted and stays stopped until released.", action: "Release", run: release };
-  else if (mode === "fault") banner = { kind: "stop", text: `Robot fault${store.robot?.driver?.fault ? `: ${store.robot.driver.fault}` : ""} — the robot is stopped.` };
+  else if (mode === "fault") {
+    const why = store.robot?.fault ?? store.robot?.driver?.fault;
+    banner = { kind: "stop", text: `Robot fault${why ? `: ${why}` : ""} — the robot is stopped.` };
+  }
   if (conn.state === "reconnecting" && !banner) banner = { kind: "warn", text: `Connection lost — ${connText.toLowerCase()}. The view is frozen at the last known state.`, action: "Retry now", run: () => stream.retryNow() };
   if (conn.state === "auth" && !banner) banner = { kind: "warn", text: "The server refused the live stream: an access token is needed.", action: "Enter token", run: () => askToken() };
   const b = $("banner");
@@ -274,8 +303,8 @@ function announce(msg) {
   const kind = msg.event?.kind;
   if (!task || !kind) return;
   const name = taskTitle(task);
-  if (kind === "completed" && task.status === "completed") toast(`✓ ${name} completed${task.late ? " (late)" : ""}`, "ok");
-  else if (kind === "missed") toast(`${name} missed its deadline`, "bad");
+  if (kind === "completed" && task.status === "completed") toast(`${name}${task.late ? " (late)" : ""}`, "ok", "completed");
+  else if (kind === "missed") toast(name, "bad", "missed");
   else if (kind === "failed") toast(`${name} failed: ${msg.event.detail ?? "error"}`, "bad");
 }
 

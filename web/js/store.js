@@ -153,6 +153,7 @@ export class Store {
     this._tick(msg.t);
     if (msg.robot) this.robot = msg.robot;
     if (msg.map) this.map = msg.map;
+    if (msg.metrics && typeof msg.metrics === "object") this.metrics = msg.metrics;
     if (Array.isArray(msg.tasks)) {
       const sorted = [...msg.tasks].sort((a, b) => (a.requested_t ?? 0) - (b.requested_t ?? 0));
       this.tasks = new Map(sorted.map((task) => [task.id, task]));

@@ -103,7 +103,10 @@ export class TasksView {
       const left = task.deadline_t - now;
       const slack = eta != null ? left - eta : task.slack_s;
       const cls = slack == null ? "" : slack < 0 ? "bad" : slack < Math.max(2, 0.2 * Math.abs(left)) ? "warn" : "good";
-      deadlineHtml = `<span class="meta-item" title="Time until the ${esc(task.constraint ?? "")} deadline"><i class="ic ic-clock"></i><b class="mono countdown">${duration(left)}</b> left</span>`;
+      deadlineHtml =
+        left >= 0
+          ? `<span class="meta-item" title="Time until the ${esc(task.constraint ?? "")} deadline"><i class="ic ic-clock"></i><b class="mono countdown">${duration(left)}</b> left</span>`
+          : `<span class="meta-item bad" title="The ${esc(task.constraint ?? "")} deadline has passed"><i class="ic ic-clock"></i>overdue <b class="mono countdown">${duration(-left)}</b></span>`;
       if (slack != null) slackHtml = `<span class="meta-item slack ${cls}" title="Deadline minus estimated time to finish">slack <b class="mono">${slack >= 0 ? "+" : ""}${duration(slack)}</b></span>`;
     } else if (task.deadline_at && !open) {
       deadlineHtml = task.late ? `<span class="meta-item bad">finished late</span>` : "";

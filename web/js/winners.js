@@ -9,6 +9,7 @@ const ROW_H = 20;
 const BAND_HEAD = 22;
 const BAND_GAP = 10;
 const AXIS_H = 24;
+const MAX_ROWS = 10;
 
 export function resourceOrder(names) {
   return [...names].sort((a, b) => {
@@ -43,7 +44,14 @@ export class WinnersChart {
     const resources = new Set([...Object.keys(this.store.auctions), ...Object.keys(this.store.history)]);
     const out = [];
     for (const resource of resourceOrder(resources)) {
-      const segs = (this.store.history[resource] || []).filter((s) => (s.t1 ?? t1) >= t0 && s.t0 <= t1);
+      let segs = (this.store.history[resource] || []).filter((s) => (s.t1 ?? t1) >= t0 && s.t0 <= t1);
+      // Many winners in the window: keep the rows of the most recent MAX_ROWS behaviors.
+      const recent = [];
+      for (let i = segs.length - 1; i >= 0 && recent.length < MAX_ROWS; i--) {
+        if (!recent.includes(segs[i].behavior)) recent.push(segs[i].behavior);
+      }
+      const hidden = new Set(segs.map((s) => s.behavior).filter((b) => !recent.includes(b))).size;
+      if (hidden) segs = segs.filter((s) => recent.includes(s.behavior));
       const rows = [];
       const index = new Map();
       for (const s of segs) {
@@ -52,7 +60,7 @@ export class WinnersChart {
           rows.push({ behavior: s.behavior, label: s.label, task: s.task, kind: s.kind });
         }
       }
-      out.push({ resource, rows, index, segs });
+      out.push({ resource, rows, index, segs, hidden });
     }
     return out;
   }
@@ -121,6 +129,14 @@ export class WinnersChart {
       ctx.fillStyle = "#cbd5e1";
       ctx.font = "600 11px Inter, system-ui, sans-serif";
       ctx.fillText(band.resource.toUpperCase(), 8, y + BAND_HEAD / 2);
+      if (band.hidden) {
+        ctx.textAlign = "right";
+        ctx.fillStyle = "#5b6678";
+        ctx.font = "11px Inter, system-ui, sans-serif";
+        ctx.fillText(`+${band.hidden} earlier winners`, x1, y + BAND_HEAD / 2);
+        ctx.textAlign = "left";
+        ctx.font = "600 11px Inter, system-ui, sans-serif";
+      }
       ctx.strokeStyle = "rgba(148,163,184,0.18)";
       ctx.beginPath();
       ctx.moveTo(8 + ctx.measureText(band.resource.toUpperCase()).width + 8, Math.round(y + BAND_HEAD / 2) + 0.5);
