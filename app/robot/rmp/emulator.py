@@ -101,8 +101,10 @@ class PtyEndpoint:
             if self.corrupt_every and self.messages % self.corrupt_every == 0:
                 msg[10] ^= 0x5A
             chunks.append(bytes(msg))
+        data = b"".join(chunks)
         try:
-            os.write(self._fds[0], b"".join(chunks))
+            if os.write(self._fds[0], data) < len(data):
+                self.dropped_writes += 1  # a partial message: the reader must resynchronise
         except (BlockingIOError, InterruptedError):
             self.dropped_writes += 1  # nobody reads the slave: drop, like a full FTDI buffer
         except OSError:
