@@ -57,14 +57,23 @@ async def test_driver_connects_and_resets_integrators(rig: Rig) -> None:
 
 
 async def test_commanded_velocity_shows_up_in_odometry(rig: Rig) -> None:
-    await drive_until(rig, DriveCommand(0.5, 0.2), lambda: rig.driver.odometer.pose.x_m > 0.4)
-    obs = await rig.driver.read(0.0)
-    core = rig.emu.core
+    core, driver = rig.emu.core, rig.driver
+    await drive_until(rig, DriveCommand(0.5, 0.2), lambda: driver.odometer.pose.x_m > 0.4)
+    obs = await driver.read(0.0)
     assert obs.mode is DriverMode.RUNNING
-    assert obs.pose.x_m == pytest.approx(core.x_m, abs=0.03)
-    assert obs.pose.y_m == pytest.approx(core.y_m, abs=0.03)
-    assert obs.pose.heading_rad == pytest.approx(core.heading_rad, abs=0.03)
     assert obs.linear_mps == pytest.approx(0.5, abs=0.05)
+    assert obs.angular_radps == pytest.approx(0.2, abs=0.05)
+
+    def settled() -> bool:  # stopped, and the last counters have been read
+        pose = driver.odometer.pose
+        return core.linear_mps == 0.0 and (
+            abs(pose.x_m - core.x_m) < 0.005
+            and abs(pose.y_m - core.y_m) < 0.005
+            and abs(pose.heading_rad - core.heading_rad) < 0.005
+        )
+
+    await drive_until(rig, DriveCommand(0.0, 0.0), settled)
+    assert core.x_m > 0.4 and core.heading_rad > 0.1
 
 
 async def test_sender_runs_at_a_steady_rate(rig: Rig) -> None:
