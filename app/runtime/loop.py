@@ -22,41 +22,23 @@ import asyncio
 import contextlib
 import math
 import time
-import uuid
 from collections import deque
 from collections.abc import Callable
 from typing import Any
 
-from app.arbiter import Arbiter, EventKind, StepResult
+from app.arbiter import Arbiter, StepResult
 from app.arbiter.goal import Goal, LatePolicy
 from app.robot.driver import DRIVE, STOP, DriverMode, Observation, RobotDriver
 from app.robot.world import World
 from app.runtime.clock import Clock, Pacer, iso, parse_iso, to_wall
+from app.runtime.desk import Op, TaskDesk
 from app.runtime.feeder import Schedule
 from app.runtime.hub import Hub
-from app.runtime.intake import (
-    Conflict,
-    NotFound,
-    Rejected,
-    TaskRequest,
-    TooMany,
-    Unavailable,
-    field_of,
-    make_spec,
-)
 from app.runtime.metrics import LoopMetrics
 from app.runtime.ports import BehaviorLibrary
-from app.runtime.registry import TaskRecord, TaskRegistry
 from app.runtime.views import Views
 from app.settings import Settings
 from app.store import Store
-
-_FINAL = {
-    EventKind.COMPLETED: "completed",
-    EventKind.MISSED: "missed",
-    EventKind.CANCELLED: "cancelled",
-    EventKind.FAILED: "failed",
-}
 
 
 class Runtime:
@@ -84,11 +66,23 @@ class Runtime:
         self.monotonic = monotonic
         self.resources = sorted(driver.resources)
         self.arbiter = Arbiter(self.resources)
-        self.tasks = TaskRegistry()
         self.hub = Hub(settings.stream_queue, on_drop=self.metrics.stream_dropped.inc)
+        self._inbox: deque[Op] = deque()
+        self.desk = TaskDesk(
+            clock=clock,
+            library=library,
+            store=store,
+            metrics=self.metrics,
+            hub=self.hub,
+            settings=settings,
+            resources=self.resources,
+            inbox=self._inbox,
+        )
+        self.tasks = self.desk.tasks
+        self.submit = self.desk.submit
+        self.cancel = self.desk.cancel
         self.views = Views(self)
         self.period_s = settings.period_s
-        self.late_policy = LatePolicy(settings.late_policy)
 
         self.estopped = False
         self.fault: str | None = None
@@ -102,9 +96,6 @@ class Runtime:
         self.trail: deque[tuple[float, float]] = deque(maxlen=300)
         self.seen_objects: set[str] = set()
         self.standing: dict[str, Goal] = {}
-        self._inbox: deque[tuple[str, Any]] = deque()
-        self._inflight: dict[str, asyncio.Future[TaskRecord]] = {}
-        self._pending = 0
         self._next_stream = 0.0
         self._next_metrics = 0.0
         self._next_meta = 0.0
@@ -143,10 +134,10 @@ class Runtime:
         now = self.now
         try:
             self.last_obs = await self.driver.read(now)
-            self.last_snap = self.library.snapshot(self.last_obs, now)
+            self.last_snap = self.desk.last_snap = self.library.snapshot(self.last_obs, now)
         except Exception as exc:
             self.fault = f"start: {type(exc).__name__}: {exc}"
-        await self._restore(now)
+        await self.desk.restore(now)
         self.started = True
 
     async def shutdown(self) -> None:
@@ -164,131 +155,6 @@ class Runtime:
             self.started = False
 
     # -- API operations (queued for the next cycle boundary) ----------------------------
-    async def submit(
-        self,
-        req: TaskRequest,
-        *,
-        idempotency_key: str | None = None,
-        request_hash: str | None = None,
-    ) -> tuple[TaskRecord, bool]:
-        """Accept a task: validated, persisted, queued. Returns (record, replayed).
-
-        Once validated, persisting and registering run shielded: a request cancelled while
-        the store writes still ends with the task both on disk and in the registry.
-        """
-        if idempotency_key is not None:
-            existing = self.tasks.by_key(idempotency_key)
-            inflight = self._inflight.get(idempotency_key)
-            if existing is None and inflight is not None:
-                with contextlib.suppress(asyncio.CancelledError):
-                    existing = await asyncio.shield(inflight)
-                if existing is None and not inflight.cancelled():
-                    raise asyncio.CancelledError  # this request itself was cancelled
-            if existing is not None:
-                if request_hash is not None and existing.request_hash not in (None, request_hash):
-                    raise Conflict(
-                        "Idempotency-Key: this key was already used with a different body",
-                        "Idempotency-Key",
-                    )
-                return existing, True
-        if self.tasks.active_count + self._pending >= self.settings.max_active_tasks:
-            self.metrics.rejected.labels("active_limit").inc()
-            raise TooMany(
-                f"too many active tasks ({self.tasks.active_count}, limit "
-                f"{self.settings.max_active_tasks}); cancel some or wait for them to finish"
-            )
-        record, goal = self._accept(req, idempotency_key, request_hash)
-        fut: asyncio.Future[TaskRecord] | None = None
-        if idempotency_key is not None:
-            fut = asyncio.get_running_loop().create_future()
-            self._inflight[idempotency_key] = fut
-        self._pending += 1
-        commit = asyncio.ensure_future(self._commit(record, goal, fut))
-        return await asyncio.shield(commit), False
-
-    async def _commit(
-        self, record: TaskRecord, goal: Goal, fut: asyncio.Future[TaskRecord] | None
-    ) -> TaskRecord:
-        first = record.events[-1]
-        try:
-            await self.store.insert_task(record.stored(), first)
-        except Exception as exc:
-            error = Unavailable(f"store: the task could not be saved ({exc})")
-            if fut is not None:
-                fut.set_exception(error)
-                fut.exception()  # retrieved: waiting retries raise it themselves
-            raise error from exc
-        else:
-            self.tasks.add(record)
-            self._inbox.append(("add", goal))
-            self.metrics.tasks_submitted.inc()
-            self.metrics.tasks_active.set(self.tasks.active_count)
-            if fut is not None:
-                fut.set_result(record)
-            self._publish_task(record, first)
-            return record
-        finally:
-            self._pending -= 1
-            if record.idempotency_key is not None:
-                self._inflight.pop(record.idempotency_key, None)
-
-    def _accept(
-        self, req: TaskRequest, key: str | None, request_hash: str | None
-    ) -> tuple[TaskRecord, Goal]:
-        now = self.now
-        task_id = uuid.uuid4().hex[:12]
-        ord_ = self.tasks.allocate_ord()
-        label = req.label or f"{req.kind.value}-{ord_}"
-        spec = make_spec(
-            req,
-            task_id=task_id,
-            label=label,
-            now_s=now,
-            clock=self.clock,
-            library=self.library,
-            resources=self.resources,
-            late_policy=self.late_policy,
-        )
-        try:
-            goal = self.library.build_goal(spec)
-        except ValueError as exc:
-            raise Rejected(str(exc), field_of(str(exc))) from exc
-        record = TaskRecord(
-            spec=spec,
-            ord=ord_,
-            requested_at=iso(to_wall(self.clock, now)),
-            deadline_at=None
-            if spec.deadline_t is None
-            else iso(to_wall(self.clock, spec.deadline_t)),
-            idempotency_key=key,
-            request_hash=request_hash,
-        )
-        if self.last_snap is not None:
-            try:
-                record.refresh_estimate(self.library.estimate(spec, self.last_snap), now)
-            except Exception:
-                record.estimate_s = None
-        record.next_event("accepted", now, self.clock, detail=None, status="queued")
-        return record, goal
-
-    async def cancel(self, task_id: str) -> TaskRecord:
-        """Cancel an unfinished task now; it leaves the auctions on the next cycle."""
-        record = self.tasks.get(task_id)
-        if record is None:
-            raise NotFound(f"id: no task {task_id!r}", "id")
-        if record.finished:
-            raise Conflict(f"id: task {task_id!r} is already {record.status}; nothing to cancel")
-        now = self.now
-        record.finish("cancelled", now, self.clock)
-        event = record.next_event("cancelled", now, self.clock, detail="cancelled by request")
-        self.tasks.finished(record)
-        self._inbox.append(("cancel", task_id))
-        self.metrics.tasks_finished.labels("cancelled").inc()
-        self.metrics.tasks_active.set(self.tasks.active_count)
-        await self.store.save_task(record.stored(), event)
-        self._publish_task(record, event)
-        return record
-
     async def estop(self) -> None:
         """Engage the emergency stop: zero velocity now and every cycle until released."""
         self.estopped = True
@@ -321,7 +187,7 @@ class Runtime:
             if obs.mode in (DriverMode.FAULT, DriverMode.DISCONNECTED) or obs.fault:
                 fault = f"driver: {obs.fault or obs.mode.value}"
             try:
-                self.last_snap = self.library.snapshot(obs, now)
+                self.last_snap = self.desk.last_snap = self.library.snapshot(obs, now)
                 result = self.arbiter.step(self.last_snap, now)
             except Exception as exc:
                 fault = fault or f"cycle: {type(exc).__name__}: {exc}"
@@ -340,9 +206,9 @@ class Runtime:
         self._stopped_sent = not running
         if result is not None:
             self.last_result = result
-            self._record_events(result, now)
+            self.desk.record_events(result, now)
             self.arbiter.remove_finished()
-            self._refresh_estimates(now)
+            self.desk.refresh_estimates(self.arbiter.unfinished(), now)
         self.cycles += 1
         self.metrics.cycle(time.perf_counter() - t0)
         self.last_cycle_mono = self.monotonic()
@@ -433,7 +299,7 @@ class Runtime:
                 except ValueError as exc:
                     record = self.tasks.get(arg.id)
                     if record is not None and not record.finished:
-                        self._finish(record, "failed", self.now, str(exc))
+                        self.desk.finish(record, "failed", self.now, str(exc))
             elif op == "cancel":
                 self.arbiter.cancel(arg)
 
@@ -445,89 +311,13 @@ class Runtime:
             if blob.object is not None:
                 self.seen_objects.add(blob.object)
 
-    def _record_events(self, result: StepResult, now: float) -> None:
-        for ev in result.events:
-            record = self.tasks.get(ev.task)
-            if record is None or record.finished:
-                continue
-            root = ev.goal in (None, ev.task)
-            extra = {"goal": ev.goal, "behavior": ev.behavior, "resource": ev.resource}
-            if ev.kind in _FINAL and root:
-                self._finish(record, _FINAL[ev.kind], now, ev.detail, extra)
-                continue
-            kind = ev.kind.value
-            if ev.kind is EventKind.COMPLETED:
-                kind = "subgoal_completed"
-            elif ev.kind is EventKind.ACTIVE and record.status == "queued":
-                record.status = "active"
-            event = record.next_event(kind, now, self.clock, ev.detail, **extra)
-            if ev.kind is EventKind.ACTIVE:
-                self.store.save_task_nowait(record.stored(), event)
-            else:
-                self.store.add_event_nowait(record.id, event)
-            self._publish_task(record, event)
+    @property
+    def late_policy(self) -> LatePolicy:
+        return self.desk.late_policy
 
-    def _finish(
-        self,
-        record: TaskRecord,
-        status: str,
-        now: float,
-        detail: str | None,
-        extra: dict[str, Any] | None = None,
-    ) -> None:
-        record.finish(status, now, self.clock, error=detail if status == "failed" else None)
-        event = record.next_event(status, now, self.clock, detail, **(extra or {}))
-        self.tasks.finished(record)
-        self.metrics.tasks_finished.labels(status).inc()
-        self.metrics.tasks_active.set(self.tasks.active_count)
-        self.store.save_task_nowait(record.stored(), event)
-        self._publish_task(record, event)
-
-    def _refresh_estimates(self, now: float) -> None:
-        for goal in self.arbiter.unfinished():
-            record = self.tasks.get(goal.id)
-            if record is not None:
-                record.refresh_estimate(goal.last_estimate, now)
-
-    async def _restore(self, now: float) -> None:
-        """Bring back stored tasks; unfinished ones rejoin (past critical deadlines: missed)."""
-        stored = await asyncio.to_thread(self.store.load)
-        for item in stored:
-            try:
-                record = TaskRecord.from_stored(item.data, item.events, self.clock)
-            except (KeyError, ValueError, TypeError):
-                continue
-            self.tasks.add(record)
-            if record.finished:
-                continue
-            spec = record.spec
-            overdue = spec.deadline_t is not None and spec.deadline_t <= now
-            if overdue and spec.constraint.value == "critical":
-                self._finish(
-                    record, "missed", now, "the deadline passed while the service was down"
-                )
-                continue
-            try:
-                goal = self.library.build_goal(spec)
-            except Exception as exc:
-                self._finish(record, "failed", now, f"restore: {type(exc).__name__}: {exc}")
-                continue
-            event = record.next_event("restored", now, self.clock, "back after a restart")
-            self.store.save_task_nowait(record.stored(), event)
-            self._inbox.append(("add", goal))
-        self.metrics.tasks_active.set(self.tasks.active_count)
-        await self.store.flush()
-
-    def _publish_task(self, record: TaskRecord, event: dict[str, Any]) -> None:
-        if len(self.hub):
-            self.hub.publish(
-                {
-                    "type": "task",
-                    "t": round(self.now, 4),
-                    "event": event,
-                    "task": record.public(self.now),
-                }
-            )
+    @late_policy.setter
+    def late_policy(self, policy: LatePolicy) -> None:
+        self.desk.late_policy = policy
 
     def _publish_periodic(self, now: float) -> None:
         mono = self.monotonic()
