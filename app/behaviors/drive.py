@@ -34,6 +34,17 @@ Point = tuple[float, float]
 
 #: A goto is done when the robot's centre is this close to the target.
 ARRIVE_M = 0.4
+#: The time left a behavior *bids* is its plain estimate (path length / nominal speed) plus
+#: this share of it in reserve. Eq. 7's temporal term then reaches 1 while the slack still
+#: equals the reserve, so a critical task wins the base with time to spare rather than at the
+#: last instant (when the other goals' distance terms may still outweigh it). Whether a task
+#: still fits before its deadline (the drop policy) is judged on the plain estimate.
+TIME_RESERVE = 0.5
+
+
+def bid_time_left(distance_m: float, snapshot: Snapshot) -> float:
+    """The ``time_left`` a drive behavior bids for ``distance_m`` still to go."""
+    return (1.0 + TIME_RESERVE) * distance_m / snapshot.max_speed_mps
 
 
 class Navigator:
@@ -90,7 +101,14 @@ class GotoBehavior(Behavior):
         d = snapshot.distance_to(self.target)
         if not math.isfinite(d):
             return None  # unreachable from here: sit out rather than bid nonsense
-        return Offer([Metric("distance", d, "lower")], time_left=d / snapshot.max_speed_mps)
+        return Offer([Metric("distance", d, "lower")], time_left=bid_time_left(d, snapshot))
+
+    def estimate_s(self, snapshot: Snapshot) -> float:
+        """Plain seconds to arrive: path length over nominal speed (what the drop policy uses)."""
+        d = snapshot.distance_to(self.target)
+        if not math.isfinite(d):
+            d = snapshot.straight_to(self.target)
+        return d / snapshot.max_speed_mps
 
     def command(self, snapshot: Snapshot, now: float) -> DriveCommand:
         return self.nav.command(snapshot, self.target, now)

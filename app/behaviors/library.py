@@ -187,7 +187,7 @@ class Library:
 
             goal = Goal(
                 tid, behaviors, label=spec.label, time=time, start=spec.requested_t, meta=meta,
-                achieved=picked,
+                achieved=picked, estimate=self._estimator(drive),
             )  # fmt: skip
             self._entries[tid] = _Entry(spec, goal, drive)
             return goal
@@ -198,13 +198,34 @@ class Library:
             )
             release = Release(f"{tid}:release", spec.target)
             behaviors = [drive, release]
-        goal = Goal(tid, behaviors, label=spec.label, time=time, start=spec.requested_t, meta=meta)
+        goal = Goal(
+            tid, behaviors, label=spec.label, time=time, start=spec.requested_t, meta=meta,
+            estimate=self._estimator(drive),
+        )  # fmt: skip
         self._entries[tid] = _Entry(spec, goal, drive)
         return goal
 
+    @staticmethod
+    def _estimator(drive: GotoBehavior | SeekDrive | None) -> Callable[[Snapshot, float], float]:
+        """The goal's plain time-to-finish (path / speed), which the drop policy judges."""
+
+        def estimate(snapshot: Snapshot, now: float) -> float:
+            return 0.0 if drive is None else drive.estimate_s(snapshot)
+
+        return estimate
+
     def _approach(self, tid: str, obj: WorldObject, has_deadline: bool) -> GotoBehavior | SeekDrive:
+        """The drive leg of a pick. It sits out while the gripper holds something else: the
+        pick could not finish there, and the drop that empties the gripper must get the base."""
+
+        def free_hand(s: Snapshot, name: str = obj.name) -> bool:
+            return s.holding is None or s.holding == name
+
         if obj.known:
-            return GotoBehavior(f"{tid}:approach", obj.position, arrive_m=REACH_M - 0.15)
+            return GotoBehavior(
+                f"{tid}:approach", obj.position, arrive_m=REACH_M - 0.15, kind="approach",
+                when=free_hand,
+            )  # fmt: skip
         return SeekDrive(
             f"{tid}:approach",
             obj,
@@ -212,6 +233,7 @@ class Library:
             has_deadline=has_deadline,
             arrive_m=REACH_M - 0.15,
             kind="approach",
+            when=free_hand,
         )
 
     def _locator(self, obj: WorldObject) -> Callable[[Snapshot], Point | None]:
@@ -280,7 +302,7 @@ class Library:
         if isinstance(drive, GotoBehavior):
             return drive.when is None or drive.when(snap)
         if isinstance(drive, SeekDrive):
-            return not drive.searching(snap)
+            return not drive.searching(snap) and (drive.when is None or drive.when(snap))
         return False
 
     def _learn(self, obs: Observation, now: float) -> None:
@@ -303,6 +325,9 @@ class Library:
 
     def estimate(self, spec: TaskSpec, snap: Snapshot) -> float:
         """Seconds to finish from here: path length over nominal speed (0.0 when unknown)."""
+        entry = self._entries.get(spec.id)
+        if entry is not None and entry.drive is not None:
+            return entry.drive.estimate_s(snap)
         target = self._target_of(spec, snap)
         if target is None:
             return 0.0

@@ -26,9 +26,10 @@ A ``visit`` of a marker of unknown location uses :class:`SeekDrive` alone, done 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from app.arbiter import Behavior, Metric, Offer
-from app.behaviors.drive import Navigator
+from app.behaviors.drive import Navigator, bid_time_left
 from app.behaviors.navigation import bearing_to, steer
 from app.behaviors.snapshot import Sighting, Snapshot, blob_distance
 from app.robot.driver import CAMERA, DRIVE, Blob, CameraCommand, DriveCommand
@@ -122,9 +123,11 @@ class SeekDrive(Behavior):
         has_deadline: bool,
         arrive_m: float | None = None,
         kind: str = "find",
+        when: Callable[[Snapshot], bool] | None = None,
     ) -> None:
         super().__init__(id, DRIVE, kind=kind)
         self.obj = obj
+        self.when = when
         self.has_deadline = has_deadline
         self.arrive_m = arrive_m
         """``None``: centre on it (find); a number: done within that distance (visit)."""
@@ -141,6 +144,8 @@ class SeekDrive(Behavior):
     def offer(self, snapshot: Snapshot, now: float) -> Offer | None:
         pose = snapshot.pose
         self.explorer.observe(pose.x_m, pose.y_m)
+        if self.when is not None and not self.when(snapshot):
+            return None
         seen = self._sighting(snapshot)
         if seen is not None:
             d = snapshot.straight_to(seen.position)
@@ -153,13 +158,21 @@ class SeekDrive(Behavior):
                 size = blob.size if blob is not None else seen.size
                 metrics.append(Metric("blob_size", size, "higher"))
             return Offer(
-                metrics, time_left=max(0.0, d - self._stand_off()) / snapshot.max_speed_mps
+                metrics, time_left=bid_time_left(max(0.0, d - self._stand_off()), snapshot)
             )
         if self.has_deadline:
             return Offer([], time_left=0.0)
         if snapshot.waiting_targets > 0:
             return None
         return Offer([Metric("blob_size", 0.0, "higher")], time_left=0.0)
+
+    def estimate_s(self, snapshot: Snapshot) -> float:
+        """Plain seconds to finish once seen (0.0 while unseen: a search cannot be timed)."""
+        seen = self._sighting(snapshot)
+        if seen is None:
+            return 0.0
+        d = max(0.0, snapshot.straight_to(seen.position) - self._stand_off())
+        return d / snapshot.max_speed_mps
 
     def _stand_off(self) -> float:
         return APPROACH_M if self.arrive_m is None else 0.0

@@ -8,12 +8,13 @@ import pytest
 
 from app.arbiter import Arbiter, GoalStatus, StepResult
 from app.behaviors import Library
+from app.behaviors.drive import TIME_RESERVE
 from app.tasks import TaskKind
 from tests.behaviors.helpers import fake, open_world, run, spec
 
 
 @pytest.mark.parametrize("map_known", [True, False])
-def test_goto_bids_one_distance_metric_and_time_left_is_path_over_speed(map_known: bool) -> None:
+def test_goto_bids_one_distance_metric_and_time_from_path_over_speed(map_known: bool) -> None:
     lib = Library(open_world(), map_known=map_known, max_speed_mps=0.5)
     goal = lib.build_goal(spec("a", target=(6.0, 2.0)))
     drv = fake()
@@ -26,8 +27,10 @@ def test_goto_bids_one_distance_metric_and_time_left_is_path_over_speed(map_know
     assert offer is not None
     assert [m.kind for m in offer.metrics] == ["distance"]
     assert offer.metrics[0].value == pytest.approx(4.0, abs=0.15)
-    assert offer.time_left == pytest.approx(offer.metrics[0].value / 0.5)
-    assert lib.estimate(spec("a", target=(6.0, 2.0)), snap) == pytest.approx(offer.time_left)
+    plain = offer.metrics[0].value / 0.5
+    # it bids its plain estimate plus the reserve; the estimate (and the drop policy) is plain
+    assert offer.time_left == pytest.approx((1.0 + TIME_RESERVE) * plain)
+    assert lib.estimate(spec("a", target=(6.0, 2.0)), snap) == pytest.approx(plain)
 
 
 def test_nearest_goal_first_then_the_other() -> None:
