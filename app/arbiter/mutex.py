@@ -12,13 +12,14 @@ arbiter uses so that a round over thousands of bidders costs a few array operati
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from app.arbiter.auction import AuctionResult, Bid, auction
-from app.arbiter.columns import BidArrays, FloatArray, auction_levels, pick_index
+from app.arbiter.columns import BidArrays, FloatArray, RepeatedKind, auction_levels, pick_index
 
 #: From this many bidders on, :meth:`Mutex.award` uses the column form.
 VECTORISE_FROM = 64
@@ -49,17 +50,19 @@ class ColumnAward:
         names = list(self.arrays.behaviors)
         levels = dict(zip(names, self.levels.tolist(), strict=True))
         keys = list(self.parts)
-        cols = [c.tolist() for c in self.parts.values()]
-        if keys and not any(bool(np.isnan(c).any()) for c in self.parts.values()):  # all rows
-            contributions = {
-                name: dict(zip(keys, row, strict=True))
-                for name, row in zip(names, zip(*cols, strict=True), strict=True)
-            }
-        else:
-            contributions = {
-                name: {k: col[i] for k, col in zip(keys, cols, strict=True) if col[i] == col[i]}
-                for i, name in enumerate(names)
-            }
+        arrs = list(self.parts.values())
+        # Rows that carry the same kinds build their dicts together from column slices.
+        signature = np.zeros(len(names), dtype=np.int64)
+        for j, a in enumerate(arrs):
+            signature |= (~np.isnan(a)).astype(np.int64) << j
+        rows_dicts: list[dict[str, float]] = [{} for _ in names]
+        for sig in np.unique(signature).tolist():
+            rows = np.flatnonzero(signature == sig)
+            ks = [k for j, k in enumerate(keys) if sig >> j & 1]
+            cols = [arrs[j][rows].tolist() for j in range(len(keys)) if sig >> j & 1]
+            for r, values in zip(rows.tolist(), zip(*cols, strict=True), strict=False):
+                rows_dicts[r] = dict(zip(ks, values, strict=True))
+        contributions = dict(zip(names, rows_dicts, strict=True))
         return AuctionResult(winner=self.winner, levels=levels, contributions=contributions)
 
 
@@ -74,12 +77,14 @@ class Mutex:
 
     def award(self, bids: Sequence[Bid], now: float) -> AuctionResult:
         """Run the round over ``bids`` and make the winner the new holder."""
-        small = len(bids) < VECTORISE_FROM and self.rule is None
-        if small or _has_repeated_kinds(bids):  # a rule needs columns: no repeated kinds
+        arrays = None
+        if len(bids) >= VECTORISE_FROM or self.rule is not None:
+            with contextlib.suppress(RepeatedKind):  # a rule needs columns: no repeated kinds
+                arrays = BidArrays.from_bids(bids)  # validates (on the columns)
+        if arrays is None:
             result = auction(bids, now, incumbent=self.holder)
             self.holder = result.winner
             return result
-        arrays = BidArrays.from_bids(bids)  # validates (on the columns)
         return self.award_columns(arrays, now).to_result()
 
     def award_columns(self, arrays: BidArrays, now: float) -> ColumnAward:
@@ -96,12 +101,3 @@ class Mutex:
     def release(self, behavior: str) -> None:
         if self.holder == behavior:
             self.holder = None
-
-
-def _has_repeated_kinds(bids: Sequence[Bid]) -> bool:
-    for b in bids:
-        if len(b.metrics) > 1:
-            kinds = {m.kind for m in b.metrics}
-            if len(kinds) != len(b.metrics):
-                return True
-    return False

@@ -231,3 +231,11 @@ def test_big_mutex_round_rejects_malformed_bids_naming_the_behavior(bad: Bid, wo
     with pytest.raises(ValueError, match=bad.behavior) as info:
         Mutex("drive").award([*bids, bad], now=0.0)
     assert words in str(info.value)
+
+
+def test_big_mutex_round_with_a_repeated_kind_falls_back_to_scalar() -> None:
+    bids = [Bid(f"r{i}", [Metric("d", float(i + 1))]) for i in range(VECTORISE_FROM)]
+    bids.append(Bid("twice", [Metric("d", 0.5), Metric("d", 0.25)]))
+    out = Mutex("drive").award(bids, now=0.0)
+    assert out == auction(bids, now=0.0)
+    assert set(out.contributions["twice"]) == {"d", "d#2"}
