@@ -20,6 +20,7 @@ def _abbra(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, st
 def test_task_add_list_get_cancel_round_trip(
     live: Live, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    assert _abbra(capsys, "estop", "--url", live.url)[0] == 0  # no task finishes before its cancel
     status, out, _ = _abbra(
         capsys, "task", "add", "goto", "--x", "12", "--y", "3", "--deadline", "600",
         "--label", "kitchen", "--url", live.url, "--json",

@@ -26,6 +26,7 @@ def test_every_read_verb_answers_with_the_design_shapes(live: Live) -> None:
 
 def test_a_task_is_created_listed_logged_and_cancelled(live: Live) -> None:
     with AbbraClient(live.url) as client:
+        client.estop()  # the robot stays put: the task cannot finish before it is cancelled
         task = client.create_task(
             "goto", target=(12.0, 3.0), deadline_s=600, label="far", requester="tests"
         )
