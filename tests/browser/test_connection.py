@@ -10,8 +10,7 @@ from pathlib import Path
 import pytest
 from playwright.sync_api import Browser, expect
 
-from tests.browser.conftest import DESKTOP, Server, open_page, start_server
-from tests.browser.test_dashboard import click_world, wait_live
+from tests.browser.harness import DESKTOP, Server, click_world, open_page, start_server, wait_live
 
 pytestmark = pytest.mark.browser
 

@@ -6,59 +6,23 @@ emergency stop) and checks the result both on the page and through the HTTP API.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
-from typing import Any
 
 import pytest
-from playwright.sync_api import Page, expect
+from playwright.sync_api import expect
 
-from tests.browser.conftest import Server, Watched
+from tests.browser.harness import (
+    Server,
+    Watched,
+    choose,
+    click_world,
+    far_points,
+    submit_goto,
+    task_row,
+    wait_live,
+)
 
 pytestmark = pytest.mark.browser
-
-
-def wait_live(page: Page) -> None:
-    expect(page.locator("#conn-pill")).to_have_attribute("data-state", "live")
-
-
-def click_world(page: Page, x_m: float, y_m: float) -> None:
-    """Click the map canvas at a point given in world metres."""
-    px, py = page.evaluate("([x, y]) => window.abbra.mapView.toPx(x, y)", [x_m, y_m])
-    page.locator("#map").click(position={"x": px, "y": py})
-
-
-def choose(page: Page, group: str, value: str) -> None:
-    page.locator(f"#{group} input[value='{value}']").check()
-
-
-def task_row(page: Page, label: str) -> Any:
-    return page.locator("li.task", has_text=label)
-
-
-#: Free points of the default world (away from walls and objects), to send the robot to.
-FREE_POINTS = ((18.0, 13.0), (2.5, 3.0), (11.0, 3.0), (3.0, 6.5), (17.0, 9.0), (11.0, 9.5))
-
-
-def far_points(page: Page, n: int) -> list[tuple[float, float]]:
-    """The ``n`` free points farthest from where the robot is now (tests share one robot)."""
-    pose = page.evaluate("() => window.abbra.store.robot.pose")
-    return sorted(FREE_POINTS, key=lambda p: -math.hypot(p[0] - pose["x"], p[1] - pose["y"]))[:n]
-
-
-def submit_goto(page: Page, x_m: float, y_m: float, label: str, deadline_s: str = "") -> str:
-    """Place a goto on the map, submit it and return the new task's id."""
-    choose(page, "task-filter", "all")
-    choose(page, "kind-group", "goto")
-    click_world(page, x_m, y_m)
-    page.fill("#task-label", label)
-    page.fill("#deadline", deadline_s)
-    page.click("#submit-task")
-    row = task_row(page, label)
-    expect(row).to_have_count(1)
-    task_id: str = row.get_attribute("data-task-id") or ""
-    assert task_id
-    return task_id
 
 
 def test_a_task_placed_on_the_map_runs_to_completion_and_joins_the_winners_chart(
