@@ -10,6 +10,7 @@ import pytest
 
 from app.arbiter import (
     Arbiter,
+    Bid,
     Constraint,
     DeadlineReading,
     FunctionBehavior,
@@ -20,6 +21,7 @@ from app.arbiter import (
     Offer,
     StepResult,
     TimeConstraint,
+    auction,
 )
 from tests.arbiter.helpers import BatchProbe, Probe, snap
 
@@ -150,3 +152,31 @@ def test_batch_winner_gets_hooks_and_command() -> None:
     dist["w5"] = 0.0
     res = arb.step(snap(dist), 1.0)
     assert res.commands["drive"] == "w5@1" and bs[99].log[-1] == ("preempted", 1.0)
+
+
+@pytest.mark.parametrize(("n", "batched"), [(12, False), (12, True), (90, False), (90, True)])
+def test_step_records_match_auction_over_the_same_bids(n: int, batched: bool) -> None:
+    """Every level and winner the step reports is what ``auction(...)`` says for those bids."""
+    rng = np.random.default_rng(n + batched)
+    cls = BatchProbe if batched else Probe
+    arb = Arbiter()
+    starts = {}
+    for i in range(n):
+        tc = TimeConstraint(float(rng.uniform(50, 400)), late_policy=LatePolicy.ESCALATE)
+        starts[f"b{i}"] = float(rng.uniform(-30, 0))
+        arb.add(Goal(f"t{i}", [cls(f"b{i}")], time=tc if i % 3 else None, start=starts[f"b{i}"]))
+    holder = None
+    for k in range(6):
+        dist = {f"b{i}": float(rng.choice([0.0, 2.0, 2.0, 9.0, 30.0])) for i in range(n)}
+        now = 10.0 * k
+        rec = arb.step(snap(dist), now).auctions["drive"]
+        bids = [
+            Bid(r.behavior, r.metrics, r.deadline, r.time_left, starts[r.behavior])
+            for r in rec.bids
+        ]
+        ref = auction(bids, now, incumbent=holder)
+        assert rec.winner == ref.winner
+        for r in rec.bids:
+            assert r.level == pytest.approx(ref.levels[r.behavior], rel=1e-12, abs=1e-12)
+            assert r.contributions == pytest.approx(ref.contributions[r.behavior], rel=1e-12)
+        holder = rec.winner
