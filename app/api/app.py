@@ -13,13 +13,14 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import gc
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
 
 from fastapi import APIRouter, FastAPI
-from fastapi.responses import HTMLResponse
+from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from app import __version__
@@ -70,6 +71,8 @@ def create_app(
         await rt.start()
         background: list[asyncio.Task[None]] = []
         if run_loop:
+            gc.collect()
+            gc.freeze()  # start-up objects (map, library, world) leave the collector's work
             background = [
                 asyncio.create_task(rt.run(), name="abbra-loop"),
                 asyncio.create_task(rt.watchdog(), name="abbra-watchdog"),
@@ -109,6 +112,13 @@ def create_app(
         api.include_router(module.router)
     app.include_router(api)
     app.include_router(system.router)
+
+    @app.api_route(
+        "/api/{rest:path}", methods=["GET", "POST", "PUT", "PATCH", "DELETE"],
+        include_in_schema=False,
+    )  # fmt: skip
+    async def no_such_endpoint(rest: str) -> JSONResponse:
+        return JSONResponse({"detail": f"path: no endpoint /api/{rest} (see /docs)"}, 404)
 
     web = find_web_dir(settings)
     if web is None:
