@@ -261,8 +261,7 @@ def _watch(args: argparse.Namespace, client: Any) -> int:
         while args.count is None or seen < args.count:
             message = stream.recv(timeout_s=idle)
             if message is None:
-                print("abbra: the service closed the stream", file=sys.stderr)
-                break
+                return _fail("the service closed the stream", EXIT_ERROR)
             seen += 1
             line = (
                 json.dumps(message, separators=(",", ":")) if args.json else message_line(message)

@@ -78,8 +78,11 @@ def describe_body(body: Any) -> tuple[str, str | None]:
             first_field: str | None = None
             for item in detail:
                 if isinstance(item, dict):
-                    name = _field_of(item.get("loc")) or item.get("field")
                     msg = str(item.get("msg") or item.get("message") or item)
+                    msg = msg.removeprefix("Value error, ")  # pydantic's wrapper of ValueError
+                    name = _field_of(item.get("loc")) or item.get("field")
+                    if not name and (leading := _leading_field(msg)):
+                        name, msg = leading, msg.split(":", 1)[1].strip()
                     first_field = first_field or (str(name) if name else None)
                     parts.append(f"{name}: {msg}" if name else msg)
                 else:

@@ -76,7 +76,11 @@ def _closed_error(url: str, err: ConnectionClosed) -> Exception | None:
 
 
 def _decode(raw: str | bytes) -> Message:
-    value = json.loads(raw)
+    try:
+        value = json.loads(raw)
+    except ValueError:
+        text = raw if isinstance(raw, str) else raw.decode("utf-8", "replace")
+        return {"type": "unknown", "raw": text[:1000]}
     if not isinstance(value, dict):
         return {"type": "unknown", "value": value}
     return value

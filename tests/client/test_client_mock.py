@@ -224,3 +224,19 @@ def test_task_body_takes_a_naive_deadline_at_as_utc() -> None:
         "deadline_at": "2030-01-01T12:00:00+00:00",
         "constraint": "preferred",
     }
+
+
+def test_a_model_level_validation_error_is_attributed_to_the_field_it_names() -> None:
+    detail = [
+        {"loc": ["body"], "msg": "Value error, target: kind 'goto' needs a target", "type": "v"}
+    ]
+    transport, _ = _scripted(lambda r: httpx.Response(422, json={"detail": detail}))
+    with (
+        AbbraClient("http://robot:8000", transport=transport) as client,
+        pytest.raises(ApiError) as caught,
+    ):
+        client.submit({"kind": "goto"})
+    assert (caught.value.field, caught.value.message) == (
+        "target",
+        "target: kind 'goto' needs a target",
+    )
