@@ -9,18 +9,21 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from playwright.sync_api import expect
+from playwright.sync_api import Browser, expect
 
 from tests.browser.harness import (
+    DESKTOP,
     Server,
     Watched,
     choose,
     click_world,
     far_points,
+    open_page,
     submit_goto,
     task_row,
     wait_live,
 )
+from tests.browser.prefix_proxy import PrefixProxy
 
 pytestmark = pytest.mark.browser
 
@@ -185,3 +188,23 @@ def test_the_form_judges_a_deadline_against_the_straight_line_bound(
     assert verdict["state"] == state
     assert verdict["needed_s"] == pytest.approx(5.0)
     desktop.assert_no_errors()
+
+
+def test_the_page_works_behind_a_path_prefix(browser: Browser, server: Server) -> None:
+    """Every URL the page uses is relative, so a proxy may mount it under /robot/."""
+    with PrefixProxy(server.url) as proxy:
+        w = open_page(browser, proxy.url, DESKTOP)
+        try:
+            page = w.page
+            wait_live(page)
+            page.wait_for_function("() => window.abbra.store.map?.walls?.length > 0")
+            with server.client() as http:
+                http.post("api/v1/robot/estop").raise_for_status()
+                try:
+                    task_id = submit_goto(page, *far_points(page, 1)[0], "via-prefix")
+                    assert http.get(f"api/v1/tasks/{task_id}").json()["label"] == "via-prefix"
+                finally:
+                    http.post("api/v1/robot/release").raise_for_status()
+            w.assert_no_errors()
+        finally:
+            w.context.close()
