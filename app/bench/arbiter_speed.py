@@ -14,12 +14,14 @@ For each size (100, 1,000 and 10,000 bidders on one resource by default) it time
 * ``step_one_by_one_ms``: the same step when every behavior bids through ``offer``.
 
 The bids are goto-like: a path distance (lower is better) and, for half of them, a
-deadline with an estimate of distance / speed, so eq. 7 is exercised as well.
+deadline with an estimate of distance / speed, so eq. 7 is exercised as well. As with
+``timeit``, the garbage collector is paused while a measurement runs.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import statistics
@@ -124,40 +126,53 @@ def make_arbiter(n: int, *, batched: bool = True, seed: int = 0) -> Arbiter:
     return arb
 
 
-def _median_ms(fn: Callable[[int], object], repeat: int) -> float:
-    times = []
-    for k in range(repeat):
-        t0 = time.perf_counter()
-        fn(k)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times) * 1000.0
+def _median_ms(fn: Callable[[int], object], repeat: int) -> tuple[float, float]:
+    """Median wall and CPU (this thread) milliseconds of ``fn(k)``, the collector paused.
+
+    On a busy machine the wall time includes waiting for a core; the CPU time does not.
+    """
+    wall, cpu = [], []
+    gc.collect()
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        for k in range(repeat):
+            c0, t0 = time.thread_time(), time.perf_counter()
+            fn(k)
+            wall.append(time.perf_counter() - t0)
+            cpu.append(time.thread_time() - c0)
+    finally:
+        if was_enabled:
+            gc.enable()
+    return statistics.median(wall) * 1000.0, statistics.median(cpu) * 1000.0
 
 
 def measure(n: int, repeat: int = 20, *, one_by_one: bool = True) -> dict[str, Any]:
-    """Median times (ms) for ``n`` bidders on one resource."""
+    """Median times (ms, wall clock; ``*_cpu_ms``: CPU) for ``n`` bidders on one resource."""
     bids = make_bids(n)
     arrays = BidArrays.from_bids(bids)
     incumbent = bids[n // 2].behavior
-    scalar_ms = _median_ms(lambda k: auction(bids, 1.0 + k, incumbent), repeat)
-    vector_ms = _median_ms(lambda k: auction_vectorised(arrays, 1.0 + k, incumbent), repeat)
     mutex = Mutex("drive")
-    mutex_ms = _median_ms(lambda k: mutex.award(bids, 1.0 + k), repeat)
     arb = make_arbiter(n)
-    step_ms = _median_ms(lambda k: arb.step((0.1 * (k % 7), 0.0), 1.0 + k), repeat)
-    row: dict[str, Any] = {
-        "bidders": n,
-        "auction_ms": round(scalar_ms, 4),
-        "vectorised_ms": round(vector_ms, 4),
-        "ratio": round(scalar_ms / vector_ms, 2) if vector_ms > 0 else None,
-        "mutex_ms": round(mutex_ms, 4),
-        "step_ms": round(step_ms, 4),
+    timed: dict[str, Callable[[int], object]] = {
+        "auction": lambda k: auction(bids, 1.0 + k, incumbent),
+        "vectorised": lambda k: auction_vectorised(arrays, 1.0 + k, incumbent),
+        "mutex": lambda k: mutex.award(bids, 1.0 + k),
+        "step": lambda k: arb.step((0.1 * (k % 7), 0.0), 1.0 + k),
     }
     if one_by_one:
         slow = make_arbiter(n, batched=False)
-        reps = max(3, repeat // 4) if n >= 5000 else repeat
-        row["step_one_by_one_ms"] = round(
-            _median_ms(lambda k: slow.step((0.1 * (k % 7), 0.0), 1.0 + k), reps), 4
-        )
+        timed["step_one_by_one"] = lambda k: slow.step((0.1 * (k % 7), 0.0), 1.0 + k)
+    row: dict[str, Any] = {"bidders": n}
+    for name, fn in timed.items():
+        reps = max(3, repeat // 4) if name == "step_one_by_one" and n >= 5000 else repeat
+        wall_ms, cpu_ms = _median_ms(fn, reps)
+        row[f"{name}_ms"] = round(wall_ms, 4)
+        row[f"{name}_cpu_ms"] = round(cpu_ms, 4)
+    v = row["vectorised_ms"]
+    row["ratio"] = round(row["auction_ms"] / v, 2) if v > 0 else None
+    vc = row["vectorised_cpu_ms"]
+    row["ratio_cpu"] = round(row["auction_cpu_ms"] / vc, 2) if vc > 0 else None
     return row
 
 
@@ -176,14 +191,18 @@ def run(sizes: Sequence[int] = DEFAULT_SIZES, repeat: int = 20) -> dict[str, Any
 def render(result: dict[str, Any]) -> str:
     head = (
         f"{'bidders':>8} {'auction ms':>11} {'vector ms':>10} {'ratio':>7} "
-        f"{'mutex ms':>9} {'step ms':>8} {'1-by-1 ms':>10}"
+        f"{'mutex ms':>9} {'step ms':>8} {'step cpu':>9} {'1-by-1 ms':>10}"
     )
-    lines = [f"abbra bench auction (median of {result['repeat']} runs, one resource)", head]
+    lines = [
+        f"abbra bench auction (median of {result['repeat']} runs, one resource; "
+        "ms of wall clock, 'step cpu' in CPU ms)",
+        head,
+    ]
     for r in result["results"]:
         lines.append(
             f"{r['bidders']:>8} {r['auction_ms']:>11.3f} {r['vectorised_ms']:>10.3f} "
             f"{r['ratio'] or 0:>6.1f}x {r['mutex_ms']:>9.3f} {r['step_ms']:>8.3f} "
-            f"{r.get('step_one_by_one_ms', float('nan')):>10.3f}"
+            f"{r['step_cpu_ms']:>9.3f} {r.get('step_one_by_one_ms', float('nan')):>10.3f}"
         )
     verdict = "meets" if result["meets_target"] else "misses"
     lines.append(
@@ -200,9 +219,13 @@ def summary(sizes: Sequence[int] = DEFAULT_SIZES, repeat: int = 10) -> list[dict
         n = r["bidders"]
         target = f"< {TARGET_STEP_MS:g}" if n == TARGET_BIDDERS else None
         rows.append(_row(f"step median ({n:,} bidders)", r["step_ms"], "ms", target))
+        rows.append(_row(f"step median, CPU ({n:,} bidders)", r["step_cpu_ms"], "ms", None))
         rows.append(_row(f"auction() median ({n:,} bidders)", r["auction_ms"], "ms", None))
         rows.append(_row(f"vectorised median ({n:,} bidders)", r["vectorised_ms"], "ms", None))
         rows.append(_row(f"scalar/vectorised ({n:,} bidders)", r["ratio"], "x", None))
+        if "step_one_by_one_ms" in r:
+            label = f"step median, one-by-one offers ({n:,} bidders)"
+            rows.append(_row(label, r["step_one_by_one_ms"], "ms", None))
     return rows
 
 
