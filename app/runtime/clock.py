@@ -9,10 +9,12 @@ The runtime never calls ``time.time()`` in decision logic: it asks a :class:`Clo
 * :class:`RealClock` reads ``time.monotonic()`` (a real robot keeps real time); ``tick`` does
   nothing.
 
-Both map robot seconds to UTC through an ``epoch`` (the instant robot time 0 corresponds to):
-``to_wall(t) = epoch + t``. With ``speed`` 1 the robot's UTC is the real UTC; with a faster
-simulation the robot's UTC runs ahead. Absolute deadlines (``deadline_at``) are read on this
-robot UTC, and persisted as ISO strings so a restart can map them onto its new clock.
+Both map robot seconds to UTC through an ``epoch`` (the wall instant of robot time 0) and the
+``speed``: ``to_wall(t) = epoch + t / speed``. So every ISO time the service shows is a real
+wall-clock instant, whatever the speed: with ``--speed 20`` a task due in 120 robot seconds is
+due 6 wall seconds from now, and a ``deadline_at`` is read as a real instant. Absolute
+deadlines are persisted as ISO strings, so a restart maps them onto its new clock (and those
+that passed while the service was down are past).
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ from typing import Protocol
 class Clock(Protocol):
     epoch: datetime
     """UTC instant of robot time 0."""
+    speed: float
+    """Robot seconds per wall second."""
 
     def now(self) -> float:
         """Robot seconds since the epoch."""
@@ -39,8 +43,13 @@ class Clock(Protocol):
 class SimulatedClock:
     """Robot time that only moves when told to."""
 
-    def __init__(self, epoch: datetime | None = None, start_s: float = 0.0) -> None:
+    def __init__(
+        self, epoch: datetime | None = None, start_s: float = 0.0, speed: float = 1.0
+    ) -> None:
+        if not speed > 0:
+            raise ValueError(f"speed must be positive, got {speed!r}")
         self.epoch = epoch or datetime.now(UTC)
+        self.speed = speed
         self._t_s = start_s
 
     def now(self) -> float:
@@ -77,13 +86,15 @@ class RealClock:
 
 
 def to_wall(clock: Clock, t_s: float) -> datetime:
-    return clock.epoch + timedelta(seconds=t_s)
+    """The wall instant of robot time ``t_s``."""
+    return clock.epoch + timedelta(seconds=t_s / clock.speed)
 
 
 def from_wall(clock: Clock, at: datetime) -> float:
+    """The robot time of wall instant ``at`` (naive times are read as UTC)."""
     if at.tzinfo is None:
         at = at.replace(tzinfo=UTC)
-    return (at - clock.epoch).total_seconds()
+    return (at - clock.epoch).total_seconds() * clock.speed
 
 
 def iso(at: datetime) -> str:

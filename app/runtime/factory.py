@@ -99,14 +99,13 @@ def make_robot(settings: Settings, args: argparse.Namespace | None = None) -> Ro
 
         config = SimConfig(seed=seed, max_speed_mps=max_speed_mps)
         driver: RobotDriver = SimDriver(world, pose=pose, config=config, holding=holding)
-        return RobotSetup(
-            driver, world, SimulatedClock(), max_speed_mps, map_known, late_policy, scenario
-        )
+        clock = SimulatedClock(speed=settings.speed)
+        return RobotSetup(driver, world, clock, max_speed_mps, map_known, late_policy, scenario)
     if kind == "fake":
         return RobotSetup(
             FakeDriver(pose=pose),
             world,
-            SimulatedClock(),
+            SimulatedClock(speed=settings.speed),
             max_speed_mps,
             map_known,
             late_policy,

@@ -30,7 +30,7 @@ from app.arbiter import Arbiter, StepResult
 from app.arbiter.goal import Goal, LatePolicy
 from app.robot.driver import DRIVE, STOP, DriverMode, Observation, RobotDriver
 from app.robot.world import World
-from app.runtime.clock import Clock, Pacer, iso, parse_iso, to_wall
+from app.runtime.clock import Clock, Pacer, iso, to_wall
 from app.runtime.desk import Op, TaskDesk
 from app.runtime.feeder import Schedule
 from app.runtime.hub import Hub
@@ -98,7 +98,6 @@ class Runtime:
         self.standing: dict[str, Goal] = {}
         self._next_stream = 0.0
         self._next_metrics = 0.0
-        self._next_meta = 0.0
         self._cycle_done = asyncio.Event()
         self.schedule: Schedule | None = None
         """Tasks to request on a timetable (``--scenario``); fed by the lifespan."""
@@ -122,11 +121,6 @@ class Runtime:
     async def start(self) -> None:
         """Open the store, restore unfinished tasks, start the driver, take a first reading."""
         await asyncio.to_thread(self.store.open)
-        saved_wall = await asyncio.to_thread(self.store.get_meta, "robot_wall")
-        if saved_wall is not None:
-            saved = parse_iso(saved_wall)
-            if saved > self.clock.epoch:
-                self.clock.epoch = saved
         await self.driver.start()
         for goal in self.library.standing_goals():
             self.standing[goal.id] = goal
@@ -150,7 +144,7 @@ class Runtime:
         finally:
             await self.driver.close()
             if self.store is not None and self.started:
-                self.store.set_meta_nowait("robot_wall", iso(to_wall(self.clock, now)))
+                self.store.set_meta_nowait("stopped_at", iso(to_wall(self.clock, now)))
                 await asyncio.to_thread(self.store.close)
             self.started = False
 
@@ -322,9 +316,6 @@ class Runtime:
     def _publish_periodic(self, now: float) -> None:
         mono = self.monotonic()
         self.metrics.robot_time.set(now)
-        if mono >= self._next_meta:
-            self._next_meta = mono + 0.25
-            self.store.set_meta_nowait("robot_wall", iso(to_wall(self.clock, now)))
         if not len(self.hub):
             return
         if mono >= self._next_stream:

@@ -119,7 +119,7 @@ async def open_service(
 ) -> AsyncIterator[Service]:
     """A started service on ``tmp_path``'s database; stopped (and flushed) on exit."""
     settings = make_settings(tmp_path, **overrides)
-    clock = SimulatedClock(epoch=epoch)
+    clock = SimulatedClock(epoch=epoch, speed=settings.speed)
     mono = ManualMonotonic()
     driver = FakeDriver(pose=Pose(2.0, 2.0, 0.0), resources=resources)
     world = default_world()

@@ -35,7 +35,7 @@ async def test_restart_restores_unfinished_tasks_and_keeps_finished_ones(tmp_pat
         await a.cycles(3)
         before = {t["id"]: t for t in (await a.client.get("/api/v1/tasks")).json()}
         events_before = (await a.client.get(f"/api/v1/tasks/{pending['id']}/events")).json()
-    async with open_service(tmp_path) as b:
+    async with open_service(tmp_path, epoch=EPOCH + timedelta(seconds=60)) as b:
         after = {t["id"]: t for t in (await b.client.get("/api/v1/tasks")).json()}
         assert set(after) == set(before)
         assert after[done["id"]]["status"] == "completed"
@@ -48,9 +48,8 @@ async def test_restart_restores_unfinished_tasks_and_keeps_finished_ones(tmp_pat
         assert events[-1]["kind"] == "restored" and events[-1]["seq"] == len(events_before) + 1
         await b.cycles(1)
         assert b.runtime.views.auctions()["drive"]["winner_task"] == pending["id"]
-        # The robot clock continued: the deadline keeps its absolute instant.
-        t = (await b.client.get("/api/v1/time")).json()
-        assert t["now"] >= before[pending["id"]]["requested_at"]
+        # A minute later on the wall: the deadline kept its instant, so 60 s less are left.
+        assert restored["deadline_t"] == before[pending["id"]]["deadline_t"] - 60.0
         assert b.runtime.tasks.next_ord > 3
 
 

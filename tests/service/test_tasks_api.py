@@ -56,6 +56,17 @@ async def test_deadline_at_is_read_on_the_robot_clock(svc: Service) -> None:
     ] == pytest.approx(120.0)
 
 
+async def test_with_speed_iso_times_stay_wall_times(tmp_path: Path) -> None:
+    async with open_service(tmp_path, speed=20.0) as svc:
+        await svc.cycles(40)  # 2 robot seconds = 0.1 wall seconds
+        t = (await svc.client.get("/api/v1/time")).json()
+        assert t["t"] == pytest.approx(2.0) and t["now"] == "2030-01-01T08:00:00.100Z"
+        task = (await svc.post({**BODIES["goto"], "deadline_s": 120})).json()
+        assert task["deadline_at"] == "2030-01-01T08:00:06.100Z"  # 120 robot s = 6 wall s
+        at = {"kind": "goto", "target": {"x": 4, "y": 2}, "deadline_at": "2030-01-01T08:00:10.100Z"}
+        assert (await svc.post(at)).json()["deadline_t"] == pytest.approx(2.0 + 200.0)
+
+
 async def test_a_new_task_bids_in_the_very_next_cycle(svc: Service) -> None:
     task = (await svc.post(BODIES["goto"])).json()
     await svc.cycles(1)
