@@ -13,7 +13,14 @@ from app.arbiter.auction import (
     temporal_contribution,
     tie_tolerance,
 )
-from app.arbiter.behavior import Behavior, FunctionBehavior, FusionBehavior, Offer, Retirement
+from app.arbiter.behavior import (
+    BatchOffer,
+    Behavior,
+    FunctionBehavior,
+    FusionBehavior,
+    Offer,
+    Retirement,
+)
 from app.arbiter.columns import BidArrays, auction_levels, auction_vectorised, pick_index
 from app.arbiter.events import AuctionRecord, BidRecord, Event, EventKind
 from app.arbiter.goal import (
@@ -31,6 +38,7 @@ __all__ = [
     "Arbiter",
     "AuctionRecord",
     "AuctionResult",
+    "BatchOffer",
     "Behavior",
     "Bid",
     "BidArrays",
