@@ -44,7 +44,7 @@ CENTER_DISTANCE_M = 1.6
 APPROACH_M = 1.1
 #: A blob this close is being *tracked*: its size joins the bid (opportunism close by);
 #: farther away a sighting is only a location, bid like any known target.
-CLOSE_BY_M = 5.0
+CLOSE_BY_M = 4.0
 #: Tracking survives the blob dropping out of view (noise, turning) for this long.
 TRACK_LOST_S = 3.0
 #: The camera is centred when the blob is this near the middle of the image (-1..1).

@@ -64,8 +64,10 @@ def plot_trajectory(result: RunResult, path: Path) -> None:
         c = _COLORS.get(t.label, "#9467bd")
         ax.plot(*t.target, marker="*", ms=18, color=c, mec="black", zorder=4)
         status = t.status if t.status != "completed" else f"{t.completed_t:.0f} s"
-        ax.annotate(f"{t.label} ({status})", t.target, xytext=(9, -4),
-                    textcoords="offset points", fontsize=10, weight="bold")  # fmt: skip
+        right = t.target[0] > 0.85 * w
+        ax.annotate(f"{t.label} ({status})", t.target, xytext=(-9 if right else 9, -4),
+                    textcoords="offset points", fontsize=10, weight="bold",
+                    ha="right" if right else "left")  # fmt: skip
     for t in result.tasks:
         if t.completed_t is None or not trail:
             continue
@@ -118,9 +120,22 @@ def plot_winners(result: RunResult, path: Path) -> None:
         for t in result.tasks:
             if t.completed_t is not None:
                 ax.axvline(t.completed_t, color="0.75", lw=0.8, ls="--")
+            main = res == "drive" or len(resources) == 1
+            if t.requested_t is not None and t.requested_t > 0:
+                ax.axvline(t.requested_t, color="tab:blue", lw=1.0, ls=":")
+                if main:
+                    ax.annotate(f" {t.label} requested", (t.requested_t, len(rows) - 0.45),
+                                fontsize=8, color="tab:blue", ha="left", va="top")  # fmt: skip
+            if t.deadline_t is not None and t.deadline_t <= end:
+                ax.axvline(t.deadline_t, color="tab:red", lw=1.0, ls=":")
+                if main:
+                    ax.annotate(f" {t.label} deadline", (t.deadline_t, -0.55), fontsize=8,
+                                color="tab:red", ha="left", va="bottom")  # fmt: skip
         sw = max(0, len(changes) - 1)
         ax.set_title(f"{res}: {sw} switches", fontsize=9, loc="right")
-    axes[-1, 0].set_xlabel("time (s)   (dashed: a task completed)")
+    axes[-1, 0].set_xlabel(
+        "time (s)   (grey dashed: a task completed; dotted: requested / deadline)"
+    )
     axes[-1, 0].set_xlim(0, end)
     fig.suptitle(f"{result.scenario.name}: winners of the auction over time")
     fig.tight_layout()

@@ -55,14 +55,14 @@ def test_drive_changes_hands_a_bounded_number_of_times(name: str, paper_run: Run
     done_at = {t.label: t.finished_t for t in result.tasks}
     # one hand-over per task, a few interruptions (opportunism, new requests), the final release
     assert result.switches()["drive"] <= 2 * len(result.tasks) + 1
-    # no flip-flop: the drive may come back to a task it left (an opportunity taken, a deadline
-    # served) but never bounces A -> B -> A while B is unfinished more than once per scenario
+    # no flip-flop: the drive may come back to a task it left once B is done (an opportunity
+    # taken, a deadline served), but never bounces A -> B -> A while B is still unfinished
     bounces = []
     for (_, a), (_, b), (t2, c) in zip(drive, drive[1:], drive[2:], strict=False):
         b_done = b is not None and done_at.get(b) is not None and done_at[b] <= t2 + 1e-9
         if a == c and a != b and not b_done:
             bounces.append((a, b, t2))
-    assert len(bounces) <= 1, bounces
+    assert bounces == []
 
 
 def test_phase_one_and_two_reason_in_euclid_and_phase_three_on_the_map(paper_run: Run) -> None:
