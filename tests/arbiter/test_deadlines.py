@@ -142,3 +142,18 @@ def test_sub_goals_inherit_the_task_deadline() -> None:
 def test_non_finite_deadline_is_refused() -> None:
     with pytest.raises(ValueError, match="deadline"):
         TimeConstraint(math.inf)
+
+
+def test_goal_estimate_overrides_the_offered_time_left_for_the_drop_check() -> None:
+    arb = Arbiter()
+    goal = Goal("t", [Probe("x")], time=TimeConstraint(10.0), start=0.0, estimate=lambda s, n: 50.0)
+    arb.add(goal)
+    res = arb.step(snap({"x": 1.0}), now=0.0)
+    assert kinds(res.events) == ["missed:t"] and goal.last_estimate == 50.0
+
+
+def test_goal_achieved_predicate_decides_completion() -> None:
+    arb = Arbiter()
+    arb.add(Goal("t", [Probe("x")], achieved=lambda s, n: n >= 2.0))
+    assert arb.step(snap({"x": 1.0}), now=1.0).holders["drive"] == ("t", "x")
+    assert kinds(arb.step(snap({"x": 1.0}), now=2.0).events) == ["completed:t"]
