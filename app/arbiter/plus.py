@@ -1,29 +1,34 @@
-"""ABBRA-plus: the paper's auction with a temporal term that looks one step ahead.
+"""ABBRA-plus: the paper's auction with a temporal term that looks ahead.
 
 The paper's activation level (eqs. 5-7) rates each bid on its own: how close, how urgent.
 It cannot see that serving task ``a`` first makes another task's deadline impossible, and
 on the TSPTW benchmarks that is where its missed deadlines come from. ABBRA-plus keeps the
 auction (every cycle, every bid gets a level, the highest wins) and subtracts penalties
-that look one step ahead from each bid, using the travel times *between* task locations:
+that look ahead from each bid, using the travel times *between* task locations:
 
 * ``kill``: how many other tasks, reachable in time now, could no longer be reached by
   their deadlines if the robot served this bid's task first
   (``now + time_left[a] + between[a, b] > deadline[b]``);
-* ``pairs``: among the ``urgent`` tasks with the earliest deadlines, how many pairs could no
-  longer both be served, in either order, after this bid's task;
 * ``chain``: how many of the ``chain`` earliest-deadline tasks would be missed when served
-  in deadline order after this bid's task (a short earliest-deadline-first look-ahead).
+  in deadline order after this bid's task (a short earliest-deadline-first look-ahead);
+* ``plan``: how many deadlines the *reference plan* would miss if this bid's task went
+  first (an insertion-feasibility check, ``O(n * plan)``). The plan is the auction's own
+  imagined future (:class:`PlusPlanner`): new tasks are inserted where they cost no
+  deadline; when that fails (and for the first plan) the auction is rolled out forward
+  (:func:`rollout`) with a small portfolio of look-ahead settings and the rollout that
+  misses fewest deadlines, then travels least, is kept. After each round the winner goes
+  first in the plan, so the plan never gets worse by following the auction.
 
-``level = paper level - KILL_WEIGHT * kill - PAIR_WEIGHT * pairs - CHAIN_WEIGHT * chain``:
+``level = paper level - PLAN_WEIGHT * plan - KILL_WEIGHT * kill - CHAIN_WEIGHT * chain - ...``:
 the penalties are whole counts, so a bid that dooms fewer tasks always wins, and the
-paper's level (distance and urgency, in ``[0, 1]``) decides among equally safe bids. The
-paper's temporal term uses a shorter horizon (``horizon_scale``), which weighs urgency a
-little less against distance than eq. 7 does.
+paper's level (distance and urgency, in ``[0, 1]``) decides among equally safe bids.
 
-Everything is pure numpy on columns: :func:`plus_levels` for arrays, and :class:`PlusRule`,
-the :attr:`app.arbiter.mutex.Mutex.rule` hook that makes a mutex bid this way
-(``TaskSpec.bidding == "plus"``). Cost per round: ``O(n^2 + n * urgent^2)`` for ``n``
-bidders, well under a millisecond for 100.
+Everything is pure numpy on columns (state between rounds is plain data in the planner):
+:func:`plus_levels` for arrays, and :class:`PlusRule`, the
+:attr:`app.arbiter.mutex.Mutex.rule` hook that makes a mutex bid this way
+(``TaskSpec.bidding == "plus"``). A round costs ``O(n^2)`` for ``n`` bidders (about half a
+millisecond for 100); a re-plan costs a few rollouts of ``O(n^3)`` and happens only when
+new tasks do not fit the plan.
 """
 
 from __future__ import annotations
@@ -38,8 +43,6 @@ from app.arbiter.columns import BidArrays, FloatArray, auction_levels
 
 #: Penalty per task a bid would make infeasible.
 KILL_WEIGHT = 1000.0
-#: Penalty per urgent pair that could no longer both be served.
-PAIR_WEIGHT = 10.0
 #: Penalty per task missed in the short earliest-deadline-first look-ahead.
 CHAIN_WEIGHT = 10.0
 #: Arrivals within this of a deadline count as on time.
@@ -48,9 +51,6 @@ EPS = 1e-9
 
 @dataclass(frozen=True, slots=True)
 class PlusConfig:
-    urgent: int = 0
-    """How many earliest-deadline tasks the pair check looks at (0: off; on Dumas it
-    changed nothing beyond noise, so it is off by default)."""
     chain: int = 4
     """Length of the earliest-deadline-first look-ahead (0: off)."""
     horizon_scale: float = 1.0
@@ -85,7 +85,7 @@ def penalties(
     between: FloatArray,
     config: PlusConfig = PlusConfig(),
 ) -> dict[str, FloatArray]:
-    """The look-ahead counts ``kill``, ``pairs`` and ``chain`` for every bid (see module doc).
+    """The look-ahead counts ``kill`` and ``chain`` for every bid (see module doc).
 
     ``between[a, b]`` is the travel time from bid ``a``'s goal to bid ``b``'s; a deadline
     of NaN means none (such a bid is never doomed, but can doom others).
@@ -101,21 +101,6 @@ def penalties(
 
     order = np.argsort(dl, kind="stable")
     order = order[np.isfinite(dl[order]) & feasible[order]]
-    if config.urgent > 1 and len(order) > 2:
-        u = order[: config.urgent + 1]
-        tb = after[:, u]  # (n, U): arrival at urgent b after a
-        ok_b = tb <= dl[u][None, :] + EPS
-        tbc = tb[:, :, None] + between[np.ix_(u, u)][None, :, :]
-        ok_bc = ok_b[:, :, None] & (tbc <= dl[u][None, None, :] + EPS)
-        pair_ok = ok_bc | ok_bc.transpose(0, 2, 1)
-        # count pairs b < c, neither of them a, both still reachable alone after a
-        alive = ok_b & (u[None, :] != np.arange(n)[:, None])
-        both = alive[:, :, None] & alive[:, None, :]
-        upper = np.triu(np.ones((len(u), len(u)), dtype=bool), k=1)
-        out["pairs"] = (both & ~pair_ok & upper[None]).sum(axis=(1, 2)).astype(np.float64)
-    else:
-        out["pairs"] = np.zeros(n)
-
     if config.chain > 0 and len(order) > 1:
         seq = order[: config.chain + 1]
         cur = np.arange(n)
@@ -139,12 +124,7 @@ def penalties(
 
 def combine(base: FloatArray, parts: dict[str, FloatArray]) -> FloatArray:
     """The plus level: the paper's level minus the weighted look-ahead counts."""
-    return (
-        base
-        - KILL_WEIGHT * parts["kill"]
-        - PAIR_WEIGHT * parts["pairs"]
-        - CHAIN_WEIGHT * parts["chain"]
-    )
+    return base - KILL_WEIGHT * parts["kill"] - CHAIN_WEIGHT * parts["chain"]
 
 
 def plus_levels(
@@ -170,15 +150,19 @@ class PlusRule:
     from its cached distance fields, the benchmark from the instance matrix. The base level
     is eqs. 5-7 over every metric the bids carry (exactly the paper's numbers), so bids
     without a deadline or with other metrics still take part; the penalties come on top.
+    With ``plan`` (default) the rule keeps a :class:`PlusPlanner` between rounds.
     """
 
     def __init__(
         self,
         between: Callable[[Sequence[str]], FloatArray],
-        config: PlusConfig = PlusConfig(),
+        config: PlusConfig | None = None,
+        *,
+        plan: bool = True,
     ) -> None:
         self.between = between
-        self.config = config
+        self.config = config or PlusConfig()
+        self.planner = PlusPlanner(self.config) if plan else None
 
     def __call__(self, arrays: BidArrays, now: float) -> tuple[FloatArray, dict[str, FloatArray]]:
         levels, parts = auction_levels(arrays, now)
@@ -191,7 +175,249 @@ class PlusRule:
                 f"plus bidding: between() gave a {matrix.shape} matrix for {n} bidders"
             )
         matrix = np.where(np.isnan(matrix), math.inf, matrix)
-        extra = penalties(now, arrays.time_left, arrays.deadline, matrix, self.config)
+        tl, dl = arrays.time_left, arrays.deadline
         out = dict(parts)
+        if self.planner is None:
+            extra = penalties(now, tl, dl, matrix, self.config)
+            plus = combine(levels, extra)
+        else:
+            starts = np.where(np.isnan(arrays.start), now, arrays.start)
+            has = ~np.isnan(dl)
+            start = float(starts[has].min()) if has.any() else now
+            keys = list(arrays.behaviors)
+            plus, extra = self.planner.levels(keys, now, levels, tl, dl, matrix, start)
         out.update({f"plus:{k}": v for k, v in extra.items()})
-        return combine(levels, extra), out
+        return plus, out
+
+
+# --------------------------------------------------------------------------------------
+# The reference plan: the auction imagining its own next cycles.
+# --------------------------------------------------------------------------------------
+
+#: Penalty per deadline the reference plan would miss if this bid's task went first.
+PLAN_WEIGHT = 1e6
+#: The look-ahead settings the plan is rolled out with; the best rollout is kept.
+PORTFOLIO = tuple(
+    PlusConfig(chain=c, horizon_scale=h) for c in (2, 3, 4, 5) for h in (1.0, 0.7, 1.4)
+)
+
+
+@dataclass(frozen=True, slots=True)
+class Rollout:
+    order: list[int]
+    """Bid indices in the order the imagined auctions serve them."""
+    missed: int
+    travel: float
+
+
+def rollout(
+    now: float,
+    time_left: FloatArray,
+    deadline: FloatArray,
+    between: FloatArray,
+    start: float,
+    config: PlusConfig,
+) -> Rollout:
+    """Run the plus auction forward in imagination: serve the winner, drop what is late,
+    bid again from there, until nothing is left."""
+    n = len(time_left)
+    dl = np.where(np.isnan(deadline), np.inf, deadline)
+    left = np.ones(n, dtype=bool)
+    t = now
+    times = time_left
+    order: list[int] = []
+    missed = 0
+    travel = 0.0
+    while True:
+        late = left & (t + times > dl + EPS)
+        missed += int(late.sum())
+        left &= ~late
+        idx = np.flatnonzero(left)
+        if len(idx) == 0:
+            return Rollout(order, missed, travel)
+        d = times[idx]
+        levels, _ = plus_levels(t, d, dl[idx], d, between[np.ix_(idx, idx)], start, config)
+        w = int(idx[int(np.argmax(levels))])
+        t += float(times[w])
+        travel += float(times[w])
+        order.append(w)
+        left[w] = False
+        times = between[w]
+
+
+def plan_violations(
+    now: float,
+    time_left: FloatArray,
+    deadline: FloatArray,
+    between: FloatArray,
+    plan: Sequence[int],
+) -> FloatArray:
+    """For every bid ``a``: deadlines missed along ``[a] + (plan without a)``.
+
+    ``O(n * len(plan))``: the plan's cumulative travel is shared, moving ``a`` to the front
+    shifts the tasks before its old place by one amount and those after by another.
+    """
+    n = len(time_left)
+    dl = np.where(np.isnan(deadline), np.inf, deadline)
+    own = (now + time_left > dl + EPS).astype(np.float64)
+    if not plan:
+        return own
+    p = np.asarray(plan, dtype=np.int64)
+    size = len(p)
+    links = between[p[:-1], p[1:]]
+    cum = np.concatenate([[0.0], np.cumsum(links)])  # travel from p[0] to p[j]
+    pos = np.full(n, -1, dtype=np.int64)
+    pos[p] = np.arange(size)
+    # removing p[j] from the plan changes the travel of everything after it by gap[j]
+    gap = np.zeros(size)
+    if size > 2:
+        gap[1:-1] = between[p[:-2], p[2:]] - links[:-1] - links[1:]
+    first = p[0]
+    shift = now + time_left + between[:, first]  # arrival at p[0] via a
+    arrive = shift[:, None] + cum[None, :]
+    cols = np.arange(size)[None, :]
+    where = pos[:, None]
+    in_plan = where >= 0
+    safe_gap = gap[np.maximum(pos, 0)]
+    after = in_plan & (cols > where)
+    arrive = arrive + np.where(after, safe_gap[:, None], 0.0)
+    # a == p[0]: the plan as it is (arrival at p[0] is now + time_left)
+    is_first = pos == 0
+    arrive[is_first] = (now + time_left[first] + cum)[None, :]
+    late = arrive > dl[p][None, :] + EPS
+    late &= ~(in_plan & (cols == where))  # a itself is counted by ``own``
+    if is_first.any():
+        late[is_first, 0] = False
+    return own + late.sum(axis=1)
+
+
+class PlusPlanner:
+    """Plus bidding with a reference plan kept between rounds (pure: state is data).
+
+    Each round every bid gets the plus level minus ``PLAN_WEIGHT`` per deadline the plan
+    would miss if that bid's task were served first (:func:`plan_violations`). The plan is
+    the auction's own imagined future: when bids appear that the plan does not know, it is
+    rolled out again (:func:`rollout`) with each setting of ``portfolio`` and the rollout
+    that misses fewest deadlines (then travels least) is kept, unless the old plan with
+    the newcomers appended is as good. After a round the winner moves to the front.
+
+    Bids are identified by keys (behavior ids or node numbers) so the plan survives
+    rounds whose bidder sets differ.
+    """
+
+    def __init__(
+        self, config: PlusConfig | None = None, portfolio: Sequence[PlusConfig] = PORTFOLIO
+    ) -> None:
+        self.config = config or PlusConfig()
+        self.portfolio = tuple(portfolio)
+        self.plan: list[object] = []
+        self.known: set[object] = set()
+        self.replans = 0
+
+    def levels(
+        self,
+        keys: Sequence[object],
+        now: float,
+        base: FloatArray,
+        time_left: FloatArray,
+        deadline: FloatArray,
+        between: FloatArray,
+        start: float,
+    ) -> tuple[FloatArray, dict[str, FloatArray]]:
+        """Levels for one round given the paper's ``base`` levels; updates the plan."""
+        index = {k: i for i, k in enumerate(keys)}
+        plan = [index[k] for k in self.plan if k in index]
+        new = [i for i, k in enumerate(keys) if k not in self.known]
+        if new:
+            plan = self._update(plan, new, now, time_left, deadline, between, start)
+            self.known.update(keys)
+        parts = penalties(now, time_left, deadline, between, self.config)
+        parts["plan"] = plan_violations(now, time_left, deadline, between, plan)
+        levels = combine(base, parts) - PLAN_WEIGHT * parts["plan"]
+        if len(levels):
+            w = int(np.argmax(levels))  # the winner goes first in the plan from now on
+            plan = [w] + [i for i in plan if i != w]
+        self.plan = [keys[i] for i in plan]
+        return levels, parts
+
+    def _update(
+        self,
+        plan: list[int],
+        new: list[int],
+        now: float,
+        time_left: FloatArray,
+        deadline: FloatArray,
+        between: FloatArray,
+        start: float,
+    ) -> list[int]:
+        """Newcomers join the plan where they cost no deadline; else the plan is redone."""
+        dl = np.where(np.isnan(deadline), np.inf, deadline)
+        ok = bool(plan)  # a first plan is always rolled out too
+        for x in sorted(new, key=lambda i: dl[i]):
+            plan, added = insert(now, time_left, dl, between, plan, x)
+            ok = ok and added == 0
+        if ok:
+            return plan
+        self.replans += 1
+        best = (_score(now, time_left, deadline, between, plan), plan)
+        for cfg in self.portfolio:
+            r = rollout(now, time_left, deadline, between, start, cfg)
+            score = (r.missed + 0.0, r.travel)
+            if score < best[0]:
+                best = (score, r.order)
+        return best[1]
+
+
+def insert(
+    now: float,
+    time_left: FloatArray,
+    dl: FloatArray,
+    between: FloatArray,
+    plan: list[int],
+    x: int,
+) -> tuple[list[int], int]:
+    """``plan`` with ``x`` at the place that adds the fewest late arrivals (then the least
+    travel), and how many it adds. ``O(len(plan)^2)`` array work."""
+    if not plan:
+        return [x], int(now + time_left[x] > dl[x] + EPS)
+    p = np.asarray(plan, dtype=np.int64)
+    size = len(p)
+    legs = np.concatenate([[time_left[p[0]]], between[p[:-1], p[1:]]])
+    arrive = now + np.cumsum(legs)  # along the plan as it is
+    late_now = arrive > dl[p] + EPS
+    before_t = np.concatenate([[now], arrive])  # time leaving the previous stop, per slot q
+    to_x = np.concatenate([[time_left[x]], between[p, x]])  # previous stop -> x, per slot
+    at_x = before_t + to_x  # (size + 1,)
+    from_x = np.concatenate([between[x, p], [0.0]])
+    old_leg = np.concatenate([legs, [0.0]])
+    delay = to_x + from_x - old_leg  # how much later everything from slot q on arrives
+    delay[-1] = 0.0
+    cols = np.arange(size)[None, :]
+    slots = np.arange(size + 1)[:, None]
+    shifted = arrive[None, :] + np.where(cols >= slots, delay[:, None], 0.0)
+    late = (shifted > dl[p][None, :] + EPS).sum(axis=1) - late_now.sum()
+    added = late + (at_x > dl[x] + EPS)
+    cost = delay.copy()
+    cost[-1] = to_x[-1]
+    q = int(np.lexsort((cost, added))[0])
+    return [*plan[:q], x, *plan[q:]], int(added[q])
+
+
+def _score(
+    now: float, time_left: FloatArray, deadline: FloatArray, between: FloatArray, plan: list[int]
+) -> tuple[float, float]:
+    """(deadlines missed, travel) when serving ``plan`` in order, skipping late tasks."""
+    dl = np.where(np.isnan(deadline), np.inf, deadline)
+    t = now
+    travel = 0.0
+    missed = 0.0
+    cur: int | None = None
+    for j in plan:
+        step = float(time_left[j] if cur is None else between[cur, j])
+        if t + step > dl[j] + EPS:
+            missed += 1
+            continue
+        t += step
+        travel += step
+        cur = j
+    return missed, travel

@@ -22,7 +22,7 @@ import numpy as np
 from app.arbiter import Arbiter, Behavior, EventKind, Goal, Metric, Offer, TimeConstraint
 from app.arbiter.auction import tie_tolerance
 from app.arbiter.goal import Constraint, LatePolicy
-from app.arbiter.plus import PlusConfig, plus_levels
+from app.arbiter.plus import PlusConfig, PlusPlanner, base_levels, plus_levels
 from app.bench.instances import FloatArray
 from app.bench.sim import Decision, View
 
@@ -115,9 +115,10 @@ class PlusPolicy:
     name = "abbra-plus"
     drops_itself = True
 
-    def __init__(self, config: PlusConfig | None = None) -> None:
+    def __init__(self, config: PlusConfig | None = None, *, plan: bool = True) -> None:
         self.config = config or PlusConfig()
         self.incumbent: int | None = None
+        self.planner = PlusPlanner(self.config) if plan else None
 
     def decide(self, view: View) -> Decision:
         p = view.pending
@@ -131,7 +132,12 @@ class PlusPolicy:
             return Decision(None, dropped)
         start = float(view.requested[p].min())
         between = view.matrix[np.ix_(p, p)]
-        levels, _ = plus_levels(view.now, d, dl, d, between, start, self.config)
+        if self.planner is None:
+            levels, _ = plus_levels(view.now, d, dl, d, between, start, self.config)
+        else:
+            base = base_levels(view.now, d, dl, d, start, self.config.horizon_scale)
+            keys = p.tolist()
+            levels, _ = self.planner.levels(keys, view.now, base, d, dl, between, start)
         best = float(levels.max())
         tied = np.flatnonzero(levels >= best - tie_tolerance(best))
         winner = int(p[int(tied[0])])

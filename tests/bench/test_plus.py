@@ -9,7 +9,18 @@ import numpy as np
 
 from app.arbiter import Bid, Metric, Mutex
 from app.arbiter.auction import auction
-from app.arbiter.plus import KILL_WEIGHT, PlusConfig, PlusRule, base_levels, penalties, plus_levels
+from app.arbiter.plus import (
+    KILL_WEIGHT,
+    PlusConfig,
+    PlusPlanner,
+    PlusRule,
+    base_levels,
+    insert,
+    penalties,
+    plan_violations,
+    plus_levels,
+    rollout,
+)
 
 # Three goals. From the robot: A 1, B 10, C 4. Deadlines: A 100, B 10, C 30.
 TIME_LEFT = np.array([1.0, 10.0, 4.0])
@@ -18,27 +29,16 @@ BETWEEN = np.array([[0.0, 10.0, 3.0], [10.0, 0.0, 12.0], [3.0, 12.0, 0.0]])
 
 
 def test_kill_counts_the_tasks_that_serving_a_bid_first_makes_unreachable() -> None:
-    parts = penalties(0.0, TIME_LEFT, DEADLINE, BETWEEN, PlusConfig(urgent=0, chain=0))
+    parts = penalties(0.0, TIME_LEFT, DEADLINE, BETWEEN, PlusConfig(chain=0))
     # A first: B at 1 + 10 = 11 > 10 (killed), C at 4 <= 30. B first: A 20, C 22 fine.
     # C first: B at 4 + 12 = 16 > 10 (killed).
     assert parts["kill"].tolist() == [1.0, 0.0, 1.0]
 
 
 def test_chain_counts_misses_of_the_short_deadline_order_look_ahead() -> None:
-    parts = penalties(0.0, TIME_LEFT, DEADLINE, BETWEEN, PlusConfig(urgent=0, chain=2))
+    parts = penalties(0.0, TIME_LEFT, DEADLINE, BETWEEN, PlusConfig(chain=2))
     # after A: B (11, late) is missed; after B: C at 22 ok then A at 25 ok.
     assert parts["chain"].tolist() == [1.0, 0.0, 1.0]
-
-
-def test_pairs_counts_urgent_pairs_that_no_order_can_save() -> None:
-    # A and B are 3 away, 10 apart, both due at 6; C is 1 away and 3 from each.
-    # After C (t=1) each of A, B is still reachable (t=4), but not both.
-    tl = np.array([3.0, 3.0, 1.0])
-    dl = np.array([6.0, 6.0, 100.0])
-    between = np.array([[0.0, 10.0, 3.0], [10.0, 0.0, 3.0], [3.0, 3.0, 0.0]])
-    parts = penalties(0.0, tl, dl, between, PlusConfig(urgent=4, chain=0))
-    assert parts["kill"].tolist() == [1.0, 1.0, 0.0]
-    assert parts["pairs"].tolist() == [0.0, 0.0, 1.0]
 
 
 def test_plus_level_is_the_paper_level_minus_whole_penalties() -> None:
@@ -87,3 +87,65 @@ def test_bids_without_a_deadline_are_never_doomed_but_can_doom_others() -> None:
     between = np.array([[0.0, 10.0], [10.0, 0.0]])
     parts = penalties(0.0, tl, dl, between, PlusConfig())
     assert parts["kill"].tolist() == [1.0, 0.0]
+
+
+def _late_along(now: float, tl: np.ndarray, dl: np.ndarray, m: np.ndarray, seq: list[int]) -> int:
+    t, cur, late = now, None, 0
+    for j in seq:
+        t += tl[j] if cur is None else m[cur, j]
+        late += t > dl[j] + 1e-9
+        cur = j
+    return late
+
+
+def _random_case(seed: int, n: int = 7) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(0, 10, size=(n + 1, 2))
+    m = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+    return m[0, 1:], rng.uniform(5, 40, size=n), m[1:, 1:]
+
+
+def test_plan_violations_match_serving_each_bid_first_by_hand() -> None:
+    for seed in range(20):
+        tl, dl, m = _random_case(seed)
+        plan = list(np.random.default_rng(seed).permutation(len(tl))[:5])
+        got = plan_violations(2.0, tl, dl, m, plan)
+        for a in range(len(tl)):
+            seq = [a] + [j for j in plan if j != a]
+            assert got[a] == _late_along(2.0, tl, dl, m, seq), (seed, a)
+
+
+def test_insert_finds_the_place_with_fewest_late_arrivals() -> None:
+    for seed in range(20):
+        tl, dl, m = _random_case(seed)
+        plan = [0, 1, 2, 3, 4]
+        new_plan, added = insert(0.0, tl, dl, m, plan, 5)
+        before = _late_along(0.0, tl, dl, m, plan)
+        best = min(
+            _late_along(0.0, tl, dl, m, [*plan[:q], 5, *plan[q:]]) for q in range(len(plan) + 1)
+        )
+        assert added == best - before
+        assert _late_along(0.0, tl, dl, m, new_plan) == best
+
+
+def test_rollout_of_the_trap_serves_the_urgent_task_first() -> None:
+    r = rollout(0.0, TIME_LEFT[:2], DEADLINE[:2], BETWEEN[:2, :2], 0.0, PlusConfig())
+    assert (r.order, r.missed, r.travel) == ([1, 0], 0, 20.0)
+
+
+def test_planner_keeps_its_plan_across_rounds_and_moves_the_winner_first() -> None:
+    planner = PlusPlanner()
+    base = base_levels(0.0, TIME_LEFT, DEADLINE, TIME_LEFT, 0.0)
+    keys = ["a", "b", "c"]
+    levels, parts = planner.levels(keys, 0.0, base, TIME_LEFT, DEADLINE, BETWEEN, 0.0)
+    assert keys[int(np.argmax(levels))] == "b"
+    assert planner.plan[0] == "b"
+    assert parts["plan"][1] == 0.0
+    assert planner.replans == 1
+    # next round from b (t = 10): no new bidders, no re-plan
+    tl = BETWEEN[1, [0, 2]]
+    base = base_levels(10.0, tl, DEADLINE[[0, 2]], tl, 0.0)
+    planner.levels(
+        ["a", "c"], 10.0, base, tl, DEADLINE[[0, 2]], BETWEEN[np.ix_([0, 2], [0, 2])], 0.0
+    )
+    assert planner.replans == 1
