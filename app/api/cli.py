@@ -121,20 +121,18 @@ def serve(args: argparse.Namespace) -> int:
     if problem is not None:
         print(f"abbra serve: {problem}", file=sys.stderr)
         return 2
-    if settings.scenario:
-        from app.runtime.factory import load_scenario_setup
-
-        try:
-            load_scenario_setup(settings.scenario)
-        except (ValueError, OSError) as exc:
-            print(f"abbra serve: --scenario: {exc}", file=sys.stderr)
-            return 2
-
     import uvicorn
 
     from app.api.app import create_app
+    from app.runtime.factory import build_runtime
 
-    app = create_app(settings, args=args)
+    try:
+        runtime = build_runtime(settings, args=args)
+    except (ValueError, OSError, ImportError) as exc:
+        where = "--scenario" if settings.scenario else "--driver"
+        print(f"abbra serve: {where}: {exc}", file=sys.stderr)
+        return 2
+    app = create_app(settings, runtime=runtime, args=args)
     print(
         f"abbra: serving http://{settings.host}:{settings.port}/ (driver {settings.driver}, "
         f"db {settings.db}, speed {settings.speed:g}, {settings.rate_hz:g} Hz)",

@@ -104,3 +104,12 @@ def test_serve_options_override_settings_and_bad_values_name_the_option() -> Non
     else:
         raise AssertionError("a negative speed was accepted")
     assert "--speed" in (check_settings(Settings(driver="rmp-can", speed=5.0)) or "")
+
+
+def test_serve_names_a_bad_scenario_and_exits_2(tmp_path: Path, capsys: object) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n[world]\nsize = [-1, 3]\n')
+    assert serve(_args(scenario=str(bad), db=str(tmp_path / "x.db"))) == 2
+    err = capsys.readouterr().err  # type: ignore[attr-defined]
+    assert "--scenario" in err and "size" in err
+    assert serve(_args(scenario="no-such-scenario", db=str(tmp_path / "x.db"))) == 2
