@@ -4,6 +4,8 @@
 import { duration, esc, num } from "./format.js";
 import { resourceOrder } from "./winners.js";
 
+const MAX_BIDS = 12;
+
 export class BidsView {
   constructor(tabs, body, store) {
     this.tabs = tabs;
@@ -45,7 +47,10 @@ export class BidsView {
     }
     const maxLevel = Math.max(1, ...bids.map((b) => b.level ?? 0));
     const now = this.store.now();
-    this.body.innerHTML = bids
+    const total = Math.max(bids.length, a.bid_count ?? 0);
+    const shown = bids.slice(0, MAX_BIDS);
+    const more = total - shown.length;
+    this.body.innerHTML = shown
       .map((b) => {
         const winner = b.behavior === a.winner;
         const color = this.store.color(b.task);
@@ -70,6 +75,6 @@ export class BidsView {
           <div class="bid-metrics mono">${metrics}${deadline}</div>
         </div>`;
       })
-      .join("");
+      .join("") + (more > 0 ? `<p class="empty">… and ${more} lower bids</p>` : "");
   }
 }

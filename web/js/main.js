@@ -184,7 +184,7 @@ async function robotAction(verb, busyText, doneText, mode) {
     const robot = res && typeof res === "object" && res.pose ? res : res?.robot;
     store.robot = { ...(store.robot ?? {}), ...(robot ?? {}), mode: robot?.mode ?? mode };
     store._changed("robot");
-    toast(doneText, verb === "estop" ? "bad" : "ok");
+    if (verb !== "estop") toast(doneText, "ok"); // the stop has its own banner
   } catch (err) {
     if (err.name === "AuthRequired") askToken(err.message);
     toast(`${verb === "estop" ? "EMERGENCY STOP NOT SENT" : "Release failed"}: ${err.message}`, "bad");

@@ -236,10 +236,10 @@ export class MapView {
     for (const o of map?.objects || []) {
       const op = xy(o.position);
       if (o.name === robot?.holding) continue;
-      if (!op) {
-        this.drawGhost(ctx, v, o);
-        continue;
-      }
+      const tp = xy(o.true_position);
+      // Simulation only: where the object really is, when the robot does not know or is wrong.
+      if (tp && (!op || Math.hypot(tp[0] - op[0], tp[1] - op[1]) > 0.3)) this.drawGhost(ctx, v, o);
+      if (!op) continue;
       const [px, py] = this.toPx(op[0], op[1]);
       const r = Math.max(6, 0.18 * v.s);
       const selected = this.selectedObject === o.name;
