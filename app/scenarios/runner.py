@@ -47,6 +47,7 @@ class TaskRecord:
     finished_t: float | None = None
     deadline_t: float | None = None
     first_won_t: float | None = None
+    first_bid_t: float | None = None
     detail: str | None = None
     target: tuple[float, float] | None = None
     object: str | None = None
@@ -76,6 +77,7 @@ class TaskRecord:
             "late": self.late,
             "constraint": None if self.deadline_s is None else "critical",
             "reading": self.reading,
+            "first_bid_t": _r(self.first_bid_t),
             "first_won_t": _r(self.first_won_t),
             "target": list(self.target) if self.target else None,
             "object": self.object,
@@ -262,6 +264,8 @@ def run_scenario(s: Scenario) -> RunResult:
             rec = by_id.get(ev.task)
             if ev.kind is EventKind.WON and rec is not None and rec.first_won_t is None:
                 rec.first_won_t = now
+            if ev.kind is EventKind.ACTIVE and rec is not None and rec.first_bid_t is None:
+                rec.first_bid_t = now
             if rec is None or ev.goal not in (None, ev.task):
                 continue
             if ev.kind in (EventKind.COMPLETED, EventKind.MISSED, EventKind.FAILED,
@@ -305,8 +309,8 @@ def run_scenario(s: Scenario) -> RunResult:
             trail.append((now, p.x_m, p.y_m))
             next_trail = now + TRAIL_EVERY_S
 
-        live = [t for t in arbiter.unfinished() if t.id not in labels or t.id.startswith("t")]
-        live = [t for t in live if t.id in by_id]
+        live = [t for t in arbiter.unfinished() if t.id in by_id]  # standing goals never end
+        # a pending task can still come unless it waits for one that ended without completing
         waiting = [
             i for i in pending
             if s.tasks[i].after is None or s.tasks[i].after not in finished_labels

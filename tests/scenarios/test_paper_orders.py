@@ -116,8 +116,11 @@ def test_a_task_requested_at_run_time_bids_on_the_next_cycle(paper_run: Run) -> 
             assert rec.requested_t == pytest.approx(before.completed_t)
         else:
             assert rec.requested_t == pytest.approx(trigger.at_s)
-        # critical deadline: it takes the drive within a few cycles of joining
         dt = result.scenario.control_period_s
+        # requested during one cycle, it bids in the next one (paper eq. 2)
+        assert rec.first_bid_t is not None
+        assert rec.requested_t < rec.first_bid_t + 1e-9 <= rec.requested_t + dt + 1e-6
+        # critical deadline: it takes the drive within a few cycles of joining
         won = next(e["t"] for e in result.timeline if e["task"] == label)
         assert won <= rec.requested_t + 6 * dt
 
