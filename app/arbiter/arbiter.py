@@ -25,6 +25,7 @@ error is in the ``failed`` event) and the step goes on with everything else.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -139,6 +140,13 @@ class Arbiter(Lifecycle):
 
     # -- the cycle ------------------------------------------------------------------------
     def step(self, snapshot: Any, now: float) -> StepResult:
+        """Run one control cycle at time ``now`` (seconds) over ``snapshot``."""
+        try:
+            finite = math.isfinite(now)
+        except TypeError:
+            finite = False
+        if not finite:
+            raise ValueError(f"step: now is {now!r}, not a finite number of seconds")
         events: list[Event] = []
         self._apply_pending(now, events)
 

@@ -86,14 +86,17 @@ def valid_entries(entries: Sequence[Entry], fail: Callable[[Owner, str], None]) 
             for m in offer.metrics:
                 ok = ok and isfinite(m.value) and (m.better == "lower" or m.better == "higher")
             ok = ok and (e.start is None or isfinite(e.start))
-        except TypeError:
+        except Exception:
             ok = False
         if not ok:
-            bid = Bid(e.owner.behavior.id, offer.metrics, e.deadline, offer.time_left, e.start)
+            name = e.owner.behavior.id
             try:
-                validate_bid(bid)
+                validate_bid(Bid(name, offer.metrics, e.deadline, offer.time_left, e.start))
             except ValueError as exc:
                 fail(e.owner, str(exc))
+                continue
+            except Exception as exc:  # not even shaped like an offer of metrics
+                fail(e.owner, f"bid of behavior {name!r}: malformed offer ({exc!r})")
                 continue
         rows.append(e)
     return rows

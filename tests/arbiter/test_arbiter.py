@@ -378,3 +378,19 @@ def test_task_estimate_is_the_offered_time_left() -> None:
     arb.add(Goal("t", [Probe("x")]))
     assert arb.step(snap({"x": 4.0}, tl={"x": 9.5}), now=0.0) is not None
     assert arb.tasks["t"].last_estimate == 9.5
+
+
+def test_an_offer_of_junk_fails_its_task_and_the_step_goes_on() -> None:
+    arb = Arbiter()
+    junk = Offer([("distance", 1.0)])  # type: ignore[list-item]
+    arb.add(Goal("junk", [FunctionBehavior("j", "drive", offer=lambda s, n: junk)]))
+    arb.add(Goal("fine", [Probe("ok")]))
+    res = arb.step(snap({"ok": 1.0}), now=0.0)
+    failed = [e for e in res.events if e.kind.value == "failed"]
+    assert [e.task for e in failed] == ["junk"] and "'j'" in (failed[0].detail or "")
+    assert res.commands["drive"] == "ok@0"
+
+
+def test_step_refuses_a_non_finite_now() -> None:
+    with pytest.raises(ValueError, match="now"):
+        Arbiter().step(None, now=math.nan)
