@@ -83,6 +83,10 @@ def register(subparsers: Any) -> None:
     a.add_argument("--quick", action="store_true", help="smaller subsets (about a minute)")
     a.set_defaults(func=cmd_all)
 
+    r = sub.add_parser("report", help="Markdown table from bench tsptw --json files")
+    r.add_argument("files", nargs="+", metavar="FILE")
+    r.set_defaults(func=cmd_report)
+
     for name in OPTIONAL_VERBS:
         module = optional_module(name)
         if module is not None:
@@ -143,6 +147,12 @@ def human_summary(s: dict[str, Any]) -> str:
         f"lateness {s['lateness_total']:.1f}, decision median {s['decision_ms_median']:.3f} ms "
         f"(p99 {s['decision_ms_p99']:.3f}, max {s['decision_ms_max']:.1f}), {s['wall_s']:.1f} s"
     )
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from app.bench.report import main
+
+    return main(args.files)
 
 
 def cmd_all(args: argparse.Namespace) -> int:

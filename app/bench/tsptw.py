@@ -145,6 +145,9 @@ def bench(
     results = run((load_instance(f) for f in files), policy, reading, best, options, on_result)
     summary = summarise(results, policy, reading)
     summary["wall_s"] = round(time.perf_counter() - t0, 3)
+    summary["set"] = "+".join(dict.fromkeys(f.parent.name for f in files))
+    if every > 1:
+        summary["every"] = every
     summary["best_known_found"] = sum(1 for r in results if r.best_known is not None)
     if policy.startswith("ortools"):
         summary["ortools_time_limit_s"] = options.ortools_time_limit_s

@@ -1,0 +1,60 @@
+"""Markdown tables from ``abbra bench tsptw --json`` outputs (for RESULTS.md / the README).
+
+``abbra bench report FILE...`` reads JSON summaries (one object per file) and prints one
+table: set, reading, policy, instances, missed %, travel ratio, decision times.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+
+def set_name(summary: dict[str, Any]) -> str:
+    """The instance set, guessed from the first instance's best-known/file naming."""
+    return str(summary.get("set", "?"))
+
+
+def row(s: dict[str, Any], label: str) -> str:
+    ratio = s.get("travel_ratio_median")
+    by = s.get("decision_ms_median_by_tasks", {})
+    at100 = by.get("100")
+    cells = [
+        label,
+        s["reading"],
+        s["policy"]
+        + (f" ({s['ortools_time_limit_s']:g} s/plan)" if "ortools_time_limit_s" in s else ""),
+        str(s["instances"]),
+        f"{s['missed']} / {s['tasks']}",
+        f"{s['missed_pct']:.2f}",
+        "n/a" if ratio is None else f"{ratio:.3f}",
+        "n/a" if s.get("travel_ratio_max") is None else f"{s['travel_ratio_max']:.3f}",
+        f"{s['decision_ms_median']:.3f}",
+        "" if at100 is None else f"{at100:.3f}",
+        f"{s['decision_ms_p99']:.1f}",
+        f"{s['decision_ms_max']:.0f}",
+    ]
+    return "| " + " | ".join(cells) + " |"
+
+
+HEADER = (
+    "| set | reading | policy | instances | missed | missed % | travel ratio (median) | "
+    "travel ratio (max) | decision ms (median) | median, 100 tasks | p99 ms | max ms |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|"
+)
+
+
+def table(files: Sequence[Path]) -> str:
+    lines = [HEADER]
+    for f in files:
+        s = json.loads(f.read_text())
+        label = s.get("set") or f.stem.split("-")[0]
+        lines.append(row(s, label))
+    return "\n".join(lines)
+
+
+def main(paths: Sequence[str]) -> int:
+    print(table([Path(p) for p in paths]))
+    return 0
