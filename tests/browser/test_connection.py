@@ -63,6 +63,7 @@ def test_a_server_that_needs_a_token_gets_one_from_the_dialog(
         dialog = page.locator("#token-dialog")
         expect(dialog).to_be_visible()
         expect(page.locator("#conn-pill")).to_have_attribute("data-state", "auth")
+        page.locator("#estop").click(trial=True)  # the dialog never blocks the emergency stop
         page.fill("#token-input", "s3cret-token")
         page.click("#token-save")
         wait_live(page)

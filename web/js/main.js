@@ -57,7 +57,8 @@ function askToken(reason) {
   if (dialog.open) return;
   $("token-reason").textContent = reason || "This server requires an access token to command the robot and watch its stream.";
   $("token-input").value = getToken();
-  dialog.showModal();
+  // Not modal: the emergency stop must stay usable while the dialog is open.
+  dialog.show();
   $("token-input").focus();
 }
 $("token-button").addEventListener("click", () => askToken("Enter the access token for this server (ABBRA_API_TOKEN)."));
