@@ -9,7 +9,10 @@ phase reports only its own cycles:
 - ``idle``: nothing but the loop;
 - ``ws50``: 50 WebSocket clients attached and reading, a few tasks bidding;
 - ``load``: N task submissions (``POST /api/v1/tasks``) from C concurrent httpx clients,
-  as fast as the service answers (closed loop); the sustained rate is accepted tasks / wall time;
+  as fast as the service answers (closed loop); the sustained rate is accepted tasks / wall time.
+  By default the oldest bench tasks are cancelled beyond 20 active (``--keep-active``), because
+  every active task bids every cycle: with thousands accumulating, the phase would measure the
+  arbiter's cost per task rather than the HTTP path (``--keep-active 0`` measures exactly that);
 - ``load+ws50``: the same load with the 50 stream clients attached.
 
 Targets (issue 4): 1,000 submissions/s; loop jitter p99 under 5 ms at 20 Hz. Quantiles come

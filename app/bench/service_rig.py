@@ -36,7 +36,7 @@ class LoadConfig:
     rate_hz: float = 20.0
     targets: int = 16
     """Distinct goto targets (the map caches one distance field per goal cell)."""
-    keep_active: int = 100
+    keep_active: int = 20
     """When > 0, cancel the oldest bench tasks so at most this many stay active."""
     load_max_s: float = 60.0
     """A load phase stops sending after this long, whatever is left of its posts."""
