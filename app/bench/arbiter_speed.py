@@ -73,21 +73,41 @@ class BenchGoto(Behavior):
         return False
 
 
-class BatchGoto(BenchGoto):
-    """:class:`BenchGoto` bidding in columns; keeps the targets as arrays between cycles."""
+class GotoTable:
+    """Target columns shared by the :class:`BatchGoto` behaviors of one arbiter.
 
-    _for: Sequence[Behavior] | None = None
-    _xy: np.ndarray[Any, np.dtype[np.float64]] = np.zeros((0, 2))
+    The arbiter passes a group's member list unchanged between membership changes, so the
+    table rebuilds its (x, y) columns only when it is handed a different list.
+    """
+
+    def __init__(self) -> None:
+        self._for: Sequence[Behavior] | None = None
+        self._xy: np.ndarray[Any, np.dtype[np.float64]] = np.zeros((0, 2))
+
+    def xy_for(self, behaviors: Sequence[Behavior]) -> np.ndarray[Any, np.dtype[np.float64]]:
+        if self._for is not behaviors:
+            self._xy = np.array([(b.x_m, b.y_m) for b in behaviors if isinstance(b, BenchGoto)])
+            self._for = behaviors
+        return self._xy
+
+
+class BatchGoto(BenchGoto):
+    """:class:`BenchGoto` bidding in columns (its :class:`GotoTable` keeps the targets)."""
+
+    def __init__(self, id: str, x_m: float, y_m: float, table: GotoTable) -> None:
+        super().__init__(id, x_m, y_m)
+        self.table = table
 
     @classmethod
     def offer_batch(
         cls, behaviors: Sequence[Behavior], snapshot: Any, now: float
     ) -> BatchOffer | None:
-        if cls._for is not behaviors:  # the group's member list changed: refresh the arrays
-            cls._xy = np.array([(b.x_m, b.y_m) for b in behaviors if isinstance(b, BenchGoto)])
-            cls._for = behaviors
+        first = behaviors[0]
+        if not isinstance(first, BatchGoto):
+            return None
+        xy = first.table.xy_for(behaviors)
         rx, ry = snapshot
-        d = np.hypot(cls._xy[:, 0] - rx, cls._xy[:, 1] - ry)
+        d = np.hypot(xy[:, 0] - rx, xy[:, 1] - ry)
         return BatchOffer({"distance": d}, time_left=d / SPEED_MPS)
 
     @classmethod
@@ -118,10 +138,11 @@ def make_bids(n: int, seed: int = 0) -> list[Bid]:
 def make_arbiter(n: int, *, batched: bool = True, seed: int = 0) -> Arbiter:
     """An arbiter with ``n`` goto tasks on one drive; every other one has a deadline."""
     arb = Arbiter(resources=("drive",))
-    cls = BatchGoto if batched else BenchGoto
+    table = GotoTable()
     for i, (x, y) in enumerate(_targets(n, seed).tolist()):
         tc = None if i % 2 else TimeConstraint(120.0 + i % 600, late_policy=LatePolicy.ESCALATE)
-        arb.add(Goal(f"task-{i}", [cls(f"goto-{i}", x, y)], time=tc, start=0.0))
+        b = BatchGoto(f"goto-{i}", x, y, table) if batched else BenchGoto(f"goto-{i}", x, y)
+        arb.add(Goal(f"task-{i}", [b], time=tc, start=0.0))
     arb.step((0.0, 0.0), 0.0)  # applies the adds; first-bid events happen here
     return arb
 
