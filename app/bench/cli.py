@@ -145,7 +145,8 @@ def human_summary(s: dict[str, Any]) -> str:
         f"{s['policy']} ({s['reading']}): {s['instances']} instances, {s['tasks']} tasks, "
         f"missed {s['missed']} ({s['missed_pct']:.2f}%), travel/best-known median {ratio_txt}, "
         f"lateness {s['lateness_total']:.1f}, decision median {s['decision_ms_median']:.3f} ms "
-        f"(p99 {s['decision_ms_p99']:.3f}, max {s['decision_ms_max']:.1f}), {s['wall_s']:.1f} s"
+        f"(p99 {s['decision_ms_p99']:.3f}, max {s['decision_ms_max']:.1f}; CPU median "
+        f"{s['decision_cpu_ms_median']:.3f}, max {s['decision_cpu_ms_max']:.1f}), {s['wall_s']:.1f} s"
     )
 
 

@@ -35,14 +35,24 @@ def row(s: dict[str, Any], label: str) -> str:
         "" if at100 is None else f"{at100:.3f}",
         f"{s['decision_ms_p99']:.1f}",
         f"{s['decision_ms_max']:.0f}",
+        _cpu(s),
     ]
     return "| " + " | ".join(cells) + " |"
 
 
+def _cpu(s: dict[str, Any]) -> str:
+    if "decision_cpu_ms_median" not in s:
+        return ""
+    at100 = s.get("decision_cpu_ms_median_by_tasks", {}).get("100")
+    mid = "" if at100 is None else f"{at100:.3f}"
+    return f"{s['decision_cpu_ms_median']:.3f} / {mid} / {s['decision_cpu_ms_max']:.0f}"
+
+
 HEADER = (
     "| set | reading | policy | instances | missed | missed % | travel ratio (median) | "
-    "travel ratio (max) | decision ms (median) | median, 100 tasks | p99 ms | max ms |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|---|"
+    "travel ratio (max) | decision ms (median) | median, 100 tasks | p99 ms | max ms | "
+    "CPU ms median / 100 tasks / max |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 

@@ -13,7 +13,8 @@ arrive, so the robot may turn around part-way along a segment. Each cycle:
 2. a pending task that can no longer be reached by its deadline is dropped: it counts as
    missed and the robot does not go there (policies that drop by themselves, such as the
    arbiter's drop policy, do it inside their decision; the runner checks afterwards);
-3. the policy picks the node to head for (its wall-clock time is the decision time);
+3. the policy picks the node to head for (its wall-clock time is the decision time; its
+   CPU time is recorded too, since wall time on a busy machine includes waiting for a core);
 4. the robot travels until it reaches the next segment end or the next request arrives.
 
 A task completes on arrival at its node (service time is in the matrix). Travel is the
@@ -99,6 +100,9 @@ class InstanceResult:
     lateness_total: float
     lateness_max: float
     decision_ms: list[float] = field(default_factory=list)
+    """Wall-clock time of each decision cycle."""
+    decision_cpu_ms: list[float] = field(default_factory=list)
+    """CPU time of the same cycles (this thread): robust to a busy, shared machine."""
     order: list[int] = field(default_factory=list)
     dropped: list[int] = field(default_factory=list)
     late: list[int] = field(default_factory=list)
@@ -135,6 +139,10 @@ class InstanceResult:
             "cycles": len(self.decision_ms),
             "decision_ms_median": round(self.decision_ms_median, 4),
             "decision_ms_max": round(self.decision_ms_max, 4),
+            "decision_cpu_ms_median": round(float(np.median(self.decision_cpu_ms)), 4)
+            if self.decision_cpu_ms
+            else 0.0,
+            "decision_cpu_ms_max": round(max(self.decision_cpu_ms, default=0.0), 4),
             "end_t": round(self.end_t, 6),
             "order": self.order,
             "dropped": self.dropped,
@@ -188,9 +196,11 @@ def simulate(instance: Instance, policy: Policy, reading: Reading | str) -> Inst
         view = View(now, pos, times, pending, deadline, requested, m, done, new_requests)
         new_requests = False
         if len(pending):
+            c0 = time.thread_time()
             t0 = time.perf_counter()
             decision = policy.decide(view)
             res.decision_ms.append((time.perf_counter() - t0) * 1e3)
+            res.decision_cpu_ms.append((time.thread_time() - c0) * 1e3)
         else:
             decision = Decision(None)
         for dropped in decision.dropped:

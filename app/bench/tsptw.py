@@ -95,6 +95,10 @@ def summarise(results: Sequence[InstanceResult], policy: str, reading: str) -> d
     missed = sum(r.missed for r in results)
     ratios = [r.travel_ratio for r in results if r.travel_ratio is not None]
     cycles = np.concatenate([np.asarray(r.decision_ms) for r in results] or [np.zeros(0)])
+    cpu = np.concatenate([np.asarray(r.decision_cpu_ms) for r in results] or [np.zeros(0)])
+    cpu_by_size: dict[str, list[float]] = {}
+    for r in results:
+        cpu_by_size.setdefault(str(r.tasks), []).extend(r.decision_cpu_ms)
     by_size: dict[str, list[float]] = {}
     for r in results:
         by_size.setdefault(str(r.tasks), []).extend(r.decision_ms)
@@ -116,6 +120,12 @@ def summarise(results: Sequence[InstanceResult], policy: str, reading: str) -> d
         "decision_ms_max": round(float(cycles.max()), 4) if len(cycles) else 0.0,
         "decision_ms_median_by_tasks": {
             k: round(float(np.median(v)), 4) for k, v in sorted(by_size.items(), key=_num) if v
+        },
+        "decision_cpu_ms_median": round(float(np.median(cpu)), 4) if len(cpu) else 0.0,
+        "decision_cpu_ms_p99": round(float(np.percentile(cpu, 99)), 4) if len(cpu) else 0.0,
+        "decision_cpu_ms_max": round(float(cpu.max()), 4) if len(cpu) else 0.0,
+        "decision_cpu_ms_median_by_tasks": {
+            k: round(float(np.median(v)), 4) for k, v in sorted(cpu_by_size.items(), key=_num) if v
         },
         "cycles": len(cycles),
         "per_instance": [r.to_dict() for r in results],
