@@ -54,7 +54,7 @@ class Settings(BaseSettings):
     """... and at least this many wall seconds (a busy shared machine is not a stall)."""
     stream_queue: int = Field(default=256, ge=4)
     """Messages buffered per WebSocket client before the oldest are dropped."""
-    stream_hz: float = Field(default=20.0, gt=0.0)
+    stream_hz: float = Field(default=10.0, gt=0.0)
     """At most this many auction and robot messages per wall second on the stream."""
     metrics_every_s: float = Field(default=1.0, gt=0.0)
     """Wall seconds between ``metrics`` messages."""

@@ -97,6 +97,7 @@ class Runtime:
         self.seen_objects: set[str] = set()
         self.standing: dict[str, Goal] = {}
         self._next_stream = 0.0
+        self._stream_turn = False
         self._next_metrics = 0.0
         self._cycle_done = asyncio.Event()
         self.schedule: Schedule | None = None
@@ -319,9 +320,13 @@ class Runtime:
         if not len(self.hub):
             return
         if mono >= self._next_stream:
-            self._next_stream = mono + 1.0 / self.settings.stream_hz
-            self.hub.publish(self.views.auction_message(limit=100))
-            self.hub.publish(self.views.robot_message())
+            # auction and robot messages take turns: each at stream_hz, half the sends a tick
+            self._next_stream = mono + 0.5 / self.settings.stream_hz
+            self._stream_turn = not self._stream_turn
+            if self._stream_turn:
+                self.hub.publish(self.views.auction_message(limit=100))
+            else:
+                self.hub.publish(self.views.robot_message())
         if mono >= self._next_metrics:
             self._next_metrics = mono + self.settings.metrics_every_s
             self.hub.publish(self.views.metrics_message())
