@@ -146,7 +146,8 @@ def human_summary(s: dict[str, Any]) -> str:
         f"missed {s['missed']} ({s['missed_pct']:.2f}%), travel/best-known median {ratio_txt}, "
         f"lateness {s['lateness_total']:.1f}, decision median {s['decision_ms_median']:.3f} ms "
         f"(p99 {s['decision_ms_p99']:.3f}, max {s['decision_ms_max']:.1f}; CPU median "
-        f"{s['decision_cpu_ms_median']:.3f}, max {s['decision_cpu_ms_max']:.1f}), {s['wall_s']:.1f} s"
+        f"{s['decision_cpu_ms_median']:.3f}, max {s['decision_cpu_ms_max']:.1f}), "
+        f"{s['wall_s']:.1f} s"
     )
 
 
