@@ -63,7 +63,7 @@ class Server:
         env = {k: v for k, v in os.environ.items() if not k.startswith("ABBRA_")}
         if self.token:
             env["ABBRA_API_TOKEN"] = self.token
-        cmd = [sys.executable, "-m", "app.api", "serve", "--port", str(self.port)]
+        cmd = [sys.executable, "-m", "app.cli", "serve", "--port", str(self.port)]  # abbra serve
         cmd += ["--db", str(self.db), "--speed", "10", "--log-level", "warning"]
         with self.log.open("ab") as log:
             self.process = subprocess.Popen(cmd, stdout=log, stderr=log, env=env, cwd=REPO)

@@ -39,6 +39,7 @@ def test_a_task_placed_on_the_map_runs_to_completion_and_joins_the_winners_chart
     page.fill("#task-label", "kitchen")
     page.fill("#deadline", "120")
     choose(page, "task-filter", "all")  # a short trip may finish before we look
+    choose(page, "window-group", "0")  # the whole history, however slow the machine
     expect(page.locator("#feasibility")).to_have_attribute("data-state", "ok")
     expect(page.locator("#feasibility")).to_contain_text("Looks feasible")
 
