@@ -91,6 +91,7 @@ def _assert_same(bids: list[Bid], now: float, incumbent: str | None) -> None:
 @settings(
     max_examples=400,
     derandomize=True,
+    database=None,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow],
 )
