@@ -55,7 +55,7 @@ class Navigator:
         self.reactive = ReactiveState()
 
     def reset(self) -> None:
-        self.reactive.side = 0
+        self.reactive = ReactiveState()
 
     def command(self, snapshot: Snapshot, target: Point, now: float) -> DriveCommand:
         speed = snapshot.max_speed_mps

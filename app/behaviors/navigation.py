@@ -206,18 +206,29 @@ def _distance_to_path(path: list[Point], x_m: float, y_m: float) -> float:
 
 @dataclass(slots=True)
 class ReactiveState:
-    """Memory of the bug-like avoider: which side of the obstacle it keeps to."""
+    """Memory of the bug-like avoider (a Bug2 variant on the range scan)."""
 
     side: int = 0
-    """+1 keeps turning left of the goal direction, -1 right, 0 heading for the goal."""
+    """0: heading for the goal; +1: following an obstacle kept on the right (turning left
+    round it); -1: kept on the left."""
+    hit_m: float = math.inf
+    """Distance to the goal where the current obstacle was met."""
+    follow_cycles: int = 0
+    """Cycles spent following the current obstacle."""
     last_side: int = 0
-    """The side of the last obstacle, reused when blocked again soon after."""
+    """The side of the last obstacle, reused when blocked again soon after leaving it."""
     clear_for: int = 0
-    """Cycles since the goal direction became clear."""
+    """Cycles since the robot left the last obstacle."""
 
 
-#: Blocked again within this many cycles of clearing: keep going round the same side.
+#: Blocked again within this many cycles of leaving an obstacle: go round the same side.
 REUSE_SIDE_CYCLES = 30
+#: Distance kept from a followed wall (robot centre to wall).
+WALL_M = 0.8
+#: Leave the wall only this much closer to the goal than where it was met (Bug2's rule).
+LEAVE_GAIN_M = 0.25
+#: Following one obstacle this long without leaving it: try the other way round.
+FOLLOW_LIMIT_CYCLES = 900
 
 _CANDIDATES = np.linspace(-math.pi, math.pi, 72, endpoint=False)
 
@@ -241,52 +252,52 @@ def free_directions(
     return np.asarray(~blocked.any(axis=1))
 
 
-def reactive_heading(
-    scan: RangeScan, goal_bearing_rad: float, distance_m: float, state: ReactiveState
-) -> float:
-    """The relative heading to drive: straight at the goal when clear, else around the obstacle.
-
-    The first blocked encounter fixes a side (the free direction nearest the goal picks it);
-    the robot then keeps the obstacle on the other hand until the goal direction is clear.
-    """
+def choose_side(scan: RangeScan, goal_bearing_rad: float, distance_m: float) -> int:
+    """+1 (round the obstacle to the left) or -1: where it ends first, over a long look-ahead."""
     ahead = max(0.5, min(LOOKAHEAD_M, distance_m))
     free = free_directions(scan, ahead)
-    offsets = np.asarray([wrap(a - goal_bearing_rad) for a in _CANDIDATES])
-    goal_idx = int(np.argmin(np.abs(offsets)))
-    if free[goal_idx] and _clear_to_goal(scan, goal_bearing_rad, distance_m):
-        if state.side != 0:
-            state.last_side, state.clear_for = state.side, 0
-        state.side = 0
-        state.clear_for += 1
-        return goal_bearing_rad
     if not free.any():
-        state.side = state.side or state.last_side or 1
-        return state.side * math.pi / 2
-    if state.side == 0:
-        if state.last_side != 0 and state.clear_for < REUSE_SIDE_CYCLES:
-            state.side = state.last_side
-        else:
-            # pick the side where the obstacle ends first, judged over a longer look-ahead
-            wide = free_directions(scan, SIDE_LOOKAHEAD_M) & free
-            pool = wide if wide.any() else free
-            cands = np.flatnonzero(pool)
-            best = cands[int(np.argmin(np.abs(offsets[cands])))]
-            state.side = 1 if offsets[best] >= 0 else -1
-    side_offsets = offsets * state.side
-    ok = free & (side_offsets >= -1e-9)
-    if not ok.any():
-        ok = free
-        side_offsets = np.abs(offsets)
-    cands = np.flatnonzero(ok)
-    best = cands[int(np.argmin(side_offsets[cands]))]
-    return float(_CANDIDATES[best])
+        return 1
+    offsets = np.asarray([wrap(a - goal_bearing_rad) for a in _CANDIDATES])
+    wide = free_directions(scan, SIDE_LOOKAHEAD_M) & free
+    pool = wide if wide.any() else free
+    cands = np.flatnonzero(pool)
+    best = cands[int(np.argmin(np.abs(offsets[cands])))]
+    return 1 if offsets[best] >= 0 else -1
 
 
-def _clear_to_goal(scan: RangeScan, goal_bearing_rad: float, distance_m: float) -> bool:
-    """Whether the corridor straight to the goal is clear up to the look-ahead."""
+def follow_wall(scan: RangeScan, side: int, max_speed_mps: float) -> DriveCommand:
+    """Keep the obstacle at :data:`WALL_M` on the right (``side`` +1) or the left (-1)."""
+    beams = np.asarray(scan.angles_rad, dtype=float) * side
+    ranges = np.asarray(scan.ranges_m, dtype=float)
+    far = scan.max_range_m
+
+    def band(lo: float, hi: float) -> float:
+        sel = (beams >= lo) & (beams <= hi)
+        return float(ranges[sel].min()) if sel.any() else far
+
+    front = band(-0.45, 0.45)
+    diag = band(-1.05, -0.35)
+    flank = band(-2.0, -1.0)
+    if front < WALL_M + 0.15 or diag < 0.85 * WALL_M:
+        return DriveCommand(0.05 * max_speed_mps, side * 1.0)  # turn away from the wall ahead
+    if flank > WALL_M + 1.2 and diag > WALL_M + 1.2:
+        return DriveCommand(0.4 * max_speed_mps, -side * 0.7)  # wall ended: round the corner
+    error = WALL_M - min(flank, 0.85 * diag)
+    angular = side * max(-0.8, min(0.8, 1.6 * error))
+    return DriveCommand(0.6 * max_speed_mps, angular)
+
+
+def _clear_to_goal(
+    scan: RangeScan, goal_bearing_rad: float, distance_m: float, *, whole: bool = False
+) -> bool:
+    """Whether the corridor straight to the goal is clear up to the look-ahead (``whole``:
+    all the way to the goal, as far as the sensor reaches)."""
     if not scan.ranges_m:
         return True
-    ahead = max(0.5, min(LOOKAHEAD_M, distance_m))
+    if whole and distance_m > scan.max_range_m - 0.2:
+        return False
+    ahead = distance_m if whole else max(0.5, min(LOOKAHEAD_M, distance_m))
     beams = np.asarray(scan.angles_rad, dtype=float)
     ranges = np.asarray(scan.ranges_m, dtype=float)
     diff = beams - goal_bearing_rad
@@ -303,11 +314,33 @@ def reactive_command(
     state: ReactiveState,
     max_speed_mps: float,
 ) -> DriveCommand:
-    """Head for ``goal`` by Euclidean bearing, getting around walls by reacting."""
+    """Head for ``goal`` by Euclidean bearing, getting around walls by reacting.
+
+    Straight at the goal while the corridor to it is clear; blocked, the robot follows the
+    obstacle's boundary on one side (the side where it ends first) and leaves it once the way
+    to the goal is clear *and* it is closer to the goal than where it met the obstacle
+    (Bug2's rule: it cannot be lured back into a pocket).
+    """
     distance = math.hypot(goal[0] - pose.x_m, goal[1] - pose.y_m)
-    heading = reactive_heading(scan, bearing_to(pose, *goal), distance, state)
-    front = scan.min_range(0.5) if scan.ranges_m else math.inf
-    cmd = steer(heading, max_speed_mps, distance_m=distance)
-    if front < ROBOT_RADIUS_M + 0.25:
-        cmd = DriveCommand(min(cmd.linear_mps, 0.2), cmd.angular_radps)
-    return cmd
+    bearing = bearing_to(pose, *goal)
+    clear = _clear_to_goal(scan, bearing, distance)
+    if state.side != 0:
+        state.follow_cycles += 1
+        seen_through = clear and _clear_to_goal(scan, bearing, distance, whole=True)
+        if clear and (distance < state.hit_m - LEAVE_GAIN_M or seen_through):
+            state.last_side, state.side, state.clear_for = state.side, 0, 0
+        elif state.follow_cycles > FOLLOW_LIMIT_CYCLES:
+            state.side, state.follow_cycles, state.hit_m = -state.side, 0, distance
+    if state.side == 0:
+        if clear:
+            state.clear_for += 1
+            cmd = steer(bearing, max_speed_mps, distance_m=distance)
+            front = scan.min_range(0.5) if scan.ranges_m else math.inf
+            if front < ROBOT_RADIUS_M + 0.25:
+                cmd = DriveCommand(min(cmd.linear_mps, 0.2), cmd.angular_radps)
+            return cmd
+        reuse = state.last_side != 0 and state.clear_for < REUSE_SIDE_CYCLES
+        state.side = state.last_side if reuse else choose_side(scan, bearing, distance)
+        state.hit_m = distance
+        state.follow_cycles = 0
+    return follow_wall(scan, state.side, max_speed_mps)
