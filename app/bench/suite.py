@@ -4,9 +4,9 @@ Rows have the shape the other benchmark modules use, ``{bench, metric, value, un
 target}``:
 
 * TSPTW decision quality: each policy on each instance set and reading, as
-  ``missed % / travel ratio (median) / decision ms (median)``. The cheap policies run every
-  instance; OR-Tools (1 s-class plans) runs a representative subset with a shorter time
-  limit, said in the row. A time budget skips what would not fit (the row says so).
+  ``missed % / travel ratio (median) / decision ms (median)`` on representative subsets
+  (:func:`plan`; the row says which). A time budget skips what would not fit (the row
+  says so). The full tables come from ``abbra bench tsptw`` (see app/bench/RESULTS.md).
 * ``app.bench.arbiter_speed.summary()`` (auction and step times), ``app.bench.service_load.
   summary()`` (HTTP submissions, loop jitter), ``app.robot.sim.measure_speedup()``.
 
@@ -54,13 +54,23 @@ def default_data_dir() -> Path:
 
 
 def plan(quick: bool) -> list[Job]:
-    """The TSPTW runs of ``bench all``: Dumas offline first (the key table)."""
-    every = 9 if quick else 1
+    """The TSPTW runs of ``bench all``, Dumas offline first (the key table).
+
+    Representative subsets keep the whole command under 10 minutes on 2 cores: every 3rd
+    instance of Dumas and Gendreau-Dumas (every size and window width stays in), every
+    5th of Ohlmann-Thomas; OR-Tools every 9th at 0.5 s per plan offline and, online, every
+    27th Dumas instance at 0.05 s per plan (it re-plans on every request). ``--quick``
+    takes every 9th (OR-Tools every 27th) instead.
+    """
+    cheap_every = {"Dumas": 3, "GendreauDumasExtended": 3, "OhlmannThomas": 5}
     jobs: list[Job] = []
     for reading in ("offline", "online"):
         for s in SETS:
+            every = 9 if quick else cheap_every[s]
+            if quick and s == "OhlmannThomas":
+                every = 25
             for p in CHEAP:
-                jobs.append(Job(s, reading, p, 1 if s == "OhlmannThomas" and quick else every))
+                jobs.append(Job(s, reading, p, every))
             if reading == "offline":
                 jobs.append(Job(s, reading, "ortools", 27 if quick else 9, 0.5))
             elif s == "Dumas":

@@ -99,3 +99,22 @@ def test_bench_all_table_has_one_line_per_row() -> None:
     lines = table(rows).splitlines()
     assert len(lines) == 4
     assert "123.5" in lines[3] and "> 10" in lines[3]
+
+
+def test_bench_all_runs_dumas_offline_first_and_marks_missing_sets(tmp_path: Path) -> None:
+    from app.bench.suite import plan, tsptw_rows
+
+    jobs = plan(quick=False)
+    assert (jobs[0].set_name, jobs[0].reading) == ("Dumas", "offline")
+    assert {j.policy for j in jobs} == {"abbra", "abbra-plus", "nearest", "edf", "slack", "ortools"}
+    folder = tmp_path / "Dumas"
+    folder.mkdir()
+    (folder / "trap.txt").write_text(TRAP)
+    logged: list[str] = []
+    rows = tsptw_rows(tmp_path, quick=True, log=logged.append)
+    dumas = [r for r in rows if r["bench"].startswith("tsptw Dumas offline")]
+    assert len(dumas) == 6
+    plus = next(r for r in dumas if r["metric"].startswith("abbra-plus"))
+    assert plus["value"] == "0.00 / n/a / " + f"{plus['summary']['decision_ms_median']:.3f}"
+    missing = [r for r in rows if "GendreauDumasExtended" in r["bench"]]
+    assert missing and all(r["value"] == "not available (no data)" for r in missing)
