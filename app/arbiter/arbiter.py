@@ -36,10 +36,10 @@ from app.arbiter.events import AuctionRecord, Event, EventKind
 from app.arbiter.goal import DeadlineReading, Goal, GoalStatus
 from app.arbiter.lifecycle import Lifecycle, all_goals, all_leaves, describe
 from app.arbiter.mutex import VECTORISE_FROM, Mutex
+from app.arbiter.records import LazyBids
 from app.arbiter.rounds import (
     Block,
     Entry,
-    LazyBids,
     Outcome,
     Owner,
     ScalarRows,

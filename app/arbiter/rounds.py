@@ -4,24 +4,23 @@ The arbiter hands a round *blocks* of rows: one block for behaviors that offered
 one (:func:`scalar_block`), one per batch group (:mod:`app.arbiter.batch`). :func:`decide`
 merges them into columns in task order (the "input order" of the tie rule), runs the
 mutex (scalar ``auction`` for small rounds, the column form for big ones, same numbers)
-and returns an :class:`Outcome`. :class:`LazyBids` turns rows into
-:class:`~app.arbiter.events.BidRecord` only when someone reads them, so a round of
-10,000 bidders does not build 10,000 records nobody looks at.
+and returns an :class:`Outcome`; small rounds of per-behavior offers skip numpy entirely
+(:class:`ScalarRows`, :func:`decide_small`). :mod:`app.arbiter.records` turns an outcome's
+rows into bid records only when someone reads them.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, overload
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
 from app.arbiter.auction import AuctionResult, Bid, Metric, validate_bid
 from app.arbiter.columns import BidArrays, BoolArray, FloatArray
-from app.arbiter.events import BidRecord
 from app.arbiter.mutex import VECTORISE_FROM, ColumnAward, Mutex
 
 if TYPE_CHECKING:
@@ -349,74 +348,3 @@ def _scalar(mutex: Mutex, merged: Merged, now: float) -> AuctionResult:
     result = auction(merged.bids(), now, incumbent=mutex.holder)
     mutex.holder = result.winner
     return result
-
-
-class LazyBids(Sequence[BidRecord]):
-    """The round's bid records, built on access (row order = task order)."""
-
-    __slots__ = ("_cache", "_outcome")
-
-    def __init__(self, outcome: Outcome | None) -> None:
-        self._outcome = outcome
-        self._cache: dict[int, BidRecord] = {}
-
-    def __len__(self) -> int:
-        return 0 if self._outcome is None else len(self._outcome.merged)
-
-    @overload
-    def __getitem__(self, i: int) -> BidRecord: ...
-    @overload
-    def __getitem__(self, i: slice) -> Sequence[BidRecord]: ...
-    def __getitem__(self, i: int | slice) -> BidRecord | Sequence[BidRecord]:
-        if isinstance(i, slice):
-            return [self[j] for j in range(*i.indices(len(self)))]
-        n = len(self)
-        if not -n <= i < n:
-            raise IndexError(i)
-        i %= n
-        rec = self._cache.get(i)
-        if rec is None:
-            rec = self._cache[i] = self._build(i)
-        return rec
-
-    def __iter__(self) -> Iterator[BidRecord]:
-        for i in range(len(self)):
-            yield self[i]
-
-    def __eq__(self, other: object) -> bool:
-        if isinstance(other, Sequence) and not isinstance(other, str):
-            return len(self) == len(other) and list(self) == list(other)
-        return NotImplemented
-
-    __hash__ = None  # type: ignore[assignment]
-
-    def __repr__(self) -> str:
-        return f"<LazyBids {len(self)} bids>"
-
-    def top(self, n: int) -> list[BidRecord]:
-        """The ``n`` records with the highest levels, best first."""
-        out = self._outcome
-        if out is None:
-            return []
-        if out.columns is not None:
-            levels = out.columns.levels
-        else:
-            levels = np.array([out.level(r) for r in range(len(self))])
-        order = np.argsort(-levels, kind="stable")[:n]
-        return [self[int(r)] for r in order]
-
-    def _build(self, row: int) -> BidRecord:
-        out = self._outcome
-        assert out is not None
-        m = out.merged
-        owner = m.owner(row)
-        return BidRecord(
-            behavior=m.ids[row],
-            task=owner.task.id,
-            kind=owner.behavior.kind,
-            metrics=m.metrics(row),
-            contributions=out.contributions(row),
-            level=out.level(row),
-            deadline=m.deadline_at(row),
-            time_left=m.offered_at(row),
-        )
