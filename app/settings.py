@@ -60,6 +60,8 @@ class Settings(BaseSettings):
     """Wall seconds between ``metrics`` messages."""
     max_batch_cycles: int = Field(default=50, ge=1)
     """With ``speed`` > 1, at most this many cycles run back to back per wall tick."""
+    fine_sleep_s: float = Field(default=0.002, ge=0.0, le=0.05)
+    """The last part of each wait is a blocking sleep this long, for a precise wake-up."""
     min_tick_s: float = Field(default=0.01, gt=0.0)
     """Shortest wall sleep between ticks; faster speeds run several cycles per tick."""
     seed: int = 1

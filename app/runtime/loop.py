@@ -234,6 +234,9 @@ class Runtime:
                 self.settings.max_batch_cycles, math.ceil(self.settings.min_tick_s / wall_period_s)
             )
         pacer = Pacer(per_tick * wall_period_s)
+        # Coarse-then-fine sleep: the event loop wakes us a little early (other callbacks may
+        # delay that wake-up), then a short blocking sleep lands on the deadline itself.
+        fine_s = min(self.settings.fine_sleep_s, 0.1 * pacer.tick_s)
         self.running = True
         pacer.start(self.monotonic())
         try:
@@ -245,7 +248,12 @@ class Runtime:
                 delay = pacer.after_tick(self.monotonic())
                 if pacer.overruns > overruns:
                     self.metrics.overrun()
-                await asyncio.sleep(delay)
+                await asyncio.sleep(max(0.0, delay - fine_s))
+                left_s = pacer.deadline - self.monotonic()
+                if 0.0 < left_s <= fine_s:
+                    time.sleep(left_s)
+                elif left_s > fine_s:  # woke early (timer rounding): sleep the rest coarsely
+                    await asyncio.sleep(left_s)
         finally:
             self.running = False
 
