@@ -128,7 +128,7 @@ export class TasksView {
         <div class="task-line">
           <span class="task-title">${esc(taskTitle(task))}</span>
           <span class="chip chip-kind">${esc(task.kind)}</span>
-          <span class="task-what mono">${esc(taskWhat(task))}</span>
+          <span class="task-what mono" title="${esc(taskWhat(task))}">${esc(taskWhat(task))}</span>
           <span class="status status-${esc(task.status)}">${esc(task.status)}</span>
         </div>
         <div class="task-meta">${holds}${deadlineHtml}${etaHtml}${slackHtml}${constraint}${feasible}</div>
