@@ -53,7 +53,7 @@ RESOURCES: dict[TaskKind, frozenset[str]] = {
 }
 
 #: Planning keeps the robot's centre this far from walls (body radius ~0.3 m plus a margin).
-PLAN_INFLATE_M = 0.5
+PLAN_INFLATE_M = 0.4
 #: A visit is done when the robot is this close to the marker.
 VISIT_ARRIVE_M = 0.6
 #: Weight of a new sighting in the running estimate of an object's position.

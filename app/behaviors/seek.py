@@ -84,6 +84,12 @@ class Explorer:
             if i not in self.visited and math.hypot(c[0] - x_m, c[1] - y_m) <= self.seen_m:
                 self.visited.add(i)
 
+    def skip(self) -> None:
+        """Give up the current target cell (unreachable)."""
+        if self.target is not None:
+            self.visited.add(self.target)
+            self.target = None
+
     def goal(
         self, x_m: float, y_m: float, heading: float, now: float, give_up_s: float = 40.0
     ) -> Point:
@@ -182,6 +188,9 @@ class SeekDrive(Behavior):
         seen = self._sighting(snapshot)
         if seen is None:
             goal = self.explorer.goal(pose.x_m, pose.y_m, pose.heading_rad, now)
+            if snapshot.map_known and not self.nav.planned_path(snapshot, goal):
+                self.explorer.skip()  # no way there on the map: try the next place
+                goal = self.explorer.goal(pose.x_m, pose.y_m, pose.heading_rad, now)
             return self.nav.command(snapshot, goal, now)
         d = snapshot.straight_to(seen.position)
         blob = snapshot.blob_of(self.obj)
