@@ -36,10 +36,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from app.arbiter.columns import BidArrays, FloatArray, auction_levels
+
+if TYPE_CHECKING:
+    from app.arbiter.arbiter import Arbiter
 
 #: Penalty per task a bid would make infeasible.
 KILL_WEIGHT = 1000.0
@@ -151,6 +155,10 @@ class PlusRule:
     is eqs. 5-7 over every metric the bids carry (exactly the paper's numbers), so bids
     without a deadline or with other metrics still take part; the penalties come on top.
     With ``plan`` (default) the rule keeps a :class:`PlusPlanner` between rounds.
+
+    ``applies(behavior_id)``, when given, selects the bids that bid the plus way (tasks
+    with ``TaskSpec.bidding == "plus"``); the others keep their paper level but still count
+    as tasks a plus bid must not doom.
     """
 
     def __init__(
@@ -159,10 +167,12 @@ class PlusRule:
         config: PlusConfig | None = None,
         *,
         plan: bool = True,
+        applies: Callable[[str], bool] | None = None,
     ) -> None:
         self.between = between
         self.config = config or PlusConfig()
         self.planner = PlusPlanner(self.config) if plan else None
+        self.applies = applies
 
     def __call__(self, arrays: BidArrays, now: float) -> tuple[FloatArray, dict[str, FloatArray]]:
         levels, parts = auction_levels(arrays, now)
@@ -187,7 +197,24 @@ class PlusRule:
             keys = list(arrays.behaviors)
             plus, extra = self.planner.levels(keys, now, levels, tl, dl, matrix, start)
         out.update({f"plus:{k}": v for k, v in extra.items()})
+        if self.applies is not None:
+            mask = np.array([self.applies(b) for b in arrays.behaviors], dtype=bool)
+            plus = np.where(mask, plus, levels)
         return plus, out
+
+
+def install(
+    arbiter: Arbiter,
+    between: Callable[[Sequence[str]], FloatArray],
+    *,
+    resource: str = "drive",
+    applies: Callable[[str], bool] | None = None,
+    config: PlusConfig | None = None,
+) -> PlusRule:
+    """Make ``arbiter``'s ``resource`` mutex bid the plus way; returns the rule."""
+    rule = PlusRule(between, config, applies=applies)
+    arbiter.mutexes[resource].rule = rule
+    return rule
 
 
 # --------------------------------------------------------------------------------------

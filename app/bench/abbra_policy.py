@@ -73,7 +73,7 @@ class ArbiterPolicy:
         self._rule_set = False
 
     def _install_plus(self, view: View) -> None:
-        from app.arbiter.plus import PlusRule
+        from app.arbiter.plus import install
 
         matrix = view.matrix
 
@@ -81,7 +81,7 @@ class ArbiterPolicy:
             nodes = np.array([int(b.split(":", 1)[1]) for b in ids], dtype=np.int64)
             return matrix[np.ix_(nodes, nodes)]
 
-        self.arbiter.mutexes["drive"].rule = PlusRule(between, self.config)
+        install(self.arbiter, between, config=self.config)
 
     def decide(self, view: View) -> Decision:
         if self.bidding == "plus" and not self._rule_set:

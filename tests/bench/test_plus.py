@@ -149,3 +149,23 @@ def test_planner_keeps_its_plan_across_rounds_and_moves_the_winner_first() -> No
         ["a", "c"], 10.0, base, tl, DEADLINE[[0, 2]], BETWEEN[np.ix_([0, 2], [0, 2])], 0.0
     )
     assert planner.replans == 1
+
+
+def test_paper_bids_beside_plus_bids_keep_their_paper_level() -> None:
+    names = ["a", "b", "c"]
+    where = {n: i for i, n in enumerate(names)}
+
+    def between(ids: Sequence[str]) -> np.ndarray:
+        idx = [where[i] for i in ids]
+        return BETWEEN[np.ix_(idx, idx)]
+
+    bids = [
+        Bid(n, [Metric("distance", float(d))], deadline=float(dl), time_left=float(d))
+        for n, d, dl in zip(names, TIME_LEFT, DEADLINE, strict=True)
+    ]
+    paper = Mutex("drive").award(bids, 0.0)
+    mixed = Mutex("drive", rule=PlusRule(between, applies=lambda b: b != "c"))
+    result = mixed.award(bids, 0.0)
+    assert result.levels["c"] == paper.levels["c"]  # c bids the paper way, and wins
+    assert result.winner == "c"
+    assert result.levels["a"] < paper.levels["a"] - 100
