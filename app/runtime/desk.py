@@ -261,8 +261,8 @@ class TaskDesk:
             if record.finished:
                 continue
             spec = record.spec
-            overdue = spec.deadline_t is not None and spec.deadline_t <= now
-            if overdue and spec.constraint.value == "critical":
+            tc = spec.time_constraint()
+            if tc is not None and tc.deadline <= now and tc.droppable:
                 self.finish(record, "missed", now, "the deadline passed while the service was down")
                 continue
             try:

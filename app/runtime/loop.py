@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import math
 import time
 from collections import deque
@@ -39,6 +40,8 @@ from app.runtime.ports import BehaviorLibrary
 from app.runtime.views import Views
 from app.settings import Settings
 from app.store import Store
+
+log = logging.getLogger("abbra.runtime")
 
 
 class Runtime:
@@ -202,7 +205,8 @@ class Runtime:
         if result is not None:
             self.last_result = result
             self.desk.record_events(result, now)
-            self.arbiter.remove_finished()
+            gone = self.arbiter.remove_finished()
+            self._renew_standing(gone)
             self.desk.refresh_estimates(self.arbiter.unfinished(), now)
         self.cycles += 1
         self.metrics.cycle(time.perf_counter() - t0)
@@ -243,7 +247,13 @@ class Runtime:
             while True:
                 self.metrics.wake(pacer.lateness(self.monotonic()))
                 for _ in range(per_tick):
-                    await self.step_once()
+                    try:
+                        await self.step_once()
+                    except Exception as exc:  # a bug in the shell must not end the loop
+                        log.exception("control cycle failed")
+                        self.fault = f"loop: {type(exc).__name__}: {exc}"
+                        self.clock.tick(self.period_s)
+                        await self._safe_stop()
                 overruns = pacer.overruns
                 delay = pacer.after_tick(self.monotonic())
                 if pacer.overruns > overruns:
@@ -292,6 +302,17 @@ class Runtime:
     async def _safe_stop(self) -> None:
         with contextlib.suppress(Exception):
             await asyncio.wait_for(self.driver.stop(), timeout=1.0)
+
+    def _renew_standing(self, gone: list[str]) -> None:
+        """A standing goal (safe-avoid) that ended (its behavior raised) is added afresh."""
+        ended = [g for g in gone if g in self.standing]
+        if not ended:
+            return
+        for goal in self.library.standing_goals():
+            if goal.id in ended:
+                log.warning("standing goal %s ended; adding it again", goal.id)
+                self.standing[goal.id] = goal
+                self.arbiter.add(goal)
 
     def _drain_inbox(self) -> None:
         while self._inbox:

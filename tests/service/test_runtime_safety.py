@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from app.arbiter import FunctionBehavior, Goal, Offer
 from app.robot.driver import STOP, DriveCommand, DriverMode
 from tests.service.conftest import BoomLibrary, Service, open_service
 
@@ -117,3 +118,30 @@ async def test_shutdown_leaves_zero_velocity_as_the_last_command(tmp_path: Path)
         driver = svc.driver
     assert driver.writes[-1]["drive"] == STOP
     assert driver.mode is DriverMode.STOPPED
+
+
+class FlakyReflexLibrary(BoomLibrary):
+    """The standing safe-avoid goal's first instance raises when asked to bid."""
+
+    made = 0
+
+    def standing_goals(self) -> list[Goal]:
+        FlakyReflexLibrary.made += 1
+        if FlakyReflexLibrary.made > 1:
+            return super().standing_goals()
+
+        def broken(snapshot: object, now: float) -> Offer:
+            raise RuntimeError("reflex bug")
+
+        return [Goal("safe-avoid", [FunctionBehavior("safe-avoid", "drive", offer=broken)])]
+
+
+async def test_a_standing_goal_that_fails_is_added_again(tmp_path: Path) -> None:
+    async with open_service(tmp_path, library_cls=FlakyReflexLibrary) as svc:
+        await svc.cycles(3)
+        rt = svc.runtime
+        assert FlakyReflexLibrary.made == 2
+        assert rt.standing["safe-avoid"] in rt.arbiter.unfinished()
+        await svc.post(GOTO)
+        await svc.cycles(3)
+        assert moving(svc.driver.writes[-1]["drive"])
