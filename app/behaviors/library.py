@@ -25,11 +25,12 @@ The task kinds and what they spawn:
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from app.arbiter import Behavior, Goal, GoalStatus, LatePolicy, ParallelBehavior, TimeConstraint
+from app.arbiter import Behavior, Goal, LatePolicy, ParallelBehavior, TimeConstraint
 from app.behaviors.drive import ARRIVE_M, GotoBehavior, SafeAvoid
 from app.behaviors.gripper import REACH_M, Grip, Release
 from app.behaviors.navigation import DistanceOracle
@@ -62,9 +63,17 @@ SIGHTING_GAIN = 0.35
 
 @dataclass(slots=True)
 class _Entry:
+    """What the library remembers of a goal it built. The goal is held weakly: once the
+    caller (the arbiter) lets go of it, the library forgets it too."""
+
     spec: TaskSpec
-    goal: Goal
+    goal_ref: weakref.ref[Goal]
     drive: GotoBehavior | SeekDrive | None
+
+    @property
+    def live(self) -> bool:
+        goal = self.goal_ref()
+        return goal is not None and not goal.status.finished
 
 
 class Library:
@@ -189,7 +198,7 @@ class Library:
                 tid, behaviors, label=spec.label, time=time, start=spec.requested_t, meta=meta,
                 achieved=picked, estimate=self._estimator(drive),
             )  # fmt: skip
-            self._entries[tid] = _Entry(spec, goal, drive)
+            self._entries[tid] = _Entry(spec, weakref.ref(goal), drive)
             return goal
         else:  # DROP
             assert spec.target is not None
@@ -202,7 +211,7 @@ class Library:
             tid, behaviors, label=spec.label, time=time, start=spec.requested_t, meta=meta,
             estimate=self._estimator(drive),
         )  # fmt: skip
-        self._entries[tid] = _Entry(spec, goal, drive)
+        self._entries[tid] = _Entry(spec, weakref.ref(goal), drive)
         return goal
 
     @staticmethod
@@ -270,7 +279,7 @@ class Library:
     def snapshot(self, obs: Observation, now: float) -> Snapshot:
         """The cycle's immutable view: observation plus distances and what has been seen."""
         self._learn(obs, now)
-        for tid in [t for t, e in self._entries.items() if e.goal.status.finished]:
+        for tid in [t for t, e in self._entries.items() if not e.live]:
             del self._entries[tid]
         snap = Snapshot(
             obs=obs,
@@ -293,10 +302,7 @@ class Library:
 
     def _targeted(self, entry: _Entry, snap: Snapshot) -> bool:
         """Whether this goal would bid for the drive with a known target right now."""
-        if (
-            entry.goal.status is not GoalStatus.ACTIVE
-            and entry.goal.status is not GoalStatus.QUEUED
-        ):
+        if not entry.live:
             return False
         drive = entry.drive
         if isinstance(drive, GotoBehavior):

@@ -45,9 +45,12 @@ def test_find_is_an_abstract_behavior_on_camera_and_drive() -> None:
 def test_unseen_find_without_deadline_sits_out_while_a_known_goal_waits() -> None:
     lib = Library(world(), map_known=False)
     drive, _ = children(lib)
-    lib.build_goal(spec("a", target=(5.0, 5.0)))
+    waiting = lib.build_goal(spec("a", target=(5.0, 5.0)))
     assert lib.snapshot(obs(), 0.0).waiting_targets == 1
     assert drive.offer(lib.snapshot(obs(), 0.0), 0.0) is None
+    del waiting  # a goal nobody holds any more (never added, or forgotten) no longer counts
+    assert lib.snapshot(obs(), 0.1).waiting_targets == 0
+    assert drive.offer(lib.snapshot(obs(), 0.1), 0.1) is not None
 
 
 def test_unseen_find_without_deadline_wanders_when_nothing_else_bids() -> None:
