@@ -26,7 +26,7 @@ from typing import Any
 from app.bench.cli import optional_module
 
 #: The TSPTW part stops starting new runs after this many seconds.
-TSPTW_BUDGET_S = 330.0
+TSPTW_BUDGET_S = 300.0
 SETS = ("Dumas", "GendreauDumasExtended", "OhlmannThomas")
 CHEAP = ("abbra", "abbra-plus", "nearest", "edf", "slack")
 Row = dict[str, Any]
