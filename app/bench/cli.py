@@ -33,7 +33,10 @@ def optional_module(name: str) -> Any | None:
 
 def register(subparsers: Any) -> None:
     bench = subparsers.add_parser(
-        "bench", help="benchmarks: decision quality (TSPTW) and speed", description=__doc__
+        "bench",
+        help="benchmarks: decision quality (TSPTW) and speed",
+        description="Benchmarks: decision quality on TSPTW instances (tsptw), speed "
+        "(auction, service), everything in one table (all).",
     )
     sub = bench.add_subparsers(dest="bench_command", metavar="BENCH")
     sub.required = True
