@@ -54,6 +54,15 @@ def test_a_task_placed_on_the_map_runs_to_completion_and_joins_the_winners_chart
     )
     expect(task_row(page, "kitchen").locator(".status")).to_have_text("completed")
     page.wait_for_function("() => (window.abbra.chart.drawn?.drive || []).includes('kitchen')")
+    page.locator("#winners").scroll_into_view_if_needed()
+    page.evaluate(  # point at the kitchen bar where it is drawn right now
+        """id => { const c = document.getElementById("winners"), r = c.getBoundingClientRect();
+                   const h = window.abbra.chart.hits.find(h => h.seg.task === id);
+                   const x = r.left + (h.x0 + h.x1) / 2, y = r.top + (h.y0 + h.y1) / 2;
+                   c.dispatchEvent(new MouseEvent("mousemove", { clientX: x, clientY: y })); }""",
+        task_id,
+    )
+    expect(page.locator(".chart-tip")).to_contain_text("kitchen · drive")
     with server.client() as http:
         assert http.get(f"api/v1/tasks/{task_id}").json()["status"] == "completed"
     desktop.assert_no_errors()

@@ -33,10 +33,40 @@ export class WinnersChart {
     this.store = store;
     this.windowS = 60;
     this.cssW = 0;
+    this.hits = []; // [{x0, x1, y0, y1, seg, resource}] of the last drawing, for the tooltip
     new ResizeObserver(() => {
       this.cssW = 0;
       this.draw();
     }).observe(canvas.parentElement);
+    this.tip = document.createElement("div");
+    this.tip.className = "chart-tip";
+    this.tip.hidden = true;
+    canvas.parentElement.appendChild(this.tip);
+    canvas.addEventListener("mousemove", (ev) => this.hover(ev));
+    canvas.addEventListener("mouseleave", () => {
+      this.tip.hidden = true;
+      this.mouse = null;
+    });
+  }
+
+  hover(ev) {
+    this.mouse = ev ? { clientX: ev.clientX, clientY: ev.clientY } : this.mouse;
+    if (!this.mouse || (this.tip.hidden && !ev)) return;
+    ev = this.mouse;
+    const r = this.canvas.getBoundingClientRect();
+    const x = ev.clientX - r.left;
+    const y = ev.clientY - r.top;
+    const hit = this.hits.find((h) => x >= h.x0 - 2 && x <= h.x1 + 2 && y >= h.y0 && y <= h.y1);
+    if (!hit) {
+      this.tip.hidden = true;
+      return;
+    }
+    const s = hit.seg;
+    const end = s.t1 ?? this.store.now();
+    this.tip.textContent = `${s.label ?? s.behavior} · ${hit.resource} · ${s.t0.toFixed(1)}–${end.toFixed(1)} s (${(end - s.t0).toFixed(1)} s)`;
+    this.tip.hidden = false;
+    this.tip.style.left = `${Math.min(x + 12, r.width - this.tip.offsetWidth - 4)}px`;
+    this.tip.style.top = `${y + 14}px`;
   }
 
   /** Rows per resource: behaviors with a segment in [t0, t1], in order of first win. */
@@ -122,6 +152,7 @@ export class WinnersChart {
     ctx.fillStyle = "#5b6678";
     ctx.fillText("robot time (s)", 8, plotBottom + 6);
 
+    this.hits = [];
     let y = 4;
     for (const band of bands) {
       ctx.textAlign = "left";
@@ -182,9 +213,11 @@ export class WinnersChart {
         ctx.fillStyle = this.store.color(s.task);
         roundRect(ctx, a, top + i * ROW_H + 4, b - a, ROW_H - 8, 3);
         ctx.fill();
+        this.hits.push({ x0: a, x1: b, y0: top + i * ROW_H, y1: top + (i + 1) * ROW_H, seg: s, resource: band.resource });
       }
       y = top + Math.max(1, band.rows.length) * ROW_H + BAND_GAP;
     }
+    this.hover(null); // bars move as time passes: keep the tooltip true
     // "Now" marker.
     const xn = tx(now);
     ctx.strokeStyle = "rgba(79,140,255,0.7)";
