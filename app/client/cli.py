@@ -11,6 +11,7 @@ unreachable). Every verb takes ``--url`` (default ``$ABBRA_URL`` or http://127.0
     abbra task add goto --x 3 --y 4 --deadline 120 --label kitchen
     abbra task add find --object green --deadline-at 2026-12-14T18:00:00Z --preferred
     abbra task list --status active
+    abbra task add goto --x 3 --y 4 --wait      # exit 0 once completed, 1 if missed/failed
     abbra watch --types auction,task
 """
 
@@ -72,6 +73,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     add.add_argument("--label", help="a name for the task")
     add.add_argument("--requester", help="who asks")
     add.add_argument("--idempotency-key", metavar="KEY", help="makes a retried add safe")
+    add.add_argument(
+        "--wait", action="store_true", help="then wait until it ends (exit 0 only if completed)"
+    )
+    add.add_argument(
+        "--wait-timeout", type=float, default=600.0, metavar="S", help="give up waiting after S s"
+    )
     add.set_defaults(func=_verb(_task_add))
 
     listing = verbs.add_parser("list", parents=[common], help="list tasks")
@@ -83,6 +90,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     get.add_argument("id")
     get.add_argument("--events", action="store_true", help="also print its event log")
     get.set_defaults(func=_verb(_task_get))
+
+    wait = verbs.add_parser("wait", parents=[common], help="wait until tasks end")
+    wait.add_argument("ids", nargs="+", metavar="ID")
+    wait.add_argument(
+        "--wait-timeout", type=float, default=600.0, metavar="S", help="give up after S seconds"
+    )
+    wait.set_defaults(func=_verb(_task_wait))
 
     cancel = verbs.add_parser("cancel", parents=[common], help="cancel a task")
     cancel.add_argument("id")
@@ -167,6 +181,8 @@ def _task_add(args: argparse.Namespace, client: Any) -> int:
         raise ValueError(f"--deadline: must be positive (seconds from now), got {deadline:g}")
     if args.preferred and deadline is None and args.deadline_at is None:
         raise ValueError("--preferred: needs --deadline or --deadline-at")
+    if args.wait:
+        _wait_timeout(args)  # a bad timeout is refused before the task exists
     try:
         task = client.create_task(
             args.kind,
@@ -183,7 +199,33 @@ def _task_add(args: argparse.Namespace, client: Any) -> int:
     except ValueError as err:
         raise ValueError(_option_name(str(err))) from None
     _show(args, task, f"created {task_line(task)}")
-    return EXIT_OK
+    if not args.wait:
+        return EXIT_OK
+    return _wait_and_show(args, client, [str(task["id"])])
+
+
+def _wait_and_show(args: argparse.Namespace, client: Any, ids: list[str]) -> int:
+    """Wait for ``ids`` to end; print each; exit 0 only when every one completed."""
+    from app.client.format import task_line
+
+    try:
+        done = client.wait_for(ids, timeout_s=_wait_timeout(args))
+    except TimeoutError as err:
+        return _fail(f"--wait-timeout: {err}", EXIT_ERROR)
+    for task_id in ids:
+        _show(args, done[task_id], f"ended {task_line(done[task_id])}")
+    return EXIT_OK if all(t.get("status") == "completed" for t in done.values()) else EXIT_ERROR
+
+
+def _wait_timeout(args: argparse.Namespace) -> float:
+    timeout_s = _finite_option("--wait-timeout", args.wait_timeout)
+    if timeout_s is None or timeout_s <= 0:
+        raise ValueError("--wait-timeout: must be a positive number of seconds")
+    return timeout_s
+
+
+def _task_wait(args: argparse.Namespace, client: Any) -> int:
+    return _wait_and_show(args, client, list(args.ids))
 
 
 def _option_name(message: str) -> str:

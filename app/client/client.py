@@ -21,6 +21,7 @@ Values are the service's JSON as dicts (see the task shape in DESIGN.md).
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Collection, Mapping
 from datetime import datetime
 from types import TracebackType
@@ -30,7 +31,7 @@ import httpx
 
 from app.client.calls import API, Call, Calls, Json, decode, default_headers
 from app.client.errors import ServerUnreachable
-from app.client.payloads import task_body
+from app.client.payloads import FINAL, task_body
 from app.client.stream import AsyncStream, Stream, stream_url
 
 DEFAULT_URL = "http://127.0.0.1:8000"
@@ -43,6 +44,10 @@ PAGE_SIZE = 500
 def default_url() -> str:
     """``$ABBRA_URL`` or the service's default address."""
     return os.environ.get(URL_ENV) or DEFAULT_URL
+
+
+def _unfinished(pending: Collection[str]) -> str:
+    return f"tasks still unfinished: {', '.join(sorted(pending))}"
 
 
 class _Base:
@@ -192,6 +197,39 @@ class AbbraClient(_Base):
         result: str = self.send(Calls.get("/metrics", text=True))
         return result
 
+    def wait_for(self, task_ids: Collection[str], *, timeout_s: float = 600.0) -> dict[str, Json]:
+        """Block until every task has a final status; their final records by id.
+
+        Event-driven: subscribes to the stream first, then reads each task once (so one that
+        finished before the subscription is not missed), then follows ``task`` messages.
+        Raises ``TimeoutError`` when ``timeout_s`` passes first.
+        """
+        pending, done = set(task_ids), {}
+        deadline = time.monotonic() + timeout_s
+        with self.stream(types={"snapshot", "task"}) as stream:
+            if stream.recv(timeout_s=timeout_s) is None:  # the snapshot: we are subscribed
+                raise ServerUnreachable(self.base_url, "the stream closed")
+            for task_id in sorted(pending):
+                task = self.get_task(task_id)
+                if task.get("status") in FINAL:
+                    done[task_id] = task
+            pending -= set(done)
+            while pending:
+                left_s = deadline - time.monotonic()
+                if left_s <= 0:
+                    raise TimeoutError(_unfinished(pending))
+                try:
+                    message = stream.recv(timeout_s=left_s)
+                except TimeoutError:
+                    raise TimeoutError(_unfinished(pending)) from None
+                if message is None:
+                    raise ServerUnreachable(self.base_url, "the stream closed")
+                task = message.get("task") or {}
+                if task.get("id") in pending and task.get("status") in FINAL:
+                    done[task["id"]] = task
+                    pending.discard(task["id"])
+        return done
+
     def stream(
         self, types: Collection[str] | None = None, *, open_timeout_s: float = 10.0
     ) -> Stream:
@@ -333,6 +371,36 @@ class AsyncAbbraClient(_Base):
     async def metrics_text(self) -> str:
         result: str = await self.send(Calls.get("/metrics", text=True))
         return result
+
+    async def wait_for(
+        self, task_ids: Collection[str], *, timeout_s: float = 600.0
+    ) -> dict[str, Json]:
+        """The asyncio twin of :meth:`AbbraClient.wait_for`."""
+        pending, done = set(task_ids), {}
+        deadline = time.monotonic() + timeout_s
+        async with self.stream(types={"snapshot", "task"}) as stream:
+            if await stream.recv(timeout_s=timeout_s) is None:
+                raise ServerUnreachable(self.base_url, "the stream closed")
+            for task_id in sorted(pending):
+                task = await self.get_task(task_id)
+                if task.get("status") in FINAL:
+                    done[task_id] = task
+            pending -= set(done)
+            while pending:
+                left_s = deadline - time.monotonic()
+                if left_s <= 0:
+                    raise TimeoutError(_unfinished(pending))
+                try:
+                    message = await stream.recv(timeout_s=left_s)
+                except TimeoutError:
+                    raise TimeoutError(_unfinished(pending)) from None
+                if message is None:
+                    raise ServerUnreachable(self.base_url, "the stream closed")
+                task = message.get("task") or {}
+                if task.get("id") in pending and task.get("status") in FINAL:
+                    done[task["id"]] = task
+                    pending.discard(task["id"])
+        return done
 
     def stream(
         self, types: Collection[str] | None = None, *, open_timeout_s: float = 10.0

@@ -20,6 +20,8 @@ NEEDS_TARGET = frozenset({"goto", "drop"})
 NEEDS_OBJECT = frozenset({"visit", "find", "pick"})
 CONSTRAINTS = ("critical", "preferred")
 STATUSES = ("queued", "active", "completed", "missed", "cancelled", "failed")
+FINAL = frozenset({"completed", "missed", "cancelled", "failed"})
+"""Statuses a task never leaves."""
 
 
 def _finite(name: str, value: Any) -> float:

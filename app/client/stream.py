@@ -15,6 +15,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import time
 from collections.abc import AsyncIterator, Collection, Iterator
 from types import TracebackType
 from typing import Any, Self
@@ -136,9 +137,11 @@ class Stream:
         if self._ws is None:
             self.open()
         assert self._ws is not None
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
         while True:
+            left_s = None if deadline is None else max(0.0, deadline - time.monotonic())
             try:
-                raw = self._ws.recv(timeout=timeout_s)
+                raw = self._ws.recv(timeout=left_s)
             except ConnectionClosed as err:
                 problem = _closed_error(self.url, err)
                 if problem is None:

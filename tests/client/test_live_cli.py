@@ -119,3 +119,36 @@ def test_a_token_comes_from_the_option_or_the_environment(
     assert _abbra(capsys, "release", "--url", guarded.url)[0] == 0
     status, out, _ = _abbra(capsys, "watch", "--count", "1", "--url", guarded.url)
     assert status == 0 and " snapshot " in out
+
+
+def test_add_with_wait_exits_0_once_the_task_completed(
+    live: Live, capsys: pytest.CaptureFixture[str]
+) -> None:
+    status, out, _ = _abbra(
+        capsys, "task", "add", "goto", "--x", "3", "--y", "3", "--wait", "--wait-timeout", "60",
+        "--url", live.url,
+    )  # fmt: skip
+    created, ended = out.splitlines()
+    assert status == 0 and created.startswith("created ") and ended.startswith("ended ")
+    assert " completed " in ended
+    task_id = ended.split()[1]
+    status, out, _ = _abbra(capsys, "task", "wait", task_id, "--url", live.url)
+    assert status == 0 and " completed " in out
+
+
+def test_waiting_for_a_cancelled_task_exits_1(
+    live: Live, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert _abbra(capsys, "estop", "--url", live.url)[0] == 0
+    status, out, _ = _abbra(
+        capsys, "task", "add", "goto", "--x", "12", "--y", "3", "--json", "--url", live.url
+    )
+    task_id = json.loads(out)["id"]
+    assert _abbra(capsys, "task", "cancel", task_id, "--url", live.url)[0] == 0
+    status, out, _ = _abbra(capsys, "task", "wait", task_id, "--url", live.url)
+    assert status == 1 and " cancelled " in out
+    status, _, err = _abbra(
+        capsys, "task", "add", "find", "--object", "red-ball", "--wait", "--wait-timeout", "0",
+        "--url", live.url,
+    )  # fmt: skip
+    assert status == 2 and "--wait-timeout: must be a positive" in err

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import pytest
 
 from app.client import AbbraClient, ApiError, AsyncAbbraClient
@@ -136,3 +138,35 @@ async def test_the_async_stream_follows_three_tasks_to_completion(live: Live) ->
         assert finished == dict.fromkeys(ids, "completed")
         done = [await client.get_task(i) for i in ids]
     assert all(t["completed_at"] for t in done)
+
+
+async def test_wait_for_returns_tasks_that_ended_before_and_after_it_was_called(
+    live: Live,
+) -> None:
+    async with AsyncAbbraClient(live.url) as client:
+        early = await client.create_task("goto", target=(2.5, 2.0), label="early")
+        await client.wait_for([early["id"]], timeout_s=TIMEOUT_S)
+        late = await client.create_task("goto", target=(3.0, 4.0), label="late")
+        done = await client.wait_for([early["id"], late["id"]], timeout_s=TIMEOUT_S)
+    assert {k: v["status"] for k, v in done.items()} == {
+        early["id"]: "completed",
+        late["id"]: "completed",
+    }
+
+
+def test_sync_wait_for_times_out_on_a_task_that_cannot_move(live: Live) -> None:
+    with AbbraClient(live.url) as client:
+        client.estop()
+        task = client.create_task("goto", target=(12.0, 3.0))
+        with pytest.raises(TimeoutError, match=task["id"]):
+            client.wait_for([task["id"]], timeout_s=0.5)
+
+
+def test_a_filtered_recv_honours_its_timeout_while_other_types_keep_arriving(live: Live) -> None:
+    with AbbraClient(live.url) as client, client.stream(types={"task"}) as stream:
+        started = time.monotonic()
+        with pytest.raises(TimeoutError):
+            stream.recv(timeout_s=0.3)  # robot and metrics frames arrive; no task frames do
+        # Generous bound: the bug this guards against (the timeout restarting on every
+        # unwanted frame) never times out at all while the robot publishes at 20 Hz.
+        assert time.monotonic() - started < 10.0
