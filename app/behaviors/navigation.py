@@ -216,15 +216,17 @@ class ReactiveState:
     follow_cycles: int = 0
     """Cycles spent following the current obstacle."""
     last_side: int = 0
-    """The side of the last obstacle, reused when blocked again soon after leaving it."""
-    clear_for: int = 0
-    """Cycles since the robot left the last obstacle."""
+    """The side of the last obstacle, reused when blocked again close to where it was left."""
+    left_at: Point | None = None
+    """Where the robot left the last obstacle."""
 
 
-#: Blocked again within this many cycles of leaving an obstacle: go round the same side.
-REUSE_SIDE_CYCLES = 30
+#: Blocked again within this distance of where it left an obstacle: same obstacle, same side.
+REUSE_SIDE_M = 1.0
 #: Distance kept from a followed wall (robot centre to wall).
 WALL_M = 0.8
+#: Nothing this close on the followed side: the obstacle is behind us, head for the goal.
+LOST_WALL_M = 2.2
 #: Leave the wall only this much closer to the goal than where it was met (Bug2's rule).
 LEAVE_GAIN_M = 0.25
 #: Following one obstacle this long without leaving it: try the other way round.
@@ -266,26 +268,33 @@ def choose_side(scan: RangeScan, goal_bearing_rad: float, distance_m: float) -> 
     return 1 if offsets[best] >= 0 else -1
 
 
-def follow_wall(scan: RangeScan, side: int, max_speed_mps: float) -> DriveCommand:
-    """Keep the obstacle at :data:`WALL_M` on the right (``side`` +1) or the left (-1)."""
-    beams = np.asarray(scan.angles_rad, dtype=float) * side
+def follow_wall(scan: RangeScan, side: int, max_speed_mps: float) -> DriveCommand | None:
+    """Keep the nearest obstacle point at :data:`WALL_M`, square to the robot's right
+    (``side`` +1) or left (-1), and drive along it; ``None`` when nothing is near to follow.
+
+    Steering on the nearest point (not on a fixed beam) makes the robot swing round a wall's
+    end at the same distance instead of losing it.
+    """
+    if not scan.ranges_m:
+        return None
+    beams = np.asarray(scan.angles_rad, dtype=float)
     ranges = np.asarray(scan.ranges_m, dtype=float)
-    far = scan.max_range_m
-
-    def band(lo: float, hi: float) -> float:
-        sel = (beams >= lo) & (beams <= hi)
-        return float(ranges[sel].min()) if sel.any() else far
-
-    front = band(-0.45, 0.45)
-    diag = band(-1.05, -0.35)
-    flank = band(-2.0, -1.0)
-    if front < WALL_M + 0.15 or diag < 0.85 * WALL_M:
-        return DriveCommand(0.05 * max_speed_mps, side * 1.0)  # turn away from the wall ahead
-    if flank > WALL_M + 1.2 and diag > WALL_M + 1.2:
-        return DriveCommand(0.4 * max_speed_mps, -side * 0.7)  # wall ended: round the corner
-    error = WALL_M - min(flank, 0.85 * diag)
-    angular = side * max(-0.8, min(0.8, 1.6 * error))
-    return DriveCommand(0.6 * max_speed_mps, angular)
+    on_side = (beams * side) <= 0.35
+    if not on_side.any():
+        return None
+    idx = np.flatnonzero(on_side)
+    i = int(idx[np.argmin(ranges[idx])])
+    r_min, a_min = float(ranges[i]), float(beams[i])
+    if r_min > LOST_WALL_M:
+        return None
+    front = scan.min_range(0.45)
+    if front < WALL_M:
+        return DriveCommand(0.05 * max_speed_mps, side * 1.0)  # wall ahead: turn away
+    square = wrap(a_min + side * math.pi / 2)  # 0 when the nearest point is abeam
+    angular = 1.3 * square + side * 1.6 * (WALL_M - r_min)
+    angular = max(-1.0, min(1.0, angular))
+    speed = max_speed_mps * (0.15 + 0.5 * max(0.0, 1.0 - abs(angular) / 1.2))
+    return DriveCommand(speed, angular)
 
 
 def _clear_to_goal(
@@ -328,19 +337,26 @@ def reactive_command(
         state.follow_cycles += 1
         seen_through = clear and _clear_to_goal(scan, bearing, distance, whole=True)
         if clear and (distance < state.hit_m - LEAVE_GAIN_M or seen_through):
-            state.last_side, state.side, state.clear_for = state.side, 0, 0
+            state.last_side, state.side, state.left_at = state.side, 0, (pose.x_m, pose.y_m)
         elif state.follow_cycles > FOLLOW_LIMIT_CYCLES:
             state.side, state.follow_cycles, state.hit_m = -state.side, 0, distance
     if state.side == 0:
         if clear:
-            state.clear_for += 1
             cmd = steer(bearing, max_speed_mps, distance_m=distance)
             front = scan.min_range(0.5) if scan.ranges_m else math.inf
             if front < ROBOT_RADIUS_M + 0.25:
                 cmd = DriveCommand(min(cmd.linear_mps, 0.2), cmd.angular_radps)
             return cmd
-        reuse = state.last_side != 0 and state.clear_for < REUSE_SIDE_CYCLES
+        reuse = (
+            state.last_side != 0
+            and state.left_at is not None
+            and math.dist(state.left_at, (pose.x_m, pose.y_m)) < REUSE_SIDE_M
+        )
         state.side = state.last_side if reuse else choose_side(scan, bearing, distance)
         state.hit_m = distance
         state.follow_cycles = 0
-    return follow_wall(scan, state.side, max_speed_mps)
+    along = follow_wall(scan, state.side, max_speed_mps)
+    if along is None:  # nothing left to follow: go for the goal again
+        state.last_side, state.side, state.left_at = state.side, 0, (pose.x_m, pose.y_m)
+        return steer(bearing, max_speed_mps, distance_m=distance)
+    return along

@@ -40,6 +40,11 @@ TASK_KEYS = {
 }  # fmt: skip
 
 
+#: Control period of scenario runs unless the file sets ``control_period_s``: 10 cycles per
+#: simulated second keeps a 900 s run to a few seconds of wall time.
+DEFAULT_PERIOD_S = 0.1
+
+
 class ScenarioError(ValueError):
     """A scenario file is malformed; the message starts with the field's path."""
 
@@ -83,7 +88,7 @@ class Scenario:
     tasks: tuple[TaskDef, ...]
     expect_order: tuple[str, ...] | None = None
     expect_missed: tuple[str, ...] | None = None
-    control_period_s: float = 0.1
+    control_period_s: float = DEFAULT_PERIOD_S
     description: str = ""
     source: str = ""
     warnings: tuple[str, ...] = field(default=())
@@ -196,7 +201,9 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     reading = _choice(
         raw.get("deadline_reading", "finish"), "deadline_reading", ("finish", "start")
     )
-    period = _number(raw.get("control_period_s", 0.1), "control_period_s", positive=True)
+    period = _number(
+        raw.get("control_period_s", DEFAULT_PERIOD_S), "control_period_s", positive=True
+    )
     if period > 1.0:
         raise ScenarioError("control_period_s: must be at most 1 s")
     description = raw.get("description", "")
