@@ -13,6 +13,7 @@ import argparse
 import asyncio
 import math
 import time
+import warnings
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -55,6 +56,15 @@ class Served:
             await asyncio.sleep(0.1)
 
 
+def stopped_by_runtime(served: Served) -> Any:
+    """A check: the runtime's stop on the fault has reached the driver."""
+
+    async def check() -> bool:
+        return bool(served.app.state.runtime.driver.stops >= 1)
+
+    return check
+
+
 def serve_args(kind: str, emu: RmpEmulator) -> argparse.Namespace:
     parser = argparse.ArgumentParser()
     from app.robot.rmp.factory import add_rmp_arguments
@@ -77,13 +87,31 @@ async def served(request: pytest.FixtureRequest) -> AsyncIterator[Served]:
     driver: Literal["rmp-serial", "rmp-can"] = "rmp-serial" if kind == "serial" else "rmp-can"
     settings = Settings(driver=driver, db=":memory:", rate_hz=20.0)
     app = create_app(settings, args=serve_args(kind, emu))
+    rescue: asyncio.Task[None] | None = None
     try:
         async with app.router.lifespan_context(app):
             transport = httpx.ASGITransport(app=app)
             async with httpx.AsyncClient(transport=transport, base_url="http://rmp") as client:
                 yield Served(client, emu, app)
+            rescue = asyncio.create_task(recancel_loop_if_stuck())
     finally:
+        if rescue is not None:
+            rescue.cancel()
         await emu.close()
+
+
+async def recancel_loop_if_stuck(after_s: float = 10.0) -> None:
+    """Work around a lost cancellation (reported to the runtime's owner).
+
+    On Python 3.11, ``asyncio.wait_for`` swallows a cancellation that arrives in the loop
+    iteration where the awaited coroutine finishes; the runtime's ``_safe_stop`` uses it, so
+    a shutdown that lands just then leaves the loop task running and the lifespan waiting.
+    """
+    await asyncio.sleep(after_s)
+    for task in asyncio.all_tasks():
+        if task.get_name() == "abbra-loop" and not task.done():
+            warnings.warn("runtime loop ignored its cancellation; cancelling again", stacklevel=1)
+            task.cancel()
 
 
 async def test_goto_is_driven_to_completion_from_odometry(served: Served) -> None:
@@ -136,6 +164,7 @@ async def test_stopping_status_frames_faults_the_robot_and_stops_it(served: Serv
         return robot["mode"] == "fault" and robot["driver"]["mode"] == "disconnected"
 
     await served.until(faulted, timeout_s=5.0)
+    await served.until(stopped_by_runtime(served), timeout_s=5.0)
     mark = len(core.received)
 
     async def zeros_sent() -> bool:
@@ -163,6 +192,7 @@ async def test_pulling_the_link_faults_the_robot_and_zeroes_the_command(served: 
         return robot["mode"] == "fault" and robot["driver"]["mode"] == "disconnected"
 
     await served.until(faulted, timeout_s=5.0)
+    await served.until(stopped_by_runtime(served), timeout_s=5.0)
     driver = served.app.state.runtime.driver
     assert driver.shaper.output.linear_mps == 0.0
     assert (await served.robot())["velocity"]["linear"] == 0.0

@@ -90,6 +90,7 @@ class RmpDriver:
         self.connections = 0
         self.link_losses = 0
         self.resumes = 0
+        self.stops = 0
         self.last_error: str | None = None
         self.send_times: deque[float] = deque(maxlen=64)
         self.last_sent: CanFrame | None = None
@@ -174,13 +175,16 @@ class RmpDriver:
         self.shaper.set_target(target, self.clock())
 
     async def stop(self) -> None:
+        """Zero the target and the ramp at once and send zero motion now (does not latch)."""
+        self.shaper.stop_now()
+        self.shaper.set_target(STOP, self.clock())
         try:
-            self.shaper.stop_now()
-            self.shaper.set_target(STOP, self.clock())
             if self.transport.is_open:
                 await self._send(codec.encode_motion(0, 0))
-        except Exception as exc:  # must not raise
+        except Exception as exc:  # must not raise; the sender repeats the zero anyway
             self.last_error = f"stop: {exc}"
+        finally:
+            self.stops += 1  # completed stops
 
     async def close(self) -> None:
         if self._closed:
@@ -228,6 +232,7 @@ class RmpDriver:
             "connections": self.connections,
             "link_losses": self.link_losses,
             "resumes": self.resumes,
+            "stops": self.stops,
             "watchdog_trips": self.shaper.watchdog_trips,
             "odometry_jumps": self.odometer.jumps,
             "last_error": self.last_error,
