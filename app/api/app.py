@@ -19,8 +19,8 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
 
-from fastapi import APIRouter, FastAPI
-from fastapi.responses import HTMLResponse, JSONResponse
+from fastapi import APIRouter, FastAPI, Request, Response
+from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
 
 from app import __version__
@@ -117,7 +117,10 @@ def create_app(
         "/api/{rest:path}", methods=["GET", "POST", "PUT", "PATCH", "DELETE"],
         include_in_schema=False,
     )  # fmt: skip
-    async def no_such_endpoint(rest: str) -> JSONResponse:
+    async def no_such_endpoint(rest: str, request: Request) -> Response:
+        if rest.endswith("/") and rest.strip("/"):
+            url = request.url.replace(path="/api/" + rest.rstrip("/"))
+            return RedirectResponse(str(url), status_code=307)
         return JSONResponse({"detail": f"path: no endpoint /api/{rest} (see /docs)"}, 404)
 
     web = find_web_dir(settings)

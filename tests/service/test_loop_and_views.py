@@ -101,6 +101,9 @@ async def test_time_health_metrics_docs_and_home(svc: Service) -> None:
     assert home.status_code == 200 and "ABBRA" in home.text
     missing = await svc.client.get("/api/v1/robots")
     assert missing.status_code == 404 and "/api/v1/robots" in missing.json()["detail"]
+    slash = await svc.client.get("/api/v1/tasks/?status=queued")
+    assert slash.status_code == 307
+    assert slash.headers["location"].endswith("/api/v1/tasks?status=queued")
 
 
 async def test_dashboard_folder_is_served_at_the_root(tmp_path: Path) -> None:

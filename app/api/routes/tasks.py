@@ -77,7 +77,7 @@ async def list_tasks(
     status: Annotated[
         str | None, Query(description="comma-separated: " + ", ".join(STATUSES))
     ] = None,
-    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+    limit: Annotated[int, Query(ge=1, le=10000)] = 100,
     offset: Annotated[int, Query(ge=0)] = 0,
 ) -> Response:
     """Tasks in submission order; ``X-Total-Count`` gives the number matching the filter."""
