@@ -33,7 +33,6 @@ new tasks do not fit the plan.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -49,6 +48,8 @@ if TYPE_CHECKING:
 KILL_WEIGHT = 1000.0
 #: Penalty per task missed in the short earliest-deadline-first look-ahead.
 CHAIN_WEIGHT = 10.0
+#: Stand-in travel time for goals the map cannot connect (keeps every level finite).
+UNREACHABLE_S = 1e9
 #: Arrivals within this of a deadline count as on time.
 EPS = 1e-9
 
@@ -184,19 +185,28 @@ class PlusRule:
             raise ValueError(
                 f"plus bidding: between() gave a {matrix.shape} matrix for {n} bidders"
             )
-        matrix = np.where(np.isnan(matrix), math.inf, matrix)
-        tl, dl = arrays.time_left, arrays.deadline
+        # Only bids with a deadline and a finite estimate take part in the look-ahead; the
+        # others (standing behaviors, unknown locations) keep their paper level.
+        tl_all, dl_all = arrays.time_left, arrays.deadline
+        rows = np.flatnonzero(~np.isnan(dl_all) & np.isfinite(tl_all))
         out = dict(parts)
-        if self.planner is None:
-            extra = penalties(now, tl, dl, matrix, self.config)
-            plus = combine(levels, extra)
-        else:
-            starts = np.where(np.isnan(arrays.start), now, arrays.start)
-            has = ~np.isnan(dl)
-            start = float(starts[has].min()) if has.any() else now
-            keys = list(arrays.behaviors)
-            plus, extra = self.planner.levels(keys, now, levels, tl, dl, matrix, start)
-        out.update({f"plus:{k}": v for k, v in extra.items()})
+        plus = levels.copy()
+        if len(rows):
+            sub = matrix[np.ix_(rows, rows)]
+            sub = np.where(np.isfinite(sub), sub, UNREACHABLE_S)
+            tl, dl, base = tl_all[rows], dl_all[rows], levels[rows]
+            if self.planner is None:
+                extra = penalties(now, tl, dl, sub, self.config)
+                plus[rows] = combine(base, extra)
+            else:
+                starts = np.where(np.isnan(arrays.start), now, arrays.start)[rows]
+                keys = [arrays.behaviors[int(i)] for i in rows]
+                got, extra = self.planner.levels(keys, now, base, tl, dl, sub, float(starts.min()))
+                plus[rows] = got
+            for k, v in extra.items():
+                col = np.full(n, np.nan)
+                col[rows] = v
+                out[f"plus:{k}"] = col
         if self.applies is not None:
             mask = np.array([self.applies(b) for b in arrays.behaviors], dtype=bool)
             plus = np.where(mask, plus, levels)

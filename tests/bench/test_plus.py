@@ -169,3 +169,22 @@ def test_paper_bids_beside_plus_bids_keep_their_paper_level() -> None:
     assert result.levels["c"] == paper.levels["c"]  # c bids the paper way, and wins
     assert result.winner == "c"
     assert result.levels["a"] < paper.levels["a"] - 100
+
+
+def test_standing_bid_and_unreachable_goal_keep_every_level_finite() -> None:
+    def between(ids: Sequence[str]) -> np.ndarray:
+        m = np.full((len(ids), len(ids)), np.inf)
+        np.fill_diagonal(m, 0.0)
+        return m
+
+    bids = [
+        Bid("avoid", [Metric("distance", 3.0)]),  # no deadline: a standing behavior
+        Bid("a", [Metric("distance", 1.0)], deadline=50.0, time_left=1.0),
+        Bid("b", [Metric("distance", 2.0)], deadline=60.0, time_left=2.0),
+    ]
+    paper = Mutex("drive").award(bids, 0.0)
+    result = Mutex("drive", rule=PlusRule(between)).award(bids, 0.0)
+    assert all(math.isfinite(v) for v in result.levels.values())
+    assert result.levels["avoid"] == paper.levels["avoid"]
+    assert "plus:kill" not in result.contributions["avoid"]
+    assert result.levels["a"] < paper.levels["a"]  # going to a dooms b (unreachable after)
