@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hmac
 import time
+from collections.abc import Callable
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request, WebSocket
@@ -72,7 +73,9 @@ def websocket_token_ok(websocket: WebSocket) -> bool:
 class RateLimiter:
     """A token bucket per client address: ``rate_per_s`` refill, ``burst`` capacity."""
 
-    def __init__(self, rate_per_s: float, burst: int, clock: object = time.monotonic) -> None:
+    def __init__(
+        self, rate_per_s: float, burst: int, clock: Callable[[], float] = time.monotonic
+    ) -> None:
         self.rate_per_s = rate_per_s
         self.burst = float(burst)
         self._clock = clock
@@ -80,7 +83,7 @@ class RateLimiter:
 
     def take(self, client: str) -> float:
         """0.0 when allowed, else the seconds until a request would be."""
-        now = self._clock()  # type: ignore[operator]
+        now = self._clock()
         tokens, last = self._buckets.get(client, (self.burst, now))
         tokens = min(self.burst, tokens + (now - last) * self.rate_per_s)
         if tokens >= 1.0:
