@@ -39,7 +39,12 @@ ARRIVE_M = 0.4
 #: equals the reserve, so a critical task wins the base with time to spare rather than at the
 #: last instant (when the other goals' distance terms may still outweigh it). Whether a task
 #: still fits before its deadline (the drop policy) is judged on the plain estimate.
-TIME_RESERVE = 0.5
+TIME_RESERVE = 1.0
+
+
+#: A critical goto turns urgent once its slack is below this many times its plain estimate:
+#: the moment its bid's own slack (with the reserve) reaches 0, where eq. 7 gives 1.
+URGENT_SLACK = TIME_RESERVE
 
 
 def bid_time_left(distance_m: float, snapshot: Snapshot) -> float:
@@ -75,9 +80,16 @@ class Navigator:
 
 
 class GotoBehavior(Behavior):
-    """Drive to ``target``; bids ``distance`` and time left = distance / nominal speed.
+    """Drive to ``target``; bids ``distance`` and the time left to get there.
 
     ``when`` optionally gates bidding (e.g. a drop only carries while something is held).
+    ``must_finish_by`` is the task's critical "finish by" deadline, if any: once the slack
+    before it (deadline - now - plain estimate) falls below the estimate itself, the goto is
+    *urgent* and bids its deadline alone, without the distance. Its level is then the temporal
+    term by itself, above 1 with the reserve, so it takes the base from any nearer goal while
+    it still has a full estimate of time in hand (otherwise eq. 5 averages the temporal term
+    with a distance contribution, and a very near goal can hold the base until the deadline
+    is lost). Urgency latches: the bid does not flip back.
     """
 
     def __init__(
@@ -88,11 +100,14 @@ class GotoBehavior(Behavior):
         arrive_m: float = ARRIVE_M,
         kind: str = "goto",
         when: Callable[[Snapshot], bool] | None = None,
+        must_finish_by: float | None = None,
     ) -> None:
         super().__init__(id, DRIVE, kind=kind)
         self.target = target
         self.arrive_m = arrive_m
         self.when = when
+        self.must_finish_by = must_finish_by
+        self.urgent = False
         self.nav = Navigator()
 
     def offer(self, snapshot: Snapshot, now: float) -> Offer | None:
@@ -101,7 +116,13 @@ class GotoBehavior(Behavior):
         d = snapshot.distance_to(self.target)
         if not math.isfinite(d):
             return None  # unreachable from here: sit out rather than bid nonsense
-        return Offer([Metric("distance", d, "lower")], time_left=bid_time_left(d, snapshot))
+        time_left = bid_time_left(d, snapshot)
+        if self.must_finish_by is not None and not self.urgent:
+            plain = d / snapshot.max_speed_mps
+            self.urgent = self.must_finish_by - now - plain < URGENT_SLACK * plain
+        if self.urgent:
+            return Offer([], time_left=time_left)
+        return Offer([Metric("distance", d, "lower")], time_left=time_left)
 
     def estimate_s(self, snapshot: Snapshot) -> float:
         """Plain seconds to arrive: path length over nominal speed (what the drop policy uses)."""

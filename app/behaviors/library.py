@@ -30,7 +30,15 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from app.arbiter import Behavior, Goal, LatePolicy, ParallelBehavior, TimeConstraint
+from app.arbiter import (
+    Behavior,
+    Constraint,
+    DeadlineReading,
+    Goal,
+    LatePolicy,
+    ParallelBehavior,
+    TimeConstraint,
+)
 from app.behaviors.drive import ARRIVE_M, GotoBehavior, SafeAvoid
 from app.behaviors.gripper import REACH_M, Grip, Release
 from app.behaviors.navigation import DistanceOracle
@@ -161,14 +169,17 @@ class Library:
         meta = {"kind": spec.kind.value, "label": spec.label}
         if spec.kind is TaskKind.GOTO:
             assert spec.target is not None
-            drive = GotoBehavior(f"{tid}:goto", spec.target, kind="goto")
+            drive = GotoBehavior(
+                f"{tid}:goto", spec.target, kind="goto", must_finish_by=self._finish_by(time)
+            )
             behaviors = [drive]
         elif spec.kind is TaskKind.VISIT:
             obj = self._object(spec)
             if obj.known:
                 drive = GotoBehavior(
-                    f"{tid}:visit", obj.position, arrive_m=VISIT_ARRIVE_M, kind="visit"
-                )
+                    f"{tid}:visit", obj.position, arrive_m=VISIT_ARRIVE_M, kind="visit",
+                    must_finish_by=self._finish_by(time),
+                )  # fmt: skip
             else:
                 drive = SeekDrive(
                     f"{tid}:visit",
@@ -203,8 +214,9 @@ class Library:
         else:  # DROP
             assert spec.target is not None
             drive = GotoBehavior(
-                f"{tid}:carry", spec.target, kind="carry", when=lambda s: s.holding is not None
-            )
+                f"{tid}:carry", spec.target, kind="carry", when=lambda s: s.holding is not None,
+                must_finish_by=self._finish_by(time),
+            )  # fmt: skip
             release = Release(f"{tid}:release", spec.target)
             behaviors = [drive, release]
         goal = Goal(
@@ -259,6 +271,13 @@ class Library:
         if obj is None:
             raise ValueError(f"object: no object named {spec.object!r} in the world")
         return obj
+
+    @staticmethod
+    def _finish_by(time: TimeConstraint | None) -> float | None:
+        """The deadline a goto must finish by, when it is critical and read as "finish by"."""
+        if time is None or time.constraint is not Constraint.CRITICAL:
+            return None
+        return time.deadline if time.reading is DeadlineReading.FINISH else None
 
     def _time_constraint(self, spec: TaskSpec) -> TimeConstraint | None:
         tc = spec.time_constraint()
