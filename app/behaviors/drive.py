@@ -4,8 +4,9 @@ Every task behavior on the drive bids with **one** spatial metric, ``distance`` 
 better): the true path length when the map is known, the Euclidean distance otherwise. The
 paper's phase-1 oscillation came from redundant spatial metrics (Euclidean distance *and* the
 x and y differences); with one, the mutex's normalisation (eq. 6) ranks goals nearest first
-and the ranking only changes when the geometry does. The time left they report is the path
-length over the nominal speed, which the arbiter feeds to the temporal term (eq. 7).
+and the ranking only changes when the geometry does. The time left they bid is the path
+length over the nominal speed plus an equal reserve (see :data:`TIME_RESERVE`), which the
+arbiter feeds to the temporal term (eq. 7); the plain estimate decides feasibility.
 
 * :class:`GotoBehavior` — drive to a known (x, y) (``goto``, a ``visit`` of a marker whose
   position is known, the carrying leg of ``drop``, the approach leg of ``pick``). Follows the
