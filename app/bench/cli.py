@@ -50,8 +50,8 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--policy",
         default="abbra",
-        help="abbra | abbra-plus | nearest | edf | "
-        "slack | ortools (also abbra-plus-arbiter, ortools-soft); default abbra",
+        help="abbra | abbra-plus | nearest | edf | slack | ortools (also abbra-plus-arbiter, "
+        "abbra-plus-noplan, ortools-soft); default abbra",
     )
     p.add_argument("--reading", default="offline", choices=("offline", "online"))
     p.add_argument("--json", action="store_true", help="print one JSON object")

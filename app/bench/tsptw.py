@@ -24,7 +24,7 @@ from app.bench.sim import InstanceResult, Policy, Reading, simulate
 #: Every policy ``abbra bench tsptw --policy`` takes.
 POLICIES = ("abbra", "abbra-plus", "nearest", "edf", "slack", "ortools")
 #: Extra policies for comparisons (not in the public list, same runner).
-EXTRA_POLICIES = ("abbra-plus-arbiter", "ortools-soft")
+EXTRA_POLICIES = ("abbra-plus-arbiter", "abbra-plus-noplan", "ortools-soft")
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,6 +42,12 @@ def make_policy(name: str, options: Options = Options()) -> Policy:
         from app.bench.abbra_policy import PlusPolicy
 
         return PlusPolicy()
+    if name == "abbra-plus-noplan":  # ablation: look-ahead penalties without the plan
+        from app.bench.abbra_policy import PlusPolicy
+
+        policy = PlusPolicy(plan=False)
+        policy.name = name
+        return policy
     if name == "abbra-plus-arbiter":
         from app.bench.abbra_policy import ArbiterPolicy
 
