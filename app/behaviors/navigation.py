@@ -107,7 +107,10 @@ class DistanceOracle:
         d = field.grid_distance_to(pose.x_m, pose.y_m)
         if not math.isfinite(d):
             return math.inf
-        # The grid metric overestimates in open space; never report less than the line.
+        # In plain sight the path is the straight line (exact); otherwise the 16-connected
+        # grid metric, within ~3 % of the true length, never less than the line.
+        if self.grid is not None and self.grid.segment_free(pose.x_m, pose.y_m, x_m, y_m):
+            return straight
         return max(straight, d)
 
     def path(self, pose: Pose, x_m: float, y_m: float) -> list[Point]:
