@@ -86,7 +86,7 @@ def tsptw_rows(data: Path, quick: bool, log: Callable[[str], None]) -> list[Row]
     for job in plan(quick):
         folder = data / job.set_name
         name = f"tsptw {job.set_name} {job.reading}"
-        subset = "" if job.every == 1 else f", every {job.every}th instance"
+        subset = "" if job.every == 1 else f", every {_nth(job.every)} instance"
         if job.policy == "ortools":
             subset += f", {job.time_limit_s:g} s/plan"
         metric = f"{job.policy}: missed % / travel ratio / decision ms"
@@ -154,6 +154,11 @@ def _rows_of(label: str, got: Any) -> list[Row]:
     if isinstance(got, dict):
         return [_row(label, str(k), v, "", None) for k, v in got.items()]
     return [_row(label, "summary", got, "", None)]
+
+
+def _nth(k: int) -> str:
+    suffix = "th" if 10 <= k % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(k % 10, "th")
+    return f"{k}{suffix}"
 
 
 def _row(bench: str, metric: str, value: Any, unit: str, target: str | None) -> Row:
