@@ -148,8 +148,9 @@ class RmpDriver:
             asyncio.create_task(self._receive_loop(), name="rmp-receive"),
             asyncio.create_task(self._send_loop(), name="rmp-send"),
         ]
-        with contextlib.suppress(TimeoutError):
-            await asyncio.wait_for(self._ready.wait(), self.config.connect_timeout_s)
+        with contextlib.suppress(TimeoutError):  # asyncio.timeout: no lost cancellations
+            async with asyncio.timeout(self.config.connect_timeout_s):
+                await self._ready.wait()
 
     async def read(self, now_s: float) -> Observation:
         mode = self.mode
@@ -193,9 +194,8 @@ class RmpDriver:
             tasks, self._tasks = self._tasks, []
             for t in tasks:
                 t.cancel()
-            for t in tasks:
-                with contextlib.suppress(asyncio.CancelledError, Exception):
-                    await t
+            # gather, not suppress(CancelledError): a cancellation of close() itself must pass
+            await asyncio.gather(*tasks, return_exceptions=True)
             self.shaper.stop_now()
             if self.transport.is_open:
                 period = 1.0 / self.config.send_rate_hz

@@ -154,8 +154,7 @@ class CanEndpoint:
         task, self._task = self._task, None
         if task is not None:
             task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
+            await asyncio.gather(task, return_exceptions=True)
         await self.transport.close()
 
     def describe(self) -> str:
@@ -217,8 +216,7 @@ class RmpEmulator:
         task, self._task = self._task, None
         if task is not None:
             task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
+            await asyncio.gather(task, return_exceptions=True)
         await self.endpoint.close()
 
     async def __aenter__(self) -> RmpEmulator:
