@@ -56,6 +56,8 @@ class Settings(BaseSettings):
     """Messages buffered per WebSocket client before the oldest are dropped."""
     stream_hz: float = Field(default=10.0, gt=0.0)
     """At most this many auction and robot messages per wall second on the stream."""
+    stream_all_events: bool = False
+    """Also send ``won``/``lost`` task events on the stream (always in the event log)."""
     metrics_every_s: float = Field(default=1.0, gt=0.0)
     """Wall seconds between ``metrics`` messages."""
     max_batch_cycles: int = Field(default=50, ge=1)

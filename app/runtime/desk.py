@@ -42,6 +42,10 @@ _FINAL = {
     EventKind.FAILED: "failed",
 }
 
+_HOLDING = frozenset({EventKind.WON, EventKind.LOST})
+"""Resource changes: in the event log, on the stream only with ``stream_all_events`` (the
+``auction`` and ``robot`` messages already show who holds what)."""
+
 Op = tuple[str, Any]
 """An inbox entry: ``("add", goal)`` or ``("cancel", task_id)``."""
 
@@ -225,7 +229,8 @@ class TaskDesk:
                 self.store.save_task_nowait(record.stored(), event)
             else:
                 self.store.add_event_nowait(record.id, event)
-            self.publish_task(record, event)
+            if self.settings.stream_all_events or ev.kind not in _HOLDING:
+                self.publish_task(record, event)
 
     def finish(
         self,

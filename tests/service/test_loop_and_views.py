@@ -63,6 +63,10 @@ async def test_stream_messages_have_the_contract_shapes(svc: Service) -> None:
     for m in messages:
         by_type.setdefault(str(m["type"]), []).append(m)
     assert {"auction", "robot", "task", "metrics"} <= set(by_type)
+    kinds = {m["event"]["kind"] for m in by_type["task"]}  # type: ignore[index]
+    assert "active" in kinds and not kinds & {"won", "lost"}  # holding changes: log only
+    log = (await svc.client.get(f"/api/v1/tasks/{task['id']}/events")).json()
+    assert "won" in [e["kind"] for e in log]
     first_task = by_type["task"][0]
     assert first_task["event"]["kind"] == "accepted"  # type: ignore[index]
     assert first_task["task"]["id"] == task["id"]  # type: ignore[index]
