@@ -120,17 +120,21 @@ def plot_winners(result: RunResult, path: Path) -> None:
         for t in result.tasks:
             if t.completed_t is not None:
                 ax.axvline(t.completed_t, color="0.75", lw=0.8, ls="--")
-            main = res == "drive" or len(resources) == 1
-            if t.requested_t is not None and t.requested_t > 0:
-                ax.axvline(t.requested_t, color="tab:blue", lw=1.0, ls=":")
-                if main:
-                    ax.annotate(f" {t.label} requested", (t.requested_t, len(rows) - 0.45),
-                                fontsize=8, color="tab:blue", ha="left", va="top")  # fmt: skip
-            if t.deadline_t is not None and t.deadline_t <= end:
-                ax.axvline(t.deadline_t, color="tab:red", lw=1.0, ls=":")
-                if main:
-                    ax.annotate(f" {t.label} deadline", (t.deadline_t, -0.55), fontsize=8,
-                                color="tab:red", ha="left", va="bottom")  # fmt: skip
+        main = res == "drive" or len(resources) == 1
+        requests = _marks([(t.requested_t, t.label) for t in result.tasks if t.requested_t])
+        deadlines = _marks([(t.deadline_t, t.label) for t in result.tasks if t.deadline_t])
+        for when, names in requests:
+            ax.axvline(when, color="tab:blue", lw=1.0, ls=":")
+            if main:
+                ax.annotate(f" {names} requested", (when, len(rows) - 0.45), fontsize=8,
+                            color="tab:blue", ha="left", va="top")  # fmt: skip
+        for when, names in deadlines:
+            if when > end:
+                continue
+            ax.axvline(when, color="tab:red", lw=1.0, ls=":")
+            if main:
+                ax.annotate(f" {names} deadline", (when, -0.55), fontsize=8, color="tab:red",
+                            ha="left", va="bottom")  # fmt: skip
         sw = max(0, len(changes) - 1)
         ax.set_title(f"{res}: {sw} switches", fontsize=9, loc="right")
     axes[-1, 0].set_xlabel(
@@ -141,6 +145,15 @@ def plot_winners(result: RunResult, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _marks(items: list[tuple[float | None, str]]) -> list[tuple[float, str]]:
+    """Times with the labels of the tasks marked there, equal times merged."""
+    merged: dict[float, list[str]] = {}
+    for when, label in items:
+        if when is not None and when > 0:
+            merged.setdefault(round(when, 3), []).append(label)
+    return [(when, ", ".join(names)) for when, names in sorted(merged.items())]
 
 
 def _rows(changes: list[tuple[float, str | None]]) -> list[str]:
