@@ -198,7 +198,7 @@ class Library:
             behaviors = [ParallelBehavior(f"{tid}:find", children, latch=False)]
         elif spec.kind is TaskKind.PICK:
             obj = self._object(spec)
-            drive = self._approach(tid, obj, time is not None)
+            drive = self._approach(tid, obj, time)
             grip = Grip(f"{tid}:grip", obj.name, self._locator(obj))
             behaviors = [drive, grip]
 
@@ -235,7 +235,9 @@ class Library:
 
         return estimate
 
-    def _approach(self, tid: str, obj: WorldObject, has_deadline: bool) -> GotoBehavior | SeekDrive:
+    def _approach(
+        self, tid: str, obj: WorldObject, time: TimeConstraint | None
+    ) -> GotoBehavior | SeekDrive:
         """The drive leg of a pick. It sits out while the gripper holds something else: the
         pick could not finish there, and the drop that empties the gripper must get the base."""
 
@@ -245,13 +247,13 @@ class Library:
         if obj.known:
             return GotoBehavior(
                 f"{tid}:approach", obj.position, arrive_m=REACH_M - 0.15, kind="approach",
-                when=free_hand,
+                when=free_hand, must_finish_by=self._finish_by(time),
             )  # fmt: skip
         return SeekDrive(
             f"{tid}:approach",
             obj,
             self.world,
-            has_deadline=has_deadline,
+            has_deadline=time is not None,
             arrive_m=REACH_M - 0.15,
             kind="approach",
             when=free_hand,
