@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -33,8 +34,11 @@ def cmd_list(args: argparse.Namespace) -> int:
 
     for name in bundled_names():
         s = load_scenario(name)
-        desc = s.description.splitlines()[0] if s.description else ""
-        print(f"{name:<12} {desc}")
+        desc = " ".join(s.description.split())
+        first = re.split(r"\.\s+(?=[A-Z])", desc)[0].rstrip(".")
+        if len(first) > 100:
+            first = first[:97] + "..."
+        print(f"{name:<12} {first}")
     return 0
 
 
