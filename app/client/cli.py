@@ -61,7 +61,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     add.add_argument("--object", help="object or colour marker name (visit, find, pick)")
     when = add.add_mutually_exclusive_group()
     when.add_argument("--deadline", type=float, metavar="S", help="deadline, seconds from now")
-    when.add_argument("--deadline-at", metavar="ISO", help="absolute deadline (ISO 8601, UTC)")
+    when.add_argument(
+        "--deadline-at",
+        metavar="ISO",
+        help="absolute deadline: ISO 8601 on the service clock (GET /api/v1/time), UTC if no zone",
+    )
     add.add_argument(
         "--preferred", action="store_true", help="a preferred deadline (default: critical)"
     )
