@@ -352,6 +352,14 @@ def _main(args: argparse.Namespace) -> int:
     return 0
 
 
+_METRIC_NAMES = {
+    "cycle_ms_p50": "cycle p50",
+    "cycle_ms_p99": "cycle p99",
+    "jitter_ms_p99": "jitter p99",
+    "jitter_over_5ms_pct": "wake-ups > 5 ms late",
+}
+
+
 def summary(**overrides: Any) -> list[dict[str, Any]]:
     """A short run (1,500 POSTs, 5 s windows) as rows ``{bench, metric, value, unit, target}``."""
     config = LoadConfig(**{"posts": 1500, "window_s": 5.0, "load_max_s": 20.0, **overrides})
@@ -372,11 +380,12 @@ def summary(**overrides: Any) -> list[dict[str, Any]]:
             ("cycle_ms_p50", "ms", None),
             ("cycle_ms_p99", "ms", None),
             ("jitter_ms_p99", "ms", "< 5"),
+            ("jitter_over_5ms_pct", "%", "< 1"),
         ):
             rows.append(
                 {
                     "bench": "service",
-                    "metric": f"loop {key.replace('_ms_', ' ')} ({phase['name']})",
+                    "metric": f"loop {_METRIC_NAMES[key]} ({phase['name']})",
                     "value": phase[key],
                     "unit": unit,
                     "target": target,
