@@ -7,10 +7,11 @@ Two ways of knowing the world, as in the paper's phases:
   O(1) lookup of its cell each cycle, and the planned path is a descent of that field from
   the robot. :class:`PathFollower` pursues a look-ahead point on that path.
 * **map unknown** (phases 1-2): the distance is Euclidean and the robot heads straight at the
-  goal, getting around walls by *reacting* to its range scan (:func:`reactive_heading`): it
-  picks the free direction nearest to the goal, and keeps to one side of an obstacle until the
-  goal direction is clear again (a small bug algorithm), so it slides along a wall instead of
-  dithering in front of it.
+  goal, getting around walls by *reacting* to its range scan (:func:`reactive_command`, a
+  Bug2 variant): blocked, it follows the obstacle's boundary on the side where it ends first
+  (:func:`follow_wall` steers on the nearest obstacle point, so it rounds wall ends), and
+  leaves it once the way is clear and it is closer to the goal than where it met the obstacle,
+  so it slides along walls and out of pockets instead of dithering in front of them.
 
 Everything here is pure geometry over plain values: no clock, no I/O.
 """
