@@ -136,6 +136,8 @@ def _verb(handler: Handler) -> Callable[[argparse.Namespace], int]:
             if not math.isfinite(args.timeout) or args.timeout <= 0:
                 raise ValueError("--timeout: must be a positive number of seconds")
             url = args.url or default_url()
+            if not url.startswith(("http://", "https://")):
+                raise ValueError(f"--url: must start with http:// or https://, got {url!r}")
             token = args.token if args.token is not None else os.environ.get(TOKEN_ENV)
             with AbbraClient(url, token=token or None, timeout_s=args.timeout) as client:
                 return handler(args, client)

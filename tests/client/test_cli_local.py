@@ -47,12 +47,13 @@ NOWHERE = "http://127.0.0.1:9"  # never contacted: these fail before any request
         (["watch", "--types", "auction,tsk"], "--types: unknown type(s) tsk"),
         (["watch", "--count", "0"], "--count: must be positive"),
         (["estop", "--timeout", "0"], "--timeout: must be a positive number"),
+        (["release", "--url", "localhost:8000"], "--url: must start with http://"),
     ],
 )
 def test_bad_input_names_the_option_and_exits_2(
     argv: list[str], message: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    assert _run([*argv, "--url", NOWHERE]) == 2
+    assert _run(argv if "--url" in argv else [*argv, "--url", NOWHERE]) == 2
     assert message in capsys.readouterr().err
 
 
