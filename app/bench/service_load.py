@@ -123,6 +123,10 @@ async def measure(server: ServerProcess, config: LoadConfig) -> dict[str, Any]:
             accepted = result["accepted"]
             cpu_s = figures["server_cpu_s"]
             result["per_server_cpu_s"] = round(accepted / cpu_s, 1) if cpu_s > 0 else None
+            requests = accepted + result["cancels"]
+            result["server_cpu_ms_per_request"] = (
+                round(1000.0 * cpu_s / requests, 3) if requests else None
+            )
             submissions.append({"phase": name, **result})
             if watchers is not None:
                 figures |= _watch_figures(watchers, result["wall_s"])
@@ -221,8 +225,9 @@ def render(result: dict[str, Any]) -> str:
             f"  {sub['phase']:<10} {sub['accepted']}/{sub['posts']} accepted by {sub['clients']} "
             f"clients in {sub['wall_s']:.2f} s = {sub['per_s']:.0f}/s "
             f"(target {SUBMIT_TARGET_PER_S:.0f}/s); latency p50 {_cell(sub['latency_ms_p50'])} ms, "
-            f"p99 {_cell(sub['latency_ms_p99'])} ms; {_cell(sub['per_server_cpu_s'])} per "
-            f"server CPU-second; {sub['cancels']} cancels; statuses {sub['statuses']}"
+            f"p99 {_cell(sub['latency_ms_p99'])} ms; {sub['cancels']} cancels; server CPU "
+            f"{_cell(sub['server_cpu_ms_per_request'])} ms per request (loop included); "
+            f"statuses {sub['statuses']}"
         )
     columns = [
         ("phase", "name"),
