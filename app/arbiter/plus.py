@@ -159,7 +159,8 @@ class PlusRule:
 
     ``applies(behavior_id)``, when given, selects the bids that bid the plus way (tasks
     with ``TaskSpec.bidding == "plus"``); the others keep their paper level but still count
-    as tasks a plus bid must not doom.
+    as tasks a plus bid must not doom. ``rollouts_per_round`` defaults to 1 here (a service
+    loop must not stall on a re-plan; see :class:`PlusPlanner`).
     """
 
     def __init__(
@@ -169,10 +170,13 @@ class PlusRule:
         *,
         plan: bool = True,
         applies: Callable[[str], bool] | None = None,
+        rollouts_per_round: int | None = 1,
     ) -> None:
         self.between = between
         self.config = config or PlusConfig()
-        self.planner = PlusPlanner(self.config) if plan else None
+        self.planner = (
+            PlusPlanner(self.config, rollouts_per_round=rollouts_per_round) if plan else None
+        )
         self.applies = applies
 
     def __call__(self, arrays: BidArrays, now: float) -> tuple[FloatArray, dict[str, FloatArray]]:
@@ -220,9 +224,10 @@ def install(
     resource: str = "drive",
     applies: Callable[[str], bool] | None = None,
     config: PlusConfig | None = None,
+    rollouts_per_round: int | None = 1,
 ) -> PlusRule:
     """Make ``arbiter``'s ``resource`` mutex bid the plus way; returns the rule."""
-    rule = PlusRule(between, config, applies=applies)
+    rule = PlusRule(between, config, applies=applies, rollouts_per_round=rollouts_per_round)
     arbiter.mutexes[resource].rule = rule
     return rule
 
@@ -340,16 +345,29 @@ class PlusPlanner:
 
     Bids are identified by keys (behavior ids or node numbers) so the plan survives
     rounds whose bidder sets differ.
+
+    ``rollouts_per_round`` bounds the work of one round: ``None`` runs every rollout of a
+    re-plan at once (the best plan soonest, one slow round); ``1`` spreads them over the
+    next rounds (anytime: the insertion plan first, a better rollout as soon as it is
+    found), which keeps every round of a service loop short.
     """
 
     def __init__(
-        self, config: PlusConfig | None = None, portfolio: Sequence[PlusConfig] = PORTFOLIO
+        self,
+        config: PlusConfig | None = None,
+        portfolio: Sequence[PlusConfig] = PORTFOLIO,
+        *,
+        rollouts_per_round: int | None = None,
     ) -> None:
+        if rollouts_per_round is not None and rollouts_per_round < 1:
+            raise ValueError(f"rollouts_per_round is {rollouts_per_round!r}; use None or >= 1")
         self.config = config or PlusConfig()
         self.portfolio = tuple(portfolio)
+        self.rollouts_per_round = rollouts_per_round
         self.plan: list[object] = []
         self.known: set[object] = set()
         self.replans = 0
+        self._todo: list[PlusConfig] = []
 
     def levels(
         self,
@@ -366,8 +384,10 @@ class PlusPlanner:
         plan = [index[k] for k in self.plan if k in index]
         new = [i for i, k in enumerate(keys) if k not in self.known]
         if new:
-            plan = self._update(plan, new, now, time_left, deadline, between, start)
+            plan = self._update(plan, new, now, time_left, deadline, between)
             self.known.update(keys)
+        if self._todo:
+            plan = self._roll(plan, now, time_left, deadline, between, start)
         parts = penalties(now, time_left, deadline, between, self.config)
         parts["plan"] = plan_violations(now, time_left, deadline, between, plan)
         levels = combine(base, parts) - PLAN_WEIGHT * parts["plan"]
@@ -385,23 +405,37 @@ class PlusPlanner:
         time_left: FloatArray,
         deadline: FloatArray,
         between: FloatArray,
-        start: float,
     ) -> list[int]:
-        """Newcomers join the plan where they cost no deadline; else the plan is redone."""
+        """Newcomers join the plan where they cost no deadline; else a re-plan is queued."""
         dl = np.where(np.isnan(deadline), np.inf, deadline)
         ok = bool(plan)  # a first plan is always rolled out too
         for x in sorted(new, key=lambda i: dl[i]):
             plan, added = insert(now, time_left, dl, between, plan, x)
             ok = ok and added == 0
-        if ok:
-            return plan
-        self.replans += 1
-        best = (_score(now, time_left, deadline, between, plan), plan)
-        for cfg in self.portfolio:
+        if not ok:
+            self.replans += 1
+            self._todo = list(self.portfolio)
+        return plan
+
+    def _roll(
+        self,
+        plan: list[int],
+        now: float,
+        time_left: FloatArray,
+        deadline: FloatArray,
+        between: FloatArray,
+        start: float,
+    ) -> list[int]:
+        """Run queued rollouts (all, or ``rollouts_per_round``); keep the best plan."""
+        budget = len(self._todo) if self.rollouts_per_round is None else self.rollouts_per_round
+        missed, travel = _score(now, time_left, deadline, between, plan)
+        best = ((missed + len(time_left) - len(plan), travel), plan)  # unplanned count as missed
+        for cfg in self._todo[:budget]:
             r = rollout(now, time_left, deadline, between, start, cfg)
             score = (r.missed + 0.0, r.travel)
             if score < best[0]:
                 best = (score, r.order)
+        del self._todo[:budget]
         return best[1]
 
 

@@ -81,7 +81,7 @@ class ArbiterPolicy:
             nodes = np.array([int(b.split(":", 1)[1]) for b in ids], dtype=np.int64)
             return matrix[np.ix_(nodes, nodes)]
 
-        install(self.arbiter, between, config=self.config)
+        install(self.arbiter, between, config=self.config, rollouts_per_round=None)
 
     def decide(self, view: View) -> Decision:
         if self.bidding == "plus" and not self._rule_set:
@@ -115,10 +115,18 @@ class PlusPolicy:
     name = "abbra-plus"
     drops_itself = True
 
-    def __init__(self, config: PlusConfig | None = None, *, plan: bool = True) -> None:
+    def __init__(
+        self,
+        config: PlusConfig | None = None,
+        *,
+        plan: bool = True,
+        rollouts_per_round: int | None = None,
+    ) -> None:
         self.config = config or PlusConfig()
         self.incumbent: int | None = None
-        self.planner = PlusPlanner(self.config) if plan else None
+        self.planner = (
+            PlusPlanner(self.config, rollouts_per_round=rollouts_per_round) if plan else None
+        )
 
     def decide(self, view: View) -> Decision:
         p = view.pending

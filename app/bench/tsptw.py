@@ -24,7 +24,7 @@ from app.bench.sim import InstanceResult, Policy, Reading, simulate
 #: Every policy ``abbra bench tsptw --policy`` takes.
 POLICIES = ("abbra", "abbra-plus", "nearest", "edf", "slack", "ortools")
 #: Extra policies for comparisons (not in the public list, same runner).
-EXTRA_POLICIES = ("abbra-plus-arbiter", "abbra-plus-noplan", "ortools-soft")
+EXTRA_POLICIES = ("abbra-plus-arbiter", "abbra-plus-noplan", "abbra-plus-anytime", "ortools-soft")
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,6 +46,12 @@ def make_policy(name: str, options: Options = Options()) -> Policy:
         from app.bench.abbra_policy import PlusPolicy
 
         policy = PlusPolicy(plan=False)
+        policy.name = name
+        return policy
+    if name == "abbra-plus-anytime":  # one rollout per cycle: no slow first cycle
+        from app.bench.abbra_policy import PlusPolicy
+
+        policy = PlusPolicy(rollouts_per_round=1)
         policy.name = name
         return policy
     if name == "abbra-plus-arbiter":

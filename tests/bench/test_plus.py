@@ -188,3 +188,18 @@ def test_standing_bid_and_unreachable_goal_keep_every_level_finite() -> None:
     assert result.levels["avoid"] == paper.levels["avoid"]
     assert "plus:kill" not in result.contributions["avoid"]
     assert result.levels["a"] < paper.levels["a"]  # going to a dooms b (unreachable after)
+
+
+def test_anytime_planner_spreads_the_rollouts_over_rounds() -> None:
+    from tests.bench.helpers import random_instance
+
+    inst = random_instance(12, seed=5)
+    keys = list(range(1, 13))
+    tl = inst.matrix[0, 1:]
+    dl = inst.latest[1:]
+    between = inst.matrix[1:, 1:]
+    base = base_levels(0.0, tl, dl, tl, 0.0)
+    planner = PlusPlanner(rollouts_per_round=1)
+    planner.levels(keys, 0.0, base, tl, dl, between, 0.0)
+    assert len(planner._todo) == len(planner.portfolio) - 1
+    assert sorted(planner.plan) == keys  # the insertion plan holds every task at once
