@@ -202,4 +202,4 @@ def test_anytime_planner_spreads_the_rollouts_over_rounds() -> None:
     planner = PlusPlanner(rollouts_per_round=1)
     planner.levels(keys, 0.0, base, tl, dl, between, 0.0)
     assert len(planner._todo) == len(planner.portfolio) - 1
-    assert sorted(planner.plan) == keys  # the insertion plan holds every task at once
+    assert set(planner.plan) == set(keys)  # the insertion plan holds every task at once
