@@ -300,8 +300,11 @@ class Runtime:
         return commands
 
     async def _safe_stop(self) -> None:
+        # asyncio.timeout, not wait_for: on 3.11 wait_for can swallow a cancellation that
+        # lands just as stop() finishes, and the loop task would then never end.
         with contextlib.suppress(Exception):
-            await asyncio.wait_for(self.driver.stop(), timeout=1.0)
+            async with asyncio.timeout(1.0):
+                await self.driver.stop()
 
     def _renew_standing(self, gone: list[str]) -> None:
         """A standing goal (safe-avoid) that ended (its behavior raised) is added afresh."""
