@@ -114,7 +114,11 @@ def make_robot(settings: Settings, args: argparse.Namespace | None = None) -> Ro
     if kind in ("rmp-serial", "rmp-can"):
         from app.robot.rmp.factory import make_rmp_driver
 
-        driver = make_rmp_driver(kind, args if args is not None else argparse.Namespace())
+        driver = make_rmp_driver(
+            kind,
+            args if args is not None else argparse.Namespace(),
+            pose=pose if settings.scenario else None,  # else --rmp-start-pose applies
+        )
         return RobotSetup(
             driver, world, RealClock(speed=1.0), max_speed_mps, map_known, late_policy, scenario
         )
