@@ -5,6 +5,7 @@
 * :mod:`app.bench.sim` runs one instance as visit tasks in continuous time;
 * :mod:`app.bench.policies`, :mod:`app.bench.abbra_policy`, :mod:`app.bench.ortools_policy`
   are the decision rules compared;
-* :mod:`app.bench.tsptw` runs and summarises; :mod:`app.bench.suite` is ``bench all``;
-  :mod:`app.bench.cli` the ``abbra bench`` verbs.
+* :mod:`app.bench.tsptw` runs and summarises; :mod:`app.bench.report` makes Markdown
+  tables of the JSON; :mod:`app.bench.suite` is ``bench all``; :mod:`app.bench.cli` the
+  ``abbra bench`` verbs. Results and the commands behind them: ``app/bench/RESULTS.md``.
 """
