@@ -58,6 +58,11 @@ class Service:
             await self.runtime.step_once()
             self.mono.t_s += self.runtime.period_s
             await asyncio.sleep(0)  # let woken tasks (the scenario feeder) take their turn
+            if self.runtime.store is not None:
+                # A submission in flight waits for the store's writer thread: wait for that
+                # commit (an event, not a sleep) so a busy machine cannot outrun it.
+                await self.runtime.store.flush()
+                await asyncio.sleep(0)
 
     async def post(self, body: dict[str, Any], **kw: Any) -> httpx.Response:
         return await self.client.post("/api/v1/tasks", json=body, **kw)
