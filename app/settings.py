@@ -43,6 +43,9 @@ class Settings(BaseSettings):
     """Allow binding a non-loopback host without a token."""
     map_known: bool = True
     late_policy: Literal["drop", "escalate"] = "drop"
+    bidding: Literal["paper", "plus"] = "paper"
+    """How tasks bid unless their request says: ``paper`` (eqs. 5-7 as published) or
+    ``plus`` (ABBRA-plus, :mod:`app.behaviors.bidding`)."""
     max_active_tasks: int = Field(default=1000, ge=1)
     rate_limit_per_s: float = Field(default=2000.0, gt=0.0)
     """Mutating requests per second per client (token bucket)."""

@@ -25,6 +25,7 @@ _OVERRIDES = {
     "max_active_tasks": "max_active_tasks",
     "rate_limit": "rate_limit_per_s",
     "late_policy": "late_policy",
+    "bidding": "bidding",
     "web_dir": "web_dir",
 }
 
@@ -56,6 +57,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument("--max-active-tasks", type=int, help="429 past this many unfinished tasks")
     p.add_argument("--rate-limit", type=float, metavar="PER_S", help="mutating requests/s/client")
     p.add_argument("--late-policy", choices=("drop", "escalate"), help="critical deadlines")
+    p.add_argument(
+        "--bidding",
+        choices=("paper", "plus"),
+        help="how tasks bid unless their request says (default paper): the paper's eqs. 5-7, "
+        "or ABBRA-plus, which also weighs the deadlines serving a task first would doom",
+    )
     p.add_argument("--web-dir", metavar="DIR", help="dashboard folder (default web/)")
     p.add_argument(
         "--insecure",

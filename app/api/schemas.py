@@ -8,7 +8,7 @@ extra fields, so the service can grow them without breaking clients.
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -56,7 +56,10 @@ class TaskCreate(BaseModel):
     late_policy: LatePolicy | None = None
     label: Name | None = None
     requester: Name | None = None
-    bidding: Annotated[str, Field(pattern="^(paper|plus)$")] | None = None
+    bidding: Literal["paper", "plus"] | None = Field(
+        default=None,
+        description="paper (eqs. 5-7) or plus (ABBRA-plus); default: the server's --bidding",
+    )
 
     @model_validator(mode="after")
     def _shape(self) -> TaskCreate:
@@ -94,6 +97,7 @@ class TaskOut(BaseModel):
     error: str | None
     requested_t: float
     deadline_t: float | None
+    bidding: str = Field(default="paper", description="how the task bids: paper or plus")
 
 
 class EventOut(BaseModel):

@@ -20,13 +20,18 @@ The task kinds and what they spawn:
 ``pick``    an approach on the drive (goto or search) and a :class:`Grip` on the gripper
 ``drop``    a carrying goto on the drive (while holding) and a :class:`Release`
 ==========  ==============================================================================
+
+For ABBRA-plus bidding (``TaskSpec.bidding == "plus"``, :mod:`app.behaviors.bidding`) the
+library also tells where each drive bidder is going (:meth:`Library.drive_goal`) and the
+travel seconds between places (:meth:`Library.travel_matrix`); ``lib.install_plus(arbiter)``
+puts the rule on the arbiter's drive mutex.
 """
 
 from __future__ import annotations
 
 import math
 import weakref
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -39,6 +44,7 @@ from app.arbiter import (
     ParallelBehavior,
     TimeConstraint,
 )
+from app.behaviors.bidding import LibraryPlusRule, install_plus
 from app.behaviors.drive import ARRIVE_M, GotoBehavior, SafeAvoid
 from app.behaviors.gripper import REACH_M, Grip, Release
 from app.behaviors.navigation import DistanceOracle
@@ -49,6 +55,8 @@ from app.robot.world import World, WorldObject
 from app.tasks import TaskKind, TaskSpec
 
 if TYPE_CHECKING:
+    from app.arbiter import Arbiter
+    from app.arbiter.columns import FloatArray
     from app.robot.map import GridMap
 
 Point = tuple[float, float]
@@ -67,6 +75,8 @@ PLAN_INFLATE_M = 0.4
 VISIT_ARRIVE_M = 0.6
 #: Weight of a new sighting in the running estimate of an object's position.
 SIGHTING_GAIN = 0.35
+#: Point-to-point travel lengths kept for plus bidding before the cache starts afresh.
+TRAVEL_CACHE_SIZE = 200_000
 
 
 @dataclass(slots=True)
@@ -111,6 +121,10 @@ class Library:
         self.oracle = DistanceOracle(grid if map_known else None)
         self._entries: dict[str, _Entry] = {}
         self._sightings: dict[str, Sighting] = {}
+        self._drive_task: dict[str, str] = {}
+        """Drive behavior id -> its task id (what plus bidding looks up)."""
+        self._travel: dict[tuple[Point, Point], float] = {}
+        self._snap: Snapshot | None = None
 
     # -- requests -------------------------------------------------------------------------
     def resources_for(self, kind: TaskKind | str) -> frozenset[str]:
@@ -209,7 +223,7 @@ class Library:
                 tid, behaviors, label=spec.label, time=time, start=spec.requested_t, meta=meta,
                 achieved=picked, estimate=self._estimator(drive),
             )  # fmt: skip
-            self._entries[tid] = _Entry(spec, weakref.ref(goal), drive)
+            self._remember(spec, goal, drive)
             return goal
         else:  # DROP
             assert spec.target is not None
@@ -223,8 +237,13 @@ class Library:
             tid, behaviors, label=spec.label, time=time, start=spec.requested_t, meta=meta,
             estimate=self._estimator(drive),
         )  # fmt: skip
-        self._entries[tid] = _Entry(spec, weakref.ref(goal), drive)
+        self._remember(spec, goal, drive)
         return goal
+
+    def _remember(self, spec: TaskSpec, goal: Goal, drive: GotoBehavior | SeekDrive | None) -> None:
+        self._entries[spec.id] = _Entry(spec, weakref.ref(goal), drive)
+        if drive is not None:
+            self._drive_task[drive.id] = spec.id
 
     @staticmethod
     def _estimator(drive: GotoBehavior | SeekDrive | None) -> Callable[[Snapshot, float], float]:
@@ -300,8 +319,11 @@ class Library:
     def snapshot(self, obs: Observation, now: float) -> Snapshot:
         """The cycle's immutable view: observation plus distances and what has been seen."""
         self._learn(obs, now)
-        for tid in [t for t, e in self._entries.items() if not e.live]:
-            del self._entries[tid]
+        gone = [t for t, e in self._entries.items() if not e.live]
+        for tid in gone:
+            drive = self._entries.pop(tid).drive
+            if drive is not None:
+                self._drive_task.pop(drive.id, None)
         snap = Snapshot(
             obs=obs,
             now=now,
@@ -311,7 +333,7 @@ class Library:
             sightings=dict(self._sightings),
         )
         waiting = sum(1 for e in self._entries.values() if self._targeted(e, snap))
-        return Snapshot(
+        self._snap = Snapshot(
             obs=obs,
             now=now,
             oracle=self.oracle,
@@ -320,6 +342,7 @@ class Library:
             sightings=snap.sightings,
             waiting_targets=waiting,
         )
+        return self._snap
 
     def _targeted(self, entry: _Entry, snap: Snapshot) -> bool:
         """Whether this goal would bid for the drive with a known target right now."""
@@ -386,3 +409,57 @@ class Library:
     def sightings(self) -> dict[str, Point]:
         """Where the robot believes the objects it has seen are."""
         return {name: s.position for name, s in self._sightings.items()}
+
+    # -- ABBRA-plus bidding ---------------------------------------------------------------
+    def bids_plus(self, behavior_id: str) -> bool:
+        """Whether ``behavior_id`` is the drive behavior of a task that bids ``plus``."""
+        tid = self._drive_task.get(behavior_id)
+        entry = None if tid is None else self._entries.get(tid)
+        return entry is not None and entry.spec.bidding == "plus"
+
+    def drive_goal(self, behavior_id: str) -> tuple[Point, float] | None:
+        """Where a task's drive behavior is going and its plain seconds to get there (from
+        the last snapshot); ``None`` for other behaviors and for a search not yet seen."""
+        tid = self._drive_task.get(behavior_id)
+        entry = None if tid is None else self._entries.get(tid)
+        snap = self._snap
+        if entry is None or entry.drive is None or snap is None:
+            return None
+        drive = entry.drive
+        point: Point
+        if isinstance(drive, GotoBehavior):
+            point = drive.target
+        else:
+            seen = snap.sightings.get(drive.obj.name)
+            if seen is None:
+                return None
+            point = seen.position
+        return point, drive.estimate_s(snap)
+
+    def travel_s(self, a: Point, b: Point) -> float:
+        """Seconds to drive from ``a`` to ``b``: true path with the map, else the straight
+        line, over the nominal speed (``inf`` when the map does not connect them)."""
+        key = (a, b)
+        found = self._travel.get(key)
+        if found is None:
+            if len(self._travel) >= TRAVEL_CACHE_SIZE:
+                self._travel.clear()
+            found = self.oracle.travel_m(a, b) / self.max_speed_mps  # no map: straight line
+            self._travel[key] = found
+        return found
+
+    def travel_matrix(self, points: Sequence[Point]) -> FloatArray:
+        """``m[i, j]``: :meth:`travel_s` from ``points[i]`` to ``points[j]`` (0 on the diagonal)."""
+        import numpy as np
+
+        n = len(points)
+        m = np.zeros((n, n))
+        for i, a in enumerate(points):
+            for j, b in enumerate(points):
+                if i != j:
+                    m[i, j] = self.travel_s(a, b)
+        return m
+
+    def install_plus(self, arbiter: Arbiter) -> LibraryPlusRule | None:
+        """Put plus bidding on ``arbiter``'s drive mutex for the tasks that ask for it."""
+        return install_plus(arbiter, self.drive_goal, self.travel_matrix, self.bids_plus)

@@ -114,6 +114,19 @@ class DistanceOracle:
             return straight
         return max(straight, d)
 
+    def travel_m(self, a: Point, b: Point) -> float:
+        """Path length from ``a`` to ``b`` (same rules as :meth:`distance`, from a point)."""
+        straight = math.hypot(b[0] - a[0], b[1] - a[1])
+        field = self.field_to(b[0], b[1])
+        if field is None:
+            return straight
+        d = field.grid_distance_to(a[0], a[1])
+        if not math.isfinite(d):
+            return math.inf
+        if self.grid is not None and self.grid.segment_free(a[0], a[1], b[0], b[1]):
+            return straight
+        return max(straight, d)
+
     def path(self, pose: Pose, x_m: float, y_m: float) -> list[Point]:
         """Waypoints robot -> goal (straight line without a grid; ``[]`` if unreachable)."""
         field = self.field_to(x_m, y_m)

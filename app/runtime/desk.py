@@ -168,6 +168,7 @@ class TaskDesk:
             library=self.library,
             resources=self.resources,
             late_policy=self.late_policy,
+            bidding=self.settings.bidding,
         )
         try:
             goal = self.library.build_goal(spec)

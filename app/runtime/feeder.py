@@ -64,9 +64,19 @@ def schedule_of(scenario: Any) -> Schedule:
             reading=DeadlineReading(t.reading),
             label=t.label,
             requester=f"scenario:{scenario.name}",
+            bidding=_bidding(t, scenario),
         )
         items.append(ScheduledTask(t.label, request, float(t.at_s), t.after))
     return Schedule(items)
+
+
+def _bidding(task: Any, scenario: Any) -> str | None:
+    """The task's own ``bidding``, else ``plus`` if the scenario asks for it, else ``None``
+    (the server's ``--bidding``): a file that says nothing leaves the choice to the server."""
+    own = getattr(task, "bidding", None)
+    if own is not None:
+        return str(own)
+    return "plus" if getattr(scenario, "bidding", "paper") == "plus" else None
 
 
 async def feed(runtime: Runtime, schedule: Schedule, name: str) -> None:

@@ -73,6 +73,11 @@ class TaskRequest:
     label: str | None = None
     requester: str | None = None
     bidding: str | None = None
+    """``paper`` or ``plus``; ``None``: the server's ``bidding`` setting."""
+
+
+#: The bidding modes a task may ask for (``TaskSpec.bidding``).
+BIDDINGS = ("paper", "plus")
 
 
 def make_spec(
@@ -85,8 +90,13 @@ def make_spec(
     library: BehaviorLibrary,
     resources: Collection[str],
     late_policy: LatePolicy,
+    bidding: str = "paper",
 ) -> TaskSpec:
-    """A validated spec on the robot clock, or :class:`Rejected` naming the problem."""
+    """A validated spec on the robot clock, or :class:`Rejected` naming the problem.
+
+    ``bidding`` is the server's default for requests that do not say how to bid."""
+    if req.bidding is not None and req.bidding not in BIDDINGS:
+        raise Rejected(f"bidding: must be 'paper' or 'plus', got {req.bidding!r}", "bidding")
     if req.kind in NEEDS_TARGET and req.target is None:
         raise Rejected(f"target: kind {req.kind.value!r} needs a target {{x, y}}", "target")
     if req.kind in NEEDS_OBJECT and not req.object:
@@ -136,7 +146,7 @@ def make_spec(
             late_policy=req.late_policy or late_policy,
             reading=req.reading or DeadlineReading.FINISH,
             requester=req.requester,
-            bidding=req.bidding or "paper",
+            bidding=req.bidding or bidding,
         )
         library.validate(spec)
     except ValueError as exc:

@@ -14,6 +14,10 @@ One control cycle (:meth:`Runtime.step_once`), at robot time ``now``:
 tick runs several cycles. A separate :meth:`Runtime.watchdog` task stops the robot when no
 cycle completed within ``watchdog_periods`` periods. Tests call :meth:`run_cycles` on a
 :class:`~app.runtime.clock.SimulatedClock` and never sleep.
+
+Bidding: the drive mutex runs the paper's auction until a task bids ``plus`` (its request or
+the server's ``bidding`` setting); from then on it carries the library's ABBRA-plus rule
+(:meth:`Runtime.use_plus`), which leaves the levels of ``paper`` bids as they were.
 """
 
 from __future__ import annotations
@@ -108,6 +112,11 @@ class Runtime:
         self.scenario_name = ""
         self.started = False
         self.running = False
+        self.plus_rule: Any = None
+        """The drive mutex's ABBRA-plus rule, once a task bids ``plus``."""
+        self._plus_unavailable = False
+        if settings.bidding == "plus":
+            self.use_plus()
 
     # -- lifecycle ----------------------------------------------------------------------
     @property
@@ -321,6 +330,9 @@ class Runtime:
         while self._inbox:
             op, arg = self._inbox.popleft()
             if op == "add":
+                record = self.tasks.get(arg.id)
+                if record is not None and record.spec.bidding == "plus":
+                    self.use_plus()
                 try:
                     self.arbiter.add(arg)
                 except ValueError as exc:
@@ -329,6 +341,17 @@ class Runtime:
                         self.desk.finish(record, "failed", self.now, str(exc))
             elif op == "cancel":
                 self.arbiter.cancel(arg)
+
+    def use_plus(self) -> bool:
+        """Put ABBRA-plus bidding on the drive mutex (once); ``False`` if the library or
+        the robot cannot (no ``install_plus``, no drive): plus tasks then bid the paper way."""
+        if self.plus_rule is None and not self._plus_unavailable:
+            install = getattr(self.library, "install_plus", None)
+            self.plus_rule = install(self.arbiter) if install is not None else None
+            if self.plus_rule is None:
+                self._plus_unavailable = True
+                log.warning("plus bidding unavailable here; plus tasks bid the paper way")
+        return self.plus_rule is not None
 
     def _note_pose(self, obs: Observation) -> None:
         p = obs.pose

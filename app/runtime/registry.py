@@ -114,6 +114,7 @@ class TaskRecord:
             "deadline_at": self.deadline_at,
             "constraint": s.constraint.value if s.deadline_t is not None else None,
             "late_policy": s.late_policy.value,
+            "bidding": s.bidding,
             "estimate": {
                 "time_left_s": None if self.estimate_s is None else round(self.estimate_s, 3),
                 "feasible": self.feasible,

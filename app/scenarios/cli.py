@@ -3,7 +3,7 @@
 ``run`` exits 0 when the scenario ran (whatever the robot achieved) and 2 when the file is
 bad, with a message on stderr that starts with the field's path. ``--json`` prints exactly one
 JSON object on stdout; ``--out DIR`` writes ``result.json``, ``trajectory.png`` and
-``winners.png`` there.
+``winners.png`` there. ``--bidding paper|plus`` makes every task bid that way.
 """
 
 from __future__ import annotations
@@ -26,6 +26,12 @@ def register(subparsers: Any) -> None:
     run.add_argument("scenario", metavar="NAME_OR_PATH", help="a bundled name or a .toml file")
     run.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     run.add_argument("--out", metavar="DIR", help="write result.json and the two figures here")
+    run.add_argument(
+        "--bidding",
+        choices=("paper", "plus"),
+        help="how every task bids (default: as the file says, else paper): the paper's "
+        "eqs. 5-7, or ABBRA-plus, which also weighs which deadlines serving a task first dooms",
+    )
     run.set_defaults(func=cmd_run)
 
 
@@ -50,7 +56,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         scenario = load_scenario(args.scenario)
         for w in scenario.warnings:
             print(f"warning: {w}", file=sys.stderr)
-        result = run_scenario(scenario)
+        result = run_scenario(scenario, getattr(args, "bidding", None))
     except ScenarioError as exc:
         print(f"abbra scenario run: {exc}", file=sys.stderr)
         return 2
@@ -78,6 +84,8 @@ def summary(data: dict[str, Any], out: str | None) -> str:
     ]
     if data["missed"]:
         lines.append(f"missed:   {', '.join(data['missed'])}")
+    if data.get("bidding", "paper") != "paper":
+        lines.append(f"bidding:  {data['bidding']}")
     expect = data["expect"]
     if expect["order"] is not None:
         verdict = "matches" if data["matches_expect"] else "DIFFERS from"

@@ -11,6 +11,9 @@ Beyond DESIGN.md's fields (all supported), a few optional extensions:
   bound the finish (phase 3) or the start of a task (the paper's phase-2 "how long until the
   behavior must start"); a task may override it with its own ``reading``;
 * top level ``control_period_s`` (default 0.1) and ``description``;
+* top level ``bidding = "paper" | "plus"`` (default ``paper``: eqs. 5-7 as published;
+  ``plus``: ABBRA-plus, :mod:`app.behaviors.bidding`), which a task may override with its own
+  ``bidding`` (and ``abbra scenario run --bidding`` overrides for every task);
 * ``[[objects]]`` ``known = true`` (its position is known to the robot: a visit goes straight
   there), ``portable`` and ``radius``.
 
@@ -32,13 +35,16 @@ Point = tuple[float, float]
 
 TOP_KEYS = {
     "name", "seed", "duration_s", "map_known", "late_policy", "world", "robot", "objects",
-    "tasks", "expect", "deadline_reading", "control_period_s", "description",
+    "tasks", "expect", "deadline_reading", "control_period_s", "description", "bidding",
 }  # fmt: skip
 TASK_KEYS = {
     "label", "kind", "target", "object", "at_s", "after", "deadline_s", "constraint",
-    "reading", "id",
+    "reading", "id", "bidding",
 }  # fmt: skip
 
+
+#: The bidding modes (``TaskSpec.bidding``).
+BIDDINGS = ("paper", "plus")
 
 #: Control period of scenario runs unless the file sets ``control_period_s``: 10 cycles per
 #: simulated second keeps a 900 s run to a few seconds of wall time.
@@ -70,6 +76,8 @@ class TaskDef:
     deadline_s: float | None = None
     constraint: str = "critical"
     reading: str = "finish"
+    bidding: str | None = None
+    """``paper`` or ``plus``; ``None``: the scenario's ``bidding``."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,6 +98,8 @@ class Scenario:
     expect_missed: tuple[str, ...] | None = None
     control_period_s: float = DEFAULT_PERIOD_S
     description: str = ""
+    bidding: str = "paper"
+    """How tasks without their own ``bidding`` bid: ``paper`` or ``plus``."""
     source: str = ""
     warnings: tuple[str, ...] = field(default=())
 
@@ -209,6 +219,7 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     description = raw.get("description", "")
     if not isinstance(description, str):
         raise ScenarioError("description: must be a string")
+    bidding = _choice(raw.get("bidding", "paper"), "bidding", BIDDINGS)
 
     world = _table(raw.get("world", {}), "world")
     _unknown(world, {"size", "walls"}, "world.", warnings)
@@ -285,6 +296,7 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         expect_missed=expect_missed,
         control_period_s=period,
         description=description,
+        bidding=bidding,
         source="",
         warnings=tuple(warnings),
     )
@@ -338,9 +350,15 @@ def _tasks(
             t.get("constraint", "critical"), f"{where}.constraint", ("critical", "preferred")
         )
         task_reading = _choice(t.get("reading", reading), f"{where}.reading", ("finish", "start"))
+        task_bidding = t.get("bidding")
+        if task_bidding is not None:
+            task_bidding = _choice(task_bidding, f"{where}.bidding", BIDDINGS)
         out.append(
-            TaskDef(label, kind, target, obj, at_s, after, deadline, constraint, task_reading)
-        )
+            TaskDef(
+                label, kind, target, obj, at_s, after, deadline, constraint, task_reading,
+                task_bidding,
+            )
+        )  # fmt: skip
     labels = {t.label for t in out}
     for i, t in enumerate(out):
         if t.after is not None and t.after not in labels:

@@ -12,6 +12,10 @@ the auction on the next one (paper eq. 2). Nothing here knows which scenario it 
 completion order comes out of the auctions alone.
 
 The run stops at ``duration_s`` or as soon as no task is left or pending.
+
+Tasks bid as their ``bidding`` says (the task's, else the scenario's, unless ``run_scenario``
+is given one for all): when any bids ``plus`` the drive mutex gets the library's plus rule
+(:mod:`app.behaviors.bidding`) before the first cycle; otherwise nothing changes.
 """
 
 from __future__ import annotations
@@ -100,6 +104,8 @@ class RunResult:
     distance_m: float
     events: list[dict[str, Any]] = field(default_factory=list)
     seen: dict[str, tuple[float, float]] = field(default_factory=dict)
+    bidding: str = "paper"
+    """``paper``, ``plus`` or ``mixed``: how the run's tasks bid."""
 
     @property
     def order(self) -> list[str]:
@@ -138,6 +144,7 @@ class RunResult:
             "map_known": s.map_known,
             "late_policy": s.late_policy,
             "seed": s.seed,
+            "bidding": self.bidding,
             "events": self.events,
         }
 
@@ -164,7 +171,14 @@ def build_world(s: Scenario) -> World:
     return World.build(s.size_m, [list(w) for w in s.walls], objects)
 
 
-def make_spec(task: TaskDef, index: int, now: float, s: Scenario) -> TaskSpec:
+def bidding_of(task: TaskDef, s: Scenario, override: str | None = None) -> str:
+    """How ``task`` bids: ``override``, else its own ``bidding``, else the scenario's."""
+    return override or task.bidding or s.bidding
+
+
+def make_spec(
+    task: TaskDef, index: int, now: float, s: Scenario, bidding: str | None = None
+) -> TaskSpec:
     deadline_t = None if task.deadline_s is None else now + task.deadline_s
     return TaskSpec(
         id=f"t{index}",
@@ -177,6 +191,7 @@ def make_spec(task: TaskDef, index: int, now: float, s: Scenario) -> TaskSpec:
         constraint=Constraint(task.constraint),
         late_policy=LatePolicy(s.late_policy),
         reading=DeadlineReading(task.reading),
+        bidding=bidding_of(task, s, bidding),
     )
 
 
@@ -189,8 +204,12 @@ def check(s: Scenario, lib: Library) -> None:
             raise ScenarioError(f"tasks[{i}].{exc}") from exc
 
 
-def run_scenario(s: Scenario) -> RunResult:
-    """Run ``s`` to ``duration_s`` or until no task is left; deterministic for a seed."""
+def run_scenario(s: Scenario, bidding: str | None = None) -> RunResult:
+    """Run ``s`` to ``duration_s`` or until no task is left; deterministic for a seed.
+
+    ``bidding`` (``paper`` or ``plus``), when given, is how every task bids."""
+    if bidding not in (None, "paper", "plus"):
+        raise ScenarioError(f"bidding: must be 'paper' or 'plus', got {bidding!r}")
     wall0 = time.perf_counter()
     world = build_world(s)
     config = SimConfig(seed=s.seed, max_speed_mps=s.max_speed_mps, physics_dt_s=PHYSICS_DT_S,
@@ -203,6 +222,9 @@ def run_scenario(s: Scenario) -> RunResult:
     except ValueError as exc:
         raise ScenarioError(f"robot.{exc}") from exc
     arbiter = Arbiter(resources=sorted(driver.resources))
+    modes = {bidding_of(t, s, bidding) for t in s.tasks}
+    if "plus" in modes:
+        lib.install_plus(arbiter)
     standing = lib.standing_goals()
     for g in standing:
         arbiter.add(g)
@@ -245,7 +267,7 @@ def run_scenario(s: Scenario) -> RunResult:
             else:
                 due = task.at_s
             if due <= now + 1e-9:
-                spec = make_spec(task, i, due, s)
+                spec = make_spec(task, i, due, s, bidding)
                 goal = lib.build_goal(spec)
                 arbiter.add(goal)
                 new = by_id[spec.id]
@@ -337,6 +359,7 @@ def run_scenario(s: Scenario) -> RunResult:
         distance_m=distance,
         events=events,
         seen=lib.sightings(),
+        bidding=modes.pop() if len(modes) == 1 else ("mixed" if modes else "paper"),
     )
 
 

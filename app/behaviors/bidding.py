@@ -1,0 +1,142 @@
+"""ABBRA-plus bidding on the robot: :class:`app.arbiter.plus.PlusRule` fed by the library.
+
+The plus rule (see :mod:`app.arbiter.plus`) needs, for the bidders on the drive, where each
+one is going and the travel times *between* those places. The behavior library knows both:
+a goto (and a known visit, an approach, a carry) drives to a fixed target, a seen ``find`` or
+unknown visit to its sighting; an unseen search has no location, so it keeps the paper's
+level. Travel between two places is the true path length through the cached per-goal
+distance fields when the map is known, the straight line otherwise, over the nominal speed.
+
+What the library adds to the generic rule:
+
+* the look-ahead times are the *plain* estimates (path over speed, what the drop policy
+  judges) with a small margin for turning and speeding up (:data:`LOOKAHEAD_MARGIN`,
+  :data:`LEG_OVERHEAD_S`), not the ``time_left`` a bid carries, whose reserve
+  (:data:`app.behaviors.drive.TIME_RESERVE`) would make tight but feasible tasks look lost;
+  a task that fits only without the margin counts as just fitting;
+* every located bid joins the look-ahead, with or without a deadline (a task without one
+  can still lure the robot away from one that has it); tasks already out of time and
+  unlocated searches keep the paper's level;
+* ``applies`` selects the bids of tasks with ``TaskSpec.bidding == "plus"``; with none of
+  them in a round the paper's levels come back unchanged.
+
+:func:`install_plus` puts the rule on an arbiter's drive mutex; the service runtime and the
+scenario runner call it as soon as a task bids ``plus``, never otherwise, so the paper path
+stays exactly as it was.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from app.arbiter.columns import BidArrays, FloatArray, auction_levels
+from app.arbiter.plus import UNREACHABLE_S, PlusConfig, PlusRule, combine, penalties
+from app.robot.driver import DRIVE
+
+if TYPE_CHECKING:
+    from app.arbiter.arbiter import Arbiter
+
+Point = tuple[float, float]
+
+#: Share added to every travel time of the look-ahead: the robot is slower than path / speed.
+LOOKAHEAD_MARGIN = 0.15
+#: Seconds added per leg of the look-ahead (turning round, speeding up, arriving).
+LEG_OVERHEAD_S = 1.5
+
+#: Where a drive bidder is going and its plain seconds to get there, or ``None``.
+Locator = Callable[[str], tuple[Point, float] | None]
+
+
+class LibraryPlusRule(PlusRule):
+    """The plus rule over the library's drive bids (see the module docstring)."""
+
+    def __init__(
+        self,
+        locate: Locator,
+        between: Callable[[Sequence[Point]], FloatArray],
+        applies: Callable[[str], bool],
+        config: PlusConfig | None = None,
+        *,
+        rollouts_per_round: int | None = 1,
+    ) -> None:
+        super().__init__(
+            lambda ids: np.zeros((len(ids), len(ids))),
+            config,
+            applies=applies,
+            rollouts_per_round=rollouts_per_round,
+        )
+        self.locate = locate
+        self.travel = between
+
+    def __call__(self, arrays: BidArrays, now: float) -> tuple[FloatArray, dict[str, FloatArray]]:
+        levels, parts = auction_levels(arrays, now)
+        applies = self.applies
+        assert applies is not None
+        mask = np.array([applies(b) for b in arrays.behaviors], dtype=bool)
+        if not mask.any():
+            return levels, parts
+        rows: list[int] = []
+        points: list[Point] = []
+        plain: list[float] = []
+        deadline = arrays.deadline
+        for i, b in enumerate(arrays.behaviors):
+            found = self.locate(b)
+            if found is None or not math.isfinite(found[1]):
+                continue
+            dl = float(deadline[i])
+            if dl == dl and now + found[1] > dl:
+                continue  # already out of time: nothing left to protect
+            rows.append(i)
+            points.append(found[0])
+            plain.append(found[1])
+        if not rows:
+            return levels, parts
+        idx = np.asarray(rows, dtype=np.int64)
+        sub = np.asarray(self.travel(points), dtype=np.float64)
+        sub = np.where(
+            np.isfinite(sub), sub * (1.0 + LOOKAHEAD_MARGIN) + LEG_OVERHEAD_S, UNREACHABLE_S
+        )
+        np.fill_diagonal(sub, 0.0)
+        dl_rows = deadline[idx]
+        tl = np.asarray(plain, dtype=np.float64) * (1.0 + LOOKAHEAD_MARGIN) + LEG_OVERHEAD_S
+        tl = np.where(np.isnan(dl_rows), tl, np.minimum(tl, dl_rows - now))
+        base = levels[idx]
+        if self.planner is None:
+            extra = penalties(now, tl, dl_rows, sub, self.config)
+            got = combine(base, extra)
+        else:
+            starts = np.where(np.isnan(arrays.start), now, arrays.start)[idx]
+            keys = [arrays.behaviors[i] for i in rows]
+            got, extra = self.planner.levels(keys, now, base, tl, dl_rows, sub, float(starts.min()))
+        plus = levels.copy()
+        plus[idx] = got
+        out = dict(parts)
+        for k, v in extra.items():
+            col = np.full(len(arrays), np.nan)
+            col[idx] = v
+            out[f"plus:{k}"] = col
+        return np.where(mask, plus, levels), out
+
+
+def install_plus(
+    arbiter: Arbiter,
+    locate: Locator,
+    between: Callable[[Sequence[Point]], FloatArray],
+    applies: Callable[[str], bool],
+    *,
+    resource: str = DRIVE,
+    config: PlusConfig | None = None,
+) -> LibraryPlusRule | None:
+    """Make ``arbiter``'s ``resource`` mutex bid the plus way (``None``: no such mutex)."""
+    mutex = arbiter.mutexes.get(resource)
+    if mutex is None:
+        return None
+    if isinstance(mutex.rule, LibraryPlusRule):
+        return mutex.rule
+    rule = LibraryPlusRule(locate, between, applies, config)
+    mutex.rule = rule
+    return rule
