@@ -8,8 +8,11 @@ phase reports only its own cycles:
 
 - ``idle``: nothing but the loop;
 - ``ws50``: 50 WebSocket clients attached and reading, a few tasks bidding;
-- ``load``: N task submissions (``POST /api/v1/tasks``) from C concurrent httpx clients,
+- ``load``: N task submissions (``POST /api/v1/tasks``) over C concurrent connections,
   as fast as the service answers (closed loop); the sustained rate is accepted tasks / wall time.
+  ``--client raw`` (default) is a lean keep-alive generator in its own process
+  (``--load-procs``); ``--client httpx`` uses the project's client, which costs more CPU per
+  request than the server does and so caps the rate on a small machine.
   By default the oldest bench tasks are cancelled beyond 20 active (``--keep-active``), because
   every active task bids every cycle: with thousands accumulating, the phase would measure the
   arbiter's cost per task rather than the HTTP path (``--keep-active 0`` measures exactly that);
@@ -37,6 +40,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from app.bench.raw_http import submit_raw
 from app.bench.service_rig import LoadConfig, ServerProcess, Watchers, submit_all, task_bodies
 
 JITTER_TARGET_S = 0.005
@@ -44,6 +48,23 @@ SUBMIT_TARGET_PER_S = 1000.0
 
 
 # -- phases ----------------------------------------------------------------------------------
+
+
+async def submit(
+    url: str, token: str | None, bodies: list[dict[str, Any]], config: LoadConfig
+) -> dict[str, Any]:
+    """The load phase's POSTs with the configured generator (``raw`` or ``httpx``)."""
+    if config.client == "httpx":
+        return await submit_all(url, token, bodies, config)
+    return await submit_raw(
+        url,
+        token,
+        bodies,
+        connections=config.clients,
+        procs=config.load_procs,
+        keep_active=config.keep_active,
+        stop_after_s=config.load_max_s,
+    )
 
 
 def _loop_figures(before: str, after: str, seconds: float) -> dict[str, Any]:
@@ -118,8 +139,11 @@ async def measure(server: ServerProcess, config: LoadConfig) -> dict[str, Any]:
         async def load(name: str, watchers: Watchers | None) -> dict[str, Any]:
             batch = [next(spare) for _ in range(config.posts)]
             before = await mark(client, server)
-            result = await submit_all(server.url, server.token, batch, config)
+            result = await submit(server.url, server.token, batch, config)
             figures = between(before, await mark(client, server))
+            if config.client == "raw" and config.load_procs > 0:  # CPU of the load processes
+                extra = 100.0 * result["load_cpu_s"] / figures["seconds"]
+                figures["bench_cpu_pct"] = round((figures["bench_cpu_pct"] or 0.0) + extra, 1)
             accepted = result["accepted"]
             cpu_s = figures["server_cpu_s"]
             result["per_server_cpu_s"] = round(accepted / cpu_s, 1) if cpu_s > 0 else None
@@ -222,8 +246,8 @@ def render(result: dict[str, Any]) -> str:
     ]
     for sub in result["submissions"]:
         lines.append(
-            f"  {sub['phase']:<10} {sub['accepted']}/{sub['posts']} accepted by {sub['clients']} "
-            f"clients in {sub['wall_s']:.2f} s = {sub['per_s']:.0f}/s "
+            f"  {sub['phase']:<10} {sub['accepted']}/{sub['posts']} accepted over {sub['clients']} "
+            f"{config['client']} connections in {sub['wall_s']:.2f} s = {sub['per_s']:.0f}/s "
             f"(target {SUBMIT_TARGET_PER_S:.0f}/s); latency p50 {_cell(sub['latency_ms_p50'])} ms, "
             f"p99 {_cell(sub['latency_ms_p99'])} ms; {sub['cancels']} cancels; server CPU "
             f"{_cell(sub['server_cpu_ms_per_request'])} ms per request (loop included); "
@@ -307,6 +331,19 @@ def register(bench_subparsers: argparse._SubParsersAction[argparse.ArgumentParse
         help="stop a load phase after S seconds even if posts are left",
     )
     p.add_argument("--seed", type=int, default=defaults.seed)
+    p.add_argument(
+        "--client",
+        choices=("raw", "httpx"),
+        default=defaults.client,
+        help="load generator: raw keep-alive HTTP/1.1 (lean) or the httpx API client",
+    )
+    p.add_argument(
+        "--load-procs",
+        type=int,
+        default=defaults.load_procs,
+        metavar="N",
+        help="processes for the raw generator (0: in the bench process)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_main)
 
@@ -324,6 +361,8 @@ def config_from(args: argparse.Namespace) -> LoadConfig:
             raise ValueError(f"--{name.replace('_', '-')}: must be positive")
     if args.keep_active < 0:
         raise ValueError("--keep-active: must be 0 or more")
+    if args.load_procs < 0:
+        raise ValueError("--load-procs: must be 0 or more")
     for name in ("window", "rate_hz", "load_max_s"):
         value = getattr(args, name)
         if not math.isfinite(value) or value <= 0:
@@ -338,6 +377,8 @@ def config_from(args: argparse.Namespace) -> LoadConfig:
         keep_active=args.keep_active,
         load_max_s=args.load_max_s,
         seed=args.seed,
+        client=args.client,
+        load_procs=args.load_procs,
         phases=phases,
     )
 

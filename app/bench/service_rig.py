@@ -3,7 +3,8 @@
 :class:`ServerProcess` runs ``abbra serve`` in a subprocess on a free loopback port with a
 fresh SQLite file and the active-task and rate limits raised (``ABBRA_*`` settings), so the
 limits do not cap what is measured. :func:`submit_all` posts task bodies from several
-concurrent httpx clients as fast as the service answers; :class:`Watchers` keeps N raw
+concurrent httpx clients as fast as the service answers (``--client httpx``; the default,
+``raw``, is the leaner generator in :mod:`app.bench.raw_http`); :class:`Watchers` keeps N raw
 WebSocket readers attached to the stream, counting frames and bytes without decoding them,
 so the rig spends as little CPU as it can on the machine it shares with the server.
 """
@@ -41,6 +42,10 @@ class LoadConfig:
     load_max_s: float = 60.0
     """A load phase stops sending after this long, whatever is left of its posts."""
     seed: int = 1
+    client: str = "raw"
+    """``raw``: the lean keep-alive generator (app.bench.raw_http); ``httpx``: the API client."""
+    load_procs: int = 1
+    """Processes the raw generator runs in (0: in the bench's own event loop)."""
     phases: tuple[str, ...] = ("idle", "ws50", "load", "load+ws50")
 
 
