@@ -35,10 +35,12 @@ import numpy as np
 
 from app.arbiter.columns import BidArrays, FloatArray, auction_levels
 from app.arbiter.plus import UNREACHABLE_S, PlusConfig, PlusRule, combine, penalties
+from app.behaviors.drive import TIME_RESERVE
 from app.robot.driver import DRIVE
 
 if TYPE_CHECKING:
     from app.arbiter.arbiter import Arbiter
+    from app.behaviors.navigation import DistanceOracle
 
 Point = tuple[float, float]
 
@@ -47,8 +49,49 @@ LOOKAHEAD_MARGIN = 0.15
 #: Seconds added per leg of the look-ahead (turning round, speeding up, arriving).
 LEG_OVERHEAD_S = 1.5
 
-#: Where a drive bidder is going and its plain seconds to get there, or ``None``.
-Locator = Callable[[str], tuple[Point, float] | None]
+#: Point-to-point travel times kept before the cache starts afresh.
+TRAVEL_CACHE_SIZE = 200_000
+
+#: Where a drive bidder is going, or ``None``.
+Locator = Callable[[str], Point | None]
+
+
+class TravelTimes:
+    """Seconds between places: the true path length through the oracle's cached per-goal
+    distance fields (the map is static, so each pair is looked up once and kept), the
+    straight line without a map, over the nominal speed; ``inf`` where the map does not
+    connect them. The last matrix is kept too: bidder sets rarely change between cycles."""
+
+    def __init__(self, oracle: DistanceOracle, max_speed_mps: float) -> None:
+        self.oracle = oracle
+        self.max_speed_mps = max_speed_mps
+        self._pairs: dict[tuple[Point, Point], float] = {}
+        self._last: tuple[tuple[Point, ...], FloatArray] | None = None
+
+    def seconds(self, a: Point, b: Point) -> float:
+        key = (a, b)
+        found = self._pairs.get(key)
+        if found is None:
+            if len(self._pairs) >= TRAVEL_CACHE_SIZE:
+                self._pairs.clear()
+            found = self.oracle.travel_m(a, b) / self.max_speed_mps
+            self._pairs[key] = found
+        return found
+
+    def matrix(self, points: Sequence[Point]) -> FloatArray:
+        # to the map's 0.1 m: a sighting's running estimate must not defeat the caches
+        key = tuple((round(x, 1), round(y, 1)) for x, y in points)
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
+        n = len(key)
+        m = np.zeros((n, n))
+        for i, a in enumerate(key):
+            for j, b in enumerate(key):
+                if i != j:
+                    m[i, j] = self.seconds(a, b)
+        m.setflags(write=False)
+        self._last = (key, m)
+        return m
 
 
 class LibraryPlusRule(PlusRule):
@@ -83,16 +126,19 @@ class LibraryPlusRule(PlusRule):
         points: list[Point] = []
         plain: list[float] = []
         deadline = arrays.deadline
+        # the library's drive bids carry their plain estimate plus the reserve
+        plain_s = arrays.time_left / (1.0 + TIME_RESERVE)
         for i, b in enumerate(arrays.behaviors):
-            found = self.locate(b)
-            if found is None or not math.isfinite(found[1]):
+            point = self.locate(b)
+            est = float(plain_s[i])
+            if point is None or not math.isfinite(est):
                 continue
             dl = float(deadline[i])
-            if dl == dl and now + found[1] > dl:
+            if dl == dl and now + est > dl:
                 continue  # already out of time: nothing left to protect
             rows.append(i)
-            points.append(found[0])
-            plain.append(found[1])
+            points.append(point)
+            plain.append(est)
         if not rows:
             return levels, parts
         idx = np.asarray(rows, dtype=np.int64)

@@ -44,7 +44,7 @@ from app.arbiter import (
     ParallelBehavior,
     TimeConstraint,
 )
-from app.behaviors.bidding import LibraryPlusRule, install_plus
+from app.behaviors.bidding import LibraryPlusRule, TravelTimes, install_plus
 from app.behaviors.drive import ARRIVE_M, GotoBehavior, SafeAvoid
 from app.behaviors.gripper import REACH_M, Grip, Release
 from app.behaviors.navigation import DistanceOracle
@@ -75,8 +75,6 @@ PLAN_INFLATE_M = 0.4
 VISIT_ARRIVE_M = 0.6
 #: Weight of a new sighting in the running estimate of an object's position.
 SIGHTING_GAIN = 0.35
-#: Point-to-point travel lengths kept for plus bidding before the cache starts afresh.
-TRAVEL_CACHE_SIZE = 200_000
 
 
 @dataclass(slots=True)
@@ -123,7 +121,7 @@ class Library:
         self._sightings: dict[str, Sighting] = {}
         self._drive_task: dict[str, str] = {}
         """Drive behavior id -> its task id (what plus bidding looks up)."""
-        self._travel: dict[tuple[Point, Point], float] = {}
+        self.travel = TravelTimes(self.oracle, self.max_speed_mps)
         self._snap: Snapshot | None = None
 
     # -- requests -------------------------------------------------------------------------
@@ -417,48 +415,27 @@ class Library:
         entry = None if tid is None else self._entries.get(tid)
         return entry is not None and entry.spec.bidding == "plus"
 
-    def drive_goal(self, behavior_id: str) -> tuple[Point, float] | None:
-        """Where a task's drive behavior is going and its plain seconds to get there (from
-        the last snapshot); ``None`` for other behaviors and for a search not yet seen."""
+    def drive_goal(self, behavior_id: str) -> Point | None:
+        """Where a task's drive behavior is going (as of the last snapshot); ``None`` for
+        other behaviors and for a search not yet seen."""
         tid = self._drive_task.get(behavior_id)
         entry = None if tid is None else self._entries.get(tid)
         snap = self._snap
         if entry is None or entry.drive is None or snap is None:
             return None
         drive = entry.drive
-        point: Point
         if isinstance(drive, GotoBehavior):
-            point = drive.target
-        else:
-            seen = snap.sightings.get(drive.obj.name)
-            if seen is None:
-                return None
-            point = seen.position
-        return point, drive.estimate_s(snap)
+            return drive.target
+        seen = snap.sightings.get(drive.obj.name)
+        return None if seen is None else seen.position
 
     def travel_s(self, a: Point, b: Point) -> float:
-        """Seconds to drive from ``a`` to ``b``: true path with the map, else the straight
-        line, over the nominal speed (``inf`` when the map does not connect them)."""
-        key = (a, b)
-        found = self._travel.get(key)
-        if found is None:
-            if len(self._travel) >= TRAVEL_CACHE_SIZE:
-                self._travel.clear()
-            found = self.oracle.travel_m(a, b) / self.max_speed_mps  # no map: straight line
-            self._travel[key] = found
-        return found
+        """Seconds to drive from ``a`` to ``b`` (see :class:`TravelTimes`)."""
+        return self.travel.seconds(a, b)
 
     def travel_matrix(self, points: Sequence[Point]) -> FloatArray:
-        """``m[i, j]``: :meth:`travel_s` from ``points[i]`` to ``points[j]`` (0 on the diagonal)."""
-        import numpy as np
-
-        n = len(points)
-        m = np.zeros((n, n))
-        for i, a in enumerate(points):
-            for j, b in enumerate(points):
-                if i != j:
-                    m[i, j] = self.travel_s(a, b)
-        return m
+        """``m[i, j]``: seconds from ``points[i]`` to ``points[j]`` (0 on the diagonal)."""
+        return self.travel.matrix(points)
 
     def install_plus(self, arbiter: Arbiter) -> LibraryPlusRule | None:
         """Put plus bidding on ``arbiter``'s drive mutex for the tasks that ask for it."""

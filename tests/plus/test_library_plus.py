@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from app.arbiter import Arbiter
@@ -48,10 +46,7 @@ def test_drive_goal_knows_goto_targets_and_not_unseen_searches() -> None:
     arbiter.add(lib.build_goal(spec("g", target=(4.0, 6.0), bidding="plus")))
     arbiter.add(lib.build_goal(spec("f", TaskKind.FIND, object="green")))
     snap_at(lib, 1.0, 2.0)
-    found = lib.drive_goal("g:goto")
-    assert found is not None
-    point, plain_s = found
-    assert point == (4.0, 6.0) and math.isclose(plain_s, 5.0, rel_tol=0.05)
+    assert lib.drive_goal("g:goto") == (4.0, 6.0)
     assert lib.drive_goal("f:seek") is None  # not seen yet: no place to plan with
     assert lib.drive_goal("safe-avoid") is None
     assert lib.bids_plus("g:goto") and not lib.bids_plus("f:seek")

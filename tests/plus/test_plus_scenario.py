@@ -135,3 +135,10 @@ def test_run_scenario_refuses_an_unknown_bidding(tmp_path: Path) -> None:
     scenario = load_scenario(str(lure_file(tmp_path)))
     with pytest.raises(ScenarioError, match=r"^bidding:"):
         run_scenario(scenario, "fast")
+
+
+@pytest.mark.parametrize("name", ["paper-2.2", "paper-3.3"])
+def test_plus_keeps_the_papers_orders_where_deadlines_decide(name: str) -> None:
+    result = run_scenario(load_scenario(name), "plus")
+    assert result.bidding == "plus"
+    assert result.matches_expect() is True, (result.order, result.missed)
