@@ -153,5 +153,8 @@ def serve(args: argparse.Namespace) -> int:
         log_level=args.log_level,
         access_log=False,
         lifespan="on",
+        # Stream frames go uncompressed: per-message deflate costs CPU per client per frame
+        # (its context is per connection), which under load was most of the fan-out's cost.
+        ws_per_message_deflate=False,
     )
     return 0
