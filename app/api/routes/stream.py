@@ -3,7 +3,10 @@
 
 Each client gets its own bounded queue in the hub (the snapshot is queued first, so nothing
 can overtake it) and a sender task that drains it; the loop only ever enqueues, so a slow
-client loses its oldest frames and never delays the loop or other clients. With
+client loses its oldest frames and never delays the loop or other clients. The senders share
+the event loop with the control loop, so near the loop's next wake-up (the last
+``QUIET_SHARE`` of its tick) they hold their frames and send them right after the cycle: a
+wake-up is then never queued behind a burst of sends to many clients. With
 ``ABBRA_API_TOKEN`` set the handshake needs the token (``?token=`` or a bearer header) and is
 refused with HTTP 401 otherwise.
 """
@@ -21,6 +24,9 @@ from app.runtime.hub import Subscriber
 from app.runtime.loop import Runtime
 
 router = APIRouter(tags=["stream"])
+
+QUIET_SHARE = 0.35
+"""Share of each loop tick, before the next wake-up, in which senders hold their frames."""
 
 
 @router.websocket("/stream")
@@ -40,7 +46,7 @@ async def stream(websocket: WebSocket) -> None:
     sub = runtime.hub.subscribe(first=runtime.views.snapshot_message())
     runtime.metrics.stream_clients.set(len(runtime.hub))
     clients: set[asyncio.Task[None]] = websocket.app.state.stream_tasks
-    sender = asyncio.create_task(_send(websocket, sub), name="abbra-stream-sender")
+    sender = asyncio.create_task(_send(websocket, sub, runtime), name="abbra-stream-sender")
     receiver = asyncio.create_task(_drain(websocket), name="abbra-stream-receiver")
     clients.update((sender, receiver))
     try:
@@ -57,10 +63,30 @@ async def stream(websocket: WebSocket) -> None:
             await websocket.close()
 
 
-async def _send(websocket: WebSocket, sub: Subscriber) -> None:
+async def _send(websocket: WebSocket, sub: Subscriber, runtime: Runtime) -> None:
     with contextlib.suppress(WebSocketDisconnect, RuntimeError, OSError):
         while True:
-            await websocket.send_text(await sub.get())
+            text = await sub.get()
+            await _clear_of_the_loop(runtime)
+            await websocket.send_text(text)
+
+
+async def _clear_of_the_loop(runtime: Runtime) -> None:
+    """Return at once, or (when the loop's next wake-up is near) once the next cycle is done.
+
+    Only while the loop runs on its own (``Runtime.run``) and keeps time: a stalled or
+    overrunning loop, or tests stepping cycles by hand, never hold a frame.
+    """
+    if not runtime.running:
+        return
+    settings = runtime.settings
+    tick_s = max(runtime.period_s / settings.speed, settings.min_tick_s)
+    since_s = runtime.monotonic() - runtime.last_cycle_mono
+    if since_s < (1.0 - QUIET_SHARE) * tick_s or since_s > tick_s:
+        return
+    with contextlib.suppress(TimeoutError):
+        async with asyncio.timeout(tick_s):
+            await runtime.next_cycle()
 
 
 async def _drain(websocket: WebSocket) -> None:
