@@ -4,7 +4,7 @@
   quality on TSPTW instances (:mod:`app.bench.tsptw`).
 * ``abbra bench all``: every benchmark in one table (:mod:`app.bench.suite`).
 * ``abbra bench auction`` and ``abbra bench service`` come from
-  :mod:`app.bench.arbiter_speed` and :mod:`app.bench.service_load` when those exist.
+  :mod:`app.bench.arbiter_speed` and :mod:`app.bench.service_load`.
 
 Heavy imports (numpy-heavy runners, OR-Tools) happen inside the command functions.
 """
@@ -17,18 +17,8 @@ import json
 import sys
 from typing import Any
 
-#: Modules of other work streams that add their own ``bench`` verbs (optional for now).
-OPTIONAL_VERBS = ("app.bench.arbiter_speed", "app.bench.service_load")
-
-
-def optional_module(name: str) -> Any | None:
-    """Import ``name``, or ``None`` when exactly that module does not exist (yet)."""
-    try:
-        return importlib.import_module(name)
-    except ModuleNotFoundError as exc:
-        if exc.name == name:
-            return None
-        raise
+#: Modules that add their own ``bench`` verbs through ``register(bench_subparsers)``.
+VERB_MODULES = ("app.bench.arbiter_speed", "app.bench.service_load")
 
 
 def register(subparsers: Any) -> None:
@@ -90,10 +80,8 @@ def register(subparsers: Any) -> None:
     r.add_argument("files", nargs="+", metavar="FILE")
     r.set_defaults(func=cmd_report)
 
-    for name in OPTIONAL_VERBS:
-        module = optional_module(name)
-        if module is not None:
-            module.register(sub)
+    for name in VERB_MODULES:
+        importlib.import_module(name).register(sub)
 
 
 def cmd_tsptw(args: argparse.Namespace) -> int:

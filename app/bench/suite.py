@@ -10,20 +10,20 @@ target}``:
 * ``app.bench.arbiter_speed.summary()`` (auction and step times), ``app.bench.service_load.
   summary()`` (HTTP submissions, loop jitter), ``app.robot.sim.measure_speedup()``.
 
-Those modules are imported lazily; while one is missing its row reads "not available".
+Those modules are imported lazily; one that fails reports "failed: ..." in its row and the
+others still run.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-
-from app.bench.cli import optional_module
 
 #: The TSPTW part stops starting new runs after this many seconds.
 TSPTW_BUDGET_S = 300.0
@@ -125,26 +125,20 @@ def other_rows(log: Callable[[str], None]) -> list[Row]:
         ("app.bench.arbiter_speed", "auction"),
         ("app.bench.service_load", "service"),
     ):
-        module = optional_module(module_name)
-        if module is None:
-            rows.append(_row(label, f"{module_name}.summary()", "not available", "", None))
-            continue
         log(f"  {label} ...")
         try:
-            got = module.summary()
+            got = importlib.import_module(module_name).summary()
         except Exception as exc:  # one broken benchmark must not hide the others
             rows.append(_row(label, f"{module_name}.summary()", f"failed: {exc}", "", None))
             continue
         rows.extend(_rows_of(label, got))
-    sim = optional_module("app.robot.sim")
-    if sim is None or not hasattr(sim, "measure_speedup"):
-        rows.append(_row("sim", "speed-up over real time", "not available", "", None))
-    else:
-        log("  sim ...")
-        try:
-            rows.append(_row("sim", "speed-up over real time", sim.measure_speedup(), "x", None))
-        except Exception as exc:
-            rows.append(_row("sim", "speed-up over real time", f"failed: {exc}", "", None))
+    log("  sim ...")
+    try:
+        from app.robot.sim import measure_speedup
+
+        rows.append(_row("sim", "speed-up over real time", measure_speedup(), "x", None))
+    except Exception as exc:
+        rows.append(_row("sim", "speed-up over real time", f"failed: {exc}", "", None))
     return rows
 
 

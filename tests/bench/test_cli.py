@@ -8,7 +8,6 @@ from typing import Any
 
 import pytest
 
-from app.bench.cli import optional_module
 from app.bench.suite import table
 from app.cli import main
 from tests.bench.helpers import instance_text
@@ -84,10 +83,11 @@ def test_unknown_policy_exits_2(data: Path, capsys: pytest.CaptureFixture[str]) 
     assert "unknown policy 'random'" in capsys.readouterr().err
 
 
-def test_missing_optional_module_is_none_but_other_import_errors_surface() -> None:
-    assert optional_module("app.bench.no_such_module_xyz") is None
-    with pytest.raises(ModuleNotFoundError):
-        optional_module("app.no_such_package_xyz.inner")
+def test_bench_registers_the_auction_and_service_verbs(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(["bench", "--help"])
+    out = capsys.readouterr().out
+    assert "auction" in out and "service" in out and "tsptw" in out
 
 
 def test_bench_all_table_has_one_line_per_row() -> None:
