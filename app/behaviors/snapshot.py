@@ -42,6 +42,9 @@ class Snapshot:
     """Objects seen so far (by object name), with their estimated positions."""
     waiting_targets: int = 0
     """How many unfinished navigation goals have a known target (goto, known visit, ...)."""
+    _distances: dict[Point, float] = field(default_factory=dict, repr=False, compare=False)
+    """``distance_to`` answers of this cycle: a behavior's offer and its task's estimate ask
+    the same question, and the robot has not moved in between."""
 
     @property
     def pose(self) -> Pose:
@@ -53,7 +56,10 @@ class Snapshot:
 
     def distance_to(self, point: Point) -> float:
         """Distance the robot would drive to ``point`` (path with a map, else Euclidean)."""
-        return self.oracle.distance(self.pose, point[0], point[1])
+        known = self._distances.get(point)
+        if known is None:
+            known = self._distances[point] = self.oracle.distance(self.pose, point[0], point[1])
+        return known
 
     def straight_to(self, point: Point) -> float:
         return math.hypot(point[0] - self.pose.x_m, point[1] - self.pose.y_m)
