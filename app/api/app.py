@@ -26,6 +26,7 @@ from fastapi.staticfiles import StaticFiles
 from app import __version__
 from app.api.deps import RateLimiter
 from app.api.errors import BodyLimit, install_handlers
+from app.api.guard import LoopGuard
 from app.api.routes import robot, stream, system, tasks, world
 from app.runtime.feeder import feed
 from app.runtime.loop import Runtime
@@ -106,6 +107,7 @@ def create_app(
     app.state.rate_limiter = RateLimiter(settings.rate_limit_per_s, settings.rate_burst)
     install_handlers(app)
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(LoopGuard, quiet_s=settings.request_quiet_s)
 
     api = APIRouter(prefix="/api/v1")
     for module in (tasks, robot, world, stream):

@@ -107,6 +107,10 @@ class Runtime:
         self._stream_turn = False
         self._next_metrics = 0.0
         self._cycle_done = asyncio.Event()
+        self.next_wake_mono: float | None = None
+        """When :meth:`run` will next wake (monotonic seconds); ``None`` when not running."""
+        self.tick_s = max(self.period_s / settings.speed, settings.min_tick_s)
+        """Wall seconds between the loop's wake-ups."""
         self.schedule: Schedule | None = None
         """Tasks to request on a timetable (``--scenario``); fed by the lifespan."""
         self.scenario_name = ""
@@ -247,6 +251,7 @@ class Runtime:
                 self.settings.max_batch_cycles, math.ceil(self.settings.min_tick_s / wall_period_s)
             )
         pacer = Pacer(per_tick * wall_period_s)
+        self.tick_s = pacer.tick_s
         # Coarse-then-fine sleep: the event loop wakes us a little early (other callbacks may
         # delay that wake-up), then a short blocking sleep lands on the deadline itself.
         fine_s = min(self.settings.fine_sleep_s, 0.1 * pacer.tick_s)
@@ -267,6 +272,7 @@ class Runtime:
                 delay = pacer.after_tick(self.monotonic())
                 if pacer.overruns > overruns:
                     self.metrics.overrun()
+                self.next_wake_mono = pacer.deadline
                 await asyncio.sleep(max(0.0, delay - fine_s))
                 left_s = pacer.deadline - self.monotonic()
                 if 0.0 < left_s <= fine_s:
@@ -275,11 +281,30 @@ class Runtime:
                     await asyncio.sleep(left_s)
         finally:
             self.running = False
+            self.next_wake_mono = None
+
+    async def clear_of_the_loop(self, quiet_s: float) -> None:
+        """Return at once, or, when the loop's next wake-up is less than ``quiet_s`` away,
+        once that cycle has run.
+
+        Work that shares the event loop with the control loop (request handling, stream
+        sends) awaits this before it starts, so the wake-up is never queued behind a burst of
+        it: only work already under way runs in the quiet window. A loop that is not running
+        on its own (tests stepping cycles by hand) or is overdue never holds anyone.
+        """
+        wake = self.next_wake_mono
+        if wake is None:
+            return
+        left_s = wake - self.monotonic()
+        if not 0.0 < left_s < quiet_s:
+            return
+        with contextlib.suppress(TimeoutError):
+            async with asyncio.timeout(left_s + self.tick_s):
+                await self.next_cycle()
 
     def watchdog_limit_s(self) -> float:
         """Wall seconds without a completed cycle after which the watchdog stops the robot."""
-        tick_s = max(self.period_s / self.settings.speed, self.settings.min_tick_s)
-        return max(self.settings.watchdog_periods * tick_s, self.settings.watchdog_min_s)
+        return max(self.settings.watchdog_periods * self.tick_s, self.settings.watchdog_min_s)
 
     def watchdog_check(self) -> bool:
         """Whether the loop has stalled past the watchdog limit (and not yet been stopped)."""

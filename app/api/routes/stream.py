@@ -67,26 +67,8 @@ async def _send(websocket: WebSocket, sub: Subscriber, runtime: Runtime) -> None
     with contextlib.suppress(WebSocketDisconnect, RuntimeError, OSError):
         while True:
             text = await sub.get()
-            await _clear_of_the_loop(runtime)
+            await runtime.clear_of_the_loop(QUIET_SHARE * runtime.tick_s)
             await websocket.send_text(text)
-
-
-async def _clear_of_the_loop(runtime: Runtime) -> None:
-    """Return at once, or (when the loop's next wake-up is near) once the next cycle is done.
-
-    Only while the loop runs on its own (``Runtime.run``) and keeps time: a stalled or
-    overrunning loop, or tests stepping cycles by hand, never hold a frame.
-    """
-    if not runtime.running:
-        return
-    settings = runtime.settings
-    tick_s = max(runtime.period_s / settings.speed, settings.min_tick_s)
-    since_s = runtime.monotonic() - runtime.last_cycle_mono
-    if since_s < (1.0 - QUIET_SHARE) * tick_s or since_s > tick_s:
-        return
-    with contextlib.suppress(TimeoutError):
-        async with asyncio.timeout(tick_s):
-            await runtime.next_cycle()
 
 
 async def _drain(websocket: WebSocket) -> None:

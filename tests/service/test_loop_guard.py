@@ -1,0 +1,69 @@
+"""Requests and stream sends keep out of the control loop's quiet window before a wake-up."""
+
+from __future__ import annotations
+
+import asyncio
+from types import SimpleNamespace
+from typing import Any
+
+from app.api.guard import LoopGuard
+from tests.service.conftest import Service
+
+
+def guarded(svc: Service, calls: list[str]) -> tuple[LoopGuard, dict[str, Any]]:
+    async def inner(scope: Any, receive: Any, send: Any) -> None:
+        calls.append(scope["path"])
+
+    app = SimpleNamespace(state=SimpleNamespace(runtime=svc.runtime))
+    scope = {"type": "http", "path": "/api/v1/tasks", "app": app}
+    return LoopGuard(inner, quiet_s=0.008), scope
+
+
+async def nothing() -> Any:
+    return {"type": "http.request", "body": b""}
+
+
+async def ignore(message: Any) -> None:
+    return None
+
+
+async def test_a_request_in_the_quiet_window_starts_right_after_the_cycle(svc: Service) -> None:
+    calls: list[str] = []
+    guard, scope = guarded(svc, calls)
+    svc.runtime.next_wake_mono = svc.mono.t_s + 0.004
+    request = asyncio.create_task(guard(scope, nothing, ignore))
+    for _ in range(10):
+        await asyncio.sleep(0)
+    assert calls == [] and not request.done()
+    await svc.cycles(1)
+    await asyncio.wait_for(request, timeout=5.0)
+    assert calls == ["/api/v1/tasks"]
+
+
+async def test_a_request_outside_the_window_or_with_the_loop_overdue_goes_at_once(
+    svc: Service,
+) -> None:
+    calls: list[str] = []
+    guard, scope = guarded(svc, calls)
+    for wake_in_s in (0.030, -0.001):
+        svc.runtime.next_wake_mono = svc.mono.t_s + wake_in_s
+        await guard(scope, nothing, ignore)
+    assert calls == ["/api/v1/tasks"] * 2
+
+
+async def test_nothing_waits_while_the_loop_is_not_running_on_its_own(svc: Service) -> None:
+    calls: list[str] = []
+    guard, scope = guarded(svc, calls)
+    assert svc.runtime.next_wake_mono is None
+    await guard(scope, nothing, ignore)
+    response = await svc.post({"kind": "goto", "target": {"x": 3, "y": 4}})
+    assert calls == ["/api/v1/tasks"] and response.status_code == 201
+
+
+async def test_the_window_is_at_most_a_quarter_of_a_tick(svc: Service) -> None:
+    calls: list[str] = []
+    guard, scope = guarded(svc, calls)
+    guard.quiet_s = 1.0
+    svc.runtime.next_wake_mono = svc.mono.t_s + 0.3 * svc.runtime.tick_s
+    await guard(scope, nothing, ignore)
+    assert calls == ["/api/v1/tasks"]
