@@ -27,6 +27,7 @@ from app import __version__
 from app.api.deps import RateLimiter
 from app.api.errors import BodyLimit, install_handlers
 from app.api.guard import LoopGuard
+from app.api.hot import HotTasks
 from app.api.routes import robot, stream, system, tasks, world
 from app.runtime.feeder import feed
 from app.runtime.loop import Runtime
@@ -59,8 +60,13 @@ def create_app(
     runtime: Runtime | None = None,
     run_loop: bool = True,
     args: argparse.Namespace | None = None,
+    hot_routes: bool = True,
 ) -> FastAPI:
-    """The ABBRA service app for ``settings`` (default: from the environment)."""
+    """The ABBRA service app for ``settings`` (default: from the environment).
+
+    ``hot_routes=False`` serves task creation and cancellation through the FastAPI routes
+    instead of :class:`~app.api.hot.HotTasks` (tests compare the two).
+    """
     settings = settings or get_settings()
 
     @asynccontextmanager
@@ -106,6 +112,8 @@ def create_app(
     app.state.stream_tasks = set()
     app.state.rate_limiter = RateLimiter(settings.rate_limit_per_s, settings.rate_burst)
     install_handlers(app)
+    if hot_routes:
+        app.add_middleware(HotTasks)
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     app.add_middleware(LoopGuard, quiet_s=settings.request_quiet_s)
 

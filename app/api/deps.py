@@ -11,7 +11,7 @@ from __future__ import annotations
 import hmac
 import time
 from collections.abc import Callable
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import Depends, HTTPException, Request, WebSocket
 
@@ -51,14 +51,21 @@ def token_ok(
     return hmac.compare_digest(supplied.encode(), expected.encode())
 
 
+def auth_refusal(settings: Settings, authorization: str | None) -> HTTPException | None:
+    """The 401 for a mutating request without the expected bearer token, else ``None``."""
+    if token_ok(settings.token, authorization):
+        return None
+    return HTTPException(
+        status_code=401,
+        detail="authorization: this request needs 'Authorization: Bearer <ABBRA_API_TOKEN>'",
+        headers={"WWW-Authenticate": "Bearer"},
+    )
+
+
 async def require_token(request: Request) -> None:
-    settings: Settings = request.app.state.settings
-    if not token_ok(settings.token, request.headers.get("authorization")):
-        raise HTTPException(
-            status_code=401,
-            detail="authorization: this request needs 'Authorization: Bearer <ABBRA_API_TOKEN>'",
-            headers={"WWW-Authenticate": "Bearer"},
-        )
+    refusal = auth_refusal(request.app.state.settings, request.headers.get("authorization"))
+    if refusal is not None:
+        raise refusal
 
 
 def websocket_token_ok(websocket: WebSocket) -> bool:
@@ -95,19 +102,30 @@ class RateLimiter:
         return (1.0 - tokens) / self.rate_per_s
 
 
-async def rate_limit(request: Request) -> None:
-    limiter: RateLimiter = request.app.state.rate_limiter
-    client = request.client.host if request.client is not None else "unknown"
+def rate_refusal(state: Any, client: str) -> HTTPException | None:
+    """Take a token from ``client``'s bucket (``state``: the app's state); the 429 when
+    the bucket is empty, else ``None``."""
+    limiter: RateLimiter = state.rate_limiter
     wait_s = limiter.take(client)
-    if wait_s > 0.0:
-        runtime: Runtime = request.app.state.runtime
-        runtime.metrics.rejected.labels("rate_limit").inc()
-        raise HTTPException(
-            status_code=429,
-            detail=f"rate: more than {limiter.rate_per_s:g} requests/s from {client}; "
-            f"retry in {wait_s:.3f} s",
-            headers={"Retry-After": f"{max(1, round(wait_s + 0.5))}"},
-        )
+    if wait_s <= 0.0:
+        return None
+    runtime: Runtime = state.runtime
+    runtime.metrics.rejected.labels("rate_limit").inc()
+    return HTTPException(
+        status_code=429,
+        detail=f"rate: more than {limiter.rate_per_s:g} requests/s from {client}; "
+        f"retry in {wait_s:.3f} s",
+        headers={"Retry-After": f"{max(1, round(wait_s + 0.5))}"},
+    )
+
+
+async def rate_limit(request: Request) -> None:
+    if getattr(request.state, "abbra_limited", False):
+        return  # the hot route (app.api.hot) already took this request's token
+    client = request.client.host if request.client is not None else "unknown"
+    refusal = rate_refusal(request.app.state, client)
+    if refusal is not None:
+        raise refusal
 
 
 Authorized = [Depends(require_token)]

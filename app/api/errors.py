@@ -40,10 +40,14 @@ def install_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(RequestError)
     async def _request_error(request: Request, exc: RequestError) -> JSONResponse:
-        headers = {"Retry-After": "1"} if exc.status == 429 else None
-        return JSONResponse(
-            {"detail": exc.message, "field": exc.field}, status_code=exc.status, headers=headers
-        )
+        status, content, headers = request_error_answer(exc)
+        return JSONResponse(content, status_code=status, headers=dict(headers) or None)
+
+
+def request_error_answer(exc: RequestError) -> tuple[int, dict[str, Any], list[tuple[str, str]]]:
+    """Status, JSON body and headers of the answer to a refused request."""
+    headers = [("retry-after", "1")] if exc.status == 429 else []
+    return exc.status, {"detail": exc.message, "field": exc.field}, headers
 
 
 class _TooLarge(Exception):

@@ -120,6 +120,7 @@ async def open_service(
     resources: frozenset[str] = frozenset({"drive", "camera", "gripper"}),
     library_cls: type[Library] = Library,
     epoch: datetime = EPOCH,
+    hot_routes: bool = True,
     **overrides: Any,
 ) -> AsyncIterator[Service]:
     """A started service on ``tmp_path``'s database; stopped (and flushed) on exit."""
@@ -131,7 +132,7 @@ async def open_service(
     setup = RobotSetup(driver, world, clock)
     library = library_cls(world, resources=resources, grid=shared_grid())
     runtime = build_runtime(settings, setup=setup, library=library, monotonic=mono)
-    app = create_app(settings, runtime=runtime, run_loop=False)
+    app = create_app(settings, runtime=runtime, run_loop=False, hot_routes=hot_routes)
     async with app.router.lifespan_context(app):
         transport = httpx.ASGITransport(app=app)
         async with httpx.AsyncClient(transport=transport, base_url="http://abbra.test") as client:

@@ -1,5 +1,9 @@
 """``/api/v1/tasks``: create, list (``?status=``, ``limit``, ``offset``), get, cancel, events.
 
+Create and cancel are normally answered by :mod:`app.api.hot` (the same checks and answers
+without the framework's per-request dispatch cost); these routes describe them in OpenAPI
+and answer whatever the hot path hands back, such as a body that does not validate.
+
 A created task is persisted before the 201 is sent, and joins the auctions on the next
 cycle. ``Idempotency-Key`` makes a retried POST return the same task (also across restarts,
 the key is stored with the task); reusing a key with a different body is 409.
@@ -36,7 +40,7 @@ def _json(content: Any, status_code: int = 200, headers: dict[str, str] | None =
     return Response(body, status_code, headers, media_type="application/json")
 
 
-def _request_of(body: TaskCreate) -> TaskRequest:
+def request_of(body: TaskCreate) -> TaskRequest:
     return TaskRequest(
         kind=body.kind,
         target=None if body.target is None else (body.target.x, body.target.y),
@@ -51,6 +55,12 @@ def _request_of(body: TaskCreate) -> TaskRequest:
     )
 
 
+def request_digest(body: TaskCreate) -> str:
+    """What an ``Idempotency-Key`` is bound to: a hash of the request's canonical JSON."""
+    canonical = json.dumps(body.model_dump(mode="json", exclude_none=True), sort_keys=True)
+    return hashlib.sha256(canonical.encode()).hexdigest()
+
+
 @router.post("", status_code=201, response_model=TaskOut, dependencies=Mutating, responses=ERRORS)
 async def create_task(
     body: TaskCreate,
@@ -58,12 +68,9 @@ async def create_task(
     idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
 ) -> Response:
     """Accept a task; the answer tells the estimate and whether the deadline looks feasible."""
-    digest = None
-    if idempotency_key is not None:
-        canonical = json.dumps(body.model_dump(mode="json", exclude_none=True), sort_keys=True)
-        digest = hashlib.sha256(canonical.encode()).hexdigest()
+    digest = None if idempotency_key is None else request_digest(body)
     record, replayed = await runtime.submit(
-        _request_of(body), idempotency_key=idempotency_key, request_hash=digest
+        request_of(body), idempotency_key=idempotency_key, request_hash=digest
     )
     headers = {"Location": f"/api/v1/tasks/{record.id}"}
     if replayed:
