@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import contextlib
 import json
 import queue
 import sqlite3
@@ -106,9 +107,21 @@ class Store:
         self._jobs.put((job, fut))
         return fut
 
+    def _enqueue(self, job: Job, fut: _Waiter | None) -> None:
+        if self._thread is None:
+            raise RuntimeError("the store is not open")
+        self._jobs.put((job, fut))
+
     async def run(self, job: Job) -> Any:
-        """Queue ``job`` and wait until it is committed."""
-        return await asyncio.wrap_future(self.submit(job))
+        """Queue ``job`` and wait until it is committed.
+
+        The waiter is an asyncio future that the writer thread resolves with one
+        ``call_soon_threadsafe`` per committed batch, however many requests wait on it.
+        """
+        loop = asyncio.get_running_loop()
+        fut: asyncio.Future[Any] = loop.create_future()
+        self._enqueue(job, fut)
+        return await fut
 
     async def insert_task(self, data: dict[str, Any], event: dict[str, Any] | None) -> None:
         """Persist a new task (and its first event); returns once committed."""
@@ -119,13 +132,17 @@ class Store:
 
     def save_task_nowait(self, data: dict[str, Any], event: dict[str, Any] | None) -> None:
         """Queue an update of a task (and one event) without waiting: the loop's path."""
-        self.submit(lambda c: _upsert(c, data, event))
+        self._nowait(lambda c: _upsert(c, data, event))
 
     def add_event_nowait(self, task_id: str, event: dict[str, Any]) -> None:
-        self.submit(lambda c: _insert_event(c, task_id, event))
+        self._nowait(lambda c: _insert_event(c, task_id, event))
+
+    def _nowait(self, job: Job) -> None:
+        if self._thread is not None:
+            self._jobs.put((job, None))
 
     def set_meta_nowait(self, key: str, value: str) -> None:
-        self.submit(
+        self._nowait(
             lambda c: c.execute(
                 "INSERT INTO meta (key, value) VALUES (?, ?) "
                 "ON CONFLICT(key) DO UPDATE SET value = excluded.value",
@@ -176,35 +193,79 @@ class Store:
                     batch.append(self._jobs.get_nowait())
                 except queue.Empty:
                     break
-            done: list[tuple[concurrent.futures.Future[Any], Any, BaseException | None]] = []
-            conn.execute("BEGIN")
-            for item in batch:
-                if item is _STOP:
-                    stop = True
-                    continue
-                job, fut = item
-                try:
-                    conn.execute("SAVEPOINT job")
-                    result = job(conn)
-                    conn.execute("RELEASE job")
-                    done.append((fut, result, None))
-                except Exception as exc:  # a bad job must not take the others down
-                    conn.execute("ROLLBACK TO job")
-                    conn.execute("RELEASE job")
-                    self.errors.append(f"{type(exc).__name__}: {exc}")
-                    done.append((fut, None, exc))
+            stop = any(item is _STOP for item in batch)
+            jobs = [item for item in batch if item is not _STOP]
             try:
-                conn.execute("COMMIT")
-            except sqlite3.Error as exc:  # pragma: no cover - disk full and the like
-                conn.execute("ROLLBACK")
-                done = [(f, None, exc) for f, _, _ in done]
+                done = self._commit(conn, jobs, isolate=False)
+            except _JobFailed:
+                # Some job raised: replay the batch with a savepoint around each job, so
+                # only that one fails and the others still commit.
+                done = self._commit(conn, jobs, isolate=True)
             self.batches += 1
             self.writes += len(done)
-            for fut, result, error in done:
-                if error is None:
-                    fut.set_result(result)
-                else:
-                    fut.set_exception(error)
+            _resolve(done)
+
+    def _commit(self, conn: sqlite3.Connection, jobs: list[Any], *, isolate: bool) -> _Done:
+        done: _Done = []
+        conn.execute("BEGIN")
+        for job, fut in jobs:
+            try:
+                if isolate:
+                    conn.execute("SAVEPOINT job")
+                result = job(conn)
+                if isolate:
+                    conn.execute("RELEASE job")
+                done.append((fut, result, None))
+            except Exception as exc:  # a bad job must not take the others down
+                if not isolate:
+                    conn.execute("ROLLBACK")
+                    raise _JobFailed from exc
+                conn.execute("ROLLBACK TO job")
+                conn.execute("RELEASE job")
+                self.errors.append(f"{type(exc).__name__}: {exc}")
+                done.append((fut, None, exc))
+        try:
+            conn.execute("COMMIT")
+        except sqlite3.Error as exc:  # pragma: no cover - disk full and the like
+            conn.execute("ROLLBACK")
+            done = [(f, None, exc) for f, _, _ in done]
+        return done
+
+
+class _JobFailed(Exception):
+    """A job raised in an optimistic (savepoint-free) batch."""
+
+
+_Waiter = concurrent.futures.Future[Any] | asyncio.Future[Any]
+_Done = list[tuple[_Waiter | None, Any, BaseException | None]]
+
+
+def _resolve(done: _Done) -> None:
+    """Hand every job's outcome to its waiter: thread futures directly, asyncio futures with
+    one ``call_soon_threadsafe`` per event loop for the whole batch."""
+    by_loop: dict[asyncio.AbstractEventLoop, _Done] = {}
+    for item in done:
+        fut = item[0]
+        if isinstance(fut, asyncio.Future):
+            by_loop.setdefault(fut.get_loop(), []).append(item)
+        elif fut is not None:
+            if item[2] is None:
+                fut.set_result(item[1])
+            else:
+                fut.set_exception(item[2])
+    for loop, items in by_loop.items():
+        with contextlib.suppress(RuntimeError):  # that loop is closed: nobody waits
+            loop.call_soon_threadsafe(_settle, items)
+
+
+def _settle(items: _Done) -> None:
+    for fut, result, error in items:
+        if not isinstance(fut, asyncio.Future) or fut.done():  # done: its waiter gave up
+            continue
+        if error is None:
+            fut.set_result(result)
+        else:
+            fut.set_exception(error)
 
 
 def _upsert(c: sqlite3.Connection, data: dict[str, Any], event: dict[str, Any] | None) -> None:

@@ -171,9 +171,11 @@ class Library:
             if cell is None or math.dist(self.grid.center_of(cell), target) > ARRIVE_M + 0.1:
                 raise ValueError(f"target: {text} is too close to a wall for the robot to reach")
 
-    def build_goal(self, spec: TaskSpec) -> Goal:
-        """The goal (``goal.id == spec.id``) and behaviors for a validated request."""
-        self.validate(spec)
+    def build_goal(self, spec: TaskSpec, *, validated: bool = False) -> Goal:
+        """The goal (``goal.id == spec.id``) and behaviors for a request; it is validated
+        first unless the caller just did (``validated``)."""
+        if not validated:
+            self.validate(spec)
         time = self._time_constraint(spec)
         tid = spec.id
         drive: GotoBehavior | SeekDrive | None

@@ -171,7 +171,7 @@ class TaskDesk:
             bidding=self.settings.bidding,
         )
         try:
-            goal = self.library.build_goal(spec)
+            goal = self.library.build_goal(spec, validated=True)  # make_spec validated it
         except ValueError as exc:
             raise Rejected(str(exc), field_of(str(exc))) from exc
         record = TaskRecord(

@@ -78,8 +78,8 @@ class Service:
 class BoomLibrary(Library):
     """The real library, except that a task labelled ``boom`` gets a behavior that raises."""
 
-    def build_goal(self, spec: TaskSpec) -> Goal:
-        goal = super().build_goal(spec)
+    def build_goal(self, spec: TaskSpec, *, validated: bool = False) -> Goal:
+        goal = super().build_goal(spec, validated=validated)
         if spec.label == "boom":
             from app.arbiter import FunctionBehavior, Offer
 

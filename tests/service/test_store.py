@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import asyncio
 import sqlite3
+import threading
 from datetime import timedelta
 from pathlib import Path
 
@@ -85,4 +87,30 @@ def test_store_writes_in_order_and_survives_a_bad_job(tmp_path: Path) -> None:
     assert [t.data["status"] for t in loaded] == ["active"]
     assert [e["seq"] for e in loaded[0].events] == [1, 2]
     assert store.get_meta("robot_wall") == "2030-01-01T00:00:00Z"
+    store.close()
+
+
+async def test_a_bad_job_in_a_batch_fails_alone_and_the_waiters_all_hear(tmp_path: Path) -> None:
+    store = Store(tmp_path / "s.db")
+    store.open()
+    gate = threading.Event()
+    blocked = store.submit(lambda c: gate.wait(5.0))  # holds the writer: the rest is one batch
+
+    def bad(c: sqlite3.Connection) -> None:
+        c.execute("INSERT INTO nowhere VALUES (1)")
+
+    rows = [{"id": f"t{k}", "ord": k, "status": "queued", "idempotency_key": None} for k in (1, 2)]
+    waits = [
+        asyncio.ensure_future(store.insert_task(rows[0], {"seq": 1, "kind": "accepted"})),
+        asyncio.ensure_future(store.run(bad)),
+        asyncio.ensure_future(store.insert_task(rows[1], {"seq": 1, "kind": "accepted"})),
+    ]
+    await asyncio.sleep(0)  # every job is queued behind the blocked one
+    gate.set()
+    outcomes = await asyncio.gather(*waits, return_exceptions=True)
+    await asyncio.to_thread(blocked.result, 5.0)
+    assert outcomes[0] is None and outcomes[2] is None
+    assert isinstance(outcomes[1], sqlite3.OperationalError)
+    assert [t.data["id"] for t in store.load()] == ["t1", "t2"]
+    assert store.batches >= 2 and len(store.errors) == 1
     store.close()
