@@ -67,7 +67,7 @@ class Settings(BaseSettings):
     """With ``speed`` > 1, at most this many cycles run back to back per wall tick."""
     fine_sleep_s: float = Field(default=0.002, ge=0.0, le=0.05)
     """The last part of each wait is a blocking sleep this long, for a precise wake-up."""
-    request_quiet_s: float = Field(default=0.008, ge=0.0, le=0.05)
+    request_quiet_s: float = Field(default=0.004, ge=0.0, le=0.05)
     """HTTP requests that arrive this close to the loop's next wake-up (at most a quarter of
     a tick) wait until that cycle has run, so request handling cannot delay the wake-up."""
     min_tick_s: float = Field(default=0.01, gt=0.0)

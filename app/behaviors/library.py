@@ -153,6 +153,30 @@ class Library:
         if spec.deadline_t is not None and not math.isfinite(spec.deadline_t):
             raise ValueError(f"deadline: {spec.deadline_t!r} is not a finite time")
 
+    def unplanned(self, kind: TaskKind, target: Point | None, name: str | None) -> Point | None:
+        """The goal point a request will drive to, when the map has no path field for it yet
+        (computing one is a shortest-path sweep of the whole grid: milliseconds of CPU).
+        ``None`` when nothing needs computing, or when the request will be refused anyway."""
+        if not self.oracle.planning:
+            return None
+        if kind in (TaskKind.GOTO, TaskKind.DROP):
+            point = target
+        else:
+            obj = self.world.object(name or "")
+            known = obj is not None and obj.known and kind is not TaskKind.FIND
+            point = obj.position if obj is not None and known else None
+        if point is None or self.oracle.has_field(*point):
+            return None
+        try:
+            self._check_target(point)
+        except ValueError:
+            return None
+        return point
+
+    def plan_ahead(self, point: Point) -> None:
+        """Compute (and keep) the path field to ``point`` now, outside any control cycle."""
+        self.oracle.field_to(*point)
+
     def _check_target(self, target: Point) -> None:
         x, y = target
         text = f"({x:g}, {y:g})"

@@ -88,6 +88,10 @@ class DistanceOracle:
     def planning(self) -> bool:
         return self.grid is not None
 
+    def has_field(self, x_m: float, y_m: float) -> bool:
+        """Whether the field to (x, y) is computed already (always true without a grid)."""
+        return self.grid is None or self.grid.cell_of(x_m, y_m) in self._fields
+
     def field_to(self, x_m: float, y_m: float) -> DistanceField | None:
         """The (cached) distance field rooted at the goal's cell."""
         if self.grid is None:

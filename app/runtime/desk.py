@@ -12,7 +12,7 @@ import asyncio
 import contextlib
 import uuid
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Awaitable, Callable, Iterable
 from typing import Any
 
 from app.arbiter import EventKind, StepResult
@@ -79,6 +79,9 @@ class TaskDesk:
         """The latest snapshot (for estimates at submission), set by the runtime each cycle."""
         self._inflight: dict[str, asyncio.Future[TaskRecord]] = {}
         self._pending = 0
+        self.make_room: Callable[[], Awaitable[None]] | None = None
+        """Awaited before costly planning; the runtime sets it to wait for room in its tick."""
+        self._planning = asyncio.Lock()
 
     @property
     def now(self) -> float:
@@ -95,7 +98,11 @@ class TaskDesk:
 
         Once validated, persisting and registering run shielded: a request cancelled while
         the store writes still ends with the task both on disk and in the registry.
+
+        A request to a goal the map has no path field for yet first has that field computed
+        (:meth:`_plan_ahead`), one at a time and where it fits between control cycles.
         """
+        await self._plan_ahead(req)
         if idempotency_key is not None:
             existing = self.tasks.by_key(idempotency_key)
             inflight = self._inflight.get(idempotency_key)
@@ -125,6 +132,17 @@ class TaskDesk:
         self._pending += 1
         commit = asyncio.ensure_future(self._commit(record, goal, fut))
         return await asyncio.shield(commit), False
+
+    async def _plan_ahead(self, req: TaskRequest) -> None:
+        point = self.library.unplanned(req.kind, req.target, req.object)
+        if point is None:
+            return
+        async with self._planning:
+            if self.library.unplanned(req.kind, req.target, req.object) is None:
+                return  # another request planned the same goal meanwhile
+            if self.make_room is not None:
+                await self.make_room()
+            self.library.plan_ahead(point)
 
     async def _commit(
         self, record: TaskRecord, goal: Goal, fut: asyncio.Future[TaskRecord] | None

@@ -47,6 +47,10 @@ from app.store import Store
 
 log = logging.getLogger("abbra.runtime")
 
+PLAN_ROOM_S = 0.025
+"""A path-field sweep (about 5-15 ms of CPU that no other coroutine can interrupt) starts only
+with at least this long before the loop's next wake-up."""
+
 
 class Runtime:
     """Owns the driver, the arbiter, the task registry, the hub and the store writes."""
@@ -85,6 +89,7 @@ class Runtime:
             resources=self.resources,
             inbox=self._inbox,
         )
+        self.desk.make_room = self._room_to_plan
         self.tasks = self.desk.tasks
         self.submit = self.desk.submit
         self.cancel = self.desk.cancel
@@ -301,6 +306,10 @@ class Runtime:
         with contextlib.suppress(TimeoutError):
             async with asyncio.timeout(left_s + self.tick_s):
                 await self.next_cycle()
+
+    async def _room_to_plan(self) -> None:
+        """Wait until the next wake-up is far enough away for a path-field sweep."""
+        await self.clear_of_the_loop(min(PLAN_ROOM_S, 0.6 * self.tick_s))
 
     def watchdog_limit_s(self) -> float:
         """Wall seconds without a completed cycle after which the watchdog stops the robot."""
