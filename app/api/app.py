@@ -22,6 +22,7 @@ from pathlib import Path
 from fastapi import APIRouter, FastAPI, Request, Response
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
+from starlette.types import ASGIApp, Receive, Scope, Send
 
 from app import __version__
 from app.api.deps import RateLimiter
@@ -101,7 +102,7 @@ def create_app(
                     await task
             await rt.shutdown()
 
-    app = FastAPI(
+    app = ServiceApp(
         title="ABBRA",
         version=__version__,
         summary="Auction behavior-based task arbitration for a service robot",
@@ -112,10 +113,11 @@ def create_app(
     app.state.stream_tasks = set()
     app.state.rate_limiter = RateLimiter(settings.rate_limit_per_s, settings.rate_burst)
     install_handlers(app)
-    if hot_routes:
-        app.add_middleware(HotTasks)
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
-    app.add_middleware(LoopGuard, quiet_s=settings.request_quiet_s)
+    inner: ASGIApp = app.framework
+    if hot_routes:  # in front of the framework: it checks the size of what it reads itself
+        inner = HotTasks(inner, max_bytes=settings.max_body_bytes)
+    app.front = LoopGuard(inner, quiet_s=settings.request_quiet_s)
 
     api = APIRouter(prefix="/api/v1")
     for module in (tasks, robot, world, stream):
@@ -143,6 +145,30 @@ def create_app(
         app.mount("/static", StaticFiles(directory=web), name="static")
         app.mount("/", StaticFiles(directory=web, html=True), name="web")
     return app
+
+
+class ServiceApp(FastAPI):
+    """The FastAPI app with a lean front for HTTP requests.
+
+    Every HTTP request passes :class:`~app.api.guard.LoopGuard` first (so it starts outside
+    the control loop's quiet window), then :class:`~app.api.hot.HotTasks`, which answers
+    task creation and cancellation itself; everything else (and anything the hot routes hand
+    back) goes through the framework's own stack (:meth:`framework`). WebSocket and
+    lifespan messages go straight to the framework.
+    """
+
+    front: ASGIApp | None = None
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if self.front is not None and scope["type"] == "http":
+            scope["app"] = self
+            await self.front(scope, receive, send)
+        else:
+            await super().__call__(scope, receive, send)
+
+    async def framework(self, scope: Scope, receive: Receive, send: Send) -> None:
+        """The FastAPI application proper: its middleware, routes and error handlers."""
+        await super().__call__(scope, receive, send)
 
 
 def _report_crash(task: asyncio.Task[None]) -> None:

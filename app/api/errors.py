@@ -67,7 +67,7 @@ class BodyLimit:
             return
         declared = dict(scope.get("headers") or []).get(b"content-length")
         if declared is not None and declared.isdigit() and int(declared) > self.max_bytes:
-            await self._refuse(send, int(declared))
+            await refuse_too_large(send, int(declared), self.max_bytes)
             return
         seen = 0
         started = False
@@ -88,7 +88,7 @@ class BodyLimit:
             if too_large:  # the app turned our exception into some error: answer 413
                 if message["type"] == "http.response.start" and not started:
                     started = True
-                    await self._refuse(send, seen)
+                    await refuse_too_large(send, seen, self.max_bytes)
                 return
             if message["type"] == "http.response.start":
                 started = True
@@ -98,23 +98,13 @@ class BodyLimit:
             await self.app(scope, counted, tracked)
         except _TooLarge:
             if not started:
-                await self._refuse(send, seen)
+                await refuse_too_large(send, seen, self.max_bytes)
 
-    async def _refuse(self, send: Send, size: int) -> None:
-        body = json.dumps(
-            {
-                "detail": f"body: {size} bytes is more than the limit of {self.max_bytes} bytes",
-                "field": "body",
-            }
-        ).encode()
-        await send(
-            {
-                "type": "http.response.start",
-                "status": 413,
-                "headers": [
-                    (b"content-type", b"application/json"),
-                    (b"content-length", str(len(body)).encode()),
-                ],
-            }
-        )
-        await send({"type": "http.response.body", "body": body})
+
+async def refuse_too_large(send: Send, size: int, max_bytes: int) -> None:
+    """The 413 for a body of ``size`` bytes over the limit."""
+    detail = f"body: {size} bytes is more than the limit of {max_bytes} bytes"
+    body = json.dumps({"detail": detail, "field": "body"}).encode()
+    headers = [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]
+    await send({"type": "http.response.start", "status": 413, "headers": headers})
+    await send({"type": "http.response.body", "body": body})

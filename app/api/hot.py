@@ -3,9 +3,11 @@
 ``POST /api/v1/tasks`` and ``DELETE /api/v1/tasks/{id}`` are what scripts call in bulk. Served
 by FastAPI, each request spends more CPU in routing, dependency solving and response
 handling than in the service's own work (validation, the estimate, the store), and the
-service has one core's worth of Python to share with the control loop. This ASGI middleware
-answers exactly those two routes itself, for requests it can fully handle:
+service has one core's worth of Python to share with the control loop. This ASGI app sits in
+front of the framework (:class:`~app.api.app.ServiceApp`) and answers exactly those two
+routes itself, for requests it can fully handle:
 
+- the same body-size limit as :class:`~app.api.errors.BodyLimit` (413), checked as it reads;
 - the same bearer-token check and per-client rate limit as the routes' dependencies
   (:mod:`app.api.deps`), with the same 401/429 bodies and headers;
 - the body validated by the same pydantic model (:class:`~app.api.schemas.TaskCreate`);
@@ -29,7 +31,7 @@ from pydantic import ValidationError
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from app.api.deps import auth_refusal, rate_refusal
-from app.api.errors import request_error_answer
+from app.api.errors import refuse_too_large, request_error_answer
 from app.api.routes.tasks import request_digest, request_of
 from app.api.schemas import TaskCreate
 from app.runtime.intake import RequestError
@@ -42,10 +44,11 @@ _MAX_KEY = 200
 
 
 class HotTasks:
-    """ASGI middleware serving task creation and cancellation (else: the wrapped app)."""
+    """ASGI app serving task creation and cancellation (anything else: ``app``)."""
 
-    def __init__(self, app: ASGIApp) -> None:
+    def __init__(self, app: ASGIApp, max_bytes: int) -> None:
         self.app = app
+        self.max_bytes = max_bytes
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] == "http":
@@ -64,11 +67,16 @@ class HotTasks:
     async def _create(self, scope: Scope, receive: Receive, send: Send) -> None:
         state = scope["app"].state
         headers = _headers(scope)
+        if await self._too_large(send, headers):
+            return
         refusal = _refusal(state, scope, headers)
         if refusal is not None:
             await _answer_http_error(send, refusal)
             return
-        body = await _read_body(receive)
+        body = await _read_body(receive, self.max_bytes)
+        if len(body) > self.max_bytes:
+            await refuse_too_large(send, len(body), self.max_bytes)
+            return
         key = headers.get(b"idempotency-key")
         content_type = headers.get(b"content-type", b"application/json")
         task: TaskCreate | None = None
@@ -98,7 +106,10 @@ class HotTasks:
 
     async def _cancel(self, scope: Scope, receive: Receive, send: Send, task_id: str) -> None:
         state = scope["app"].state
-        refusal = _refusal(state, scope, _headers(scope))
+        headers = _headers(scope)
+        if await self._too_large(send, headers):
+            return
+        refusal = _refusal(state, scope, headers)
         if refusal is not None:
             await _answer_http_error(send, refusal)
             return
@@ -109,6 +120,14 @@ class HotTasks:
             await _answer_request_error(send, exc)
             return
         await _answer(send, 200, record.public(runtime.now))
+
+    async def _too_large(self, send: Send, headers: dict[bytes, bytes]) -> bool:
+        """Answer 413 (as :class:`~app.api.errors.BodyLimit`) for a declared oversized body."""
+        declared = headers.get(b"content-length")
+        if declared is not None and declared.isdigit() and int(declared) > self.max_bytes:
+            await refuse_too_large(send, int(declared), self.max_bytes)
+            return True
+        return False
 
 
 def _route_path(scope: Scope) -> str:
@@ -136,14 +155,18 @@ def _refusal(state: Any, scope: Scope, headers: dict[bytes, bytes]) -> HTTPExcep
     return rate_refusal(state, client[0] if client else "unknown")
 
 
-async def _read_body(receive: Receive) -> bytes:
+async def _read_body(receive: Receive, max_bytes: int) -> bytes:
+    """The request body; reading stops once it is over ``max_bytes`` (the caller refuses)."""
     chunks = []
+    size = 0
     while True:
         message = await receive()
         if message["type"] != "http.request":
             break
-        chunks.append(message.get("body", b""))
-        if not message.get("more_body", False):
+        chunk = message.get("body", b"")
+        chunks.append(chunk)
+        size += len(chunk)
+        if size > max_bytes or not message.get("more_body", False):
             break
     return b"".join(chunks)
 

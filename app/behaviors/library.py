@@ -73,6 +73,8 @@ RESOURCES: dict[TaskKind, frozenset[str]] = {
 PLAN_INFLATE_M = 0.4
 #: A visit is done when the robot is this close to the marker.
 VISIT_ARRIVE_M = 0.6
+#: Target points whose verdict :meth:`Library._check_target` keeps.
+_TARGET_CACHE = 4096
 #: Weight of a new sighting in the running estimate of an object's position.
 SIGHTING_GAIN = 0.35
 
@@ -123,6 +125,8 @@ class Library:
         """Drive behavior id -> its task id (what plus bidding looks up)."""
         self.travel = TravelTimes(self.oracle, self.max_speed_mps)
         self._snap: Snapshot | None = None
+        self._target_verdicts: dict[Point, str | None] = {}
+        """Target point -> ``None`` (fine) or why it is refused (see :meth:`_check_target`)."""
 
     # -- requests -------------------------------------------------------------------------
     def resources_for(self, kind: TaskKind | str) -> frozenset[str]:
@@ -178,6 +182,25 @@ class Library:
         self.oracle.field_to(*point)
 
     def _check_target(self, target: Point) -> None:
+        """Raise ``ValueError("target: ...")`` for a point the robot cannot be sent to.
+
+        The world is static, so each point's verdict is kept (people send the robot to the
+        same few places over and over; a bounded cache, emptied when full)."""
+        if target in self._target_verdicts:
+            verdict = self._target_verdicts[target]
+        else:
+            try:
+                self._judge_target(target)
+                verdict = None
+            except ValueError as exc:
+                verdict = str(exc)
+            if len(self._target_verdicts) >= _TARGET_CACHE:
+                self._target_verdicts.clear()
+            self._target_verdicts[target] = verdict
+        if verdict is not None:
+            raise ValueError(verdict)
+
+    def _judge_target(self, target: Point) -> None:
         x, y = target
         text = f"({x:g}, {y:g})"
         if not (math.isfinite(x) and math.isfinite(y)):
