@@ -26,6 +26,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from app.jsonio import dumps_text
+
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS tasks (
     id TEXT PRIMARY KEY,
@@ -277,7 +279,7 @@ def _upsert(c: sqlite3.Connection, data: dict[str, Any], event: dict[str, Any] |
             data["ord"],
             data["status"],
             data.get("idempotency_key"),
-            json.dumps(data, separators=(",", ":")),
+            dumps_text(data),
         ),
     )
     if event is not None:
@@ -287,5 +289,5 @@ def _upsert(c: sqlite3.Connection, data: dict[str, Any], event: dict[str, Any] |
 def _insert_event(c: sqlite3.Connection, task_id: str, event: dict[str, Any]) -> None:
     c.execute(
         "INSERT OR REPLACE INTO events (task_id, seq, data) VALUES (?, ?, ?)",
-        (task_id, event["seq"], json.dumps(event, separators=(",", ":"))),
+        (task_id, event["seq"], dumps_text(event)),
     )

@@ -23,7 +23,6 @@ Tests check that the two give the same answers (``tests/service/test_hot_routes.
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 from fastapi import HTTPException
@@ -34,6 +33,7 @@ from app.api.deps import auth_refusal, rate_refusal
 from app.api.errors import refuse_too_large, request_error_answer
 from app.api.routes.tasks import request_digest, request_of
 from app.api.schemas import TaskCreate
+from app.jsonio import dumps
 from app.runtime.intake import RequestError
 from app.runtime.loop import Runtime
 
@@ -190,13 +190,8 @@ async def _answer(
     status: int,
     content: Any,
     headers: list[tuple[bytes, bytes]] | None = None,
-    *,
-    ascii_only: bool = True,
 ) -> None:
-    """A JSON answer, encoded as the route (``ascii_only``) or ``JSONResponse`` would."""
-    body = json.dumps(
-        content, separators=(",", ":"), allow_nan=False, ensure_ascii=ascii_only
-    ).encode()
+    body = dumps(content)
     raw = [(b"content-length", str(len(body)).encode()), (b"content-type", b"application/json")]
     await send({"type": "http.response.start", "status": status, "headers": raw + (headers or [])})
     await send({"type": "http.response.body", "body": body})
@@ -204,10 +199,10 @@ async def _answer(
 
 async def _answer_http_error(send: Send, exc: HTTPException) -> None:
     extra = [(k.lower().encode(), v.encode()) for k, v in (exc.headers or {}).items()]
-    await _answer(send, exc.status_code, {"detail": exc.detail}, extra, ascii_only=False)
+    await _answer(send, exc.status_code, {"detail": exc.detail}, extra)
 
 
 async def _answer_request_error(send: Send, exc: RequestError) -> None:
     status, content, headers = request_error_answer(exc)
     extra = [(k.encode(), v.encode()) for k, v in headers]
-    await _answer(send, status, content, extra, ascii_only=False)
+    await _answer(send, status, content, extra)

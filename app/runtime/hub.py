@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
-import math
 from collections.abc import Callable
 from typing import Any
+
+from app.jsonio import dumps_text
 
 
 class Subscriber:
@@ -81,17 +81,4 @@ class Hub:
 
 def encode(message: dict[str, Any]) -> str:
     """Compact JSON; non-finite floats (never expected) become ``null`` instead of invalid JSON."""
-    try:
-        return json.dumps(message, separators=(",", ":"), allow_nan=False)
-    except ValueError:
-        return json.dumps(_finite(message), separators=(",", ":"))
-
-
-def _finite(value: Any) -> Any:
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    return value
+    return dumps_text(message)

@@ -19,6 +19,7 @@ from fastapi import APIRouter, Header, Query, Response
 
 from app.api.deps import Mutating, RuntimeDep
 from app.api.schemas import ErrorOut, EventOut, TaskCreate, TaskOut
+from app.jsonio import dumps
 from app.runtime.intake import NotFound, Rejected, TaskRequest
 from app.runtime.registry import STATUSES
 
@@ -36,8 +37,7 @@ ERRORS: dict[int | str, dict[str, Any]] = {
 
 def _json(content: Any, status_code: int = 200, headers: dict[str, str] | None = None) -> Response:
     """A JSON answer without re-validating it against the response model (the hot path)."""
-    body = json.dumps(content, separators=(",", ":"), allow_nan=False).encode()
-    return Response(body, status_code, headers, media_type="application/json")
+    return Response(dumps(content), status_code, headers, media_type="application/json")
 
 
 def request_of(body: TaskCreate) -> TaskRequest:
