@@ -76,7 +76,8 @@ class Arbiter(Lifecycle):
             raise ValueError("an arbiter needs at least one resource")
         self.tasks: dict[str, Goal] = {}
         self._behaviors: dict[str, tuple[Goal, Behavior]] = {}
-        self._pending_add: list[Goal] = []
+        self._pending_add: dict[str, Goal] = {}
+        """Tasks queued to join on the next step, by id, in the order added."""
         self._pending_ids: set[str] = set()
         self._pending_cancel: list[str] = []
         self._holders: dict[str, tuple[Goal, Behavior] | None] = dict.fromkeys(self.mutexes)
@@ -94,7 +95,7 @@ class Arbiter(Lifecycle):
         Raises ``ValueError`` if an id is already in use or a behavior needs a resource this
         arbiter does not have.
         """
-        if task.id in self.tasks or any(t.id == task.id for t in self._pending_add):
+        if task.id in self.tasks or task.id in self._pending_add:
             raise ValueError(f"task id {task.id!r} is already in use")
         ids: set[str] = set()
         for _, b in all_leaves(task):
@@ -107,7 +108,7 @@ class Arbiter(Lifecycle):
                 raise ValueError(f"task {task.id!r}: behavior id {b.id!r} is already in use")
             ids.add(b.id)
         self._pending_ids |= ids
-        self._pending_add.append(task)
+        self._pending_add[task.id] = task
 
     def cancel(self, task_id: str) -> bool:
         """Queue cancellation of ``task_id``; it stops bidding on the next step.
@@ -115,7 +116,7 @@ class Arbiter(Lifecycle):
         Returns ``False`` when no such unfinished task exists.
         """
         task = self.tasks.get(task_id)
-        pending = any(t.id == task_id for t in self._pending_add)
+        pending = task_id in self._pending_add
         if not pending and (task is None or task.status.finished):
             return False
         self._pending_cancel.append(task_id)
@@ -186,7 +187,7 @@ class Arbiter(Lifecycle):
 
     # -- internals: adds, cancels, collection ---------------------------------------------
     def _apply_pending(self, now: float, events: list[Event]) -> None:
-        for task in self._pending_add:
+        for task in self._pending_add.values():
             self.tasks[task.id] = task
             self._seq[task.id] = self._next_seq
             self._next_seq += 1

@@ -266,13 +266,17 @@ class GridMap:
         """Whether every point of the straight segment is on free cells."""
         length = math.hypot(x1_m - x0_m, y1_m - y0_m)
         n = max(2, math.ceil(length / (0.5 * self.resolution_m)) + 1)
-        t = np.linspace(0.0, 1.0, n)
+        t = np.arange(n) * (1.0 / (n - 1))
         cs = np.floor((x0_m + t * (x1_m - x0_m) - self.origin_m[0]) / self.resolution_m)
         rs = np.floor((y0_m + t * (y1_m - y0_m) - self.origin_m[1]) / self.resolution_m)
+        # The samples are monotone along the segment (IEEE rounding is monotone), so the
+        # extreme cells are the end samples: no reductions needed for the bounds check.
         rows, cols = self.shape
-        if cs.min() < 0 or rs.min() < 0 or cs.max() >= cols or rs.max() >= rows:
+        if min(cs[0], cs[-1]) < 0 or min(rs[0], rs[-1]) < 0:
             return False
-        return bool(self.free[rs.astype(np.int64), cs.astype(np.int64)].all())
+        if max(cs[0], cs[-1]) >= cols or max(rs[0], rs[-1]) >= rows:
+            return False
+        return bool(self.free[rs.astype(np.intp), cs.astype(np.intp)].all())
 
     # ----- planning -----------------------------------------------------------------------
 

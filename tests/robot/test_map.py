@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from functools import lru_cache
 
 import pytest
 from hypothesis import given, settings
@@ -11,6 +12,11 @@ from hypothesis import strategies as st
 
 from app.robot.map import GridMap
 from app.robot.world import World, default_world
+
+
+@lru_cache(maxsize=1)
+def default_grid() -> GridMap:
+    return GridMap.from_world(default_world())
 
 
 def open_room() -> GridMap:
@@ -158,3 +164,25 @@ def test_paths_in_random_worlds_are_free_and_bounded(
     ends = math.dist(start, grid.center_of(field.start_cell))
     ends += math.dist(goal, grid.center_of(goal_cell))
     assert d <= field.grid_distance_to(*goal) + ends + 1e-6
+
+
+def _segment_free_reference(grid: GridMap, x0: float, y0: float, x1: float, y1: float) -> bool:
+    """Every half-cell sample of the segment on a free cell inside the grid (plain Python)."""
+    n = max(2, math.ceil(math.hypot(x1 - x0, y1 - y0) / (0.5 * grid.resolution_m)) + 1)
+    for k in range(n):
+        t = k * (1.0 / (n - 1))
+        x, y = x0 + t * (x1 - x0), y0 + t * (y1 - y0)
+        r, c = grid.cell_of(x, y)
+        rows, cols = grid.shape
+        if not (0 <= r < rows and 0 <= c < cols) or not grid.free[r, c]:
+            return False
+    return True
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-1.0, 21.0), st.floats(-1.0, 16.0), st.floats(-1.0, 21.0), st.floats(-1.0, 16.0))
+def test_segment_free_agrees_with_a_plain_sampling_of_the_segment(
+    x0: float, y0: float, x1: float, y1: float
+) -> None:
+    grid = default_grid()
+    assert grid.segment_free(x0, y0, x1, y1) == _segment_free_reference(grid, x0, y0, x1, y1)
