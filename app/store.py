@@ -109,7 +109,7 @@ class Store:
         self._jobs.put((job, fut))
         return fut
 
-    def _enqueue(self, job: Job, fut: _Waiter | None) -> None:
+    def _enqueue(self, job: Job | Rows, fut: _Waiter | None) -> None:
         if self._thread is None:
             raise RuntimeError("the store is not open")
         self._jobs.put((job, fut))
@@ -127,19 +127,25 @@ class Store:
 
     async def insert_task(self, data: dict[str, Any], event: dict[str, Any] | None) -> None:
         """Persist a new task (and its first event); returns once committed."""
-        await self.run(lambda c: _upsert(c, data, event))
+        await self._wait(Rows.of(data, event))
 
     async def save_task(self, data: dict[str, Any], event: dict[str, Any] | None) -> None:
-        await self.run(lambda c: _upsert(c, data, event))
+        await self._wait(Rows.of(data, event))
 
     def save_task_nowait(self, data: dict[str, Any], event: dict[str, Any] | None) -> None:
         """Queue an update of a task (and one event) without waiting: the loop's path."""
-        self._nowait(lambda c: _upsert(c, data, event))
+        self._nowait(Rows.of(data, event))
 
     def add_event_nowait(self, task_id: str, event: dict[str, Any]) -> None:
-        self._nowait(lambda c: _insert_event(c, task_id, event))
+        self._nowait(Rows(None, _event_row(task_id, event)))
 
-    def _nowait(self, job: Job) -> None:
+    async def _wait(self, rows: Rows) -> None:
+        loop = asyncio.get_running_loop()
+        fut: asyncio.Future[Any] = loop.create_future()
+        self._enqueue(rows, fut)
+        await fut
+
+    def _nowait(self, job: Job | Rows) -> None:
         if self._thread is not None:
             self._jobs.put((job, None))
 
@@ -208,24 +214,55 @@ class Store:
             _resolve(done)
 
     def _commit(self, conn: sqlite3.Connection, jobs: list[Any], *, isolate: bool) -> _Done:
-        done: _Done = []
+        """Run ``jobs`` in one transaction. Optimistically, runs of row jobs are written with
+        one multi-row statement per table (a few GIL round trips for the whole batch rather
+        than several per job) and any failure raises :class:`_JobFailed`; ``isolate`` runs
+        each job under its own savepoint, so a bad one fails alone."""
         conn.execute("BEGIN")
+        if isolate:
+            return self._commit_isolated(conn, jobs)
+        done: _Done = []
+        tasks: list[TaskRow] = []
+        events: list[EventRow] = []
+        try:
+            for job, fut in jobs:
+                if isinstance(job, Rows):
+                    if job.task is not None:
+                        tasks.append(job.task)
+                    if job.event is not None:
+                        events.append(job.event)
+                    done.append((fut, None, None))
+                    continue
+                _write_rows(conn, tasks, events)  # what came before this job, first
+                tasks, events = [], []
+                done.append((fut, job(conn), None))
+            _write_rows(conn, tasks, events)
+        except Exception as exc:
+            conn.execute("ROLLBACK")
+            raise _JobFailed from exc
+        return self._finish_commit(conn, done)
+
+    def _commit_isolated(self, conn: sqlite3.Connection, jobs: list[Any]) -> _Done:
+        done: _Done = []
         for job, fut in jobs:
             try:
-                if isolate:
-                    conn.execute("SAVEPOINT job")
-                result = job(conn)
-                if isolate:
-                    conn.execute("RELEASE job")
+                conn.execute("SAVEPOINT job")
+                if isinstance(job, Rows):
+                    _write_rows(conn, job.tasks(), job.events())
+                    result = None
+                else:
+                    result = job(conn)
+                conn.execute("RELEASE job")
                 done.append((fut, result, None))
             except Exception as exc:  # a bad job must not take the others down
-                if not isolate:
-                    conn.execute("ROLLBACK")
-                    raise _JobFailed from exc
                 conn.execute("ROLLBACK TO job")
                 conn.execute("RELEASE job")
                 self.errors.append(f"{type(exc).__name__}: {exc}")
                 done.append((fut, None, exc))
+        return self._finish_commit(conn, done)
+
+    @staticmethod
+    def _finish_commit(conn: sqlite3.Connection, done: _Done) -> _Done:
         try:
             conn.execute("COMMIT")
         except sqlite3.Error as exc:  # pragma: no cover - disk full and the like
@@ -270,24 +307,54 @@ def _settle(items: _Done) -> None:
             fut.set_exception(error)
 
 
-def _upsert(c: sqlite3.Connection, data: dict[str, Any], event: dict[str, Any] | None) -> None:
-    c.execute(
-        "INSERT INTO tasks (id, ord, status, idempotency_key, data) VALUES (?, ?, ?, ?, ?) "
-        "ON CONFLICT(id) DO UPDATE SET status = excluded.status, data = excluded.data",
-        (
-            data["id"],
-            data["ord"],
-            data["status"],
-            data.get("idempotency_key"),
-            dumps_text(data),
-        ),
-    )
-    if event is not None:
-        _insert_event(c, data["id"], event)
+TaskRow = tuple[str, int, str, str | None, str]
+"""A ``tasks`` row: id, ord, status, idempotency key, the record as JSON."""
+EventRow = tuple[str, int, str]
+"""An ``events`` row: task id, seq, the event as JSON."""
+
+_ROWS_PER_STATEMENT = 400
+"""Rows per multi-row statement (well under SQLite's limit of host parameters)."""
 
 
-def _insert_event(c: sqlite3.Connection, task_id: str, event: dict[str, Any]) -> None:
-    c.execute(
-        "INSERT OR REPLACE INTO events (task_id, seq, data) VALUES (?, ?, ?)",
-        (task_id, event["seq"], dumps_text(event)),
-    )
+@dataclass(frozen=True, slots=True)
+class Rows:
+    """A write of a task row and/or one event row, encoded on the caller's thread."""
+
+    task: TaskRow | None
+    event: EventRow | None
+
+    def tasks(self) -> list[TaskRow]:
+        return [] if self.task is None else [self.task]
+
+    def events(self) -> list[EventRow]:
+        return [] if self.event is None else [self.event]
+
+    @classmethod
+    def of(cls, data: dict[str, Any], event: dict[str, Any] | None) -> Rows:
+        row = (data["id"], data["ord"], data["status"], data.get("idempotency_key"))
+        return cls(
+            (*row, dumps_text(data)), None if event is None else _event_row(data["id"], event)
+        )
+
+
+def _event_row(task_id: str, event: dict[str, Any]) -> EventRow:
+    return (task_id, event["seq"], dumps_text(event))
+
+
+def _write_rows(c: sqlite3.Connection, tasks: list[TaskRow], events: list[EventRow]) -> None:
+    """Upsert task rows (in order: a later row for the same id wins) and insert events."""
+    for k in range(0, len(tasks), _ROWS_PER_STATEMENT):
+        chunk = tasks[k : k + _ROWS_PER_STATEMENT]
+        c.execute(
+            "INSERT INTO tasks (id, ord, status, idempotency_key, data) VALUES "
+            + ",".join(["(?, ?, ?, ?, ?)"] * len(chunk))
+            + " ON CONFLICT(id) DO UPDATE SET status = excluded.status, data = excluded.data",
+            [v for row in chunk for v in row],
+        )
+    for k in range(0, len(events), _ROWS_PER_STATEMENT):
+        chunk_e = events[k : k + _ROWS_PER_STATEMENT]
+        c.execute(
+            "INSERT OR REPLACE INTO events (task_id, seq, data) VALUES "
+            + ",".join(["(?, ?, ?)"] * len(chunk_e)),
+            [v for row in chunk_e for v in row],
+        )

@@ -114,3 +114,28 @@ async def test_a_bad_job_in_a_batch_fails_alone_and_the_waiters_all_hear(tmp_pat
     assert [t.data["id"] for t in store.load()] == ["t1", "t2"]
     assert store.batches >= 2 and len(store.errors) == 1
     store.close()
+
+
+async def test_a_row_that_breaks_a_constraint_fails_alone_in_its_batch(tmp_path: Path) -> None:
+    store = Store(tmp_path / "s.db")
+    store.open()
+    gate = threading.Event()
+    blocked = store.submit(lambda c: gate.wait(5.0))
+    rows = [
+        {"id": "a", "ord": 1, "status": "queued", "idempotency_key": "k"},
+        {"id": "b", "ord": 2, "status": "queued", "idempotency_key": "k"},  # the same key
+        {"id": "c", "ord": 3, "status": "queued", "idempotency_key": None},
+    ]
+    waits = [
+        asyncio.ensure_future(store.insert_task(r, {"seq": 1, "kind": "accepted"})) for r in rows
+    ]
+    await asyncio.sleep(0)
+    gate.set()
+    outcomes = await asyncio.gather(*waits, return_exceptions=True)
+    await asyncio.to_thread(blocked.result, 5.0)
+    assert outcomes[0] is None and outcomes[2] is None
+    assert isinstance(outcomes[1], sqlite3.IntegrityError)
+    loaded = store.load()
+    assert [t.data["id"] for t in loaded] == ["a", "c"]
+    assert [len(t.events) for t in loaded] == [1, 1]
+    store.close()
