@@ -119,6 +119,8 @@ class Library:
             grid = GridMap.from_world(world, inflate_m=PLAN_INFLATE_M)
         self.grid = grid
         self.oracle = DistanceOracle(grid if map_known else None)
+        if grid is not None and map_known:
+            grid.warm()
         self._entries: dict[str, _Entry] = {}
         self._sightings: dict[str, Sighting] = {}
         self._drive_task: dict[str, str] = {}

@@ -262,6 +262,16 @@ class GridMap:
             self._nearest = np.asarray(idx, dtype=np.int64)
         return (int(self._nearest[0][cell]), int(self._nearest[1][cell]))
 
+    def warm(self) -> None:
+        """Build now what the first queries would build (the planning graph, the nearest-free
+        index, the node list): tens of milliseconds that belong at start-up, not inside the
+        first control cycle or request that needs them."""
+        if self._graph is None:
+            self._build_graph()
+        if self.free.any():
+            self.nearest_free_cell(0.0, 0.0)
+            self._node_cells()
+
     def segment_free(self, x0_m: float, y0_m: float, x1_m: float, y1_m: float) -> bool:
         """Whether every point of the straight segment is on free cells."""
         length = math.hypot(x1_m - x0_m, y1_m - y0_m)
