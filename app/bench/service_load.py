@@ -8,8 +8,11 @@ phase reports only its own cycles:
 
 - ``idle``: nothing but the loop;
 - ``ws50``: 50 WebSocket clients attached and reading, a few tasks bidding;
-- ``load``: N task submissions (``POST /api/v1/tasks``) over C concurrent connections,
-  as fast as the service answers (closed loop); the sustained rate is accepted tasks / wall time.
+- ``load``: N task submissions (``POST /api/v1/tasks``) over C concurrent connections
+  (default 16), as fast as the service answers (closed loop); the sustained rate is accepted
+  tasks / wall time. Every 201 waits for its task's store commit (durability), so with few
+  connections the closed loop is bound by that latency rather than by the server's CPU: on
+  this 2-core machine 8 connections reach about 850/s with the server at 70 % of a core.
   ``--client raw`` (default) is a lean keep-alive generator in its own process
   (``--load-procs``); ``--client httpx`` uses the project's client, which costs more CPU per
   request than the server does and so caps the rate on a small machine.
@@ -407,8 +410,8 @@ _METRIC_NAMES = {
 
 
 def summary(**overrides: Any) -> list[dict[str, Any]]:
-    """A short run (1,500 POSTs, 5 s windows) as rows ``{bench, metric, value, unit, target}``."""
-    config = LoadConfig(**{"posts": 1500, "window_s": 5.0, "load_max_s": 20.0, **overrides})
+    """A short run (4,000 POSTs, 5 s windows) as rows ``{bench, metric, value, unit, target}``."""
+    config = LoadConfig(**{"posts": 4000, "window_s": 5.0, "load_max_s": 20.0, **overrides})
     result = asyncio.run(run(config))
     rows: list[dict[str, Any]] = []
     for sub in result["submissions"]:

@@ -30,8 +30,11 @@ READY_TIMEOUT_S = 60.0
 
 @dataclass(frozen=True, slots=True)
 class LoadConfig:
-    posts: int = 3000
-    clients: int = 8
+    posts: int = 10000
+    """Enough for about ten seconds of load: some 200 cycles, so a p99 means something."""
+    clients: int = 16
+    """Concurrent connections. Each 201 waits for its store commit, so with few connections
+    the server idles between commits (8: latency-bound, some 850/s at 70 % CPU)."""
     ws_clients: int = 50
     window_s: float = 10.0
     rate_hz: float = 20.0
