@@ -73,7 +73,7 @@ class TaskDesk:
         self.settings = settings
         self.resources = resources
         self._inbox = inbox
-        self.tasks = TaskRegistry()
+        self.tasks = TaskRegistry(clock)
         self.late_policy = LatePolicy(settings.late_policy)
         self.last_snap: Any = None
         """The latest snapshot (for estimates at submission), set by the runtime each cycle."""

@@ -15,7 +15,10 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
+import orjson
+
 from app.arbiter.goal import Constraint, DeadlineReading, LatePolicy
+from app.jsonio import dumps
 from app.runtime.clock import Clock, from_wall, iso, parse_iso, to_wall
 from app.tasks import TaskKind, TaskSpec
 
@@ -200,11 +203,24 @@ class TaskRecord:
         )
 
 
-class TaskRegistry:
-    """Records by id (in submission order), by idempotency key, and the unfinished set."""
+Packed = tuple[str, int, bytes]
+"""A finished record as the registry keeps it: status, ord, and the record with its event log
+as JSON. Tuples of strings, ints and bytes are not tracked by Python's cyclic garbage
+collector, so thousands of finished tasks add nothing to its full collections."""
 
-    def __init__(self) -> None:
-        self._records: dict[str, TaskRecord] = {}
+
+class TaskRegistry:
+    """Records by id (in submission order), by idempotency key, and the unfinished set.
+
+    Finished records are kept packed (:data:`Packed`) and unpacked on access: a service that
+    has taken 100,000 tasks would otherwise hold several hundred thousand live objects, and
+    every full garbage collection walks all of them (tens of milliseconds per 10,000 tasks,
+    inside whatever the event loop is doing, the control loop included).
+    """
+
+    def __init__(self, clock: Clock) -> None:
+        self._clock = clock
+        self._records: dict[str, TaskRecord | Packed] = {}
         self._by_key: dict[str, str] = {}
         self._unfinished: set[str] = set()
         self.next_ord = 1
@@ -220,7 +236,9 @@ class TaskRegistry:
         self.next_ord = max(self.next_ord, record.ord + 1)
         if record.idempotency_key is not None:
             self._by_key[record.idempotency_key] = record.id
-        if not record.finished:
+        if record.finished:
+            self._pack(record)
+        else:
             self._unfinished.add(record.id)
 
     def allocate_ord(self) -> int:
@@ -230,50 +248,77 @@ class TaskRegistry:
         return n
 
     def get(self, task_id: str) -> TaskRecord | None:
-        return self._records.get(task_id)
+        found = self._records.get(task_id)
+        return None if found is None else self._unpack(found)
 
     def by_key(self, key: str) -> TaskRecord | None:
         task_id = self._by_key.get(key)
-        return None if task_id is None else self._records.get(task_id)
+        return None if task_id is None else self.get(task_id)
 
     def finished(self, record: TaskRecord) -> None:
-        """Tell the registry ``record`` reached a final status."""
+        """Tell the registry ``record`` reached a final status (it is packed from now on:
+        later changes to this object are not seen)."""
         self._unfinished.discard(record.id)
+        if record.id in self._records:
+            self._pack(record)
 
     @property
     def active_count(self) -> int:
         return len(self._unfinished)
 
     def unfinished(self) -> list[TaskRecord]:
-        return [self._records[i] for i in self._unfinished if i in self._records]
+        out = []
+        for task_id in self._unfinished:
+            found = self._records.get(task_id)
+            if isinstance(found, TaskRecord):
+                out.append(found)
+        return out
 
     def all(self) -> Iterable[TaskRecord]:
-        return self._records.values()
+        return [self._unpack(r) for r in self._records.values()]
 
     def page(
         self, statuses: frozenset[str] | None, limit: int, offset: int
     ) -> tuple[list[TaskRecord], int]:
         """Records in submission order, filtered by status; returns (page, total matching)."""
+        items: list[TaskRecord | Packed]
         if statuses is None:
             items = list(self._records.values())
         elif statuses <= {"queued", "active"}:
-            items = sorted(
-                (r for i in self._unfinished if (r := self._records[i]).status in statuses),
-                key=lambda r: r.ord,
-            )
+            active = [r for r in self.unfinished() if r.status in statuses]
+            active.sort(key=_ord)
+            items = list(active)
         else:
-            items = [r for r in self._records.values() if r.status in statuses]
-        return items[offset : offset + limit], len(items)
+            items = [r for r in self._records.values() if _status(r) in statuses]
+        return [self._unpack(r) for r in items[offset : offset + limit]], len(items)
 
     def recent(self, finished_limit: int) -> list[TaskRecord]:
         """Every unfinished record plus the latest ``finished_limit`` finished ones."""
         out: list[TaskRecord] = []
         finished = 0
         for r in reversed(self._records.values()):
-            if not r.finished:
+            if isinstance(r, TaskRecord) and not r.finished:
                 out.append(r)
             elif finished < finished_limit:
-                out.append(r)
+                out.append(self._unpack(r))
                 finished += 1
         out.reverse()
         return out
+
+    def _pack(self, record: TaskRecord) -> None:
+        payload = dumps({"record": record.stored(), "events": record.events})
+        self._records[record.id] = (record.status, record.ord, payload)
+
+    def _unpack(self, found: TaskRecord | Packed) -> TaskRecord:
+        if isinstance(found, TaskRecord):
+            return found
+        data = orjson.loads(found[2])
+        return TaskRecord.from_stored(data["record"], data["events"], self._clock)
+
+
+def _ord(record: TaskRecord) -> int:
+    return record.ord
+
+
+def _status(found: TaskRecord | Packed) -> str:
+    return found.status if isinstance(found, TaskRecord) else found[0]
