@@ -230,8 +230,8 @@ class TaskDesk:
 
     def record_events(self, result: StepResult, now: float) -> None:
         for ev in result.events:
-            record = self.tasks.get(ev.task)
-            if record is None or record.finished:
+            record = self.tasks.active(ev.task)
+            if record is None:
                 continue
             root = ev.goal in (None, ev.task)
             extra = {"goal": ev.goal, "behavior": ev.behavior, "resource": ev.resource}
@@ -269,7 +269,7 @@ class TaskDesk:
 
     def refresh_estimates(self, goals: Iterable[Goal], now: float) -> None:
         for goal in goals:
-            record = self.tasks.get(goal.id)
+            record = self.tasks.active(goal.id)
             if record is not None:
                 record.refresh_estimate(goal.last_estimate, now)
 

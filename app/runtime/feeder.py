@@ -85,9 +85,7 @@ async def feed(runtime: Runtime, schedule: Schedule, name: str) -> None:
     ids: dict[str, str] = {}
     while len(schedule):
         completed = {
-            label
-            for label, task_id in ids.items()
-            if (r := runtime.tasks.get(task_id)) is not None and r.status == "completed"
+            label for label, task_id in ids.items() if runtime.tasks.status(task_id) == "completed"
         }
         for item in schedule.due(runtime.now - start_s, completed):
             try:

@@ -364,14 +364,14 @@ class Runtime:
         while self._inbox:
             op, arg = self._inbox.popleft()
             if op == "add":
-                record = self.tasks.get(arg.id)
+                record = self.tasks.active(arg.id)
                 if record is not None and record.spec.bidding == "plus":
                     self.use_plus()
                 try:
                     self.arbiter.add(arg)
                 except ValueError as exc:
-                    record = self.tasks.get(arg.id)
-                    if record is not None and not record.finished:
+                    record = self.tasks.active(arg.id)
+                    if record is not None:
                         self.desk.finish(record, "failed", self.now, str(exc))
             elif op == "cancel":
                 self.arbiter.cancel(arg)

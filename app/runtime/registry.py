@@ -251,6 +251,17 @@ class TaskRegistry:
         found = self._records.get(task_id)
         return None if found is None else self._unpack(found)
 
+    def active(self, task_id: str) -> TaskRecord | None:
+        """The record of an unfinished task, or ``None`` (unknown or finished; a finished
+        record is not unpacked: the control loop asks this for every event)."""
+        found = self._records.get(task_id)
+        return found if isinstance(found, TaskRecord) and not found.finished else None
+
+    def status(self, task_id: str) -> str | None:
+        """A task's status without unpacking it (``None``: unknown)."""
+        found = self._records.get(task_id)
+        return None if found is None else _status(found)
+
     def by_key(self, key: str) -> TaskRecord | None:
         task_id = self._by_key.get(key)
         return None if task_id is None else self.get(task_id)

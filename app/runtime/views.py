@@ -177,7 +177,7 @@ class Views:
     def label_of(self, task_id: str | None) -> str | None:
         if task_id is None:
             return None
-        record = self.rt.tasks.get(task_id)
+        record = self.rt.tasks.active(task_id) or self.rt.tasks.get(task_id)
         if record is not None:
             return record.spec.label
         goal = self.rt.standing.get(task_id)
