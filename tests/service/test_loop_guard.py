@@ -6,7 +6,7 @@ import asyncio
 from types import SimpleNamespace
 from typing import Any
 
-from app.api.guard import LoopGuard
+from app.api.guard import PER_REQUEST_S, LoopGuard
 from tests.service.conftest import Service
 
 
@@ -66,4 +66,24 @@ async def test_the_window_is_at_most_a_quarter_of_a_tick(svc: Service) -> None:
     guard.quiet_s = 1.0
     svc.runtime.next_wake_mono = svc.mono.t_s + 0.3 * svc.runtime.tick_s
     await guard(scope, nothing, ignore)
+    assert calls == ["/api/v1/tasks"]
+
+
+async def test_the_window_grows_with_the_requests_under_way(svc: Service) -> None:
+    calls: list[str] = []
+    guard, scope = guarded(svc, calls)
+    tick_s = svc.runtime.tick_s
+    assert guard.window_s(svc.runtime) == 0.008
+    guard.under_way = 10
+    assert guard.window_s(svc.runtime) == 0.008 + 10 * PER_REQUEST_S
+    guard.under_way = 10_000
+    assert guard.window_s(svc.runtime) == 0.25 * tick_s
+    guard.under_way = 10
+    svc.runtime.next_wake_mono = svc.mono.t_s + 0.009  # outside 8 ms, inside 8 + 3 ms
+    request = asyncio.create_task(guard(scope, nothing, ignore))
+    for _ in range(10):
+        await asyncio.sleep(0)
+    assert calls == [] and not request.done()
+    await svc.cycles(1)
+    await asyncio.wait_for(request, timeout=5.0)
     assert calls == ["/api/v1/tasks"]
