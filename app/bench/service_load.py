@@ -248,10 +248,11 @@ def render(result: dict[str, Any]) -> str:
         "submissions (POST /api/v1/tasks, closed loop):",
     ]
     for sub in result["submissions"]:
+        target = f" (target {SUBMIT_TARGET_PER_S:.0f}/s)" if sub["phase"] == "load" else ""
         lines.append(
             f"  {sub['phase']:<10} {sub['accepted']}/{sub['posts']} accepted over {sub['clients']} "
-            f"{config['client']} connections in {sub['wall_s']:.2f} s = {sub['per_s']:.0f}/s "
-            f"(target {SUBMIT_TARGET_PER_S:.0f}/s); latency p50 {_cell(sub['latency_ms_p50'])} ms, "
+            f"{config['client']} connections in {sub['wall_s']:.2f} s = {sub['per_s']:.0f}/s"
+            f"{target}; latency p50 {_cell(sub['latency_ms_p50'])} ms, "
             f"p99 {_cell(sub['latency_ms_p99'])} ms; {sub['cancels']} cancels; server CPU "
             f"{_cell(sub['server_cpu_ms_per_request'])} ms per request (loop included); "
             f"statuses {sub['statuses']}"
@@ -421,7 +422,9 @@ def summary(**overrides: Any) -> list[dict[str, Any]]:
                 "metric": f"submissions/s ({sub['phase']}, {sub['clients']} clients)",
                 "value": sub["per_s"],
                 "unit": "1/s",
-                "target": f">= {SUBMIT_TARGET_PER_S:.0f}",
+                # the target is the HTTP path's; with 50 stream clients the phase measures
+                # the fan-out's cost (three task messages per submission to every client)
+                "target": f">= {SUBMIT_TARGET_PER_S:.0f}" if sub["phase"] == "load" else None,
             }
         )
     for phase in result["phases"]:
