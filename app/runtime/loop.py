@@ -36,6 +36,7 @@ from app.arbiter.goal import Goal, LatePolicy
 from app.robot.driver import DRIVE, STOP, DriverMode, Observation, RobotDriver
 from app.robot.world import World
 from app.runtime.clock import Clock, Pacer, iso, to_wall
+from app.runtime.collector import CollectorSchedule
 from app.runtime.desk import Op, TaskDesk
 from app.runtime.feeder import Schedule
 from app.runtime.hub import Hub
@@ -261,6 +262,8 @@ class Runtime:
         # delay that wake-up), then a short blocking sleep lands on the deadline itself.
         fine_s = min(self.settings.fine_sleep_s, 0.1 * pacer.tick_s)
         self.running = True
+        collector = CollectorSchedule()
+        collector.take_over()
         pacer.start(self.monotonic())
         try:
             while True:
@@ -273,6 +276,7 @@ class Runtime:
                         self.fault = f"loop: {type(exc).__name__}: {exc}"
                         self.clock.tick(self.period_s)
                         await self._safe_stop()
+                collector.after_cycle()  # the next wake-up is a whole tick away
                 overruns = pacer.overruns
                 delay = pacer.after_tick(self.monotonic())
                 if pacer.overruns > overruns:
@@ -285,6 +289,7 @@ class Runtime:
                 elif left_s > fine_s:  # woke early (timer rounding): sleep the rest coarsely
                     await asyncio.sleep(left_s)
         finally:
+            collector.give_back()
             self.running = False
             self.next_wake_mono = None
 
