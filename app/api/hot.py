@@ -67,11 +67,7 @@ class HotTasks:
     async def _create(self, scope: Scope, receive: Receive, send: Send) -> None:
         state = scope["app"].state
         headers = _headers(scope)
-        if await self._too_large(send, headers):
-            return
-        refusal = _refusal(state, scope, headers)
-        if refusal is not None:
-            await _answer_http_error(send, refusal)
+        if await self._refused(scope, send, headers):
             return
         body = await _read_body(receive, self.max_bytes)
         if len(body) > self.max_bytes:
@@ -105,15 +101,9 @@ class HotTasks:
         await _answer(send, 201, record.public(runtime.now), extra)
 
     async def _cancel(self, scope: Scope, receive: Receive, send: Send, task_id: str) -> None:
-        state = scope["app"].state
-        headers = _headers(scope)
-        if await self._too_large(send, headers):
+        if await self._refused(scope, send, _headers(scope)):
             return
-        refusal = _refusal(state, scope, headers)
-        if refusal is not None:
-            await _answer_http_error(send, refusal)
-            return
-        runtime: Runtime = state.runtime
+        runtime: Runtime = scope["app"].state.runtime
         try:
             record = await runtime.cancel(task_id)
         except RequestError as exc:
@@ -121,11 +111,16 @@ class HotTasks:
             return
         await _answer(send, 200, record.public(runtime.now))
 
-    async def _too_large(self, send: Send, headers: dict[bytes, bytes]) -> bool:
-        """Answer 413 (as :class:`~app.api.errors.BodyLimit`) for a declared oversized body."""
+    async def _refused(self, scope: Scope, send: Send, headers: dict[bytes, bytes]) -> bool:
+        """Answer 413 for a declared oversized body (as :class:`~app.api.errors.BodyLimit`),
+        then 401 or 429 (as the routes' dependencies); whether it answered."""
         declared = headers.get(b"content-length")
         if declared is not None and declared.isdigit() and int(declared) > self.max_bytes:
             await refuse_too_large(send, int(declared), self.max_bytes)
+            return True
+        refusal = _refusal(scope["app"].state, scope, headers)
+        if refusal is not None:
+            await _answer_http_error(send, refusal)
             return True
         return False
 

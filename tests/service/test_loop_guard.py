@@ -27,10 +27,10 @@ async def ignore(message: Any) -> None:
     return None
 
 
-async def test_a_request_in_the_quiet_window_starts_right_after_the_cycle(svc: Service) -> None:
-    calls: list[str] = []
-    guard, scope = guarded(svc, calls)
-    svc.runtime.next_wake_mono = svc.mono.t_s + 0.004
+async def held_until_the_cycle(
+    svc: Service, guard: LoopGuard, scope: dict[str, Any], calls: list[str]
+) -> None:
+    """The request waits (however many turns the event loop takes), then runs after a cycle."""
     request = asyncio.create_task(guard(scope, nothing, ignore))
     for _ in range(10):
         await asyncio.sleep(0)
@@ -38,6 +38,13 @@ async def test_a_request_in_the_quiet_window_starts_right_after_the_cycle(svc: S
     await svc.cycles(1)
     await asyncio.wait_for(request, timeout=5.0)
     assert calls == ["/api/v1/tasks"]
+
+
+async def test_a_request_in_the_quiet_window_starts_right_after_the_cycle(svc: Service) -> None:
+    calls: list[str] = []
+    guard, scope = guarded(svc, calls)
+    svc.runtime.next_wake_mono = svc.mono.t_s + 0.004
+    await held_until_the_cycle(svc, guard, scope, calls)
 
 
 async def test_a_request_outside_the_window_or_with_the_loop_overdue_goes_at_once(
@@ -80,10 +87,5 @@ async def test_the_window_grows_with_the_requests_under_way(svc: Service) -> Non
     assert guard.window_s(svc.runtime) == 0.25 * tick_s
     guard.under_way = 10
     svc.runtime.next_wake_mono = svc.mono.t_s + 0.009  # outside 8 ms, inside 8 + 3 ms
-    request = asyncio.create_task(guard(scope, nothing, ignore))
-    for _ in range(10):
-        await asyncio.sleep(0)
-    assert calls == [] and not request.done()
-    await svc.cycles(1)
-    await asyncio.wait_for(request, timeout=5.0)
-    assert calls == ["/api/v1/tasks"]
+    await held_until_the_cycle(svc, guard, scope, calls)
+    assert guard.under_way == 10
