@@ -276,7 +276,12 @@ class Runtime:
                         self.fault = f"loop: {type(exc).__name__}: {exc}"
                         self.clock.tick(self.period_s)
                         await self._safe_stop()
-                collector.after_cycle()  # the next wake-up is a whole tick away
+                t_gc = time.perf_counter()
+                generation = collector.after_cycle()  # the next wake-up is a whole tick away
+                if generation is not None:
+                    self.metrics.gc_seconds.labels(str(generation)).observe(
+                        time.perf_counter() - t_gc
+                    )
                 overruns = pacer.overruns
                 delay = pacer.after_tick(self.monotonic())
                 if pacer.overruns > overruns:

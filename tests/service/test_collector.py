@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import gc
+import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
 from app.runtime.collector import CollectorSchedule
+from tests.service.conftest import open_service
 
 
 class Clock:
@@ -57,3 +62,25 @@ def test_older_generations_are_collected_when_due_and_full_ones_at_most_every_in
         gc.collect(1)
     assert s.after_cycle() == 2
     assert gc.get_count()[1:] == (0, 0)
+
+
+async def test_the_running_loop_collects_after_its_cycles_and_reports_it(tmp_path: Path) -> None:
+    async with open_service(tmp_path) as svc:
+        rt = svc.runtime
+        rt.monotonic = time.monotonic  # the real loop paces itself on the real clock
+        before = gc.get_threshold()
+        loop = asyncio.create_task(rt.run())
+        try:
+            await asyncio.wait_for(rt.next_cycle(), timeout=5.0)
+            assert gc.get_threshold()[1] > 10**6  # taken over while the loop runs
+            for _ in range(10):
+                gc.collect(0)  # generation 1 is now due
+            for _ in range(2):
+                await asyncio.wait_for(rt.next_cycle(), timeout=5.0)
+        finally:
+            loop.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await loop
+        assert gc.get_threshold() == before  # given back when the loop stops
+        text = (await svc.client.get("/metrics")).text
+        assert 'abbra_gc_seconds_count{generation="1"}' in text
