@@ -109,21 +109,9 @@ class Store:
         self._jobs.put((job, fut))
         return fut
 
-    def _enqueue(self, job: Job | Rows, fut: _Waiter | None) -> None:
-        if self._thread is None:
-            raise RuntimeError("the store is not open")
-        self._jobs.put((job, fut))
-
     async def run(self, job: Job) -> Any:
-        """Queue ``job`` and wait until it is committed.
-
-        The waiter is an asyncio future that the writer thread resolves with one
-        ``call_soon_threadsafe`` per committed batch, however many requests wait on it.
-        """
-        loop = asyncio.get_running_loop()
-        fut: asyncio.Future[Any] = loop.create_future()
-        self._enqueue(job, fut)
-        return await fut
+        """Queue ``job`` and wait until it is committed."""
+        return await self._wait(job)
 
     async def insert_task(self, data: dict[str, Any], event: dict[str, Any] | None) -> None:
         """Persist a new task (and its first event); returns once committed."""
@@ -139,11 +127,14 @@ class Store:
     def add_event_nowait(self, task_id: str, event: dict[str, Any]) -> None:
         self._nowait(Rows(None, _event_row(task_id, event)))
 
-    async def _wait(self, rows: Rows) -> None:
-        loop = asyncio.get_running_loop()
-        fut: asyncio.Future[Any] = loop.create_future()
-        self._enqueue(rows, fut)
-        await fut
+    async def _wait(self, job: Job | Rows) -> Any:
+        """Queue ``job`` and wait for its commit. The waiter is an asyncio future that the
+        writer thread resolves with one ``call_soon_threadsafe`` per committed batch."""
+        if self._thread is None:
+            raise RuntimeError("the store is not open")
+        fut: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
+        self._jobs.put((job, fut))
+        return await fut
 
     def _nowait(self, job: Job | Rows) -> None:
         if self._thread is not None:

@@ -7,6 +7,7 @@ from types import SimpleNamespace
 from typing import Any
 
 from app.api.guard import PER_REQUEST_S, LoopGuard
+from app.tasks import TaskKind
 from tests.service.conftest import Service
 
 
@@ -89,3 +90,28 @@ async def test_the_window_grows_with_the_requests_under_way(svc: Service) -> Non
     svc.runtime.next_wake_mono = svc.mono.t_s + 0.009  # outside 8 ms, inside 8 + 3 ms
     await held_until_the_cycle(svc, guard, scope, calls)
     assert guard.under_way == 10
+
+
+async def test_a_goal_without_a_path_field_is_planned_first_where_the_loop_has_room(
+    svc: Service,
+) -> None:
+    gate = asyncio.Event()
+    waited: list[int] = []
+
+    async def room() -> None:
+        waited.append(1)
+        await gate.wait()
+
+    svc.runtime.desk.make_room = room
+    library = svc.runtime.library
+    goto = {"kind": "goto", "target": {"x": 3.5, "y": 4.5}}
+    first = asyncio.create_task(svc.post(goto))
+    for _ in range(20):
+        await asyncio.sleep(0)
+    assert waited == [1] and not first.done()
+    assert library.unplanned(TaskKind.GOTO, (3.5, 4.5), None) == (3.5, 4.5)
+    gate.set()
+    assert (await asyncio.wait_for(first, timeout=5.0)).status_code == 201
+    assert library.unplanned(TaskKind.GOTO, (3.5, 4.5), None) is None
+    assert (await svc.post(goto)).status_code == 201
+    assert waited == [1]  # the field is kept: the second request did not wait
