@@ -1,0 +1,109 @@
+"""The frozen per-cycle state the control loop publishes: what every reader reads.
+
+After each cycle (and after each command it answers) the loop swaps in a new
+:class:`CycleState`; readers on other threads (the HTTP routes, the stream, the recorder,
+the fleet agent) take ``handle.state`` once and read that object only, so what they see is
+one consistent instant. Nothing in it changes after publication: records are immutable
+(:class:`~app.runtime.taskrecord.TaskRecord`), mappings are fresh copies the loop no longer
+touches. The REST and stream JSON are pure functions of it (:mod:`app.runtime.views`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from app.robot.driver import Observation, Pose, RangeScan
+from app.runtime.taskrecord import Event, TaskRecord
+
+Point = tuple[float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class TaskEvent:
+    """One task event and the task's record right after it."""
+
+    task: TaskRecord
+    event: Event
+    stream: bool = True
+    """Whether the stream shows it (``won``/``lost`` are in the event log only, unless the
+    server sends every event)."""
+
+
+@dataclass(frozen=True, slots=True)
+class CycleState:
+    t: float
+    """Robot seconds of the latest cycle."""
+    cycle: int
+    """Cycles run so far."""
+    clock_t: float
+    """The robot clock when this state was published (after the cycle's tick)."""
+    mode: str = "running"
+    """``running`` | ``estopped`` | ``fault``."""
+    estop: bool = False
+    fault: str | None = None
+    obs: Observation | None = None
+    """The cycle's reading: pose, velocity, ranges, blobs, camera, gripper, driver status."""
+    holders: Mapping[str, tuple[str, str] | None] = field(default_factory=dict)
+    """Per resource: (task id, behavior id) of the winner, or ``None``."""
+    auctions: Mapping[str, Any] = field(default_factory=dict)
+    """Per resource: the round's ``AuctionRecord`` (bids, metrics, levels, winner)."""
+    events: tuple[TaskEvent, ...] = ()
+    """Task events since the previous state (commands and this cycle)."""
+    tasks: Mapping[str, TaskRecord] = field(default_factory=dict)
+    """Unfinished tasks by id, in submission order."""
+    estimates: Mapping[str, float] = field(default_factory=dict)
+    """Live estimate (seconds left) per unfinished task; ETA = ``t`` + estimate."""
+    recent: Mapping[str, TaskRecord] = field(default_factory=dict)
+    """A bounded cache of recently finished tasks (older ones are in the store)."""
+    trail: tuple[Point, ...] = ()
+    path: tuple[Point, ...] | None = None
+    """The drive holder's planned path, when it has one."""
+    sightings: Mapping[str, Point] = field(default_factory=dict)
+    """Where the robot believes the objects it has seen are."""
+    seen: frozenset[str] = frozenset()
+    objects: Mapping[str, Point] = field(default_factory=dict)
+    """True object positions, from a simulated driver (empty for a real robot)."""
+    driver: Mapping[str, Any] = field(default_factory=dict)
+    """``driver.info()`` plus its ``name``."""
+    labels: Mapping[str, str] = field(default_factory=dict)
+    """Labels of standing goals (safe-avoid) that are not tasks."""
+    running: bool = False
+    """Whether a :class:`~app.runtime.thread.LoopThread` paces the loop."""
+    mono: float = 0.0
+    """Monotonic seconds when the latest cycle completed (the watchdog's and health's)."""
+
+    # -- conveniences ------------------------------------------------------------------
+    @property
+    def pose(self) -> Pose | None:
+        return None if self.obs is None else self.obs.pose
+
+    @property
+    def velocity(self) -> tuple[float, float]:
+        return (0.0, 0.0) if self.obs is None else (self.obs.linear_mps, self.obs.angular_radps)
+
+    @property
+    def scan(self) -> RangeScan | None:
+        return None if self.obs is None else self.obs.ranges
+
+    def task(self, task_id: str) -> TaskRecord | None:
+        """An unfinished or recently finished task (others: ask the store)."""
+        return self.tasks.get(task_id) or self.recent.get(task_id)
+
+    def eta(self, task_id: str) -> float | None:
+        """Predicted completion time (robot seconds) of an unfinished task."""
+        est = self.estimates.get(task_id)
+        return None if est is None else self.t + est
+
+    def label_of(self, task_id: str | None) -> str | None:
+        if task_id is None:
+            return None
+        record = self.task(task_id)
+        if record is not None:
+            return record.spec.label
+        return self.labels.get(task_id, task_id)
+
+    def public(self, record: TaskRecord) -> dict[str, Any]:
+        """A task's JSON at this state's time, with its live estimate."""
+        return record.public(self.clock_t, self.estimates.get(record.id))

@@ -1,0 +1,197 @@
+"""A task's record: what the API shows, the store persists and the stream sends.
+
+:class:`TaskRecord` is immutable: the control loop replaces a task's record on every change
+(a new event, a new status), so a record handed to another thread (in a
+:class:`~app.runtime.state.CycleState`) never changes under its reader. It holds the
+:class:`~app.tasks.TaskSpec` (on this run's robot clock) and the absolute instants as ISO
+8601 UTC strings; :meth:`TaskRecord.stored` gives the clock-free form written to SQLite and
+:meth:`TaskRecord.from_stored` maps it back onto a new run's clock.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+from app.arbiter.goal import Constraint, DeadlineReading, LatePolicy
+from app.runtime.clock import Clock, from_wall, iso, parse_iso, to_wall
+from app.tasks import TaskKind, TaskSpec
+
+FINISHED = frozenset({"completed", "missed", "cancelled", "failed"})
+STATUSES = ("queued", "active", "completed", "missed", "cancelled", "failed")
+
+Event = dict[str, Any]
+"""One entry of a task's event log: ``seq``, ``task``, ``kind``, ``t``, ``at``, ``detail``..."""
+
+
+@dataclass(frozen=True, slots=True)
+class TaskRecord:
+    spec: TaskSpec
+    ord: int
+    requested_at: str
+    deadline_at: str | None
+    status: str = "queued"
+    estimate_s: float | None = None
+    """The estimate when the record last changed (live ones: ``CycleState.estimates``)."""
+    finished_t: float | None = None
+    finished_at: str | None = None
+    error: str | None = None
+    idempotency_key: str | None = None
+    request_hash: str | None = None
+    events: tuple[Event, ...] = ()
+
+    @property
+    def id(self) -> str:
+        return self.spec.id
+
+    @property
+    def finished(self) -> bool:
+        return self.status in FINISHED
+
+    # -- changes (each returns a new record) ------------------------------------------------
+    def with_event(
+        self, kind: str, t_s: float, clock: Clock, detail: str | None = None, **extra: Any
+    ) -> tuple[TaskRecord, Event]:
+        """This record with one more event (the next ``seq``), and that event."""
+        event: Event = {
+            "seq": len(self.events) + 1,
+            "task": self.id,
+            "kind": kind,
+            "t": round(t_s, 4),
+            "at": iso(to_wall(clock, t_s)),
+            "detail": detail,
+        }
+        event.update(extra)
+        return replace(self, events=(*self.events, event)), event
+
+    def changed(self, **changes: Any) -> TaskRecord:
+        return replace(self, **changes)
+
+    def finish(
+        self, status: str, t_s: float, clock: Clock, estimate_s: float | None, error: str | None
+    ) -> TaskRecord:
+        return replace(
+            self,
+            status=status,
+            finished_t=t_s,
+            finished_at=iso(to_wall(clock, t_s)),
+            estimate_s=self.estimate_s if estimate_s is None else estimate_s,
+            error=error if error is not None else self.error,
+        )
+
+    # -- views ---------------------------------------------------------------------------
+    def feasible(self, now_s: float, estimate_s: float | None) -> bool:
+        deadline = self.spec.deadline_t
+        if deadline is None or estimate_s is None:
+            return True
+        return now_s + estimate_s <= deadline
+
+    def public(self, now_s: float, estimate_s: float | None = None) -> dict[str, Any]:
+        """The task as REST and the stream show it (``estimate_s``: the live estimate)."""
+        s = self.spec
+        est = self.estimate_s if estimate_s is None or self.finished else estimate_s
+        if est is not None and est != est:
+            est = None
+        completed = self.status == "completed"
+        deadline = s.deadline_t
+        finished_t = None if self.finished_t is None else round(self.finished_t, 4)
+        if deadline is None:
+            late, slack = False, None
+        elif completed:
+            late = self.finished_t is not None and self.finished_t > deadline
+            slack = None if self.finished_t is None else round(deadline - self.finished_t, 3)
+        elif self.finished:
+            late, slack = self.status == "missed", None
+        else:
+            late = now_s + (est or 0.0) > deadline
+            slack = round(deadline - now_s - (est or 0.0), 3)
+        feasible = not late if self.finished else self.feasible(now_s, est)
+        return {
+            "id": s.id,
+            "kind": s.kind.value,
+            "label": s.label,
+            "status": self.status,
+            "requested_at": self.requested_at,
+            "deadline_at": self.deadline_at,
+            "constraint": s.constraint.value if deadline is not None else None,
+            "late_policy": s.late_policy.value,
+            "bidding": s.bidding,
+            "estimate": {
+                "time_left_s": None if est is None else round(est, 3),
+                "feasible": feasible,
+            },
+            "late": late,
+            "completed_at": self.finished_at if completed else None,
+            "finished_at": self.finished_at,
+            "target": None if s.target is None else {"x": s.target[0], "y": s.target[1]},
+            "object": s.object,
+            "requester": s.requester,
+            "slack_s": slack,
+            "error": self.error,
+            "requested_t": round(s.requested_t, 4),
+            "deadline_t": None if deadline is None else round(deadline, 4),
+            "completed_t": finished_t if completed else None,
+            "finished_t": finished_t,
+        }
+
+    def stored(self) -> dict[str, Any]:
+        """Clock-free form for the store: absolute instants only."""
+        s = self.spec
+        return {
+            "id": s.id,
+            "ord": self.ord,
+            "kind": s.kind.value,
+            "label": s.label,
+            "status": self.status,
+            "requested_at": self.requested_at,
+            "deadline_at": self.deadline_at,
+            "constraint": s.constraint.value,
+            "late_policy": s.late_policy.value,
+            "reading": s.reading.value,
+            "bidding": s.bidding,
+            "target": None if s.target is None else list(s.target),
+            "object": s.object,
+            "requester": s.requester,
+            "estimate_s": self.estimate_s,
+            "finished_at": self.finished_at,
+            "error": self.error,
+            "idempotency_key": self.idempotency_key,
+            "request_hash": self.request_hash,
+            "extra": s.extra,
+        }
+
+    @classmethod
+    def from_stored(cls, data: dict[str, Any], events: list[Event], clock: Clock) -> TaskRecord:
+        """Rebuild a record on ``clock`` (instants become this run's robot seconds)."""
+        deadline_at = data.get("deadline_at")
+        target = data.get("target")
+        spec = TaskSpec(
+            id=data["id"],
+            kind=TaskKind(data["kind"]),
+            label=data["label"],
+            requested_t=from_wall(clock, parse_iso(data["requested_at"])),
+            target=None if target is None else (float(target[0]), float(target[1])),
+            object=data.get("object"),
+            deadline_t=None if deadline_at is None else from_wall(clock, parse_iso(deadline_at)),
+            constraint=Constraint(data.get("constraint", "critical")),
+            late_policy=LatePolicy(data.get("late_policy", "drop")),
+            reading=DeadlineReading(data.get("reading", "finish")),
+            requester=data.get("requester"),
+            bidding=data.get("bidding", "paper"),
+            extra=dict(data.get("extra") or {}),
+        )
+        finished_at = data.get("finished_at")
+        return cls(
+            spec=spec,
+            ord=int(data["ord"]),
+            requested_at=data["requested_at"],
+            deadline_at=deadline_at,
+            status=data["status"],
+            estimate_s=data.get("estimate_s"),
+            finished_t=None if finished_at is None else from_wall(clock, parse_iso(finished_at)),
+            finished_at=finished_at,
+            error=data.get("error"),
+            idempotency_key=data.get("idempotency_key"),
+            request_hash=data.get("request_hash"),
+            events=tuple(events),
+        )
