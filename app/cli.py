@@ -20,6 +20,7 @@ COMMAND_MODULES = (
     "app.scenarios.cli",  # scenario list | run
     "app.client.cli",  # task add | list | cancel, watch
     "app.bench.cli",  # bench tsptw | auction | all ...
+    "app.recording.cli",  # replay
 )
 
 

@@ -32,6 +32,11 @@ def register(subparsers: Any) -> None:
         help="how every task bids (default: as the file says, else paper): the paper's "
         "eqs. 5-7, or ABBRA-plus, which also weighs which deadlines serving a task first dooms",
     )
+    run.add_argument(
+        "--record",
+        metavar="FILE.mcap",
+        help="record every cycle to this MCAP file (abbra replay reads it)",
+    )
     run.set_defaults(func=cmd_run)
 
 
@@ -50,13 +55,12 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from app.scenarios.loader import ScenarioError, load_scenario
-    from app.scenarios.runner import run_scenario
 
     try:
         scenario = load_scenario(args.scenario)
         for w in scenario.warnings:
             print(f"warning: {w}", file=sys.stderr)
-        result = run_scenario(scenario, getattr(args, "bidding", None))
+        result = _run(scenario, args)
     except ScenarioError as exc:
         print(f"abbra scenario run: {exc}", file=sys.stderr)
         return 2
@@ -74,6 +78,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         print(summary(data, args.out))
     return 0
+
+
+def _run(scenario: Any, args: argparse.Namespace) -> Any:
+    from app.scenarios.runner import build_world, run_scenario
+
+    bidding = getattr(args, "bidding", None)
+    if not getattr(args, "record", None):
+        return run_scenario(scenario, bidding)
+    from app.recording.session import scenario_recorder
+
+    recorder = scenario_recorder(args.record, build_world(scenario))
+    try:
+        return run_scenario(scenario, bidding, on_cycle=recorder.record)
+    finally:
+        recorder.close()
 
 
 def summary(data: dict[str, Any], out: str | None) -> str:

@@ -22,11 +22,13 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 from app.arbiter import Arbiter, Constraint, DeadlineReading, EventKind, LatePolicy
 from app.behaviors import Library
+from app.recording.capture import Capture
 from app.robot.driver import Pose
 from app.robot.sim import SimConfig, SimDriver
 from app.robot.world import World, WorldObject
@@ -204,10 +206,13 @@ def check(s: Scenario, lib: Library) -> None:
             raise ScenarioError(f"tasks[{i}].{exc}") from exc
 
 
-def run_scenario(s: Scenario, bidding: str | None = None) -> RunResult:
+def run_scenario(
+    s: Scenario, bidding: str | None = None, on_cycle: Callable[[Capture], None] | None = None
+) -> RunResult:
     """Run ``s`` to ``duration_s`` or until no task is left; deterministic for a seed.
 
-    ``bidding`` (``paper`` or ``plus``), when given, is how every task bids."""
+    ``bidding`` (``paper`` or ``plus``), when given, is how every task bids; ``on_cycle``
+    (the recorder) gets a :class:`~app.recording.capture.Capture` after every cycle."""
     if bidding not in (None, "paper", "plus"):
         raise ScenarioError(f"bidding: must be 'paper' or 'plus', got {bidding!r}")
     wall0 = time.perf_counter()
@@ -278,8 +283,12 @@ def run_scenario(s: Scenario, bidding: str | None = None) -> RunResult:
                 pending.remove(i)
         obs = driver.advance(now)
         snap = lib.snapshot(obs, now)
+        incumbents = {r: m.holder for r, m in arbiter.mutexes.items()} if on_cycle else {}
         res = arbiter.step(snap, now)
         driver.apply(res.commands)
+        if on_cycle is not None:
+            rules = {r: "paper" if m.rule is None else "plus" for r, m in arbiter.mutexes.items()}
+            on_cycle(Capture(now, cycle, obs, res, incumbents, rules, labels))
         cycle += 1
 
         for ev in res.events:
