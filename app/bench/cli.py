@@ -18,7 +18,7 @@ import sys
 from typing import Any
 
 #: Modules that add their own ``bench`` verbs through ``register(bench_subparsers)``.
-VERB_MODULES = ("app.bench.arbiter_speed", "app.bench.service_load")
+VERB_MODULES = ("app.bench.arbiter_speed", "app.bench.service_load", "app.bench.fleet")
 
 
 def register(subparsers: Any) -> None:

@@ -1,0 +1,89 @@
+"""The fleet benchmark's own policies: the fleet service's allocation and two baselines.
+
+* ``abbra-fleet``: :func:`app.fleet.allocation.auction` over the new (and still unplaced)
+  tasks, exactly as the fleet service runs it: every robot bids from its predicted
+  schedule, the award rule picks, the receiving robot improves its route.
+* ``greedy-insertion``: the classic baseline: each task in request order (deadline order
+  within a batch) goes to the cheapest feasible insertion over all robots' routes; no
+  regret, no route improvement.
+* ``nearest``: a task waits until a robot is idle; the pool is served in deadline order,
+  each task by the nearest idle robot that reaches it in time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from app.bench.fleet_sim import Fleet, travel_s
+from app.fleet.allocation import AwardRule, auction
+from app.fleet.routes import EPS
+
+#: The award rule ``abbra-fleet`` runs (measured in RESULTS.md, fleet benchmark).
+FLEET_RULE = AwardRule()
+
+
+class AbbraFleetPolicy:
+    name = "abbra-fleet"
+
+    def __init__(
+        self, rule: AwardRule = FLEET_RULE, *, local: bool = True, deep: bool = True
+    ) -> None:
+        self.rule = rule
+        self.local = local
+        self.deep = deep
+
+    def decide(self, fleet: Fleet, new: list[str]) -> None:
+        if not new and not fleet.pool:
+            return
+        batch = sorted(fleet.pool, key=lambda t: (fleet.tasks[t].deadline, int(t)))
+        tick = fleet.timer()
+        res = auction(
+            fleet.plans,
+            [fleet.tasks[t] for t in batch],
+            fleet.tasks,
+            fleet.now,
+            travel_s,
+            self.rule,
+            local=self.local,
+            deep=self.deep,
+            on_award=lambda _t, _r: tick(),
+        )
+        fleet.plans.update(res.plans)
+        fleet.pool[:] = [t for t in fleet.pool if t in set(res.unplaced)]
+
+
+class GreedyInsertionPolicy(AbbraFleetPolicy):
+    name = "greedy-insertion"
+
+    def __init__(self) -> None:
+        super().__init__(AwardRule(regret=False), local=False, deep=False)
+
+
+class NearestPolicy:
+    name = "nearest"
+
+    def decide(self, fleet: Fleet, new: list[str]) -> None:
+        idle = fleet.idle()
+        if not idle or not fleet.pool:
+            return
+        tick = fleet.timer()
+        left: list[str] = []
+        for tid in sorted(fleet.pool, key=lambda t: (fleet.tasks[t].deadline, int(t))):
+            t = fleet.tasks[tid]
+            best: tuple[float, str] | None = None
+            for rid in idle:
+                p = fleet.plans[rid]
+                d = travel_s(p.point, t.point)
+                if fleet.now + d <= t.deadline + EPS and (best is None or (d, rid) < best):
+                    best = (d, rid)
+            if best is None:
+                left.append(tid)
+                continue
+            rid = best[1]
+            fleet.plans[rid] = replace(fleet.plans[rid], stops=(tid,))
+            idle.remove(rid)
+            tick()
+            if not idle:
+                break
+        done = {s for p in fleet.plans.values() for s in p.stops}
+        fleet.pool[:] = [t for t in fleet.pool if t not in done]
