@@ -46,6 +46,10 @@ class Calls:
         return Call("POST", f"{API}/tasks", json=body, headers=headers)
 
     @staticmethod
+    def create_batch(bodies: list[Json]) -> Call:
+        return Call("POST", f"{API}/tasks:batch", json=bodies, listing=True)
+
+    @staticmethod
     def list_tasks(status: str | None, limit: int | None, offset: int | None) -> Call:
         params: dict[str, Any] = {}
         if check_status(status) is not None:
@@ -70,6 +74,23 @@ class Calls:
         if after < 0:
             raise ValueError(f"after: must be 0 or more, got {after}")
         return Call(call.method, call.path, params={"after": after}, listing=True)
+
+    @staticmethod
+    def robot_action(verb: str, robot: str | None) -> Call:
+        if robot is None:
+            return Call("POST", f"{API}/robot/{verb}")
+        if not robot.strip():
+            raise ValueError("robot: must not be empty")
+        return Call("POST", f"{API}/robots/{quote(robot, safe='')}/{verb}")
+
+    @staticmethod
+    def auction_history(since: float | None, resource: str | None) -> Call:
+        params: dict[str, Any] = {}
+        if since is not None:
+            params["since"] = since
+        if resource is not None:
+            params["resource"] = resource
+        return Call("GET", f"{API}/auctions", params=params or None, listing=True)
 
     @staticmethod
     def get(path: str, *, text: bool = False) -> Call:

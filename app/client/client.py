@@ -1,10 +1,10 @@
 """The Python client of the ABBRA service: :class:`AbbraClient` and :class:`AsyncAbbraClient`.
 
-Both speak the HTTP surface of DESIGN.md (``/api/v1``) over httpx and differ only in how
-they wait. What a call *is* (method, path, query, body, headers) is built once, by the
-pure functions of :class:`Calls`; what an answer *means* (JSON, an error, a list of tasks) is
-decoded once, by :func:`decode`. The two classes just move the bytes, like a sans-I/O protocol
-with two transports::
+Both speak the HTTP surface of DESIGN.md (``/api/v1``) over httpx. Every operation is
+written once, in :mod:`app.client.operations`, as a generator of effects (an HTTP
+:class:`~app.client.calls.Call`, opening the stream, receiving a message); each class here is
+only an interpreter of those effects, blocking or asyncio, and its methods are the operations
+bound to it (``get_task = blocking(operations.get_task)``)::
 
     with AbbraClient("http://127.0.0.1:8000", token=None) as robot:
         task = robot.create_task("goto", target=(3, 4), deadline_s=120, label="kitchen")
@@ -20,25 +20,27 @@ Values are the service's JSON as dicts (see the task shape in DESIGN.md).
 
 from __future__ import annotations
 
+import contextlib
 import os
-import time
-from collections.abc import Collection, Mapping
-from datetime import datetime
+from collections.abc import Callable, Collection, Coroutine
+from functools import wraps
 from types import TracebackType
-from typing import Any, Self
+from typing import Any, Concatenate, ParamSpec, Self, TypeVar
 
 import httpx
 
-from app.client.calls import API, Call, Calls, Json, decode, default_headers
+from app.client import operations as ops
+from app.client.calls import Call, decode, default_headers
 from app.client.errors import ServerUnreachable
-from app.client.payloads import FINAL, task_body
+from app.client.operations import Effect, Operation, Subscribe
 from app.client.stream import AsyncStream, Stream, stream_url
 
 DEFAULT_URL = "http://127.0.0.1:8000"
 URL_ENV = "ABBRA_URL"
 TOKEN_ENV = "ABBRA_API_TOKEN"
-PAGE_SIZE = 500
-"""Tasks per page when listing them all (the service allows up to 1,000)."""
+
+P = ParamSpec("P")
+T = TypeVar("T")
 
 
 def default_url() -> str:
@@ -46,8 +48,30 @@ def default_url() -> str:
     return os.environ.get(URL_ENV) or DEFAULT_URL
 
 
-def _unfinished(pending: Collection[str]) -> str:
-    return f"tasks still unfinished: {', '.join(sorted(pending))}"
+def blocking(op: Callable[P, Operation[T]]) -> Callable[Concatenate[AbbraClient, P], T]:
+    """The operation as a method of the blocking client."""
+
+    @wraps(op)
+    def method(self: AbbraClient, /, *args: P.args, **kwargs: P.kwargs) -> T:
+        return self.run(op(*args, **kwargs))
+
+    return method
+
+
+def awaitable(
+    op: Callable[P, Operation[T]],
+) -> Callable[Concatenate[AsyncAbbraClient, P], Coroutine[Any, Any, T]]:
+    """The operation as a coroutine method of the asyncio client."""
+
+    @wraps(op)
+    async def method(self: AsyncAbbraClient, /, *args: P.args, **kwargs: P.kwargs) -> T:
+        return await self.run(op(*args, **kwargs))
+
+    return method
+
+
+def _closed(base_url: str) -> ServerUnreachable:
+    return ServerUnreachable(base_url, "the stream closed")
 
 
 class _Base:
@@ -57,6 +81,9 @@ class _Base:
     def _stream_args(self) -> tuple[str, dict[str, str]]:
         headers = {"Authorization": f"Bearer {self.token}"} if self.token else {}
         return stream_url(self.base_url), headers
+
+    def _error(self, err: httpx.TransportError) -> ServerUnreachable:
+        return ServerUnreachable(self.base_url, str(err) or type(err).__name__)
 
 
 class AbbraClient(_Base):
@@ -98,137 +125,34 @@ class AbbraClient(_Base):
                 call.method, call.path, params=call.params, json=call.json, headers=call.headers
             )
         except httpx.TransportError as err:
-            raise ServerUnreachable(self.base_url, str(err) or type(err).__name__) from err
+            raise self._error(err) from err
         return decode(call, response)
 
-    # -- tasks ---------------------------------------------------------------------------
-    def create_task(
-        self,
-        kind: str,
-        *,
-        target: tuple[float, float] | Mapping[str, float] | None = None,
-        object: str | None = None,
-        deadline_s: float | None = None,
-        deadline_at: str | datetime | None = None,
-        constraint: str | None = None,
-        label: str | None = None,
-        requester: str | None = None,
-        idempotency_key: str | None = None,
-        extra: Mapping[str, Any] | None = None,
-    ) -> Json:
-        """Submit a task; the answer already says whether its deadline looks feasible."""
-        body = task_body(
-            kind,
-            target=target,
-            object=object,
-            deadline_s=deadline_s,
-            deadline_at=deadline_at,
-            constraint=constraint,
-            label=label,
-            requester=requester,
-            extra=extra,
-        )
-        return self.submit(body, idempotency_key=idempotency_key)
-
-    def submit(self, body: Json, *, idempotency_key: str | None = None) -> Json:
-        """Post a ready-made task body as it is (the server validates it)."""
-        result: Json = self.send(Calls.create_task(body, idempotency_key))
-        return result
-
-    def list_tasks(
-        self, status: str | None = None, *, limit: int | None = None, offset: int | None = None
-    ) -> list[Json]:
-        result: list[Json] = self.send(Calls.list_tasks(status, limit, offset))
-        return result
-
-    def get_task(self, task_id: str) -> Json:
-        result: Json = self.send(Calls.task(task_id))
-        return result
-
-    def cancel_task(self, task_id: str) -> Json:
-        result: Json = self.send(Calls.task(task_id, method="DELETE"))
-        return result
-
-    def task_events(self, task_id: str, *, after: int | None = None) -> list[Json]:
-        """The task's lifecycle log (``seq`` 1, 2, ...), only ``seq > after`` when given."""
-        result: list[Json] = self.send(Calls.events(task_id, after))
-        return result
-
-    def all_tasks(self, status: str | None = None, *, page_size: int = PAGE_SIZE) -> list[Json]:
-        """Every task matching ``status``, fetched page by page."""
-        tasks: list[Json] = []
-        while True:
-            page = self.list_tasks(status, limit=page_size, offset=len(tasks))
-            tasks.extend(page)
-            if len(page) < page_size:
-                return tasks
-
-    # -- robot and the rest --------------------------------------------------------------
-    def robot(self) -> Json:
-        result: Json = self.send(Calls.get(f"{API}/robot"))
-        return result
-
-    def estop(self) -> Json:
-        result: Json = self.send(Calls.post(f"{API}/robot/estop"))
-        return result
-
-    def release(self) -> Json:
-        result: Json = self.send(Calls.post(f"{API}/robot/release"))
-        return result
-
-    def auctions(self) -> Json:
-        result: Json = self.send(Calls.get(f"{API}/auctions/latest"))
-        return result
-
-    def map(self) -> Json:
-        result: Json = self.send(Calls.get(f"{API}/map"))
-        return result
-
-    def time(self) -> Json:
-        result: Json = self.send(Calls.get(f"{API}/time"))
-        return result
-
-    def health(self) -> Json:
-        result: Json = self.send(Calls.get("/healthz"))
-        return result
-
-    def metrics_text(self) -> str:
-        """``/metrics`` in Prometheus text format (see :func:`app.client.metrics.parse`)."""
-        result: str = self.send(Calls.get("/metrics", text=True))
-        return result
-
-    def wait_for(self, task_ids: Collection[str], *, timeout_s: float = 600.0) -> dict[str, Json]:
-        """Block until every task has a final status; their final records by id.
-
-        Event-driven: subscribes to the stream first, then reads each task once (so one that
-        finished before the subscription is not missed), then follows ``task`` messages.
-        Raises ``TimeoutError`` when ``timeout_s`` passes first.
-        """
-        pending, done = set(task_ids), {}
-        deadline = time.monotonic() + timeout_s
-        with self.stream(types={"snapshot", "task"}) as stream:
-            if stream.recv(timeout_s=timeout_s) is None:  # the snapshot: we are subscribed
-                raise ServerUnreachable(self.base_url, "the stream closed")
-            for task_id in sorted(pending):
-                task = self.get_task(task_id)
-                if task.get("status") in FINAL:
-                    done[task_id] = task
-            pending -= set(done)
-            while pending:
-                left_s = deadline - time.monotonic()
-                if left_s <= 0:
-                    raise TimeoutError(_unfinished(pending))
+    def run(self, op: Operation[T]) -> T:
+        """Do an operation's effects one after another; its value."""
+        with contextlib.ExitStack() as scope:
+            stream: Stream | None = None
+            reply: Any = None
+            error: BaseException | None = None
+            while True:
                 try:
-                    message = stream.recv(timeout_s=left_s)
-                except TimeoutError:
-                    raise TimeoutError(_unfinished(pending)) from None
-                if message is None:
-                    raise ServerUnreachable(self.base_url, "the stream closed")
-                task = message.get("task") or {}
-                if task.get("id") in pending and task.get("status") in FINAL:
-                    done[task["id"]] = task
-                    pending.discard(task["id"])
-        return done
+                    effect: Effect = op.throw(error) if error is not None else op.send(reply)
+                except StopIteration as done:
+                    value: T = done.value
+                    return value
+                reply, error = None, None
+                try:
+                    if isinstance(effect, Call):
+                        reply = self.send(effect)
+                    elif isinstance(effect, Subscribe):
+                        stream = scope.enter_context(self.stream(effect.types))
+                    else:
+                        assert stream is not None, "Receive before Subscribe"
+                        reply = stream.recv(timeout_s=effect.timeout_s)
+                        if reply is None:
+                            raise _closed(self.base_url)
+                except Exception as err:
+                    error = err
 
     def stream(
         self, types: Collection[str] | None = None, *, open_timeout_s: float = 10.0
@@ -236,6 +160,26 @@ class AbbraClient(_Base):
         """The WebSocket stream; use as ``with client.stream() as s: for msg in s: ...``."""
         url, headers = self._stream_args()
         return Stream(url, headers=headers, types=types, open_timeout_s=open_timeout_s)
+
+    create_task = blocking(ops.create_task)
+    submit = blocking(ops.submit)
+    submit_batch = blocking(ops.submit_batch)
+    list_tasks = blocking(ops.list_tasks)
+    get_task = blocking(ops.get_task)
+    cancel_task = blocking(ops.cancel_task)
+    task_events = blocking(ops.task_events)
+    all_tasks = blocking(ops.all_tasks)
+    robot = blocking(ops.robot)
+    robots = blocking(ops.robots)
+    estop = blocking(ops.estop)
+    release = blocking(ops.release)
+    auctions = blocking(ops.auctions)
+    auction_history = blocking(ops.auction_history)
+    map = blocking(ops.map)
+    time = blocking(ops.time_now)
+    health = blocking(ops.health)
+    metrics_text = blocking(ops.metrics_text)
+    wait_for = blocking(ops.wait_for)
 
 
 class AsyncAbbraClient(_Base):
@@ -273,134 +217,40 @@ class AsyncAbbraClient(_Base):
             await self._http.aclose()
 
     async def send(self, call: Call) -> Any:
+        """Make one :class:`Call` and decode the answer."""
         try:
             response = await self._http.request(
                 call.method, call.path, params=call.params, json=call.json, headers=call.headers
             )
         except httpx.TransportError as err:
-            raise ServerUnreachable(self.base_url, str(err) or type(err).__name__) from err
+            raise self._error(err) from err
         return decode(call, response)
 
-    async def create_task(
-        self,
-        kind: str,
-        *,
-        target: tuple[float, float] | Mapping[str, float] | None = None,
-        object: str | None = None,
-        deadline_s: float | None = None,
-        deadline_at: str | datetime | None = None,
-        constraint: str | None = None,
-        label: str | None = None,
-        requester: str | None = None,
-        idempotency_key: str | None = None,
-        extra: Mapping[str, Any] | None = None,
-    ) -> Json:
-        body = task_body(
-            kind,
-            target=target,
-            object=object,
-            deadline_s=deadline_s,
-            deadline_at=deadline_at,
-            constraint=constraint,
-            label=label,
-            requester=requester,
-            extra=extra,
-        )
-        return await self.submit(body, idempotency_key=idempotency_key)
-
-    async def submit(self, body: Json, *, idempotency_key: str | None = None) -> Json:
-        result: Json = await self.send(Calls.create_task(body, idempotency_key))
-        return result
-
-    async def list_tasks(
-        self, status: str | None = None, *, limit: int | None = None, offset: int | None = None
-    ) -> list[Json]:
-        result: list[Json] = await self.send(Calls.list_tasks(status, limit, offset))
-        return result
-
-    async def get_task(self, task_id: str) -> Json:
-        result: Json = await self.send(Calls.task(task_id))
-        return result
-
-    async def cancel_task(self, task_id: str) -> Json:
-        result: Json = await self.send(Calls.task(task_id, method="DELETE"))
-        return result
-
-    async def task_events(self, task_id: str, *, after: int | None = None) -> list[Json]:
-        result: list[Json] = await self.send(Calls.events(task_id, after))
-        return result
-
-    async def all_tasks(
-        self, status: str | None = None, *, page_size: int = PAGE_SIZE
-    ) -> list[Json]:
-        tasks: list[Json] = []
-        while True:
-            page = await self.list_tasks(status, limit=page_size, offset=len(tasks))
-            tasks.extend(page)
-            if len(page) < page_size:
-                return tasks
-
-    async def robot(self) -> Json:
-        result: Json = await self.send(Calls.get(f"{API}/robot"))
-        return result
-
-    async def estop(self) -> Json:
-        result: Json = await self.send(Calls.post(f"{API}/robot/estop"))
-        return result
-
-    async def release(self) -> Json:
-        result: Json = await self.send(Calls.post(f"{API}/robot/release"))
-        return result
-
-    async def auctions(self) -> Json:
-        result: Json = await self.send(Calls.get(f"{API}/auctions/latest"))
-        return result
-
-    async def map(self) -> Json:
-        result: Json = await self.send(Calls.get(f"{API}/map"))
-        return result
-
-    async def time(self) -> Json:
-        result: Json = await self.send(Calls.get(f"{API}/time"))
-        return result
-
-    async def health(self) -> Json:
-        result: Json = await self.send(Calls.get("/healthz"))
-        return result
-
-    async def metrics_text(self) -> str:
-        result: str = await self.send(Calls.get("/metrics", text=True))
-        return result
-
-    async def wait_for(
-        self, task_ids: Collection[str], *, timeout_s: float = 600.0
-    ) -> dict[str, Json]:
-        """The asyncio twin of :meth:`AbbraClient.wait_for`."""
-        pending, done = set(task_ids), {}
-        deadline = time.monotonic() + timeout_s
-        async with self.stream(types={"snapshot", "task"}) as stream:
-            if await stream.recv(timeout_s=timeout_s) is None:
-                raise ServerUnreachable(self.base_url, "the stream closed")
-            for task_id in sorted(pending):
-                task = await self.get_task(task_id)
-                if task.get("status") in FINAL:
-                    done[task_id] = task
-            pending -= set(done)
-            while pending:
-                left_s = deadline - time.monotonic()
-                if left_s <= 0:
-                    raise TimeoutError(_unfinished(pending))
+    async def run(self, op: Operation[T]) -> T:
+        """Do an operation's effects one after another; its value."""
+        async with contextlib.AsyncExitStack() as scope:
+            stream: AsyncStream | None = None
+            reply: Any = None
+            error: BaseException | None = None
+            while True:
                 try:
-                    message = await stream.recv(timeout_s=left_s)
-                except TimeoutError:
-                    raise TimeoutError(_unfinished(pending)) from None
-                if message is None:
-                    raise ServerUnreachable(self.base_url, "the stream closed")
-                task = message.get("task") or {}
-                if task.get("id") in pending and task.get("status") in FINAL:
-                    done[task["id"]] = task
-                    pending.discard(task["id"])
-        return done
+                    effect: Effect = op.throw(error) if error is not None else op.send(reply)
+                except StopIteration as done:
+                    value: T = done.value
+                    return value
+                reply, error = None, None
+                try:
+                    if isinstance(effect, Call):
+                        reply = await self.send(effect)
+                    elif isinstance(effect, Subscribe):
+                        stream = await scope.enter_async_context(self.stream(effect.types))
+                    else:
+                        assert stream is not None, "Receive before Subscribe"
+                        reply = await stream.recv(timeout_s=effect.timeout_s)
+                        if reply is None:
+                            raise _closed(self.base_url)
+                except Exception as err:
+                    error = err
 
     def stream(
         self, types: Collection[str] | None = None, *, open_timeout_s: float = 10.0
@@ -408,3 +258,23 @@ class AsyncAbbraClient(_Base):
         """``async with client.stream({"task"}) as s: async for msg in s: ...``."""
         url, headers = self._stream_args()
         return AsyncStream(url, headers=headers, types=types, open_timeout_s=open_timeout_s)
+
+    create_task = awaitable(ops.create_task)
+    submit = awaitable(ops.submit)
+    submit_batch = awaitable(ops.submit_batch)
+    list_tasks = awaitable(ops.list_tasks)
+    get_task = awaitable(ops.get_task)
+    cancel_task = awaitable(ops.cancel_task)
+    task_events = awaitable(ops.task_events)
+    all_tasks = awaitable(ops.all_tasks)
+    robot = awaitable(ops.robot)
+    robots = awaitable(ops.robots)
+    estop = awaitable(ops.estop)
+    release = awaitable(ops.release)
+    auctions = awaitable(ops.auctions)
+    auction_history = awaitable(ops.auction_history)
+    map = awaitable(ops.map)
+    time = awaitable(ops.time_now)
+    health = awaitable(ops.health)
+    metrics_text = awaitable(ops.metrics_text)
+    wait_for = awaitable(ops.wait_for)

@@ -87,8 +87,8 @@ def _decode(raw: str | bytes) -> Message:
     return value
 
 
-class Stream:
-    """A blocking connection to the stream; a context manager and an iterator of messages."""
+class _Filter:
+    """What both streams share: where to connect, and which messages to keep."""
 
     def __init__(
         self,
@@ -102,7 +102,18 @@ class Stream:
         self.types = frozenset(types) if types else None
         self._headers = headers or {}
         self._open_timeout_s = open_timeout_s
-        self._ws: SyncConnection | None = None
+
+    def _wanted(self, raw: str | bytes) -> Message | None:
+        message = _decode(raw)
+        if self.types is None or message.get("type") in self.types:
+            return message
+        return None
+
+
+class Stream(_Filter):
+    """A blocking connection to the stream; a context manager and an iterator of messages."""
+
+    _ws: SyncConnection | None = None
 
     def open(self) -> Self:
         try:
@@ -147,8 +158,7 @@ class Stream:
                 if problem is None:
                     return None
                 raise problem from err
-            message = _decode(raw)
-            if self.types is None or message.get("type") in self.types:
+            if (message := self._wanted(raw)) is not None:
                 return message
 
     def __iter__(self) -> Iterator[Message]:
@@ -156,22 +166,10 @@ class Stream:
             yield message
 
 
-class AsyncStream:
+class AsyncStream(_Filter):
     """The asyncio twin of :class:`Stream`: ``async with``, ``async for``, ``await recv()``."""
 
-    def __init__(
-        self,
-        url: str,
-        *,
-        headers: dict[str, str] | None = None,
-        types: Collection[str] | None = None,
-        open_timeout_s: float = 10.0,
-    ) -> None:
-        self.url = url
-        self.types = frozenset(types) if types else None
-        self._headers = headers or {}
-        self._open_timeout_s = open_timeout_s
-        self._ws: AsyncConnection | None = None
+    _ws: AsyncConnection | None = None
 
     async def open(self) -> Self:
         try:
@@ -213,8 +211,7 @@ class AsyncStream:
                     if problem is None:
                         return None
                     raise problem from err
-                message = _decode(raw)
-                if self.types is None or message.get("type") in self.types:
+                if (message := self._wanted(raw)) is not None:
                     return message
 
     def __aiter__(self) -> AsyncIterator[Message]:

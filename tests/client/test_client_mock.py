@@ -66,6 +66,9 @@ def test_no_token_sends_no_authorization_header() -> None:
         (lambda c: c.auctions(), "GET", "/api/v1/auctions/latest"),
         (lambda c: c.map(), "GET", "/api/v1/map"),
         (lambda c: c.time(), "GET", "/api/v1/time"),
+        (lambda c: c.estop(robot="r/2"), "POST", "/api/v1/robots/r%2F2/estop"),
+        (lambda c: c.release(robot="r1"), "POST", "/api/v1/robots/r1/release"),
+        (lambda c: c.robots(), "GET", "/api/v1/robots"),
     ],
 )
 def test_each_verb_goes_to_its_design_path(
@@ -86,6 +89,31 @@ def test_list_tasks_accepts_a_bare_or_wrapped_list_and_sends_the_filter(answer: 
     with AbbraClient("http://robot:8000", transport=transport) as client:
         assert client.list_tasks("active", limit=5) == [TASK]
     assert dict(seen[0].url.params) == {"status": "active", "limit": "5"}
+
+
+def test_a_batch_is_posted_as_one_array_and_answers_the_created_tasks() -> None:
+    transport, seen = _scripted(lambda r: httpx.Response(201, json=[TASK, TASK]))
+    bodies = [{"kind": "goto", "target": {"x": 1, "y": 2}}, {"kind": "find", "object": "green"}]
+    with AbbraClient("http://robot:8000", transport=transport) as client:
+        assert client.submit_batch(bodies) == [TASK, TASK]
+    assert seen[0].url.raw_path.decode() == "/api/v1/tasks:batch"
+    assert json.loads(seen[0].content) == bodies
+
+
+def test_auction_history_sends_since_and_resource() -> None:
+    changes = [{"t": 1.5, "resource": "drive", "task": "t1", "behavior": "goto:t1"}]
+    transport, seen = _scripted(lambda r: httpx.Response(200, json=changes))
+    with AbbraClient("http://robot:8000", transport=transport) as client:
+        assert client.auction_history(since=1.0, resource="drive") == changes
+    assert seen[0].url.path == "/api/v1/auctions"
+    assert dict(seen[0].url.params) == {"since": "1.0", "resource": "drive"}
+
+
+def test_a_pinned_task_carries_its_robot() -> None:
+    transport, seen = _scripted(lambda r: httpx.Response(201, json=TASK))
+    with AbbraClient("http://robot:8000", transport=transport) as client:
+        client.create_task("find", object="green", robot="r2")
+    assert json.loads(seen[0].content) == {"kind": "find", "object": "green", "robot": "r2"}
 
 
 def test_task_events_returns_the_list_of_events() -> None:
@@ -188,6 +216,24 @@ async def test_async_client_makes_the_same_calls_and_raises_the_same_errors() ->
     assert json.loads(seen[0].content) == {"kind": "pick", "object": "ball"}
     assert (caught.value.status, caught.value.message) == (401, "missing or bad bearer token")
     assert seen[1].headers["Authorization"] == "Bearer t"
+
+
+async def test_both_clients_page_through_all_tasks_with_the_same_requests() -> None:
+    def answer(request: httpx.Request) -> httpx.Response:
+        offset = int(request.url.params["offset"])
+        return httpx.Response(
+            200, json=[{"id": f"t{offset + i}"} for i in range(min(2, 5 - offset))]
+        )
+
+    sync_transport, sync_seen = _scripted(answer)
+    with AbbraClient("http://robot:8000", transport=sync_transport) as client:
+        tasks = client.all_tasks("queued", page_size=2)
+    async_transport, async_seen = _scripted(answer)
+    async with AsyncAbbraClient("http://robot:8000", transport=async_transport) as aclient:
+        assert await aclient.all_tasks("queued", page_size=2) == tasks
+    assert [t["id"] for t in tasks] == ["t0", "t1", "t2", "t3", "t4"]
+    assert [str(r.url) for r in sync_seen] == [str(r.url) for r in async_seen]
+    assert len(sync_seen) == 3
 
 
 @pytest.mark.parametrize(
