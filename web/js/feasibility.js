@@ -1,5 +1,3 @@
-import { xy } from "./format.js";
-
 // Client-side deadline check for the task form, before anything is sent.
 //
 // The robot needs at least the straight-line distance divided by its top speed: a lower bound
@@ -12,8 +10,7 @@ export function taskPoint(kind, { x, y, object }, map) {
   if (kind === "goto" || kind === "drop") {
     return Number.isFinite(x) && Number.isFinite(y) ? { x, y } : null;
   }
-  const obj = (map?.objects || []).find((o) => o.name === object);
-  const p = xy(obj?.position);
+  const p = map?.objects.find((o) => o.name === object)?.position;
   return p ? { x: p[0], y: p[1] } : null;
 }
 

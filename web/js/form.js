@@ -3,7 +3,8 @@
 // shows the server's own estimate.
 
 import { api } from "./api.js";
-import { duration, esc, num, xy } from "./format.js";
+import { parseTask } from "./contract.js";
+import { duration, esc, num, taskTitle } from "./format.js";
 import { judgeDeadline, taskPoint } from "./feasibility.js";
 
 const HELP = {
@@ -116,17 +117,17 @@ export class TaskForm {
   }
 
   refreshObjects() {
-    const objects = this.store.map?.objects || [];
-    const usable = objects.filter((o) => this.kind !== "pick" || o.portable !== false);
-    const key = this.kind + "|" + usable.map((o) => `${o.name}:${xy(o.position) ? 1 : 0}`).join(",");
+    const objects = this.store.map?.objects ?? [];
+    const usable = objects.filter((o) => this.kind !== "pick" || o.portable);
+    const key = this.kind + "|" + usable.map((o) => `${o.name}:${o.position ? 1 : 0}`).join(",");
     if (key === this.objectsKey) return;
     this.objectsKey = key;
     const current = this.object.value;
     this.object.innerHTML = usable.length
       ? usable
           .map((o) => {
-            const where = xy(o.position) ? "" : " — location unknown";
-            return `<option value="${esc(o.name)}">${esc(o.name)} (${esc(o.color ?? "")})${where}</option>`;
+            const where = o.position ? "" : " — location unknown";
+            return `<option value="${esc(o.name)}">${esc(o.name)} (${esc(o.color)})${where}</option>`;
           })
           .join("")
       : `<option value="">no objects on the map</option>`;
@@ -167,7 +168,7 @@ export class TaskForm {
     } else {
       html = `<b>Looks feasible.</b> At least ${duration(j.needed_s)} needed, ${duration(j.slack_s)} to spare.`;
     }
-    const holding = this.store.robot?.holding ?? null;
+    const holding = this.store.robot?.holding ?? null; // null also before the first robot message
     let note = "";
     if (this.kind === "drop" && this.store.robot && !holding) note = "The gripper is empty: a drop needs a pick first.";
     else if (this.kind === "pick" && holding) note = `The gripper already holds ${esc(holding)}.`;
@@ -221,12 +222,12 @@ export class TaskForm {
     this.submit.disabled = true;
     this.submit.textContent = "Adding…";
     try {
-      const task = await api("api/v1/tasks", { method: "POST", body, headers: { "Idempotency-Key": uuid() } });
+      const task = parseTask(await api("api/v1/tasks", { method: "POST", body, headers: { "Idempotency-Key": uuid() } }));
       this.onCreated(task);
-      const est = task?.estimate ?? {};
+      const est = task.estimate;
       const unknown = !TARGET_KINDS.has(this.kind) && !taskPoint(this.kind, this.values(), this.store.map);
       const eta = unknown ? "unknown until it is found" : typeof est.time_left_s === "number" ? duration(est.time_left_s) : "unknown";
-      const name = esc(task?.label || task?.id || "task");
+      const name = esc(taskTitle(task));
       if (body.deadline_s != null) {
         this.serverVerdict =
           est.feasible === false
@@ -235,7 +236,7 @@ export class TaskForm {
       } else {
         this.serverVerdict = { state: "ok", html: `<b>Added “${name}”.</b> Server estimate ${eta}.` };
       }
-      if (est.feasible === false) this.toast(`${task?.label || task?.id || "Task"}: deadline not feasible`, "warn");
+      if (est.feasible === false) this.toast(`${taskTitle(task)}: deadline not feasible`, "warn");
       this.label.value = "";
       if (TARGET_KINDS.has(this.kind)) {
         this.x.value = "";

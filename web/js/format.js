@@ -59,7 +59,7 @@ export function objectColor(name) {
 }
 
 export function taskTitle(task) {
-  return task.label || task.id;
+  return task.label ?? task.id;
 }
 
 /** What a task is about, in a few words: "→ (3.0, 4.0)" or "green-cup". */
@@ -69,9 +69,9 @@ export function taskWhat(task) {
   return "";
 }
 
-/** A point as [x, y] from either [x, y] or {x, y}; null when absent or not finite. */
-export function xy(p) {
-  if (Array.isArray(p) && Number.isFinite(p[0]) && Number.isFinite(p[1])) return [p[0], p[1]];
-  if (p && typeof p === "object" && Number.isFinite(p.x) && Number.isFinite(p.y)) return [p.x, p.y];
-  return null;
+/** Where a task sends the robot, as [x, y]: its target, else its object's known place, else null. */
+export function taskPlace(task, map) {
+  if (task.target) return [task.target.x, task.target.y];
+  if (!task.object) return null;
+  return map?.objects.find((o) => o.name === task.object)?.position ?? null;
 }

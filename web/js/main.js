@@ -3,6 +3,7 @@
 
 import { api, getToken, setToken, streamUrl } from "./api.js";
 import { BidsView } from "./bids.js";
+import { ContractError, parseAuctions, parseMap, parseMessage, parseRobot, parseTask, parseTasks, parseTime } from "./contract.js";
 import { esc, num, taskTitle } from "./format.js";
 import { TaskForm } from "./form.js";
 import { MapView } from "./mapview.js";
@@ -94,9 +95,9 @@ const tasks = new TasksView(
   {
     onCancel: async (id, btn) => {
       try {
-        const task = await api(`api/v1/tasks/${encodeURIComponent(id)}`, { method: "DELETE" });
+        const task = parseTask(await api(`api/v1/tasks/${encodeURIComponent(id)}`, { method: "DELETE" }));
         store.mergeRestTask(task);
-        toast(`Cancelled ${taskTitle(task ?? { id })}`);
+        toast(`Cancelled ${taskTitle(task)}`);
       } catch (err) {
         btn.disabled = false;
         if (err.name === "AuthRequired") askToken(err.message);
@@ -110,7 +111,15 @@ const form = new TaskForm(store, mapView, {
   onAuth: (msg) => askToken(msg),
   toast,
 });
-window.abbra = { store, mapView, chart, form }; // for the browser tests and curious people
+// Anything the server sent that the contract does not describe: said loudly, kept for the tests.
+const contractErrors = [];
+function contractBroken(where, err) {
+  if (!(err instanceof ContractError)) throw err;
+  contractErrors.push(`${where}: ${err.message}`);
+  console.error(`ABBRA contract: ${where}: ${err.message}`);
+  if (contractErrors.length <= 3) toast(`The server sent ${where} this dashboard cannot read: ${err.message}`, "bad");
+}
+window.abbra = { store, mapView, chart, form, contractErrors }; // for the browser tests and curious people
 $("window-group").addEventListener("change", (ev) => {
   chart.windowS = Number(ev.target.value);
   chart.draw();
@@ -149,7 +158,7 @@ function renderStatus() {
   let banner = null;
   if (mode === "estopped") banner = { kind: "stop", text: "Emergency stop engaged — the robot is halted and stays stopped until released.", action: "Release", run: release };
   else if (mode === "fault") {
-    const why = store.robot?.fault ?? store.robot?.driver?.fault;
+    const why = store.robot?.fault;
     banner = { kind: "stop", text: `Robot fault${why ? `: ${why}` : ""} — the robot is stopped.` };
   }
   if (conn.state === "reconnecting" && !banner) banner = { kind: "warn", text: `Connection lost — ${connText.toLowerCase()}. The view is frozen at the last known state.`, action: "Retry now", run: () => stream.retryNow() };
@@ -182,8 +191,12 @@ async function robotAction(verb, busyText, doneText, mode) {
   renderStatus();
   try {
     const res = await api(`api/v1/robot/${verb}`, { method: "POST" });
-    const robot = res && typeof res === "object" && res.pose ? res : res?.robot;
-    store.robot = { ...(store.robot ?? {}), ...(robot ?? {}), mode: robot?.mode ?? mode };
+    try {
+      store.robot = parseRobot(res);
+    } catch (err) {
+      contractBroken(`the ${verb} answer`, err);
+      if (store.robot) store.robot = { ...store.robot, mode };
+    }
     store._changed("robot");
     if (verb !== "estop") toast(doneText, "ok"); // the stop has its own banner
   } catch (err) {
@@ -209,13 +222,12 @@ function renderReadouts() {
   $("robot-time").textContent = t == null ? "—" : `${t.toFixed(1)} s`;
   const m = store.metrics;
   $("cycle-p99").textContent = m && typeof m.cycle_ms_p99 === "number" ? `${m.cycle_ms_p99.toFixed(2)} ms` : "—";
-  const d = r?.driver ?? {};
   const footer = [];
-  footer.push(`driver ${d.name ?? d.kind ?? "—"}`);
+  footer.push(`driver ${r?.driver.name ?? "—"}`);
   if (store.rate && Math.abs(store.rate - 1) > 0.05) footer.push(`sim speed ×${num(store.rate, 1)}`);
   if (m) {
     footer.push(`cycle p50 ${num(m.cycle_ms_p50, 2)} ms`, `p99 ${num(m.cycle_ms_p99, 2)} ms`, `jitter p99 ${num(m.jitter_ms_p99, 2)} ms`);
-    footer.push(`overruns ${m.overruns ?? 0}`, `${m.cycles ?? 0} cycles`);
+    footer.push(`overruns ${m.overruns}`, `${m.cycles} cycles`);
   }
   $("footer").textContent = footer.join("  ·  ");
 }
@@ -229,11 +241,11 @@ store.subscribe((parts) => {
   for (const p of parts) dirty.add(p);
   if (parts.includes("robot") && store.robot) {
     // Objects move when picked or dropped and become known when first seen: refetch the map.
-    const holding = store.robot.holding ?? null;
+    const holding = store.robot.holding;
     const holdingChanged = lastHolding !== undefined && holding !== lastHolding;
     lastHolding = holding;
-    const unknown = new Set((store.map?.objects || []).filter((o) => o.position == null).map((o) => o.name));
-    const spotted = (store.robot.blobs || []).some((b) => b.object && unknown.has(b.object));
+    const unknown = new Set((store.map?.objects ?? []).filter((o) => o.position == null).map((o) => o.name));
+    const spotted = store.robot.blobs.some((b) => b.object && unknown.has(b.object));
     if ((holdingChanged || spotted) && performance.now() - lastMapFetch > 1000) {
       lastMapFetch = performance.now();
       refreshMap();
@@ -277,32 +289,49 @@ setInterval(() => {
 
 // ---- data -----------------------------------------------------------------------------------
 async function refreshMap() {
+  let body;
   try {
-    store.map = await api("api/v1/map");
-    store._changed("map");
+    body = await api("api/v1/map");
   } catch {
-    /* the next snapshot brings it */
+    return; // the next snapshot brings it
+  }
+  try {
+    store.map = parseMap(body);
+    store._changed("map");
+  } catch (err) {
+    contractBroken("a map", err);
   }
 }
 
 async function loadRest() {
-  const get = (path) => api(path).catch(() => null);
-  const [time, robot, map, taskList, auctions] = await Promise.all([
-    get("api/v1/time"),
-    get("api/v1/robot"),
-    get("api/v1/map"),
-    get("api/v1/tasks"),
-    get("api/v1/auctions/latest"),
+  const get = async (path, parse) => {
+    let body;
+    try {
+      body = await api(path);
+    } catch {
+      return null; // not answered: the stream's snapshot brings it
+    }
+    try {
+      return parse(body);
+    } catch (err) {
+      contractBroken(path, err);
+      return null;
+    }
+  };
+  const [time, robot, map, tasks, auctions] = await Promise.all([
+    get("api/v1/time", parseTime),
+    get("api/v1/robot", parseRobot),
+    get("api/v1/map", parseMap),
+    get("api/v1/tasks", parseTasks),
+    get("api/v1/auctions/latest", parseAuctions),
   ]);
-  const list = Array.isArray(taskList) ? taskList : taskList?.tasks ?? taskList?.items;
-  store.applyRest({ time, robot, map, tasks: list, auctions });
+  store.applyRest({ time, robot, map, tasks, auctions });
 }
 
 /** Task events worth telling a person about. */
 function announce(msg) {
-  const task = msg.task;
-  const kind = msg.event?.kind;
-  if (!task || !kind) return;
+  const { task } = msg;
+  const { kind } = msg.event;
   const name = taskTitle(task);
   if (kind === "completed" && task.status === "completed") toast(`${name}${task.late ? " (late)" : ""}`, "ok", "completed");
   else if (kind === "missed") toast(name, "bad", "missed");
@@ -311,7 +340,14 @@ function announce(msg) {
 
 const stream = new Stream({
   url: streamUrl,
-  onMessage: (msg) => {
+  onMessage: (raw) => {
+    let msg;
+    try {
+      msg = parseMessage(raw);
+    } catch (err) {
+      contractBroken(`a ${raw.type} message`, err);
+      return;
+    }
     store.apply(msg);
     if (msg.type === "task") announce(msg);
   },

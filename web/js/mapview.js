@@ -1,8 +1,8 @@
 // The live map on a canvas: walls, objects, goals with labels, the robot with its heading,
 // trail, camera field of view and the drive winner's planned path. World metres, y up.
 
-import { objectColor, taskTitle, xy } from "./format.js";
-import { isOpen } from "./store.js";
+import { isOpen } from "./contract.js";
+import { objectColor, taskPlace, taskTitle } from "./format.js";
 
 const ROBOT_RADIUS_M = 0.3;
 const FOV_RANGE_M = 3.5;
@@ -82,8 +82,8 @@ export class MapView {
   objectNear(p, radius = 0.6) {
     let best = null;
     let bestD = radius;
-    for (const o of this.store.map?.objects || []) {
-      const op = xy(o.position);
+    for (const o of this.store.map?.objects ?? []) {
+      const op = o.position;
       if (!op) continue;
       const d = Math.hypot(op[0] - p.x, op[1] - p.y);
       if (d < bestD) {
@@ -160,7 +160,7 @@ export class MapView {
     const [bx, by] = this.toPx(0, v.h);
     ctx.strokeRect(bx, by, v.w * v.s, v.h * v.s);
     ctx.beginPath();
-    for (const w of map?.walls || []) {
+    for (const w of map?.walls ?? []) {
       const [a, b] = this.toPx(w[0], w[1]);
       const [c, d] = this.toPx(w[2], w[3]);
       ctx.moveTo(a, b);
@@ -171,7 +171,7 @@ export class MapView {
 
   drawTrail(ctx, v, robot) {
     const trail = robot?.trail;
-    if (!Array.isArray(trail) || trail.length < 2) return;
+    if (!trail || trail.length < 2) return;
     ctx.lineWidth = 2;
     ctx.lineJoin = "round";
     const n = trail.length;
@@ -184,8 +184,7 @@ export class MapView {
       ctx.beginPath();
       let first = true;
       for (let i = i0; i <= i1; i++) {
-        const p = xy(trail[i]);
-        if (!p) continue;
+        const p = trail[i];
         const [px, py] = this.toPx(p[0], p[1]);
         if (first) ctx.moveTo(px, py);
         else ctx.lineTo(px, py);
@@ -197,8 +196,8 @@ export class MapView {
 
   drawPath(ctx, v, robot) {
     const path = robot?.path;
-    if (!Array.isArray(path) || path.length < 1 || !robot.pose) return;
-    const holder = robot.resources?.drive;
+    if (!path || path.length < 1 || robot.pose.x == null) return;
+    const holder = robot.resources.drive;
     const color = this.store.color(holder?.task);
     ctx.save();
     ctx.strokeStyle = color;
@@ -208,19 +207,13 @@ export class MapView {
     ctx.beginPath();
     const [rx, ry] = this.toPx(robot.pose.x, robot.pose.y);
     ctx.moveTo(rx, ry);
-    for (const q of path) {
-      const p = xy(q);
-      if (!p) continue;
+    for (const p of path) {
       const [px, py] = this.toPx(p[0], p[1]);
       ctx.lineTo(px, py);
     }
     ctx.stroke();
     ctx.setLineDash([]);
-    const end = xy(path[path.length - 1]);
-    if (!end) {
-      ctx.restore();
-      return;
-    }
+    const end = path[path.length - 1];
     const [ex, ey] = this.toPx(end[0], end[1]);
     ctx.fillStyle = color;
     ctx.beginPath();
@@ -233,10 +226,10 @@ export class MapView {
     ctx.font = "600 11px Inter, system-ui, sans-serif";
     ctx.textAlign = "center";
     ctx.textBaseline = "top";
-    for (const o of map?.objects || []) {
-      const op = xy(o.position);
+    for (const o of map?.objects ?? []) {
+      const op = o.position;
       if (o.name === robot?.holding) continue;
-      const tp = xy(o.true_position);
+      const tp = o.true_position;
       // Simulation only: where the object really is, when the robot does not know or is wrong.
       if (tp && (!op || Math.hypot(tp[0] - op[0], tp[1] - op[1]) > 0.3)) this.drawGhost(ctx, v, o);
       if (!op) continue;
@@ -266,7 +259,7 @@ export class MapView {
 
   /** Where the simulator put an object the robot has not seen yet (ground truth, sim only). */
   drawGhost(ctx, v, o) {
-    const tp = xy(o.true_position);
+    const tp = o.true_position;
     if (!tp) return;
     const [px, py] = this.toPx(tp[0], tp[1]);
     const r = Math.max(6, 0.18 * v.s);
@@ -284,13 +277,11 @@ export class MapView {
   }
 
   drawGoals(ctx, v, map) {
-    const objects = new Map((map?.objects || []).map((o) => [o.name, o]));
     const byPlace = new Map();
     this.labelRects = [];
     for (const task of this.store.tasks.values()) {
       if (!isOpen(task)) continue;
-      let p = xy(task.target);
-      if (!p && task.object) p = xy(objects.get(task.object)?.position);
+      const p = taskPlace(task, map);
       if (!p) continue;
       const key = `${p[0].toFixed(2)},${p[1].toFixed(2)}`;
       const stack = byPlace.get(key) ?? 0;
@@ -383,12 +374,12 @@ export class MapView {
 
   drawRobot(ctx, v, robot) {
     const pose = robot?.pose;
-    if (!pose || !Number.isFinite(pose.x)) return;
+    if (!pose || pose.x == null || pose.y == null) return;
     const [px, py] = this.toPx(pose.x, pose.y);
-    const radiusM = robot.driver?.radius_m > 0 ? robot.driver.radius_m : ROBOT_RADIUS_M;
+    const radiusM = robot.driver.radius_m > 0 ? robot.driver.radius_m : ROBOT_RADIUS_M;
     const r = Math.max(8, radiusM * v.s);
     const heading = pose.heading ?? 0;
-    const stopped = robot.mode && robot.mode !== "running";
+    const stopped = robot.mode !== "running";
     const cam = robot.camera;
     if (cam && Number.isFinite(cam.fov)) {
       const dir = heading + (cam.pan ?? 0);
@@ -430,7 +421,7 @@ export class MapView {
     ctx.closePath();
     ctx.fill();
     if (robot.holding) {
-      const obj = (this.store.map?.objects || []).find((o) => o.name === robot.holding);
+      const obj = this.store.map?.objects.find((o) => o.name === robot.holding);
       ctx.fillStyle = objectColor(obj?.color ?? "white");
       ctx.strokeStyle = "#0f172a";
       ctx.lineWidth = 1.5;

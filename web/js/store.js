@@ -2,8 +2,13 @@
 // robot clock between messages, the history of auction winners per resource).
 //
 // Views never write here; `main.js` feeds messages in with `apply(msg)` and views read.
+// Everything that arrives has been through contract.js: the fields named there exist and
+// have their types, so nothing here guesses.
 
+import { isOpen } from "./contract.js";
 import { Palette } from "./format.js";
+
+export { isOpen };
 
 const MAX_SEGMENTS = 4000;
 const MAX_HISTORY_T = 3600;
@@ -67,15 +72,10 @@ export class Store {
   }
 
   _setTime(time) {
-    if (!time || typeof time !== "object") return;
     this.time = time;
-    for (const key of ["speed", "speed_factor", "rate", "factor"]) {
-      const v = time[key];
-      if (typeof v === "number" && v > 0 && Number.isFinite(v)) {
-        this.rate = v;
-        this.rateFromServer = true;
-        break;
-      }
+    if (time.speed > 0) {
+      this.rate = time.speed;
+      this.rateFromServer = true;
     }
   }
 
@@ -86,7 +86,7 @@ export class Store {
         break;
       case "auction":
         this._tick(msg.t);
-        this._auctions(msg.auctions || {}, msg.t);
+        this._auctions(msg.auctions, msg.t);
         this._changed("auctions");
         break;
       case "robot": {
@@ -98,7 +98,7 @@ export class Store {
       }
       case "task":
         this._tick(msg.t);
-        if (msg.task && msg.task.id != null) this.tasks.set(msg.task.id, msg.task);
+        this.tasks.set(msg.task.id, msg.task);
         this._changed("tasks");
         break;
       case "metrics":
@@ -106,15 +106,8 @@ export class Store {
         this.metrics = msg;
         this._changed("metrics");
         break;
-      case "map":
-        this.map = msg.map ?? msg;
-        this._changed("map");
-        break;
-      case "time":
-        this._setTime(msg.time ?? msg);
-        break;
       default:
-        break;
+        throw new Error(`the store has no use for a ${msg.type} message`);
     }
   }
 
@@ -123,22 +116,22 @@ export class Store {
    * newer (a short trip can finish before the POST's answer arrives), so never step back.
    */
   mergeRestTask(task) {
-    if (!task || task.id == null) return;
     const have = this.tasks.get(task.id);
     if (have && statusRank(have.status) >= statusRank(task.status)) return;
     this.tasks.set(task.id, task);
     this._changed("tasks");
   }
 
-  /** REST fallback / first paint: the same pieces a snapshot carries. */
+  /** REST fallback / first paint: the same pieces a snapshot carries (null when unanswered). */
   applyRest({ time, robot, map, tasks, auctions }) {
-    if (time) this._setTime(time);
-    const t = time?.t ?? time?.robot_t ?? time?.t_s;
-    if (this.t == null && typeof t === "number") this._tick(t);
+    if (time) {
+      this._setTime(time);
+      if (this.t == null) this._tick(time.t);
+    }
     if (robot && !this.robot) this.robot = robot;
     if (map && !this.map) this.map = map;
-    if (Array.isArray(tasks) && this.tasks.size === 0) for (const task of tasks) this.tasks.set(task.id, task);
-    if (auctions && Object.keys(this.auctions).length === 0) this.auctions = normaliseAuctions(auctions);
+    if (tasks && this.tasks.size === 0) for (const task of tasks) this.tasks.set(task.id, task);
+    if (auctions && Object.keys(this.auctions).length === 0) this.auctions = auctions;
     this._changed("robot", "map", "tasks", "auctions");
   }
 
@@ -151,21 +144,18 @@ export class Store {
     }
     this._setTime(msg.time);
     this._tick(msg.t);
-    if (msg.robot) this.robot = msg.robot;
-    if (msg.map) this.map = msg.map;
-    if (msg.metrics && typeof msg.metrics === "object") this.metrics = msg.metrics;
-    if (Array.isArray(msg.tasks)) {
-      const sorted = [...msg.tasks].sort((a, b) => (a.requested_t ?? 0) - (b.requested_t ?? 0));
-      this.tasks = new Map(sorted.map((task) => [task.id, task]));
-    }
+    this.robot = msg.robot;
+    this.map = msg.map;
+    this.metrics = msg.metrics;
+    const sorted = [...msg.tasks].sort((a, b) => a.requested_t - b.requested_t);
+    this.tasks = new Map(sorted.map((task) => [task.id, task]));
     this._closeOpenSegments(msg.t);
     this.auctions = {};
-    this._auctions(msg.auctions || {}, msg.t);
+    this._auctions(msg.auctions, msg.t);
     this._changed("robot", "map", "tasks", "auctions");
   }
 
   _closeOpenSegments(t) {
-    if (typeof t !== "number") return;
     for (const segs of Object.values(this.history)) {
       const last = segs[segs.length - 1];
       if (last && last.t1 == null) last.t1 = Math.max(last.t0, Math.min(t, this.t ?? t));
@@ -173,30 +163,29 @@ export class Store {
   }
 
   _auctions(auctions, tMsg) {
-    for (const [resource, a] of Object.entries(normaliseAuctions(auctions))) {
+    for (const [resource, a] of Object.entries(auctions)) {
       this.auctions[resource] = a;
-      const t = typeof a.t === "number" ? a.t : tMsg;
-      if (typeof t !== "number") continue;
+      const t = a.t ?? tMsg; // null: no round on this resource yet
       if (this.historyStart == null) this.historyStart = t;
       const segs = (this.history[resource] ??= []);
       const last = segs[segs.length - 1];
       const open = last && last.t1 == null ? last : null;
-      const winner = a.winner ?? null;
+      const winner = a.winner;
       if (open && open.behavior === winner) {
         open.tEnd = t;
         continue;
       }
       if (open) open.t1 = t;
       if (winner != null) {
-        const bid = (a.bids || []).find((b) => b.behavior === winner);
+        const bid = a.bids.find((b) => b.behavior === winner);
         segs.push({
           t0: t,
           t1: null,
           tEnd: t,
           behavior: winner,
-          task: a.winner_task ?? bid?.task ?? null,
-          label: a.winner_label ?? bid?.label ?? winner,
-          kind: bid?.kind ?? null,
+          task: a.winner_task,
+          label: a.winner_label ?? winner,
+          kind: bid?.kind ?? null, // the bids of a round may be capped to the highest levels
         });
       }
       while (segs.length > MAX_SEGMENTS || (segs.length > 1 && segs[0].t1 != null && t - segs[0].t1 > MAX_HISTORY_T)) {
@@ -205,50 +194,27 @@ export class Store {
     }
   }
 
-  /** Max speed of the base in m/s, from whatever the driver reports (1.0 when it says nothing). */
+  /** Max speed of the base in m/s, as the driver reports it (1.0 when it says nothing). */
   maxSpeed() {
-    const d = this.robot?.driver ?? {};
-    for (const v of [d.max_speed_mps, d.max_speed, this.robot?.max_speed_mps, d.config?.max_speed_mps]) {
-      if (typeof v === "number" && v > 0) return v;
-    }
-    return 1.0;
+    const v = this.robot?.driver.max_speed_mps;
+    return v > 0 ? v : 1.0;
   }
 
   /** The freshest estimate of a task's time to finish: its live bids, else the task's own. */
   liveEstimate(task) {
     let best = null;
     for (const a of Object.values(this.auctions)) {
-      for (const b of a.bids || []) {
-        if (b.task === task.id && typeof b.time_left === "number" && Number.isFinite(b.time_left)) {
+      for (const b of a.bids) {
+        if (b.task === task.id) {
           best = best == null ? b.time_left : Math.max(best, b.time_left);
         }
       }
     }
     if (best != null) return best;
-    const e = task.estimate?.time_left_s;
-    return typeof e === "number" && Number.isFinite(e) ? e : null;
+    return task.estimate.time_left_s; // null: no estimate yet (an object not seen)
   }
-}
-
-/** Accept both {resource: auction} and [auction, ...] (each with `resource`). */
-export function normaliseAuctions(auctions) {
-  if (Array.isArray(auctions)) {
-    const out = {};
-    for (const a of auctions) if (a && a.resource) out[a.resource] = a;
-    return out;
-  }
-  if (auctions && typeof auctions === "object" && auctions.auctions) return normaliseAuctions(auctions.auctions);
-  return auctions || {};
 }
 
 function statusRank(status) {
-  if (status === "queued" || status === "pending") return 0;
-  if (status === "active" || status === "running") return 1;
-  return 2;
-}
-
-export const OPEN_STATUSES = new Set(["queued", "active", "pending", "running"]);
-
-export function isOpen(task) {
-  return OPEN_STATUSES.has(task.status);
+  return { queued: 0, active: 1 }[status] ?? 2;
 }

@@ -1,11 +1,11 @@
 // The task list (status, deadline countdown, estimate and slack, resources held, cancel) and
 // the "who holds which resource" strip above it.
 
+import { isOpen } from "./contract.js";
 import { duration, esc, taskTitle, taskWhat } from "./format.js";
-import { isOpen } from "./store.js";
 import { resourceOrder } from "./winners.js";
 
-const STATUS_ORDER = { active: 0, running: 0, queued: 1, pending: 1 };
+const STATUS_ORDER = { active: 0, queued: 1 };
 
 export class TasksView {
   constructor({ list, empty, count, holders, filter }, store, { onCancel }) {
@@ -32,8 +32,8 @@ export class TasksView {
 
   heldBy() {
     const held = new Map();
-    for (const [resource, h] of Object.entries(this.store.robot?.resources || {})) {
-      if (h && h.task != null) {
+    for (const [resource, h] of Object.entries(this.store.robot?.resources ?? {})) {
+      if (h) {
         if (!held.has(h.task)) held.set(h.task, []);
         held.get(h.task).push(resource);
       }
@@ -52,7 +52,7 @@ export class TasksView {
       const sa = STATUS_ORDER[a.status] ?? 2;
       const sb = STATUS_ORDER[b.status] ?? 2;
       if (sa !== sb) return sa - sb;
-      if (sa === 2) return String(b.completed_at ?? b.requested_at).localeCompare(String(a.completed_at ?? a.requested_at));
+      if (sa === 2) return String(b.finished_at).localeCompare(String(a.finished_at));
       return (a.deadline_t ?? Infinity) - (b.deadline_t ?? Infinity) || String(a.requested_at).localeCompare(String(b.requested_at));
     });
     return { tasks: tasks.slice(0, 100), open: open.length, total: all.length };
@@ -111,17 +111,16 @@ export class TasksView {
     } else if (task.deadline_at && !open) {
       deadlineHtml = task.late ? `<span class="meta-item bad">finished late</span>` : "";
     }
-    const searching = open && task.object && !this.knownObject(task.object);
     let etaHtml = "";
-    if (searching) etaHtml = `<span class="meta-item" title="The robot does not know where it is yet"><i class="ic ic-eta"></i>searching</span>`;
+    if (open && eta == null) etaHtml = `<span class="meta-item no-estimate" title="The robot does not know where it is yet, so it cannot tell how long this will take"><i class="ic ic-eta"></i>no estimate yet</span>`;
     else if (eta != null) etaHtml = `<span class="meta-item" title="Estimated time to finish"><i class="ic ic-eta"></i>ETA <b class="mono">${duration(eta)}</b></span>`;
     let feasible = "";
-    if (open && task.estimate && task.estimate.feasible === false) feasible = `<span class="chip chip-bad" title="The server's estimate does not fit before the deadline">infeasible</span>`;
-    const constraint = task.deadline_at || task.deadline_t != null ? `<span class="chip chip-${task.constraint === "preferred" ? "soft" : "hard"}">${esc(task.constraint ?? "critical")}</span>` : "";
+    if (open && task.estimate.feasible === false) feasible = `<span class="chip chip-bad" title="The server's estimate does not fit before the deadline">infeasible</span>`;
+    const constraint = task.deadline_t != null ? `<span class="chip chip-${task.constraint === "preferred" ? "soft" : "hard"}">${esc(task.constraint ?? "critical")}</span>` : "";
     const holds = resources.length
       ? `<span class="holds">${resourceOrder(resources).map((r) => `<span class="chip chip-res">${esc(r)}</span>`).join("")}</span>`
       : "";
-    const error = task.error ? `<div class="task-error">${esc(task.error)}</div>` : "";
+    const error = task.error != null ? `<div class="task-error">${esc(task.error)}</div>` : "";
     const html = `
       <i class="task-color" style="background:${this.store.color(task.id)}"></i>
       <div class="task-main">
@@ -142,19 +141,14 @@ export class TasksView {
     li.dataset.status = task.status;
   }
 
-  knownObject(name) {
-    const o = (this.store.map?.objects || []).find((obj) => obj.name === name);
-    return o != null && o.position != null;
-  }
-
   renderHolders() {
-    const resources = this.store.robot?.resources || {};
+    const resources = this.store.robot?.resources ?? {};
     const names = resourceOrder(Object.keys(resources).length ? Object.keys(resources) : Object.keys(this.store.auctions));
     const html = names
       .map((r) => {
         const h = resources[r];
-        const task = h?.task != null ? this.store.tasks.get(h.task) : null;
-        const who = h?.task != null ? taskTitle(task ?? { id: h.task }) : h?.behavior ?? null;
+        const task = h ? this.store.tasks.get(h.task) : null;
+        const who = h ? taskTitle(task ?? { id: h.task, label: h.label }) : null;
         return `<span class="holder${who ? "" : " idle"}"><span class="holder-res">${esc(r)}</span><i class="dot" style="background:${who ? this.store.color(h?.task) : "#3b4558"}"></i><span class="holder-who">${who ? esc(who) : "idle"}</span></span>`;
       })
       .join("");
