@@ -160,8 +160,6 @@ def load_ros_map(
     occupied if any pixel is, unknown if any is unknown and none occupied), so a large
     0.05 m map plans at 0.1 m with a quarter of the cells.
     """
-    from app.robot.map import GridMap
-
     path = Path(yaml_path)
     meta = load_yaml(path)
     image = meta.get("image")
@@ -195,6 +193,36 @@ def load_ros_map(
     prob = prob[::-1, :]  # image top row first -> row 0 at the bottom
     occupied = prob > occupied_thresh
     unknown = ~occupied & (prob >= free_thresh)
+    return grid_from_cells(
+        occupied,
+        unknown,
+        resolution,
+        (float(origin[0]), float(origin[1])),
+        inflate_m=inflate_m,
+        keep_origin=keep_origin,
+        resolution_m=resolution_m,
+        neighbourhood=neighbourhood,
+    )
+
+
+def grid_from_cells(
+    occupied: NDArray[np.bool_],
+    unknown: NDArray[np.bool_],
+    resolution: float,
+    origin: tuple[float, float],
+    *,
+    inflate_m: float = 0.35,
+    keep_origin: bool = False,
+    resolution_m: float | None = None,
+    neighbourhood: int = 16,
+) -> GridMap:
+    """A :class:`GridMap` from occupied/unknown cells (row 0 at the bottom) of a ROS map.
+
+    Shared by map files and ``nav_msgs/OccupancyGrid`` messages. ``resolution_m`` coarser
+    than ``resolution`` merges square blocks of cells (see :func:`load_ros_map`).
+    """
+    from app.robot.map import GridMap
+
     if resolution_m is not None:
         if not (math.isfinite(resolution_m) and resolution_m > 0):
             raise MapFormatError(f"resolution_m must be a positive number, got {resolution_m!r}")
@@ -203,7 +231,7 @@ def load_ros_map(
             occupied = _block_any(occupied, factor)
             unknown = _block_any(unknown, factor) & ~occupied
             resolution *= factor
-    grid_origin = (float(origin[0]), float(origin[1])) if keep_origin else (0.0, 0.0)
+    grid_origin = origin if keep_origin else (0.0, 0.0)
     grid = GridMap(
         np.ascontiguousarray(occupied),
         resolution,
@@ -212,7 +240,7 @@ def load_ros_map(
         unknown=np.ascontiguousarray(unknown),
         neighbourhood=neighbourhood,
     )
-    grid.map_origin_m = (float(origin[0]), float(origin[1]))
+    grid.map_origin_m = origin
     return grid
 
 

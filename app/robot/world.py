@@ -58,6 +58,9 @@ class World:
     objects: tuple[WorldObject, ...] = ()
     boundary: bool = True
     """Whether the outer rectangle counts as walls."""
+    origin_m: tuple[float, float] = (0.0, 0.0)
+    """Where the lower-left corner is: (0, 0) unless the world is a map kept in its own frame
+    (a ROS map's ``origin``)."""
 
     def __post_init__(self) -> None:
         w, h = self.size_m
@@ -76,12 +79,19 @@ class World:
         """The walls plus the outer boundary when :attr:`boundary` is set."""
         if not self.boundary:
             return self.walls
-        w, h = self.size_m
-        box = (Wall(0, 0, w, 0), Wall(w, 0, w, h), Wall(w, h, 0, h), Wall(0, h, 0, 0))
+        x0, y0 = self.origin_m
+        x1, y1 = x0 + self.size_m[0], y0 + self.size_m[1]
+        box = (
+            Wall(x0, y0, x1, y0),
+            Wall(x1, y0, x1, y1),
+            Wall(x1, y1, x0, y1),
+            Wall(x0, y1, x0, y0),
+        )
         return self.walls + box
 
     def contains(self, x_m: float, y_m: float) -> bool:
-        return 0.0 <= x_m <= self.size_m[0] and 0.0 <= y_m <= self.size_m[1]
+        x0, y0 = self.origin_m
+        return x0 <= x_m <= x0 + self.size_m[0] and y0 <= y_m <= y0 + self.size_m[1]
 
     def object(self, name: str) -> WorldObject | None:
         for o in self.objects:
@@ -112,20 +122,24 @@ class World:
         )
 
     @classmethod
-    def from_grid(cls, grid: GridMap, objects: Sequence[WorldObject] = ()) -> World:
+    def from_grid(
+        cls, grid: GridMap, objects: Sequence[WorldObject] = (), *, keep_origin: bool = False
+    ) -> World:
         """A world whose walls are the outlines of a grid's occupied cells (e.g. a ROS map).
 
         World coordinates start at the grid's lower-left corner (``grid.origin_m`` maps to
-        (0, 0)); the grid's extent is the boundary.
+        (0, 0)) unless ``keep_origin``, which keeps the grid's own frame (the world's
+        ``origin_m`` is then the grid's); the grid's extent is the boundary.
         """
         from app.robot.rosmap import grid_walls
 
-        ox, oy = grid.origin_m
+        ox, oy = (0.0, 0.0) if keep_origin else grid.origin_m
         walls = tuple(
             Wall(x0 - ox, y0 - oy, x1 - ox, y1 - oy)
             for x0, y0, x1, y1 in grid_walls(grid.occupied, grid.resolution_m, grid.origin_m)
         )
-        return cls(size_m=grid.size_m, walls=walls, objects=tuple(objects))
+        origin = grid.origin_m if keep_origin else (0.0, 0.0)
+        return cls(size_m=grid.size_m, walls=walls, objects=tuple(objects), origin_m=origin)
 
 
 def default_world() -> World:

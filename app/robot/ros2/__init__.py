@@ -1,0 +1,12 @@
+"""ABBRA on any ROS 2 base: a Cyclone DDS driver speaking ROS 2's types, QoS and topic names.
+
+``abbra serve --driver ros2`` drives the base through :class:`Ros2Driver`;
+``abbra ros2-sim`` (or ``python -m app.robot.ros2.sim``) is a small simulated base on the
+same wire, so the pair runs on one machine. See DESIGN.md "ROS 2 robots".
+"""
+
+from app.robot.ros2.config import Ros2Config, Topics
+from app.robot.ros2.driver import Ros2Driver
+from app.robot.ros2.mapmsg import WorldMap
+
+__all__ = ["Ros2Config", "Ros2Driver", "Topics", "WorldMap"]

@@ -1,0 +1,395 @@
+"""`Ros2Driver`: the :class:`~app.robot.driver.RobotDriver` for any ROS 2 base, over DDS.
+
+ABBRA joins the robot's ROS graph as a plain Cyclone DDS participant (no ROS installed):
+
+* every ``write()`` publishes one ``geometry_msgs/Twist`` on ``cmd_vel`` (so at the loop
+  rate), ramped by :func:`app.robot.kinematics.limit_velocity` within the configured speed
+  and acceleration limits; zero whenever the mode is not ``running``;
+* every ``read()`` takes what arrived since the last cycle: the newest ``odom`` (pose and
+  body velocity), ``scan`` (the range fan), ``tf`` (the ``map`` -> ``odom`` correction a
+  localizer publishes) and ``map`` (an occupancy grid, converted off the loop into a
+  :class:`~app.robot.ros2.mapmsg.WorldMap` that :meth:`Ros2Driver.world_map` hands out).
+  Samples without data (a writer that left, a disposed instance) are counted and skipped.
+
+Its own watchdog: no odometry for ``odom_timeout_s`` (0.5 s) is mode ``fault``, zero
+velocity and the ramp back at zero; odometry returning is ``running`` again. ``stop()``
+publishes zero at once; ``close()`` publishes zero as the last message, waits for the
+readers to acknowledge it and deletes the writer (the readers see it leave) and the
+participant.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from collections import deque
+from collections.abc import Callable, Mapping
+from concurrent.futures import Future, ThreadPoolExecutor
+from typing import Any
+
+from cyclonedds.internal import InvalidSample
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+from app.robot.driver import (
+    DRIVE,
+    STOP,
+    Command,
+    DriveCommand,
+    DriverMode,
+    Observation,
+    Pose,
+    RangeScan,
+)
+from app.robot.kinematics import limit_velocity, wrap_angle
+from app.robot.ros2 import messages as msg
+from app.robot.ros2.config import Ros2Config
+from app.robot.ros2.dds import Participant, default_qos, latched_qos, sensor_qos
+from app.robot.ros2.mapmsg import WorldMap, world_map_of
+
+log = logging.getLogger(__name__)
+
+_TAKE = 64
+"""Samples taken per reader per cycle (the newest wins; more than a cycle's worth)."""
+
+
+class Ros2Driver:
+    """Drive a ROS 2 base through ``cmd_vel``, reading ``odom``, ``scan``, ``tf`` and ``map``."""
+
+    def __init__(
+        self, config: Ros2Config | None = None, clock: Callable[[], float] = time.monotonic
+    ) -> None:
+        self.config = config or Ros2Config()
+        self.clock = clock
+        self._dds: Participant | None = None
+        self._cmd_writer: DataWriter | None = None
+        self._readers: dict[str, DataReader] = {}
+        self._started = False
+        self._closed = False
+        self.last_error: str | None = None
+        # what arrived
+        self._odom: msg.Odometry | None = None
+        self._odom_at_s: float | None = None
+        self._scan: RangeScan | None = None
+        self._map_to_odom: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self._world_map: WorldMap | None = None
+        self._map_job: Future[WorldMap] | None = None
+        self._maps = 0
+        self._pool: ThreadPoolExecutor | None = None
+        # what was sent
+        self._out = STOP
+        self._out_at_s: float | None = None
+        self._mode = DriverMode.STOPPED
+        self.counts = {
+            "odom": 0,
+            "scan": 0,
+            "tf": 0,
+            "map": 0,
+            "invalid_samples": 0,
+            "cmd_vel": 0,
+            "faults": 0,
+            "stops": 0,
+            "map_errors": 0,
+        }
+        self.send_times: deque[float] = deque(maxlen=512)
+        self.odom_to_command_s: deque[float] = deque(maxlen=512)
+        """Wall seconds from an odometry message's stamp to the command computed from it."""
+        self._odom_stamp_wall: float | None = None
+
+    # --- RobotDriver --------------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        return "ros2"
+
+    @property
+    def resources(self) -> frozenset[str]:
+        return frozenset({DRIVE})
+
+    @property
+    def mode(self) -> DriverMode:
+        return self._mode
+
+    @property
+    def fault(self) -> str | None:
+        if self._mode is DriverMode.DISCONNECTED:
+            return f"DDS: {self.last_error}"
+        if self._mode is not DriverMode.FAULT:
+            return None
+        topic = self.config.topic("odom")
+        if self._odom_at_s is None:
+            return f"no odometry on {topic} yet"
+        return f"no odometry on {topic} for more than {self.config.odom_timeout_s:g} s"
+
+    async def start(self) -> None:
+        if self._started:
+            return
+        self._started, self._closed = True, False
+        try:
+            self._open()
+        except Exception as exc:  # a bad interface, a taken domain: report, do not crash
+            self.last_error = str(exc)
+            self._mode = DriverMode.DISCONNECTED
+            log.error("ROS 2 driver: cannot open DDS: %s", exc)
+            return
+        self._mode = DriverMode.FAULT
+        loop = asyncio.get_running_loop()  # wall time: the injected clock may stand still
+        deadline = loop.time() + self.config.connect_timeout_s
+        while loop.time() < deadline:
+            self.poll()
+            if self._mode is DriverMode.RUNNING:
+                break
+            await asyncio.sleep(0.02)
+        if self._mode is not DriverMode.RUNNING:
+            log.warning("ROS 2 driver: %s", self.fault)
+
+    async def read(self, now_s: float) -> Observation:
+        self.poll()
+        running = self._mode is DriverMode.RUNNING
+        linear = angular = 0.0
+        if running and self._odom is not None:
+            linear = float(self._odom.twist.twist.linear.x)
+            angular = float(self._odom.twist.twist.angular.z)
+        return Observation(
+            t_s=now_s,
+            pose=self.pose,
+            linear_mps=linear,
+            angular_radps=angular,
+            mode=self._mode,
+            ranges=self._scan if self._scan is not None else RangeScan(),
+            fault=self.fault,
+            status=self._status(),
+        )
+
+    async def write(self, commands: Mapping[str, Command | None], now_s: float) -> None:
+        drive = commands.get(DRIVE)
+        target = drive if isinstance(drive, DriveCommand) else STOP
+        if self._mode is not DriverMode.RUNNING:
+            target = STOP
+            self._out = STOP  # the ramp restarts from zero after a fault
+        now = self.clock()
+        dt = 0.0 if self._out_at_s is None else max(0.0, min(0.3, now - self._out_at_s))
+        v, w = limit_velocity(
+            self._out.linear_mps,
+            self._out.angular_radps,
+            target.linear_mps,
+            target.angular_radps,
+            self.config.limits,
+            dt,
+        )
+        self._out, self._out_at_s = DriveCommand(v, w), now
+        self._publish(self._out)
+        if self._odom_stamp_wall is not None and self._mode is DriverMode.RUNNING:
+            self.odom_to_command_s.append(time.time() - self._odom_stamp_wall)
+            self._odom_stamp_wall = None
+
+    async def stop(self) -> None:
+        """Zero velocity now (and the ramp from zero); does not latch."""
+        self._out = STOP
+        self._out_at_s = self.clock()
+        self.counts["stops"] += 1
+        self._publish(STOP)
+
+    async def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        self._started = False
+        self._out = STOP
+        writer = self._cmd_writer
+        if writer is not None:
+            self._publish(STOP)  # the last message: zero velocity
+            try:  # let the readers have it before the writer goes (at most 0.5 s)
+                await asyncio.to_thread(writer.wait_for_acks, duration(milliseconds=500))
+            except Exception as exc:
+                self.last_error = f"close: {exc}"
+        self._cmd_writer = None
+        self._readers = {}
+        if writer is not None:
+            writer.__del__()  # unregisters the instance: readers see the writer leave
+        if self._dds is not None:
+            self._dds.close()
+            self._dds = None
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
+        self._mode = DriverMode.STOPPED
+
+    def info(self) -> dict[str, Any]:
+        cfg = self.config
+        periods = [b - a for a, b in zip(self.send_times, list(self.send_times)[1:], strict=False)]
+        return {
+            "name": self.name,
+            "domain_id": cfg.domain_id,
+            "namespace": cfg.namespace or "/",
+            "topics": {k: cfg.topic(k) for k in ("cmd_vel", "odom", "scan", "map", "tf")},
+            "interface": cfg.interface,
+            "mode": self._mode.value,
+            "fault": self.fault,
+            "max_speed_mps": cfg.limits.max_speed_mps,
+            "max_accel_mps2": cfg.limits.max_accel_mps2,
+            "send_period_ms_max": round(max(periods) * 1000.0, 2) if periods else None,
+            "map_version": self._world_map.version if self._world_map else None,
+            "last_error": self.last_error,
+            **self.counts,
+        }
+
+    # --- the map, for the runtime -------------------------------------------------------
+    def world_map(self) -> WorldMap | None:
+        """The newest map received on ``map`` (``None`` until one arrived and was converted)."""
+        job = self._map_job
+        if job is not None and job.done():
+            self._map_job = None
+            try:
+                self._world_map = job.result()
+            except Exception as exc:  # a malformed grid: keep the map we had
+                self.counts["map_errors"] += 1
+                self.last_error = f"map: {exc}"
+                log.warning("ROS 2 driver: map ignored: %s", exc)
+        return self._world_map
+
+    # --- internals ----------------------------------------------------------------------
+    @property
+    def pose(self) -> Pose:
+        """The base in the map frame: odometry corrected by the ``map`` -> ``odom`` transform."""
+        if self._odom is None:
+            return Pose(*self._map_to_odom)
+        p = self._odom.pose.pose
+        x, y, yaw = p.position.x, p.position.y, msg.yaw_of(p.orientation)
+        tx, ty, tyaw = self._map_to_odom
+        c, s = math.cos(tyaw), math.sin(tyaw)
+        return Pose(tx + c * x - s * y, ty + s * x + c * y, wrap_angle(tyaw + yaw))
+
+    def _open(self) -> None:
+        cfg = self.config
+        dds = Participant(cfg.domain_id, cfg.dds_xml())
+        dp = dds.participant
+        self._dds = dds
+        self._cmd_writer = DataWriter(
+            dp, Topic(dp, cfg.topic("cmd_vel"), msg.Twist), qos=default_qos()
+        )
+        self._readers = {
+            "odom": DataReader(dp, Topic(dp, cfg.topic("odom"), msg.Odometry), qos=sensor_qos()),
+            "scan": DataReader(dp, Topic(dp, cfg.topic("scan"), msg.LaserScan), qos=sensor_qos()),
+            "tf": DataReader(dp, Topic(dp, cfg.topic("tf"), msg.TFMessage), qos=sensor_qos(100)),
+            "map": DataReader(
+                dp, Topic(dp, cfg.topic("map"), msg.OccupancyGrid), qos=latched_qos()
+            ),
+        }
+
+    def _take(self, name: str) -> list[Any]:
+        """The valid samples waiting on one reader, oldest first (invalid ones counted)."""
+        reader = self._readers.get(name)
+        if reader is None:
+            return []
+        out = []
+        for sample in reader.take(_TAKE):
+            if isinstance(sample, InvalidSample):
+                self.counts["invalid_samples"] += 1
+            else:
+                out.append(sample)
+        self.counts[name] += len(out)
+        return out
+
+    def poll(self) -> None:
+        """Take what arrived on every reader and update the mode (``read()`` calls this)."""
+        if self._dds is None:
+            return
+        now = self.clock()
+        try:
+            odoms = self._take("odom")
+            if odoms:
+                self._odom, self._odom_at_s = odoms[-1], now
+                stamp = msg.seconds_of(odoms[-1].header.stamp)
+                self._odom_stamp_wall = stamp if stamp > 0 else None
+            scans = self._take("scan")
+            if scans:
+                self._scan = self._range_scan(scans[-1])
+            for tfm in self._take("tf"):
+                self._apply_tf(tfm)
+            maps = self._take("map")
+            if maps:
+                self._convert_map(maps[-1])
+        except Exception as exc:  # never let a bad sample stop the loop
+            self.last_error = f"read: {exc!r}"
+            log.exception("ROS 2 driver: read failed")
+        fresh = self._odom_at_s is not None and now - self._odom_at_s <= self.config.odom_timeout_s
+        mode = DriverMode.RUNNING if fresh else DriverMode.FAULT
+        if mode is not self._mode:
+            was, self._mode = self._mode, mode
+            if mode is DriverMode.FAULT and was is DriverMode.RUNNING:
+                self.counts["faults"] += 1
+                log.warning("ROS 2 driver: %s", self.fault)
+            elif mode is DriverMode.RUNNING:
+                log.info("ROS 2 driver: odometry on %s, running", self.config.topic("odom"))
+
+    def _publish(self, cmd: DriveCommand) -> None:
+        writer = self._cmd_writer
+        if writer is None:
+            return
+        twist = msg.Twist(
+            msg.Vector3(cmd.linear_mps, 0.0, 0.0), msg.Vector3(0.0, 0.0, cmd.angular_radps)
+        )
+        try:
+            writer.write(twist)
+        except Exception as exc:  # must not raise out of stop()/close()
+            self.last_error = f"cmd_vel: {exc}"
+            return
+        self.counts["cmd_vel"] += 1
+        self.send_times.append(self.clock())
+
+    def _range_scan(self, scan: msg.LaserScan) -> RangeScan:
+        ranges = scan.ranges
+        n = len(ranges)
+        max_r = (
+            float(scan.range_max) if math.isfinite(scan.range_max) and scan.range_max > 0 else 5.0
+        )
+        if n == 0:
+            return RangeScan(max_range_m=max_r)
+        stride = max(1, math.ceil(n / self.config.scan_max_beams))
+        lo = float(scan.range_min)
+        angles, values = [], []
+        for i in range(0, n, stride):
+            r = float(ranges[i])
+            angles.append(wrap_angle(scan.angle_min + i * scan.angle_increment))
+            values.append(r if math.isfinite(r) and lo <= r <= max_r else max_r)
+        return RangeScan(tuple(angles), tuple(values), max_r)
+
+    def _apply_tf(self, tfm: msg.TFMessage) -> None:
+        want_parent = self.config.map_frame.lstrip("/")
+        want_child = self.config.odom_frame.lstrip("/")
+        for t in tfm.transforms:
+            if (
+                t.header.frame_id.lstrip("/") == want_parent
+                and t.child_frame_id.lstrip("/") == want_child
+            ):
+                tr = t.transform
+                self._map_to_odom = (tr.translation.x, tr.translation.y, msg.yaw_of(tr.rotation))
+
+    def _convert_map(self, grid: msg.OccupancyGrid) -> None:
+        """Build the world map on a worker thread (tens of ms for a big grid)."""
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ros2-map")
+        if self._map_job is not None:
+            self._map_job.cancel()
+        self._maps += 1
+        cfg = self.config
+        self._map_job = self._pool.submit(
+            world_map_of,
+            grid,
+            self._maps,
+            inflate_m=cfg.map_inflate_m,
+            resolution_m=cfg.map_resolution_m,
+        )
+
+    def _status(self) -> dict[str, Any]:
+        age = (
+            None if self._odom_at_s is None else round(max(0.0, self.clock() - self._odom_at_s), 3)
+        )
+        return {
+            "odom_age_s": age,
+            "map_version": self._world_map.version if self._world_map else None,
+        }

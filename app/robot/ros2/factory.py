@@ -1,0 +1,119 @@
+"""Building a :class:`~app.robot.ros2.driver.Ros2Driver` from command-line options or settings.
+
+::
+
+    abbra serve --driver ros2 --ros-namespace robot1 --ros-domain-id 7
+    abbra serve --driver ros2 --ros-interface eth0 --ros-peers ""   # multicast on eth0
+
+``args_or_settings`` may be an ``argparse.Namespace`` or the service's settings (or any
+object with the same attribute names); missing or ``None`` attributes take the defaults.
+The domain id defaults to ``ROS_DOMAIN_ID`` from the environment, as for ROS itself.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from typing import Any
+
+from app.robot.kinematics import DriveLimits
+from app.robot.ros2.config import Ros2Config, Topics
+from app.robot.ros2.driver import Ros2Driver
+
+_TOPICS = ("cmd_vel", "odom", "scan", "map", "tf")
+
+
+def add_ros2_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ROS 2 options (used with ``--driver ros2`` and by ``abbra ros2-sim``)."""
+    g = parser.add_argument_group("ROS 2 (--driver ros2)")
+    g.add_argument("--ros-namespace", metavar="NS", help="the robot's namespace (default none)")
+    g.add_argument(
+        "--ros-domain-id", type=int, metavar="N", help="DDS domain (default $ROS_DOMAIN_ID or 0)"
+    )
+    defaults = Topics()
+    for name in _TOPICS:
+        g.add_argument(
+            f"--ros-{name.replace('_', '-')}-topic",
+            metavar="NAME",
+            help=f"topic name (default {getattr(defaults, name)})",
+        )
+    g.add_argument("--ros-interface", metavar="NAME", help="network interface for DDS (default lo)")
+    g.add_argument(
+        "--ros-peers",
+        metavar="ADDR,...",
+        help='unicast discovery peers (default 127.0.0.1; "" for multicast discovery)',
+    )
+    g.add_argument("--ros-max-speed", type=float, metavar="MPS", help="speed limit (default 1.0)")
+    g.add_argument(
+        "--ros-max-accel", type=float, metavar="MPS2", help="acceleration limit (default 1.0)"
+    )
+    g.add_argument(
+        "--ros-max-turn-rate", type=float, metavar="RADPS", help="turn rate limit (default 1.5)"
+    )
+
+
+def _get(source: Any, name: str) -> Any:
+    if isinstance(source, dict):
+        return source.get(name)
+    return getattr(source, name, None)
+
+
+def _positive(source: Any, name: str, default: float) -> float:
+    value = _get(source, name)
+    if value is None:
+        return default
+    value = float(value)
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"--{name.replace('_', '-')}: {value} must be a positive number")
+    return value
+
+
+def ros2_config(args_or_settings: Any) -> Ros2Config:
+    """The driver configuration from options/settings (``ValueError`` naming the option)."""
+    src = args_or_settings
+    domain = _get(src, "ros_domain_id")
+    if domain is None:
+        env = os.environ.get("ROS_DOMAIN_ID", "").strip()
+        try:
+            domain = int(env) if env else 0
+        except ValueError:
+            raise ValueError(f"ROS_DOMAIN_ID: {env!r} is not a number") from None
+    topics = Topics(
+        **{n: str(v) for n in _TOPICS if (v := _get(src, f"ros_{n}_topic")) is not None}
+    )
+    peers_text = _get(src, "ros_peers")
+    peers = (
+        ("127.0.0.1",)
+        if peers_text is None
+        else tuple(p.strip() for p in str(peers_text).split(",") if p.strip())
+    )
+    max_speed = _positive(src, "ros_max_speed", 1.0)
+    max_accel = _positive(src, "ros_max_accel", 1.0)
+    max_turn = _positive(src, "ros_max_turn_rate", 1.5)
+    limits = DriveLimits(
+        max_speed_mps=max_speed,
+        max_reverse_mps=min(0.5, max_speed),
+        max_accel_mps2=max_accel,
+        max_decel_mps2=2.0 * max_accel,
+        max_angular_radps=max_turn,
+        max_angular_accel_radps2=4.0,
+    )
+    try:
+        return Ros2Config(
+            namespace=str(_get(src, "ros_namespace") or ""),
+            domain_id=int(domain),
+            topics=topics,
+            interface=str(_get(src, "ros_interface") or "lo"),
+            peers=peers,
+            limits=limits,
+        )
+    except ValueError as exc:
+        text = str(exc)
+        name, _, rest = text.partition(":")
+        raise ValueError(f"--{name.replace('_', '-')}:{rest}" if rest else text) from None
+
+
+def make_ros2_driver(settings: Any) -> Ros2Driver:
+    """The ROS 2 driver for ``abbra serve --driver ros2`` (``ValueError`` naming the option)."""
+    return Ros2Driver(ros2_config(settings))

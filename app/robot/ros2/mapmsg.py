@@ -1,0 +1,95 @@
+"""A ``nav_msgs/OccupancyGrid`` becomes the world map: a planning grid plus the world's walls.
+
+An occupancy grid is ``width`` x ``height`` cells of ``resolution`` metres, row-major, cell
+(0, 0) at ``info.origin`` (the lower-left corner, y up), each cell -1 (unknown) or an
+occupancy probability 0..100. As ``map_server`` does for planning, cells at or above
+:data:`OCCUPIED_AT` are obstacles, below it free, -1 unknown (not plannable), and the
+origin's yaw is ignored.
+
+The grid keeps the map's own frame (``keep_origin``): a point read off RViz is the same
+point here. :func:`world_map_of` builds the :class:`~app.robot.map.GridMap` (through the
+same :func:`~app.robot.rosmap.grid_from_cells` as map files) and the :class:`World` whose
+walls are the obstacles' outlines, and warms the planner, so swapping it in costs the
+control loop nothing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.robot.map import GridMap
+from app.robot.ros2.messages import OccupancyGrid, seconds_of
+from app.robot.rosmap import grid_from_cells
+from app.robot.world import World
+
+OCCUPIED_AT = 65
+"""Occupancy (0..100) from which a cell is an obstacle (``map_server``'s 0.65 threshold)."""
+
+
+@dataclass(frozen=True, slots=True)
+class WorldMap:
+    """A map received from the robot: what the behavior library plans on.
+
+    ``version`` counts the maps received (1 for the first), so a consumer swaps its map only
+    when the version changes.
+    """
+
+    world: World
+    grid: GridMap
+    version: int
+    frame_id: str
+    stamp_s: float
+
+
+def world_map_of(
+    msg: OccupancyGrid,
+    version: int,
+    *,
+    inflate_m: float = 0.4,
+    resolution_m: float | None = None,
+) -> WorldMap:
+    """The world map of one occupancy grid (``ValueError`` naming the field if malformed)."""
+    info = msg.info
+    # float32 on the wire: 0.05 arrives as 0.0500000007; seven digits give 0.05 back
+    width, height, res = int(info.width), int(info.height), float(f"{info.resolution:.7g}")
+    if width <= 0 or height <= 0:
+        raise ValueError(f"map.info: width x height {width} x {height} is empty")
+    if not res > 0:
+        raise ValueError(f"map.info.resolution: {res} must be > 0")
+    if len(msg.data) != width * height:
+        raise ValueError(f"map.data: {len(msg.data)} cells, expected {width} x {height}")
+    cells = np.asarray(msg.data, dtype=np.int16).reshape(height, width)
+    occupied = cells >= OCCUPIED_AT
+    unknown = cells < 0
+    origin = (float(info.origin.position.x), float(info.origin.position.y))
+    grid = grid_from_cells(
+        occupied,
+        unknown,
+        res,
+        origin,
+        inflate_m=inflate_m,
+        keep_origin=True,
+        resolution_m=resolution_m,
+    )
+    grid.warm()
+    world = World.from_grid(grid, keep_origin=True)
+    return WorldMap(world, grid, version, msg.header.frame_id, seconds_of(msg.header.stamp))
+
+
+def occupancy_of(grid: GridMap, frame_id: str = "map") -> OccupancyGrid:
+    """The inverse, for the simulated base: 100 where ``grid.occupied``, -1 unknown, else 0."""
+    from app.robot.ros2.messages import Header, MapMetaData, Point, Pose
+
+    rows, cols = grid.shape
+    cells = np.where(grid.occupied, 100, 0).astype(np.int8)
+    cells[grid.unknown] = -1
+    ox, oy = grid.origin_m
+    info = MapMetaData(
+        resolution=grid.resolution_m,
+        width=cols,
+        height=rows,
+        origin=Pose(position=Point(ox, oy, 0.0)),
+    )
+    return OccupancyGrid(Header(frame_id=frame_id), info, cells.ravel().tolist())
