@@ -168,3 +168,23 @@ def test_scenario_run_record_flag_writes_a_file(
     with open(path, "rb") as f:
         first = next(make_reader(f).iter_messages(topics=["/map"]))
     assert orjson.loads(first[2].data)["entities"]
+
+
+def test_the_foxglove_layout_shows_only_recorded_channels() -> None:
+    import re
+
+    layout = json.loads(
+        (Path(__file__).parents[2] / "app/recording/foxglove-layout.json").read_text()
+    )
+    panels = set(layout["configById"])
+    assert {p.split("!")[0] for p in panels} >= {"3D", "Plot", "Table"}
+    text = json.dumps(layout["configById"])
+    topics = set(re.findall(r'"(/[a-z/_]+)', text.replace('\\"', '"')))
+    assert topics <= set(CHANNELS)
+    assert set(layout["configById"]["3D!abbra-map"]["topics"]) == {
+        "/map",
+        "/robot/pose",
+        "/robot/scan",
+    }
+    leaves = re.findall(r'"(?:first|second)": "([^"]+)"', json.dumps(layout["layout"]))
+    assert set(leaves) == panels
