@@ -76,6 +76,14 @@ def register(subparsers: Any) -> None:
     a.add_argument("--quick", action="store_true", help="smaller subsets (about a minute)")
     a.set_defaults(func=cmd_all)
 
+    rb = sub.add_parser(
+        "recording", help="the control loop's cycle time with and without recording"
+    )
+    rb.add_argument("--scenario", default="paper-3.3", help="a bundled name or a .toml file")
+    rb.add_argument("--repeat", type=int, default=3)
+    rb.add_argument("--json", action="store_true")
+    rb.set_defaults(func=cmd_recording)
+
     r = sub.add_parser("report", help="Markdown table from bench tsptw --json files")
     r.add_argument("files", nargs="+", metavar="FILE")
     r.set_defaults(func=cmd_report)
@@ -152,3 +160,21 @@ def cmd_all(args: argparse.Namespace) -> int:
     from app.bench.suite import run_all
 
     return run_all(args)
+
+
+def cmd_recording(args: argparse.Namespace) -> int:
+    from app.recording.bench import bench_recording
+
+    out = bench_recording(args.scenario, args.repeat)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        off, on = out["off"], out["on"]
+        print(f"{out['scenario']}: {out['cycles']} cycles x {out['repeat']} runs each")
+        for k in ("cycle_ms_mean", "cycle_ms_median", "cycle_ms_p99"):
+            print(f"  {k:<16} off {off[k]:.4f}  on {on[k]:.4f}")
+        print(
+            f"  writer {on['writer_ms_per_frame']:.4f} ms/frame, "
+            f"{on['bytes_per_cycle']:.0f} B/cycle"
+        )
+    return 0

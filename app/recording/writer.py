@@ -16,6 +16,7 @@ from __future__ import annotations
 import logging
 import queue
 import threading
+import time
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import IO, Any, Protocol
@@ -162,6 +163,8 @@ class Recorder:
         self.dropped = 0
         self.frames = 0
         self.errors = 0
+        self.busy_s = 0.0
+        """Seconds the writer thread spent converting, encoding and writing."""
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
 
@@ -199,12 +202,14 @@ class Recorder:
             item = self._queue.get()
             if item is _STOP:
                 return
+            t0 = time.perf_counter()
             try:
                 self._write(item)
             except Exception:
                 self.errors += 1
                 if self.errors <= 5:
                     log.exception("recording a frame failed")
+            self.busy_s += time.perf_counter() - t0
 
     def _write(self, item: Any) -> None:
         if isinstance(item, _MapItem):

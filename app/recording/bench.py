@@ -1,0 +1,89 @@
+"""``abbra bench recording``: what recording costs the control loop.
+
+Runs a scenario headless twice per repeat, once bare and once recording every cycle to an
+MCAP file, and times every cycle on the loop's side (the interval between successive
+cycle ends, which includes the recorder's ``record`` call and whatever the writer thread
+takes from the loop's core). The recorder's queue holds the whole run, so nothing is
+dropped and the writer competes for the interpreter the whole time: the worst case for the
+loop. Also reported: the writer's own cost per frame and the bytes per cycle.
+"""
+
+from __future__ import annotations
+
+import itertools
+import statistics
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from app.recording.capture import Capture, to_frame
+from app.recording.session import world_map
+from app.recording.writer import McapFile, Recorder
+
+
+def _percentile(values: list[float], q: float) -> float:
+    s = sorted(values)
+    return s[min(len(s) - 1, int(q * len(s)))]
+
+
+def _summary(ms: list[float]) -> dict[str, float]:
+    return {
+        "cycle_ms_mean": round(statistics.fmean(ms), 4),
+        "cycle_ms_median": round(statistics.median(ms), 4),
+        "cycle_ms_p99": round(_percentile(ms, 0.99), 4),
+    }
+
+
+def run_once(name: str, record_to: Path | None) -> dict[str, Any]:
+    from app.scenarios.loader import load_scenario
+    from app.scenarios.runner import build_world, run_scenario
+
+    scenario = load_scenario(name)
+    marks: list[float] = []
+    recorder: Recorder | None = None
+    if record_to is not None:
+        recorder = Recorder([McapFile(record_to)], convert=to_frame, queue_size=1_000_000)
+        recorder.set_map(world_map(build_world(scenario)))
+        rec = recorder.record
+
+        def on_cycle(c: Capture) -> None:
+            rec(c)
+            marks.append(time.perf_counter())
+    else:
+
+        def on_cycle(c: Capture) -> None:
+            marks.append(time.perf_counter())
+
+    run_scenario(scenario, on_cycle=on_cycle)
+    ms = [(b - a) * 1e3 for a, b in itertools.pairwise(marks)]
+    out: dict[str, Any] = {"cycles": len(marks), **_summary(ms)}
+    if recorder is not None and record_to is not None:
+        t0 = time.perf_counter()
+        recorder.close()
+        out["drain_s"] = round(time.perf_counter() - t0, 3)
+        out["writer_ms_per_frame"] = round(recorder.busy_s / max(1, recorder.frames) * 1e3, 4)
+        out["bytes_per_cycle"] = round(record_to.stat().st_size / max(1, len(marks)), 1)
+        out["dropped"] = recorder.dropped
+    return out
+
+
+def bench_recording(name: str = "paper-3.3", repeat: int = 3) -> dict[str, Any]:
+    runs: dict[str, list[dict[str, Any]]] = {"off": [], "on": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeat):
+            runs["off"].append(run_once(name, None))
+            runs["on"].append(run_once(name, Path(tmp) / f"r{i}.mcap"))
+
+    def med(mode: str, key: str) -> float:
+        return round(statistics.median(r[key] for r in runs[mode]), 4)
+
+    keys = ("cycle_ms_mean", "cycle_ms_median", "cycle_ms_p99")
+    return {
+        "scenario": name,
+        "repeat": repeat,
+        "cycles": runs["off"][0]["cycles"],
+        "off": {k: med("off", k) for k in keys},
+        "on": {k: med("on", k) for k in (*keys, "writer_ms_per_frame", "bytes_per_cycle")},
+        "runs": runs,
+    }
