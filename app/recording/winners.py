@@ -4,7 +4,8 @@
 with the last ones it saw (a dict comparison on the loop thread); a change becomes a row
 ``(t, resource, task, behavior)`` queued to the store's writer thread, never waited for.
 Rows have the shape of a scenario's ``timeline``: ``task`` is the task's label and
-``behavior`` its behavior's kind, both ``None`` when nothing holds the resource.
+``behavior`` its behavior's kind (plus ``behavior_id`` and ``task_id``), all ``None`` when
+nothing holds the resource.
 :meth:`WinnerLog.history` reads them back (robot time ``since``, one resource or all).
 """
 
@@ -16,7 +17,7 @@ from typing import Any, Protocol
 
 TABLE = (
     "CREATE TABLE IF NOT EXISTS winners (t REAL NOT NULL, resource TEXT NOT NULL, task TEXT,"
-    " behavior TEXT, behavior_id TEXT)",
+    " behavior TEXT, behavior_id TEXT, task_id TEXT)",
     "CREATE INDEX IF NOT EXISTS winners_t ON winners (t)",
 )
 
@@ -43,10 +44,10 @@ class WinnerLog:
 
     def observe(self, t: float, changes: list[Change]) -> None:
         if changes:
-            rows = [(t, c["resource"], c["task"], c["behavior"], c.get("behavior_id"))
+            rows = [(t, c["resource"], c["task"], c["behavior"], c["behavior_id"], c["task_id"])
                     for c in changes]  # fmt: skip
             self.store.submit(
-                lambda c: c.executemany("INSERT INTO winners VALUES (?, ?, ?, ?, ?)", rows)
+                lambda c: c.executemany("INSERT INTO winners VALUES (?, ?, ?, ?, ?, ?)", rows)
             )
 
     def changes(
@@ -67,6 +68,7 @@ class WinnerLog:
                 "task": label_of(held[0]) if held else None,
                 "behavior": kind_of(resource, behavior_id) if held else None,
                 "behavior_id": behavior_id,
+                "task_id": held[0] if held else None,
             })  # fmt: skip
         return out
 
@@ -74,7 +76,7 @@ class WinnerLog:
         self, since: float | None = None, resource: str | None = None, limit: int = LIMIT
     ) -> list[Change]:
         """Winner changes at robot time ``since`` or later, oldest first."""
-        sql = "SELECT t, resource, task, behavior, behavior_id FROM winners WHERE t >= ?"
+        sql = "SELECT t, resource, task, behavior, behavior_id, task_id FROM winners WHERE t >= ?"
         args: list[Any] = [-1e300 if since is None else since]
         if resource is not None:
             sql += " AND resource = ?"
@@ -84,8 +86,15 @@ class WinnerLog:
 
         def job(c: sqlite3.Connection) -> list[Change]:
             return [
-                {"t": t, "resource": r, "task": task, "behavior": b, "behavior_id": bid}
-                for t, r, task, b, bid in c.execute(sql, args).fetchall()
+                {
+                    "t": t,
+                    "resource": r,
+                    "task": task,
+                    "behavior": b,
+                    "behavior_id": bid,
+                    "task_id": tid,
+                }
+                for t, r, task, b, bid, tid in c.execute(sql, args).fetchall()
             ]
 
         result: list[Change] = await self.store.run(job)

@@ -54,6 +54,6 @@ async def test_the_history_survives_a_restart(tmp_path: Path) -> None:
     again.open()
     try:
         log = WinnerLog(again)
-        assert [c["task"] for c in await log.history()] == ["kitchen"]
+        assert [(c["task"], c["task_id"]) for c in await log.history()] == [("kitchen", "t1")]
     finally:
         again.close()
