@@ -5,11 +5,13 @@ robot *centre* may occupy are *free*; walls are grown ("inflated") by the robot 
 point-sized planner keeps the round base off them. Row ``r``, column ``c`` is the cell whose
 lower-left corner is ``origin + (c, r) * resolution`` (x to the right, y up).
 
-:meth:`GridMap.distances_from` runs one Dijkstra sweep from the robot's cell over a 16-connected
-graph of free cells (the eight neighbours plus the eight knight moves, so the grid metric is
-within ~2.7 % of Euclidean; ``neighbourhood=32`` halves that for twice the cost) and returns a
-:class:`DistanceField`. One sweep answers the path length to *every* goal, which is why the
-behaviors can refresh all their time-to-goal estimates each 50 ms cycle.
+:meth:`GridMap.distances_from` runs a Dijkstra sweep from a cell over a 16-connected graph of
+free cells (the eight neighbours plus the eight knight moves, so the grid metric is within
+~2.7 % of Euclidean; ``neighbourhood=32`` halves that for twice the cost) and returns a
+:class:`DistanceField`. The sweep first covers ``FIRST_REACH_M`` of path around its start (a
+few milliseconds even on a large map) and grows on demand; cells in another connected
+component are unreachable at once. One field answers the path length to every cell, which is
+why the behaviors can refresh all their time-to-goal estimates each cycle.
 :meth:`DistanceField.distance_to` is exact (Euclidean) when the goal is in plain sight, else it
 "string-pulls" the grid path (drops waypoints while the straight segment stays free) and
 returns that length, never more than the grid metric. Points inside the inflated obstacles
@@ -47,6 +49,8 @@ _PRIMITIVES = {
 worst error against Euclidean: 8.2 % (8), 2.7 % (16), 1.3 % (32)."""
 
 _FIELD_CACHE_SIZE = 4
+#: A new distance field first searches this far (metres of path); farther cells extend it.
+FIRST_REACH_M = 40.0
 
 
 def _cells_crossed(dr: int, dc: int) -> list[Cell]:
@@ -141,6 +145,7 @@ class GridMap:
         self._cells: NDArray[np.int64] | None = None
         self._cells_list: list[tuple[int, int]] | None = None
         self._nearest: NDArray[np.int64] | None = None
+        self._labels: NDArray[np.int32] | None = None
         self._fields: OrderedDict[Cell, tuple[FloatGrid, NDArray[np.int32]]] = OrderedDict()
 
     # ----- construction -------------------------------------------------------------------
@@ -153,9 +158,12 @@ class GridMap:
         inflate_m: float = 0.35,
         neighbourhood: int = 16,
     ) -> GridMap:
-        """Rasterise the world's walls (boundary included), inflated by ``inflate_m``."""
+        """Rasterise the world's walls (boundary included), inflated by ``inflate_m``; a world
+        made from a map file plans on the map's cells (``OccupancyMap.planning_grid``)."""
         if not (math.isfinite(resolution_m) and resolution_m > 0):
             raise ValueError(f"resolution_m must be a positive number, got {resolution_m!r}")
+        if world.occupancy is not None:  # a map file's world: plan on its own cells
+            return world.occupancy.planning_grid(inflate_m, neighbourhood=neighbourhood)
         cols = max(1, math.ceil(world.width_m / resolution_m - 1e-9))
         rows = max(1, math.ceil(world.height_m / resolution_m - 1e-9))
         xs = (np.arange(cols) + 0.5) * resolution_m
@@ -179,7 +187,7 @@ class GridMap:
         resolution_m: float | None = None,
         neighbourhood: int = 16,
     ) -> GridMap:
-        """Load a ROS ``map_server`` map (YAML + PGM). See :func:`app.robot.rosmap.load_ros_map`.
+        """Load a ROS ``map_server`` map (YAML + image). See :mod:`app.robot.rosmap`.
 
         By default the grid's lower-left corner is placed at (0, 0) so it lines up with a
         :class:`World` (``World.from_grid``); the YAML ``origin`` is kept in ``map_origin_m``.
@@ -271,6 +279,7 @@ class GridMap:
         if self.free.any():
             self.nearest_free_cell(0.0, 0.0)
             self._node_cells()
+            self.connected((0, 0), (0, 0))
 
     def segment_free(self, x0_m: float, y0_m: float, x1_m: float, y1_m: float) -> bool:
         """Whether every point of the straight segment is on free cells."""
@@ -316,8 +325,11 @@ class GridMap:
         self._index = index
         self._cells = cells
 
-    def _sweep(self, start: Cell) -> tuple[FloatGrid, NDArray[np.int32]]:
-        cached = self._fields.get(start)
+    def _sweep(self, start: Cell, limit_m: float = math.inf) -> tuple[FloatGrid, NDArray[np.int32]]:
+        """Dijkstra from ``start``; with a finite ``limit_m`` only the cells that near (the
+        rest ``inf``). Complete sweeps are kept (the last few start cells)."""
+        complete = not math.isfinite(limit_m)
+        cached = self._fields.get(start) if complete else None
         if cached is not None:
             self._fields.move_to_end(start)
             return cached
@@ -325,16 +337,36 @@ class GridMap:
             self._build_graph()
         assert self._index is not None and self._cells is not None
         dist_flat, pred = dijkstra(
-            self._graph, directed=True, indices=int(self._index[start]), return_predecessors=True
+            self._graph,
+            directed=True,
+            indices=int(self._index[start]),
+            return_predecessors=True,
+            limit=limit_m,
         )
         dist = np.full(self.free.shape, np.inf)
         dist[self._cells[:, 0], self._cells[:, 1]] = dist_flat
         dist.setflags(write=False)
         result = (dist, np.asarray(pred, dtype=np.int32))
-        self._fields[start] = result
-        if len(self._fields) > _FIELD_CACHE_SIZE:
-            self._fields.popitem(last=False)
+        if complete:
+            self._fields[start] = result
+            if len(self._fields) > _FIELD_CACHE_SIZE:
+                self._fields.popitem(last=False)
         return result
+
+    def connected(self, a: Cell, b: Cell) -> bool:
+        """Whether a path joins two free cells (the same 4-connected component: every move
+        of the planning graph needs the cells it crosses free, so no move joins more)."""
+        if self._labels is None:
+            labels, _ = ndimage.label(self.free)
+            self._labels = np.asarray(labels, dtype=np.int32)
+        la = int(self._labels[a])
+        return la != 0 and la == int(self._labels[b])
+
+    @property
+    def longest_path_m(self) -> float:
+        """No shortest path is longer than this (every free cell once, longest move each)."""
+        step = max(math.hypot(dr, dc) for dr, dc, _ in self._moves)
+        return float(self.free.sum()) * step * self.resolution_m
 
     def _node_index(self, cell: Cell) -> int:
         assert self._index is not None
@@ -347,16 +379,15 @@ class GridMap:
             self._cells_list = [(int(r), int(c)) for r, c in self._cells.tolist()]
         return self._cells_list
 
-    def distances_from(self, x_m: float, y_m: float) -> DistanceField:
-        """One shortest-path sweep from a point (snapped to the nearest free cell)."""
+    def distances_from(
+        self, x_m: float, y_m: float, reach_m: float = FIRST_REACH_M
+    ) -> DistanceField:
+        """Shortest paths from a point (snapped to the nearest free cell): first to the cells
+        within ``reach_m`` of path, extended on demand when a farther cell is asked for."""
         if not (math.isfinite(x_m) and math.isfinite(y_m)):
             raise ValueError(f"start must be finite coordinates, got ({x_m!r}, {y_m!r})")
         start = self.nearest_free_cell(x_m, y_m)
-        if start is None:
-            empty = np.full(self.free.shape, np.inf)
-            return DistanceField(self, (x_m, y_m), None, empty, np.zeros(0, dtype=np.int32))
-        dist, pred = self._sweep(start)
-        return DistanceField(self, (x_m, y_m), start, dist, pred)
+        return DistanceField(self, (x_m, y_m), start, reach_m)
 
 
 # Re-exported: the field is part of the map's interface.

@@ -1,7 +1,8 @@
 """A distance field: path lengths from one start to every free cell, and paths out of it.
 
-:meth:`GridMap.distances_from <app.robot.map.GridMap.distances_from>` makes one per Dijkstra
-sweep. ``distances_m[row, col]`` is the 16-connected grid distance (``inf`` if unreachable);
+:meth:`GridMap.distances_from <app.robot.map.GridMap.distances_from>` makes one. Its sweep
+may be bounded at first and grows when a farther cell is asked for; ``distances_m[row, col]``
+(the complete sweep) is the 16-connected grid distance (``inf`` if unreachable);
 :meth:`DistanceField.path_to` walks the sweep's predecessor tree back to the start and
 string-pulls it, and :meth:`DistanceField.distance_to` is that path's length: exact in plain
 sight (one straight segment), else within a few centimetres of the true shortest path around
@@ -13,7 +14,6 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -31,17 +31,71 @@ def _path_length(points: list[Point]) -> float:
     return sum(math.dist(a, b) for a, b in itertools.pairwise(points))
 
 
-@dataclass(eq=False)
 class DistanceField:
-    """Path distances from one start to every cell (``distances_m``, ``inf`` if unreachable)."""
+    """Path distances from one start to every cell (``inf`` if unreachable).
 
-    grid: GridMap
-    start_m: Point
-    start_cell: Cell | None
-    distances_m: NDArray[np.float64]
-    predecessors: NDArray[np.int32]
-    """scipy's predecessor array over the free-cell nodes (-9999 at the start/unreachable)."""
-    _paths: dict[Cell, list[Point]] = field(default_factory=dict, repr=False)
+    The sweep behind it may be bounded (``reach_m``, metres of path): a cell beyond the bound
+    but in the start's connected component makes it sweep again, farther (at least twice as
+    far, and far enough for that cell's straight-line distance twice over), up to complete.
+    """
+
+    def __init__(
+        self, grid: GridMap, start_m: Point, start_cell: Cell | None, reach_m: float = math.inf
+    ) -> None:
+        self.grid = grid
+        self.start_m = start_m
+        self.start_cell = start_cell
+        self.reach_m = reach_m
+        self._paths: dict[Cell, list[Point]] = {}
+        if start_cell is None:
+            self._dist: NDArray[np.float64] = np.full(grid.free.shape, np.inf)
+            self._pred: NDArray[np.int32] = np.zeros(0, dtype=np.int32)
+            self.reach_m = math.inf
+        else:
+            if reach_m >= grid.longest_path_m:
+                self.reach_m = math.inf
+            self._dist, self._pred = grid._sweep(start_cell, self.reach_m)
+
+    @property
+    def complete(self) -> bool:
+        """Whether every reachable cell has its distance (no bound left)."""
+        return not math.isfinite(self.reach_m)
+
+    @property
+    def distances_m(self) -> NDArray[np.float64]:
+        """Distance of every cell (the complete sweep: computed now if still bounded)."""
+        if not self.complete:
+            self._sweep_to(math.inf)
+        return self._dist
+
+    @property
+    def predecessors(self) -> NDArray[np.int32]:
+        """scipy's predecessor array over the free-cell nodes (-9999 at the start/unreached)."""
+        return self._pred
+
+    def _sweep_to(self, reach_m: float) -> None:
+        assert self.start_cell is not None
+        if reach_m >= self.grid.longest_path_m:
+            reach_m = math.inf
+        self._dist, self._pred = self.grid._sweep(self.start_cell, reach_m)
+        self.reach_m = reach_m
+        self._paths.clear()
+
+    def _distance_at(self, cell: Cell) -> float:
+        """The cell's distance, extending a bounded sweep when the cell may lie beyond it."""
+        d = float(self._dist[cell])
+        if math.isfinite(d) or self.complete or self.start_cell is None:
+            return d
+        if not self.grid.connected(self.start_cell, cell):
+            return math.inf
+        straight = math.dist(self.grid.center_of(self.start_cell), self.grid.center_of(cell))
+        reach = max(2.0 * self.reach_m, 2.0 * straight + 5.0)
+        while True:
+            self._sweep_to(reach)
+            d = float(self._dist[cell])
+            if math.isfinite(d) or self.complete:
+                return d
+            reach *= 2.0
 
     def _start_point(self) -> Point:
         """Where free-space planning begins: the start itself, or its snapped free cell."""
@@ -54,7 +108,7 @@ class DistanceField:
         if self.start_cell is None or not self.grid.contains(x_m, y_m):
             return None
         cell = self.grid.nearest_free_cell(x_m, y_m)
-        if cell is None or not math.isfinite(self.distances_m[cell]):
+        if cell is None or not math.isfinite(self._distance_at(cell)):
             return None
         point = (x_m, y_m) if self.grid.is_free(x_m, y_m) else self.grid.center_of(cell)
         return cell, point
@@ -64,7 +118,7 @@ class DistanceField:
         goal = self._goal(x_m, y_m)
         if goal is None:
             return math.inf
-        return float(self.distances_m[goal[0]])
+        return float(self._dist[goal[0]])
 
     def distance_to(self, x_m: float, y_m: float) -> float:
         """Path length in metres from the start to the point, ``math.inf`` if unreachable."""

@@ -1,19 +1,25 @@
 """The world a robot lives in: size, walls and the objects it can sense.
 
 A plain description shared by the simulation (which builds physics from it), the map (which
-rasterises it into an occupancy grid) and the API (which shows it). Metres, origin at the
-lower-left corner, x to the right, y up.
+rasterises it into an occupancy grid) and the API (which shows it). Metres, x to the right,
+y up; the lower-left corner is ``origin_m``: (0, 0) for a world of walls, the YAML ``origin``
+for a world made from a ROS map file (:meth:`World.from_map`), so that its coordinates are
+the map frame's (a point read off RViz is the same point here). Such a world keeps its
+:class:`~app.robot.occupancy.OccupancyMap`: planning, clearance and target checks read the
+map's cells, the simulation the walls outlining its occupied cells.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from app.robot.map import GridMap
+    from app.robot.occupancy import OccupancyMap
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,8 +65,9 @@ class World:
     boundary: bool = True
     """Whether the outer rectangle counts as walls."""
     origin_m: tuple[float, float] = (0.0, 0.0)
-    """Where the lower-left corner is: (0, 0) unless the world is a map kept in its own frame
-    (a ROS map's ``origin``)."""
+    """The lower-left corner (a map file's ``origin``)."""
+    occupancy: OccupancyMap | None = field(default=None, compare=False, repr=False)
+    """The map file's cells, for a world made from one."""
 
     def __post_init__(self) -> None:
         w, h = self.size_m
@@ -75,12 +82,18 @@ class World:
     def height_m(self) -> float:
         return self.size_m[1]
 
+    @property
+    def bounds_text(self) -> str:
+        """``x -10..9.2, y -10..9.2 m``: the extent, for messages."""
+        (x0, y0), (w, h) = self.origin_m, self.size_m
+        return f"x {x0:g}..{x0 + w:g}, y {y0:g}..{y0 + h:g} m"
+
     def all_walls(self) -> tuple[Wall, ...]:
         """The walls plus the outer boundary when :attr:`boundary` is set."""
         if not self.boundary:
             return self.walls
-        x0, y0 = self.origin_m
-        x1, y1 = x0 + self.size_m[0], y0 + self.size_m[1]
+        (x0, y0), (w, h) = self.origin_m, self.size_m
+        x1, y1 = x0 + w, y0 + h
         box = (
             Wall(x0, y0, x1, y0),
             Wall(x1, y0, x1, y1),
@@ -90,8 +103,8 @@ class World:
         return self.walls + box
 
     def contains(self, x_m: float, y_m: float) -> bool:
-        x0, y0 = self.origin_m
-        return x0 <= x_m <= x0 + self.size_m[0] and y0 <= y_m <= y0 + self.size_m[1]
+        (x0, y0), (w, h) = self.origin_m, self.size_m
+        return x0 <= x_m <= x0 + w and y0 <= y_m <= y0 + h
 
     def object(self, name: str) -> WorldObject | None:
         for o in self.objects:
@@ -100,8 +113,28 @@ class World:
         return None
 
     def clearance(self, x_m: float, y_m: float) -> float:
-        """Distance from a point to the nearest wall (boundary included)."""
+        """Distance from a point to the nearest wall (boundary included); on a map, to the
+        nearest occupied or unknown cell or the map's edge."""
+        if self.occupancy is not None:
+            (x0, y0), (w, h) = self.origin_m, self.size_m
+            edge = min(x_m - x0, x0 + w - x_m, y_m - y0, y0 + h - y_m)
+            return max(0.0, min(edge, self.occupancy.clearance(x_m, y_m)))
         return min((w.distance_to(x_m, y_m) for w in self.all_walls()), default=math.inf)
+
+    def cell_problem(self, x_m: float, y_m: float) -> str | None:
+        """Why a point of a map world cannot be a goal (an occupied or unknown cell, named)."""
+        return None if self.occupancy is None else self.occupancy.cell_problem(x_m, y_m)
+
+    def free_point_near(
+        self, x_m: float, y_m: float, clearance_m: float = 0.45
+    ) -> tuple[float, float]:
+        """The point itself when it has ``clearance_m`` of room, else the centre of the
+        nearest cell that has (where a robot may start)."""
+        if self.occupancy is not None:
+            return self.occupancy.nearest_free(x_m, y_m, clearance_m)
+        if self.contains(x_m, y_m) and self.clearance(x_m, y_m) > clearance_m:
+            return (x_m, y_m)
+        raise ValueError(f"({x_m:g}, {y_m:g}) is not a free point of the world")
 
     @classmethod
     def build(
@@ -122,24 +155,37 @@ class World:
         )
 
     @classmethod
-    def from_grid(
-        cls, grid: GridMap, objects: Sequence[WorldObject] = (), *, keep_origin: bool = False
-    ) -> World:
-        """A world whose walls are the outlines of a grid's occupied cells (e.g. a ROS map).
-
-        World coordinates start at the grid's lower-left corner (``grid.origin_m`` maps to
-        (0, 0)) unless ``keep_origin``, which keeps the grid's own frame (the world's
-        ``origin_m`` is then the grid's); the grid's extent is the boundary.
-        """
+    def from_grid(cls, grid: GridMap, objects: Sequence[WorldObject] = ()) -> World:
+        """A world whose walls are the outlines of a grid's occupied cells, in the grid's
+        frame (its lower-left corner at ``grid.origin_m``); the grid's extent is the boundary."""
         from app.robot.rosmap import grid_walls
 
-        ox, oy = (0.0, 0.0) if keep_origin else grid.origin_m
+        walls = tuple(Wall(*w) for w in grid_walls(grid.occupied, grid.resolution_m, grid.origin_m))
+        return cls(size_m=grid.size_m, walls=walls, objects=tuple(objects), origin_m=grid.origin_m)
+
+    @classmethod
+    def from_map(cls, occupancy: OccupancyMap, objects: Sequence[WorldObject] = ()) -> World:
+        """The world of a map file, in the map's frame (see the module docstring)."""
+        from app.robot.rosmap import grid_walls
+
         walls = tuple(
-            Wall(x0 - ox, y0 - oy, x1 - ox, y1 - oy)
-            for x0, y0, x1, y1 in grid_walls(grid.occupied, grid.resolution_m, grid.origin_m)
+            Wall(*w)
+            for w in grid_walls(occupancy.occupied, occupancy.resolution_m, occupancy.origin_m)
         )
-        origin = grid.origin_m if keep_origin else (0.0, 0.0)
-        return cls(size_m=grid.size_m, walls=walls, objects=tuple(objects), origin_m=origin)
+        return cls(
+            size_m=occupancy.size_m,
+            walls=walls,
+            objects=tuple(objects),
+            origin_m=occupancy.origin_m,
+            occupancy=occupancy,
+        )
+
+    @classmethod
+    def load_map(cls, yaml_path: str | Path, objects: Sequence[WorldObject] = ()) -> World:
+        """:meth:`from_map` of a ``map_server`` YAML file (``MapFormatError`` naming the field)."""
+        from app.robot.rosmap import read_map
+
+        return cls.from_map(read_map(yaml_path), objects)
 
 
 def default_world() -> World:

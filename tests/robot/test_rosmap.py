@@ -10,7 +10,7 @@ import pytest
 
 from app.robot.driver import DRIVE, DriveCommand, Pose
 from app.robot.map import GridMap
-from app.robot.rosmap import MapFormatError, grid_walls, parse_simple_yaml, read_pgm
+from app.robot.rosmap import MapFormatError, grid_walls, read_map
 from app.robot.sim import SimConfig, SimDriver
 from app.robot.world import World
 
@@ -48,8 +48,12 @@ def write_map(tmp: Path, ascii_pgm: bool = False, extra: str = "") -> Path:
 
 @pytest.mark.parametrize("ascii_pgm", [False, True])
 def test_pgm_reads_p5_and_p2(tmp_path: Path, ascii_pgm: bool) -> None:
-    write_map(tmp_path, ascii_pgm)
-    assert np.array_equal(read_pgm(tmp_path / "m.pgm"), image().astype(np.int64))
+    occ = read_map(write_map(tmp_path, ascii_pgm))
+    img = image()[::-1]  # row 0 at the bottom
+    assert occ.shape == (H, W) and occ.origin_m == (-2.0, -1.0)
+    assert np.array_equal(occ.occupied, img == 0)
+    assert np.array_equal(occ.unknown, img == 205)
+    assert set(np.unique(occ.values)) == {-1, 0, 100}
 
 
 def test_ros_map_grid_has_the_mapped_walls_with_y_up(tmp_path: Path) -> None:
@@ -88,7 +92,8 @@ def test_negate_flips_the_meaning_of_grey(tmp_path: Path) -> None:
         ("image: m.pgm\norigin: [0, 0, 0]\n", "resolution"),
         ("image: m.pgm\nresolution: -1\norigin: [0, 0, 0]\n", "resolution"),
         ("image: m.pgm\nresolution: 0.25\norigin: 3\n", "origin"),
-        ("image: m.pgm\nresolution: 0.25\norigin: [0, 0]\nmode: raw\n", "mode"),
+        ("image: m.pgm\nresolution: 0.25\norigin: [0, 0]\nmode: fancy\n", "mode"),
+        ("image: m.pgm\nresolution: 0.25\norigin: [0, 0]\nnegate: 2\n", "negate"),
         ("image: m.pgm\nresolution: 0.25\norigin: [0, 0]\nfree_thresh: 0.9\n", "free_thresh"),
         ("image: nope.pgm\nresolution: 0.25\norigin: [0, 0]\n", "image"),
     ],
@@ -101,15 +106,11 @@ def test_bad_map_files_name_the_field(tmp_path: Path, text: str, field: str) -> 
         GridMap.from_ros(path)
 
 
-def test_not_a_pgm_is_rejected(tmp_path: Path) -> None:
-    (tmp_path / "x.pgm").write_bytes(b"\x89PNG....")
-    with pytest.raises(MapFormatError, match="not a PGM"):
-        read_pgm(tmp_path / "x.pgm")
-
-
-def test_simple_yaml_parser_reads_map_files() -> None:
-    meta = parse_simple_yaml("image: 'a b.pgm'\nresolution: 0.05 # m\norigin: [-1.5, 2, 0.0]\n")
-    assert meta == {"image": "a b.pgm", "resolution": 0.05, "origin": [-1.5, 2, 0.0]}
+def test_not_an_image_is_rejected(tmp_path: Path) -> None:
+    write_map(tmp_path)
+    (tmp_path / "m.pgm").write_bytes(b"\x89PNG....")
+    with pytest.raises(MapFormatError, match="image: cannot read"):
+        read_map(tmp_path / "m.yaml")
 
 
 def test_grid_walls_outline_occupied_cells() -> None:
