@@ -209,7 +209,13 @@ class Library:
             raise ValueError(f"target: {text} is not a pair of finite numbers")
         w, h = self.world.size_m
         if not self.world.contains(x, y):
-            raise ValueError(f"target: {text} is outside the world ({w:g} x {h:g} m)")
+            extent = f"{w:g} x {h:g} m" if self.world.origin_m == (0.0, 0.0) else ""
+            raise ValueError(
+                f"target: {text} is outside the world ({extent or self.world.bounds_text})"
+            )
+        problem = self.world.cell_problem(x, y)  # a map's occupied or unknown cell
+        if problem is not None:
+            raise ValueError(f"target: {text} {problem}")
         inside = self.world.clearance(x, y) < 0.05
         if self.grid is not None and self.grid.is_occupied(x, y):
             inside = True
@@ -422,8 +428,11 @@ class Library:
                     )
                 self._sightings[obj.name] = Sighting(pos, blob.size, now)
 
-    def estimate(self, spec: TaskSpec, snap: Snapshot) -> float:
-        """Seconds to finish from here: path length over nominal speed (0.0 when unknown)."""
+    def estimate(self, spec: TaskSpec, snap: Snapshot) -> float | None:
+        """Seconds to finish from here: path length over nominal speed; ``None`` while the
+        place of the object is unknown (a search cannot be timed)."""
+        if spec.kind not in (TaskKind.GOTO, TaskKind.DROP) and self._target_of(spec, snap) is None:
+            return None
         entry = self._entries.get(spec.id)
         if entry is not None and entry.drive is not None:
             return entry.drive.estimate_s(snap)

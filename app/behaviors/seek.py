@@ -66,15 +66,16 @@ class Explorer:
     def __init__(self, world: World, cell_m: float = 2.5, seen_m: float = 1.0) -> None:
         self.seen_m = seen_m
         w, h = world.size_m
+        x0, y0 = world.origin_m
         nx, ny = max(1, round(w / cell_m)), max(1, round(h / cell_m))
         self.cells: list[Point] = []
         for j in range(ny):
             for i in range(nx):
-                c = ((i + 0.5) * w / nx, (j + 0.5) * h / ny)
+                c = (x0 + (i + 0.5) * w / nx, y0 + (j + 0.5) * h / ny)
                 if world.clearance(*c) > 0.6:
                     self.cells.append(c)
         if not self.cells:
-            self.cells.append((w / 2, h / 2))
+            self.cells.append((x0 + w / 2, y0 + h / 2))
         self.visited: set[int] = set()
         self.target: int | None = None
         self._target_since = 0.0

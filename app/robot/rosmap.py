@@ -35,7 +35,15 @@ if TYPE_CHECKING:
 
 MODES = ("trinary", "scale", "raw")
 
-__all__ = ["MODES", "MapFormatError", "grid_walls", "load_ros_map", "read_map", "read_shade"]
+__all__ = [
+    "MODES",
+    "MapFormatError",
+    "grid_from_cells",
+    "grid_walls",
+    "load_ros_map",
+    "read_map",
+    "read_shade",
+]
 
 
 def load_yaml(path: Path) -> dict[str, Any]:
@@ -178,6 +186,35 @@ def load_ros_map(
 ) -> GridMap:
     """A planning :class:`GridMap` straight from a map file (see :meth:`GridMap.from_ros`)."""
     occ = read_map(yaml_path)
+    return grid_from_cells(
+        occ.occupied,
+        occ.unknown,
+        occ.resolution_m,
+        occ.origin_m,
+        inflate_m=inflate_m,
+        keep_origin=keep_origin,
+        resolution_m=resolution_m,
+        neighbourhood=neighbourhood,
+    )
+
+
+def grid_from_cells(
+    occupied: NDArray[np.bool_],
+    unknown: NDArray[np.bool_],
+    resolution: float,
+    origin: tuple[float, float],
+    *,
+    inflate_m: float = 0.35,
+    keep_origin: bool = False,
+    resolution_m: float | None = None,
+    neighbourhood: int = 16,
+) -> GridMap:
+    """A planning :class:`GridMap` from occupied/unknown cells (row 0 at the bottom), e.g. a
+    ``nav_msgs/OccupancyGrid``; see :meth:`OccupancyMap.planning_grid`."""
+    values = np.zeros(np.shape(occupied), dtype=np.int8)
+    values[np.asarray(unknown, dtype=bool)] = -1
+    values[np.asarray(occupied, dtype=bool)] = 100
+    occ = OccupancyMap(values, resolution, origin)
     if not keep_origin:
         occ = occ.moved_to((0.0, 0.0))
     factor = 1

@@ -155,13 +155,21 @@ class World:
         )
 
     @classmethod
-    def from_grid(cls, grid: GridMap, objects: Sequence[WorldObject] = ()) -> World:
-        """A world whose walls are the outlines of a grid's occupied cells, in the grid's
-        frame (its lower-left corner at ``grid.origin_m``); the grid's extent is the boundary."""
+    def from_grid(
+        cls, grid: GridMap, objects: Sequence[WorldObject] = (), *, keep_origin: bool = False
+    ) -> World:
+        """A world whose walls are the outlines of a grid's occupied cells; the grid's extent
+        is the boundary. Its lower-left corner is (0, 0), or with ``keep_origin`` the grid's
+        ``origin_m`` (the grid's own frame)."""
         from app.robot.rosmap import grid_walls
 
-        walls = tuple(Wall(*w) for w in grid_walls(grid.occupied, grid.resolution_m, grid.origin_m))
-        return cls(size_m=grid.size_m, walls=walls, objects=tuple(objects), origin_m=grid.origin_m)
+        origin = grid.origin_m if keep_origin else (0.0, 0.0)
+        ox, oy = grid.origin_m[0] - origin[0], grid.origin_m[1] - origin[1]
+        walls = tuple(
+            Wall(x0 - ox, y0 - oy, x1 - ox, y1 - oy)
+            for x0, y0, x1, y1 in grid_walls(grid.occupied, grid.resolution_m, grid.origin_m)
+        )
+        return cls(size_m=grid.size_m, walls=walls, objects=tuple(objects), origin_m=origin)
 
     @classmethod
     def from_map(cls, occupancy: OccupancyMap, objects: Sequence[WorldObject] = ()) -> World:

@@ -14,6 +14,9 @@ Beyond DESIGN.md's fields (all supported), a few optional extensions:
 * top level ``bidding = "paper" | "plus"`` (default ``paper``: eqs. 5-7 as published;
   ``plus``: ABBRA-plus, :mod:`app.behaviors.bidding`), which a task may override with its own
   ``bidding`` (and ``abbra scenario run --bidding`` overrides for every task);
+* ``[world] map = "FILE.yaml"`` instead of ``size``/``walls``: a ROS map file, in its own
+  frame (:mod:`app.scenarios.world_spec`); then ``[robot] pose`` defaults to the free cell
+  nearest (0, 0);
 * ``[[objects]]`` ``known = true`` (its position is known to the robot: a visit goes straight
   there), ``portable`` and ``radius``.
 
@@ -22,13 +25,24 @@ Unknown keys are reported as warnings (``Scenario.warnings``), not errors.
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from app.robot.occupancy import OccupancyMap
+from app.scenarios.fields import (
+    ScenarioError,
+    _bool,
+    _choice,
+    _number,
+    _numbers,
+    _string,
+    _table,
+    _unknown,
+)
+from app.scenarios.world_spec import parse_world
 from app.tasks import TaskKind
 
 Point = tuple[float, float]
@@ -49,10 +63,6 @@ BIDDINGS = ("paper", "plus")
 #: Control period of scenario runs unless the file sets ``control_period_s``: 10 cycles per
 #: simulated second keeps a 900 s run to a few seconds of wall time.
 DEFAULT_PERIOD_S = 0.1
-
-
-class ScenarioError(ValueError):
-    """A scenario file is malformed; the message starts with the field's path."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,55 +112,11 @@ class Scenario:
     """How tasks without their own ``bidding`` bid: ``paper`` or ``plus``."""
     source: str = ""
     warnings: tuple[str, ...] = field(default=())
-
-
-# -- small typed readers -------------------------------------------------------------------
-
-
-def _number(v: Any, where: str, *, positive: bool = False, nonneg: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise ScenarioError(f"{where}: must be a {'positive ' if positive else ''}number")
-    if positive and v <= 0:
-        raise ScenarioError(f"{where}: must be a positive number")
-    if nonneg and v < 0:
-        raise ScenarioError(f"{where}: must be a number >= 0")
-    return float(v)
-
-
-def _string(v: Any, where: str) -> str:
-    if not isinstance(v, str) or not v.strip():
-        raise ScenarioError(f"{where}: must be a non-empty string")
-    return v
-
-
-def _bool(v: Any, where: str) -> bool:
-    if not isinstance(v, bool):
-        raise ScenarioError(f"{where}: must be true or false")
-    return v
-
-
-def _choice(v: Any, where: str, options: tuple[str, ...]) -> str:
-    if v not in options:
-        raise ScenarioError(f"{where}: must be one of {', '.join(map(repr, options))}, got {v!r}")
-    return str(v)
-
-
-def _numbers(v: Any, where: str, n: int) -> tuple[float, ...]:
-    if not isinstance(v, list) or len(v) != n:
-        raise ScenarioError(f"{where}: must be a list of {n} numbers")
-    return tuple(_number(x, f"{where}[{i}]") for i, x in enumerate(v))
-
-
-def _table(v: Any, where: str) -> dict[str, Any]:
-    if not isinstance(v, dict):
-        raise ScenarioError(f"{where}: must be a table")
-    return v
-
-
-def _unknown(d: dict[str, Any], allowed: set[str], where: str, warnings: list[str]) -> None:
-    for k in d:
-        if k not in allowed:
-            warnings.append(f"{where}{k}: unknown field, ignored")
+    origin_m: tuple[float, float] = (0.0, 0.0)
+    """The world's lower-left corner (a map file's ``origin``)."""
+    map_path: str | None = None
+    """``[world] map``, resolved against the scenario's folder."""
+    occupancy: OccupancyMap | None = field(default=None, compare=False, repr=False)
 
 
 # -- the scenario --------------------------------------------------------------------------
@@ -192,11 +158,13 @@ def load_scenario(name_or_path: str) -> Scenario:
     return parse_scenario(text, source)
 
 
-def parse_scenario(text: str, source: str = "<string>") -> Scenario:
+def parse_scenario(text: str, source: str = "") -> Scenario:
+    """A scenario from TOML text; ``source`` (a file path, or ``bundled:NAME``) is where a
+    ``[world] map`` path is relative to (the working folder otherwise)."""
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{source}: not valid TOML ({exc})") from exc
+        raise ScenarioError(f"{source or '<string>'}: not valid TOML ({exc})") from exc
     warnings: list[str] = []
     _unknown(raw, TOP_KEYS, "", warnings)
     if "name" not in raw:
@@ -221,26 +189,14 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         raise ScenarioError("description: must be a string")
     bidding = _choice(raw.get("bidding", "paper"), "bidding", BIDDINGS)
 
-    world = _table(raw.get("world", {}), "world")
-    _unknown(world, {"size", "walls"}, "world.", warnings)
-    if "size" not in world:
-        raise ScenarioError("world.size: is required ([width, height] in metres)")
-    w, h = _numbers(world["size"], "world.size", 2)
-    if w <= 0 or h <= 0:
-        raise ScenarioError("world.size: must be two positive numbers")
-    walls_v = world.get("walls", [])
-    if not isinstance(walls_v, list):
-        raise ScenarioError("world.walls: must be a list of [x0, y0, x1, y1]")
-    walls = []
-    for i, wall in enumerate(walls_v):
-        x0, y0, x1, y1 = _numbers(wall, f"world.walls[{i}]", 4)
-        walls.append((x0, y0, x1, y1))
-
+    world = parse_world(_table(raw.get("world", {}), "world"), source, warnings)
     robot = _table(raw.get("robot", {}), "robot")
     _unknown(robot, {"pose", "max_speed", "holding"}, "robot.", warnings)
-    px, py, ph = _numbers(robot.get("pose", [1.0, 1.0, 0.0]), "robot.pose", 3)
-    if not (0 <= px <= w and 0 <= py <= h):
-        raise ScenarioError(f"robot.pose: ({px:g}, {py:g}) is outside the world ({w:g} x {h:g})")
+    if "pose" in robot:
+        px, py, ph = _numbers(robot["pose"], "robot.pose", 3)
+        world.check_point(px, py, "robot.pose", free=True)
+    else:
+        px, py, ph = world.default_pose()
     speed = _number(robot.get("max_speed", 1.0), "robot.max_speed", positive=True)
     holding = robot.get("holding")
     if holding is not None:
@@ -262,8 +218,7 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         if "position" not in o:
             raise ScenarioError(f"{where}.position: is required ([x, y])")
         ox, oy = _numbers(o["position"], f"{where}.position", 2)
-        if not (0 <= ox <= w and 0 <= oy <= h):
-            raise ScenarioError(f"{where}.position: ({ox:g}, {oy:g}) is outside the world")
+        world.check_point(ox, oy, f"{where}.position")
         objects.append(
             ObjectDef(
                 oname,
@@ -285,8 +240,11 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         duration_s=duration,
         map_known=map_known,
         late_policy=late,
-        size_m=(w, h),
-        walls=tuple(walls),
+        size_m=world.size_m,
+        walls=world.walls,
+        origin_m=world.origin_m,
+        map_path=world.map_path,
+        occupancy=world.occupancy,
         pose=(px, py, ph),
         max_speed_mps=speed,
         holding=holding,

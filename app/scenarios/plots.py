@@ -38,9 +38,13 @@ def plot_trajectory(result: RunResult, path: Path) -> None:
     plt = _pyplot()
     s = result.scenario
     w, h = s.size_m
+    x0_m, y0_m = s.origin_m
     fig_w = 9.0
     fig, ax = plt.subplots(figsize=(fig_w, max(4.0, fig_w * h / w * 0.9 + 0.8)))
-    ax.add_patch(plt.Rectangle((0, 0), w, h, fill=False, lw=2.5, ec="black"))
+    ax.add_patch(plt.Rectangle((x0_m, y0_m), w, h, fill=False, lw=2.5, ec="black"))
+    if s.occupancy is not None:  # a map file: its cells as a grey image
+        extent = (x0_m, x0_m + w, y0_m, y0_m + h)
+        ax.imshow(s.occupancy.grey(), cmap="gray", vmin=0, vmax=255, extent=extent, zorder=0)
     for x0, y0, x1, y1 in s.walls:
         ax.plot([x0, x1], [y0, y1], color="black", lw=3.5, solid_capstyle="butt")
     if result.trail:
@@ -64,7 +68,7 @@ def plot_trajectory(result: RunResult, path: Path) -> None:
         c = _COLORS.get(t.label, "#9467bd")
         ax.plot(*t.target, marker="*", ms=18, color=c, mec="black", zorder=4)
         status = t.status if t.status != "completed" else f"{t.completed_t:.0f} s"
-        right = t.target[0] > 0.85 * w
+        right = t.target[0] > x0_m + 0.85 * w
         ax.annotate(f"{t.label} ({status})", t.target, xytext=(-9 if right else 9, -4),
                     textcoords="offset points", fontsize=10, weight="bold",
                     ha="right" if right else "left")  # fmt: skip
@@ -73,8 +77,8 @@ def plot_trajectory(result: RunResult, path: Path) -> None:
             continue
         near = min(trail, key=lambda p: abs(p[0] - t.completed_t))  # type: ignore[operator]
         ax.plot(near[1], near[2], marker="x", ms=9, mew=2, color="black", zorder=6)
-    ax.set_xlim(-0.5, w + 0.5)
-    ax.set_ylim(-0.5, h + 0.5)
+    ax.set_xlim(x0_m - 0.5, x0_m + w + 0.5)
+    ax.set_ylim(y0_m - 0.5, y0_m + h + 0.5)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")

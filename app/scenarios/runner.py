@@ -170,6 +170,8 @@ def build_world(s: Scenario) -> World:
                     radius_m=o.radius_m)
         for o in s.objects
     ]  # fmt: skip
+    if s.occupancy is not None:
+        return World.from_map(s.occupancy, objects)
     return World.build(s.size_m, [list(w) for w in s.walls], objects)
 
 
