@@ -69,12 +69,12 @@ def test_points_on_blocked_cells_are_refused_naming_the_cell(
 def test_map_and_size_together_are_refused(tmp_path: Path) -> None:
     path = scenario_dir(tmp_path, "")
     path.write_text(path.read_text().replace("[world]\n", "[world]\nsize = [5.0, 5.0]\n"))
-    with pytest.raises(ScenarioError, match="world.size: give world.map or size/walls"):
+    with pytest.raises(ScenarioError, match=r"world.size: give world.map or size/walls"):
         load_scenario(str(path))
 
 
 def test_a_missing_map_file_names_the_field(tmp_path: Path) -> None:
     path = scenario_dir(tmp_path, "")
     path.write_text(path.read_text().replace("maps/apartment.yaml", "maps/nope.yaml"))
-    with pytest.raises(ScenarioError, match="world.map: .*nope.yaml"):
+    with pytest.raises(ScenarioError, match=r"world.map: .*nope\.yaml"):
         load_scenario(str(path))
