@@ -1,7 +1,9 @@
 """ABBRA's pure core: metrics, bids, the auction, mutexes, goals, behaviors, the arbiter.
 
 Nothing in this package does I/O, reads the clock or touches asyncio: time comes in as
-``now``. See ``auction`` for the paper's equations 5-7 and ``arbiter`` for one control cycle.
+``now``. See ``auction`` for the paper's equations 5-7 (the specification),
+``decision`` for how every round is decided (and re-decided from a record), and
+``arbiter`` for one control cycle.
 """
 
 from app.arbiter.arbiter import Arbiter, StepResult
@@ -21,8 +23,9 @@ from app.arbiter.behavior import (
     Offer,
     Retirement,
 )
-from app.arbiter.columns import BidArrays, auction_levels, auction_vectorised, pick_index
-from app.arbiter.events import AuctionRecord, BidRecord, Event, EventKind
+from app.arbiter.column_auction import BidArrays, auction_levels, auction_vectorised, pick_index
+from app.arbiter.decision import PaperRule, RoundInput, RoundOutcome, Rule, redecide
+from app.arbiter.events import Event, EventKind
 from app.arbiter.goal import (
     Constraint,
     DeadlineReading,
@@ -32,7 +35,10 @@ from app.arbiter.goal import (
     ParallelBehavior,
     TimeConstraint,
 )
-from app.arbiter.mutex import ColumnAward, Mutex
+from app.arbiter.mutex import Mutex
+from app.arbiter.plus_plan import Schedule, predict_schedule
+from app.arbiter.plus_rule import PlusRule
+from app.arbiter.round_record import AuctionRecord, BidRecord
 
 __all__ = [
     "Arbiter",
@@ -43,7 +49,6 @@ __all__ = [
     "Bid",
     "BidArrays",
     "BidRecord",
-    "ColumnAward",
     "Constraint",
     "DeadlineReading",
     "Event",
@@ -56,14 +61,22 @@ __all__ = [
     "Metric",
     "Mutex",
     "Offer",
+    "PaperRule",
     "ParallelBehavior",
+    "PlusRule",
     "Retirement",
+    "RoundInput",
+    "RoundOutcome",
+    "Rule",
+    "Schedule",
     "StepResult",
     "TimeConstraint",
     "auction",
     "auction_levels",
     "auction_vectorised",
     "pick_index",
+    "predict_schedule",
+    "redecide",
     "temporal_contribution",
     "tie_tolerance",
 ]

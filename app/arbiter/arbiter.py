@@ -17,8 +17,11 @@ A step:
    the lifecycle hooks of winners and losers and asks each winner for its command.
 
 Bids enter each auction in the order their tasks were added (the tie rule's input order).
-Single-behavior tasks whose class bids in columns (:meth:`Behavior.offer_batch`) are
-handled as batch groups (:mod:`app.arbiter.batch`), so thousands of them cost a few array
+Every round goes one way: the offers become one bid table (:mod:`app.arbiter.bid_table`)
+and the mutex decides it with its rule (:mod:`app.arbiter.decision`); the step's
+:class:`AuctionRecord` per resource carries the round's input and outcome. Single-behavior
+tasks whose class bids in columns (:meth:`Behavior.offer_batch`, the goto does) form
+bidder groups (:mod:`app.arbiter.bidder_groups`), so thousands of them cost a few array
 operations per step. An exception raised by a behavior (any hook) fails its task (the
 error is in the ``failed`` event) and the step goes on with everything else.
 """
@@ -30,25 +33,15 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-from app.arbiter.batch import Group, batchable, simple
 from app.arbiter.behavior import Behavior
-from app.arbiter.events import AuctionRecord, Event, EventKind
+from app.arbiter.bid_table import BidTable, Block, Entry, Owner, merge, offers_block
+from app.arbiter.bidder_groups import BidderGroup, batchable
+from app.arbiter.decision import RoundInput, RoundOutcome
+from app.arbiter.events import Event, EventKind
 from app.arbiter.goal import DeadlineReading, Goal, GoalStatus
 from app.arbiter.lifecycle import Lifecycle, all_goals, all_leaves, describe
-from app.arbiter.mutex import VECTORISE_FROM, Mutex
-from app.arbiter.records import LazyBids
-from app.arbiter.rounds import (
-    Block,
-    Entry,
-    Outcome,
-    Owner,
-    ScalarRows,
-    decide,
-    decide_small,
-    merge,
-    scalar_block,
-    valid_entries,
-)
+from app.arbiter.mutex import Mutex
+from app.arbiter.round_record import AuctionRecord, LazyBids
 
 #: Order keys: task sequence number times this, plus the leaf's index within the task.
 _LEAF_SLOTS = 4096
@@ -62,7 +55,7 @@ class StepResult:
     """One command per resource; ``None`` where nothing holds it (idle / stop)."""
     events: list[Event]
     auctions: dict[str, AuctionRecord]
-    """Per resource: every bid with metrics, contributions and level, and the winner."""
+    """Per resource: the round's input and outcome, every bid's record, the winner."""
     holders: dict[str, tuple[str, str] | None] = field(default_factory=dict)
     """Per resource: (task id, behavior id) of the winner, or ``None``."""
 
@@ -82,9 +75,8 @@ class Arbiter(Lifecycle):
         self._pending_cancel: list[str] = []
         self._holders: dict[str, tuple[Goal, Behavior] | None] = dict.fromkeys(self.mutexes)
         self._general: dict[str, Goal] = {}
-        self._simple: dict[str, tuple[Owner, int]] = {}
-        self._groups: dict[tuple[type[Behavior], str], Group] = {}
-        self._group_of: dict[str, Group] = {}
+        self._groups: dict[tuple[type[Behavior], str], BidderGroup] = {}
+        self._group_of: dict[str, BidderGroup] = {}
         self._seq: dict[str, int] = {}
         self._next_seq = 0
 
@@ -167,18 +159,13 @@ class Arbiter(Lifecycle):
         holders: dict[str, tuple[str, str] | None] = {}
         for resource, mutex in self.mutexes.items():
             live = [e for e in entries[resource] if not e.owner.task.status.finished]
-            fail = self._failer(now, events)
-            outcome: Outcome | None = None
-            if not blocks[resource] and len(live) < VECTORISE_FROM:  # plain Python round
-                rows = valid_entries(live, fail)
-                outcome = decide_small(mutex, ScalarRows(rows), now) if rows else None
-            else:
-                scalar = scalar_block(live, fail) if live else None
-                rblocks = ([scalar] if scalar is not None else []) + blocks[resource]
-                outcome = decide(mutex, merge(rblocks), now) if rblocks else None
-            if outcome is None:
+            block = offers_block(live, self._failer(now, events))
+            rblocks = ([block] if block is not None else []) + blocks[resource]
+            table = merge(rblocks) if rblocks else None
+            decided = mutex.decide(table, now) if table is not None else None
+            if decided is None:
                 mutex.holder = None
-            record, command = self._settle(resource, outcome, snapshot, now, events)
+            record, command = self._settle(resource, table, decided, snapshot, now, events)
             auctions[resource] = record
             commands[resource] = command
             held = self._holders[resource]
@@ -208,16 +195,11 @@ class Arbiter(Lifecycle):
                 key = (type(b), b.resource)
                 group = self._groups.get(key)
                 if group is None:
-                    group = self._groups[key] = Group(type(b), b.resource)
+                    group = self._groups[key] = BidderGroup(type(b), b.resource)
                 group.add(task, self._seq[task.id] * _LEAF_SLOTS)
                 self._group_of[task.id] = group
             else:
                 self._general[task.id] = task
-                if simple(task):
-                    only = task.behaviors[0]
-                    assert isinstance(only, Behavior)
-                    order = self._seq[task.id] * _LEAF_SLOTS
-                    self._simple[task.id] = (Owner(task, task, only), order)
         self._pending_add.clear()
         self._pending_ids.clear()
         for tid in self._pending_cancel:
@@ -245,16 +227,15 @@ class Arbiter(Lifecycle):
             out[e.owner.behavior.resource].append(e)
 
     def _collect(self, task: Goal, snapshot: Any, now: float, events: list[Event]) -> list[Entry]:
-        simple_task = self._simple.get(task.id)
-        if simple_task is not None:
-            return self._collect_simple(task, *simple_task, snapshot, now, events)
         leaves = self._expand(task, task, snapshot, now, events)
         if task.status.finished:
             return []
         base = self._seq.get(task.id, 0) * _LEAF_SLOTS
         entries: list[Entry] = []
+        offered: list[tuple[Behavior, float | None]] = []
         for i, (leaf, b) in enumerate(leaves):
             offer = b.offer(snapshot, now)
+            offered.append((b, None if offer is None else offer.time_left))
             if offer is None:
                 continue
             tc, start = leaf.effective_time()
@@ -264,54 +245,19 @@ class Arbiter(Lifecycle):
             entries.append(Entry(owner, offer, deadline, start, by_start, base + i))
 
         tc, _ = task.effective_time()
-        estimate = task.estimate(snapshot, now, [e.offer.time_left for e in entries])
+        estimate = task.estimate(snapshot, now, offered)
         task.last_estimate = estimate
-        if tc is not None and tc.droppable:
-            if tc.reading is DeadlineReading.FINISH:
-                late = now + estimate > tc.deadline
-            else:
-                late = not task.ever_won and now > tc.deadline
-            if late:
-                self._miss(task, estimate, now, events)
-                return []
+        if tc is not None and tc.late(now, estimate, task.ever_won):
+            self._miss(task, estimate, now, events)
+            return []
         if entries and task.status is GoalStatus.QUEUED:
             task.status = GoalStatus.ACTIVE
             events.append(Event(EventKind.ACTIVE, task.id, now, goal=task.id))
         return entries
 
-    def _collect_simple(
-        self, task: Goal, owner: Owner, key: int, snapshot: Any, now: float, events: list[Event]
-    ) -> list[Entry]:
-        """:meth:`_collect` for a task of one plain behavior (the same rules, less work)."""
-        b = owner.behavior
-        if b.done(snapshot, now):
-            self._finish(task, GoalStatus.COMPLETED, now, events, task=task)
-            return []
-        offer = b.offer(snapshot, now)
-        estimate = 0.0 if offer is None else offer.time_left
-        task.last_estimate = estimate
-        tc = task.time
-        if tc is not None and tc.droppable:
-            if tc.reading is DeadlineReading.FINISH:
-                late = now + estimate > tc.deadline
-            else:
-                late = not task.ever_won and now > tc.deadline
-            if late:
-                self._miss(task, estimate, now, events)
-                return []
-        if offer is None:
-            return []
-        if task.status is GoalStatus.QUEUED:
-            task.status = GoalStatus.ACTIVE
-            events.append(Event(EventKind.ACTIVE, task.id, now, goal=task.id))
-        if tc is None:
-            return [Entry(owner, offer, None, task.start, False, key)]
-        by_start = tc.reading is DeadlineReading.START
-        return [Entry(owner, offer, tc.deadline, task.start, by_start, key)]
-
     def _collect_group(
         self,
-        group: Group,
+        group: BidderGroup,
         snapshot: Any,
         now: float,
         events: list[Event],
@@ -344,14 +290,15 @@ class Arbiter(Lifecycle):
     def _settle(
         self,
         resource: str,
-        outcome: Outcome | None,
+        table: BidTable | None,
+        decided: tuple[RoundInput, RoundOutcome] | None,
         snapshot: Any,
         now: float,
         events: list[Event],
     ) -> tuple[AuctionRecord, Any]:
         winner: Owner | None = None
-        if outcome is not None and outcome.index is not None:
-            winner = outcome.merged.owner(outcome.index)
+        if table is not None and decided is not None and decided[1].index is not None:
+            winner = table.owner(decided[1].index)
         previous = self._holders[resource]
         if previous is not None and (winner is None or previous[1] is not winner.behavior):
             prev_task, prev_b = previous
@@ -397,6 +344,8 @@ class Arbiter(Lifecycle):
             t=now,
             winner=holder[1].id if holder else None,
             winner_task=holder[0].id if holder else None,
-            bids=LazyBids(outcome),
+            bids=LazyBids(table, None if decided is None else decided[1]),
+            input=None if decided is None else decided[0],
+            outcome=None if decided is None else decided[1],
         )
         return record, command if holder else None

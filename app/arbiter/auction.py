@@ -23,8 +23,9 @@ Ties (levels equal within :func:`tie_tolerance`, i.e. 1e-9 for every level up to
 go to the incumbent when it is among the tied, otherwise to the tied bid that comes first
 in the input order.
 
-Everything here is pure: ``now`` comes in as an argument. The column (numpy) form for
-thousands of bidders is in :mod:`app.arbiter.columns` and gives the same numbers.
+Everything here is pure: ``now`` comes in as an argument. This is the executable
+specification: the arbiter decides with the column (numpy) form in
+:mod:`app.arbiter.column_auction`, and the tests check that it gives these numbers.
 """
 
 from __future__ import annotations
@@ -258,12 +259,3 @@ def auction(bids: Sequence[Bid], now: float, incumbent: str | None = None) -> Au
 
     winner = pick_winner([b.behavior for b in bids], levels, incumbent)
     return AuctionResult(winner=winner, levels=levels, contributions=contributions)
-
-
-def __getattr__(name: str) -> Any:
-    # Backward compatibility: the column form used to live here.
-    if name in ("BidArrays", "FloatArray", "auction_levels", "auction_vectorised"):
-        from app.arbiter import columns
-
-        return getattr(columns, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

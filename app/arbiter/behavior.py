@@ -53,13 +53,16 @@ class BatchOffer:
     ``metrics[kind]`` holds one value per behavior (NaN: that behavior does not carry the
     kind this cycle); ``better[kind]`` is ``"lower"`` (default) or ``"higher"``;
     ``time_left`` is one estimate per behavior or one for all; ``bidding`` is false where a
-    behavior sits out (its ``offer`` would have returned ``None``).
+    behavior sits out (its ``offer`` would have returned ``None``); ``estimate`` is what
+    :meth:`Behavior.estimate` would say, per behavior (``None``: ``time_left`` where
+    bidding, else 0).
     """
 
     metrics: Mapping[str, npt.ArrayLike]
     better: Mapping[str, Better] = field(default_factory=dict)
     time_left: npt.ArrayLike = 0.0
     bidding: npt.ArrayLike | None = None
+    estimate: npt.ArrayLike | None = None
 
 
 class Retirement(StrEnum):
@@ -109,6 +112,11 @@ class Behavior:
     def done(self, snapshot: Any, now: float) -> bool:
         """Whether this behavior's goal state holds. Default: never (the goal decides)."""
         return False
+
+    def estimate(self, snapshot: Any, now: float, offered: float | None) -> float:
+        """Seconds to finish, which the late rule judges. Default: the ``time_left`` it
+        ``offered`` this cycle (0 when it did not bid)."""
+        return 0.0 if offered is None else offered
 
     @classmethod
     def offer_batch(

@@ -22,6 +22,9 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
 
+import numpy as np
+import numpy.typing as npt
+
 from app.arbiter.behavior import Behavior
 
 
@@ -67,6 +70,40 @@ class TimeConstraint:
     def droppable(self) -> bool:
         return self.constraint is Constraint.CRITICAL and self.late_policy is LatePolicy.DROP
 
+    def late(self, now: float, estimate: float, ever_won: bool) -> bool:
+        """Whether the drop policy ends the task now (see :func:`late`)."""
+        return bool(
+            late(
+                now,
+                estimate,
+                self.deadline,
+                droppable=self.droppable,
+                by_start=self.reading is DeadlineReading.START,
+                ever_won=ever_won,
+            )
+        )
+
+
+def late(
+    now: float,
+    estimate: npt.ArrayLike,
+    deadline: npt.ArrayLike,
+    *,
+    droppable: npt.ArrayLike,
+    by_start: npt.ArrayLike,
+    ever_won: npt.ArrayLike,
+) -> Any:
+    """The late rule, for one task or for columns of them (numpy broadcasting).
+
+    A droppable task (critical, drop policy) is late under the "finish by" reading when
+    ``now + estimate > deadline``, under "start by" once ``now > deadline`` before it ever
+    won a resource. A NaN deadline (none) is never late.
+    """
+    with np.errstate(invalid="ignore"):
+        finish = np.greater(np.add(now, estimate), deadline)
+        start = np.logical_and(np.logical_not(ever_won), np.greater(now, deadline))
+    return np.logical_and(droppable, np.where(by_start, start, finish))
+
 
 class GoalStatus(StrEnum):
     """Lifecycle of a goal (and of the task it represents)."""
@@ -90,7 +127,8 @@ class Goal:
 
     ``start`` is when it was requested (the ``EarliestST`` of eq. 7 draws on it); ``time``
     its time constraint, inherited by every behavior under it. ``estimate``, when given,
-    overrides the default time-to-finish (the largest ``time_left`` its behaviors offered).
+    overrides the default time-to-finish (the largest of its behaviors' estimates, by
+    default the ``time_left`` they offered).
     """
 
     def __init__(
@@ -184,10 +222,15 @@ class Goal:
                 return True
         return False
 
-    def estimate(self, snapshot: Any, now: float, offered: Sequence[float]) -> float:
+    def estimate(
+        self, snapshot: Any, now: float, leaves: Sequence[tuple[Behavior, float | None]]
+    ) -> float:
+        """Seconds to finish (what the late rule judges): the given ``estimate``, else the
+        largest of the behaviors' own (:meth:`Behavior.estimate`; ``leaves`` pairs each
+        bidding-eligible behavior with the ``time_left`` it offered, ``None``: no offer)."""
         if self._estimate is not None:
             return self._estimate(snapshot, now)
-        return max(offered, default=0.0)
+        return max((b.estimate(snapshot, now, t) for b, t in leaves), default=0.0)
 
     def __repr__(self) -> str:
         return f"<Goal {self.id} {self.status.value}>"

@@ -18,12 +18,12 @@ import contextlib
 from collections.abc import Callable
 from typing import Any
 
-from app.arbiter.batch import Group
 from app.arbiter.behavior import Behavior, Retirement
+from app.arbiter.bid_table import Owner
+from app.arbiter.bidder_groups import BidderGroup
 from app.arbiter.events import Event, EventKind
 from app.arbiter.goal import DeadlineReading, Goal, GoalStatus, ParallelBehavior
 from app.arbiter.mutex import Mutex
-from app.arbiter.rounds import Owner
 
 _RETIREMENT = {
     GoalStatus.COMPLETED: Retirement.COMPLETED,
@@ -39,8 +39,7 @@ class Lifecycle:
     mutexes: dict[str, Mutex]
     _holders: dict[str, tuple[Goal, Behavior] | None]
     _general: dict[str, Goal]
-    _simple: dict[str, tuple[Owner, int]]
-    _group_of: dict[str, Group]
+    _group_of: dict[str, BidderGroup]
 
     def _expand(
         self,
@@ -149,7 +148,6 @@ class Lifecycle:
                 sub.finished_at = now
         if goal is root:
             self._general.pop(goal.id, None)
-            self._simple.pop(goal.id, None)
             group = self._group_of.pop(goal.id, None)
             if group is not None:
                 group.discard(goal.id)

@@ -1,4 +1,4 @@
-"""ABBRA-plus bidding on the robot: :class:`app.arbiter.plus.PlusRule` fed by the library.
+"""ABBRA-plus bidding on the robot: :class:`app.arbiter.plus_rule.PlusRule` fed by the library.
 
 The plus rule (see :mod:`app.arbiter.plus`) needs, for the bidders on the drive, where each
 one is going and the travel times *between* those places. The behavior library knows both:
@@ -20,7 +20,8 @@ What the library adds to the generic rule:
 * ``applies`` selects the bids of tasks with ``TaskSpec.bidding == "plus"``; with none of
   them in a round the paper's levels come back unchanged.
 
-:func:`install_plus` puts the rule on an arbiter's drive mutex; the service runtime and the
+:func:`library_lookahead` is the library's look-ahead and :func:`install_plus` puts the
+rule on an arbiter's drive mutex; the service runtime and the
 scenario runner call it as soon as a task bids ``plus``, never otherwise, so the paper path
 stays exactly as it was.
 """
@@ -33,8 +34,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from app.arbiter.columns import BidArrays, FloatArray, auction_levels
-from app.arbiter.plus import UNREACHABLE_S, PlusConfig, PlusRule, combine, penalties
+from app.arbiter.column_auction import BidArrays, FloatArray
+from app.arbiter.plus import UNREACHABLE_S, PlusConfig
+from app.arbiter.plus_rule import IntArray, Lookahead, PlusRule
 from app.behaviors.drive import TIME_RESERVE
 from app.robot.driver import DRIVE
 
@@ -94,34 +96,14 @@ class TravelTimes:
         return m
 
 
-class LibraryPlusRule(PlusRule):
-    """The plus rule over the library's drive bids (see the module docstring)."""
+def library_lookahead(
+    locate: Locator, between: Callable[[Sequence[Point]], FloatArray]
+) -> Lookahead:
+    """The look-ahead of the library's drive bids (see the module docstring): located rows
+    still in time, their plain estimates and the travel times between their goals, each
+    with :data:`LOOKAHEAD_MARGIN` and :data:`LEG_OVERHEAD_S`."""
 
-    def __init__(
-        self,
-        locate: Locator,
-        between: Callable[[Sequence[Point]], FloatArray],
-        applies: Callable[[str], bool],
-        config: PlusConfig | None = None,
-        *,
-        rollouts_per_round: int | None = 1,
-    ) -> None:
-        super().__init__(
-            lambda ids: np.zeros((len(ids), len(ids))),
-            config,
-            applies=applies,
-            rollouts_per_round=rollouts_per_round,
-        )
-        self.locate = locate
-        self.travel = between
-
-    def __call__(self, arrays: BidArrays, now: float) -> tuple[FloatArray, dict[str, FloatArray]]:
-        levels, parts = auction_levels(arrays, now)
-        applies = self.applies
-        assert applies is not None
-        mask = np.array([applies(b) for b in arrays.behaviors], dtype=bool)
-        if not mask.any():
-            return levels, parts
+    def lookahead(arrays: BidArrays, now: float) -> tuple[IntArray, FloatArray, FloatArray]:
         rows: list[int] = []
         points: list[Point] = []
         plain: list[float] = []
@@ -129,7 +111,7 @@ class LibraryPlusRule(PlusRule):
         # the library's drive bids carry their plain estimate plus the reserve
         plain_s = arrays.time_left / (1.0 + TIME_RESERVE)
         for i, b in enumerate(arrays.behaviors):
-            point = self.locate(b)
+            point = locate(b)
             est = float(plain_s[i])
             if point is None or not math.isfinite(est):
                 continue
@@ -139,10 +121,10 @@ class LibraryPlusRule(PlusRule):
             rows.append(i)
             points.append(point)
             plain.append(est)
-        if not rows:
-            return levels, parts
         idx = np.asarray(rows, dtype=np.int64)
-        sub = np.asarray(self.travel(points), dtype=np.float64)
+        if not rows:
+            return idx, np.zeros(0), np.zeros((0, 0))
+        sub = np.asarray(between(points), dtype=np.float64)
         sub = np.where(
             np.isfinite(sub), sub * (1.0 + LOOKAHEAD_MARGIN) + LEG_OVERHEAD_S, UNREACHABLE_S
         )
@@ -150,22 +132,9 @@ class LibraryPlusRule(PlusRule):
         dl_rows = deadline[idx]
         tl = np.asarray(plain, dtype=np.float64) * (1.0 + LOOKAHEAD_MARGIN) + LEG_OVERHEAD_S
         tl = np.where(np.isnan(dl_rows), tl, np.minimum(tl, dl_rows - now))
-        base = levels[idx]
-        if self.planner is None:
-            extra = penalties(now, tl, dl_rows, sub, self.config)
-            got = combine(base, extra)
-        else:
-            starts = np.where(np.isnan(arrays.start), now, arrays.start)[idx]
-            keys = [arrays.behaviors[i] for i in rows]
-            got, extra = self.planner.levels(keys, now, base, tl, dl_rows, sub, float(starts.min()))
-        plus = levels.copy()
-        plus[idx] = got
-        out = dict(parts)
-        for k, v in extra.items():
-            col = np.full(len(arrays), np.nan)
-            col[idx] = v
-            out[f"plus:{k}"] = col
-        return np.where(mask, plus, levels), out
+        return idx, tl, sub
+
+    return lookahead
 
 
 def install_plus(
@@ -176,13 +145,13 @@ def install_plus(
     *,
     resource: str = DRIVE,
     config: PlusConfig | None = None,
-) -> LibraryPlusRule | None:
+) -> PlusRule | None:
     """Make ``arbiter``'s ``resource`` mutex bid the plus way (``None``: no such mutex)."""
     mutex = arbiter.mutexes.get(resource)
     if mutex is None:
         return None
-    if isinstance(mutex.rule, LibraryPlusRule):
+    if isinstance(mutex.rule, PlusRule):
         return mutex.rule
-    rule = LibraryPlusRule(locate, between, applies, config)
+    rule = PlusRule(library_lookahead(locate, between), config, applies=applies)
     mutex.rule = rule
     return rule

@@ -44,7 +44,7 @@ from app.arbiter import (
     ParallelBehavior,
     TimeConstraint,
 )
-from app.behaviors.bidding import LibraryPlusRule, TravelTimes, install_plus
+from app.behaviors.bidding import TravelTimes, install_plus
 from app.behaviors.drive import ARRIVE_M, GotoBehavior, SafeAvoid
 from app.behaviors.gripper import REACH_M, Grip, Release
 from app.behaviors.navigation import DistanceOracle
@@ -55,8 +55,8 @@ from app.robot.world import World, WorldObject
 from app.tasks import TaskKind, TaskSpec
 
 if TYPE_CHECKING:
-    from app.arbiter import Arbiter
-    from app.arbiter.columns import FloatArray
+    from app.arbiter import Arbiter, PlusRule
+    from app.arbiter.column_auction import FloatArray
     from app.robot.map import GridMap
 
 Point = tuple[float, float]
@@ -497,6 +497,6 @@ class Library:
         """``m[i, j]``: seconds from ``points[i]`` to ``points[j]`` (0 on the diagonal)."""
         return self.travel.matrix(points)
 
-    def install_plus(self, arbiter: Arbiter) -> LibraryPlusRule | None:
+    def install_plus(self, arbiter: Arbiter) -> PlusRule | None:
         """Put plus bidding on ``arbiter``'s drive mutex for the tasks that ask for it."""
         return install_plus(arbiter, self.drive_goal, self.travel_matrix, self.bids_plus)

@@ -8,8 +8,9 @@ as soon as its estimate no longer fits before its deadline (paper phase 3), and 
 mutex awards the drive to the highest activation level (eq. 5). The winner's command is
 the node to head for.
 
-With ``bidding="plus"`` the drive mutex uses :class:`app.arbiter.plus.PlusRule` instead of
-eqs. 5-7 (same bids, plus the travel times between task locations).
+With ``bidding="plus"`` the drive mutex bids with :class:`app.arbiter.plus_rule.PlusRule`
+instead of eqs. 5-7 (same bids, plus the travel times between task locations): ABBRA-plus
+on the benchmark is the same rule, through the same arbiter, as on the robot.
 """
 
 from __future__ import annotations
@@ -20,9 +21,9 @@ from typing import Any
 import numpy as np
 
 from app.arbiter import Arbiter, Behavior, EventKind, Goal, Metric, Offer, TimeConstraint
-from app.arbiter.auction import tie_tolerance
 from app.arbiter.goal import Constraint, LatePolicy
-from app.arbiter.plus import PlusConfig, PlusPlanner, base_levels, plus_levels
+from app.arbiter.plus import PlusConfig
+from app.arbiter.plus_rule import install
 from app.bench.instances import FloatArray
 from app.bench.sim import Decision, View
 
@@ -60,28 +61,46 @@ def visit_goal(node: int, deadline: float, requested: float) -> Goal:
 
 
 class ArbiterPolicy:
-    """The arbiter as a policy; ``bidding`` is ``paper`` (eqs. 5-7) or ``plus``."""
+    """The arbiter as a policy; ``bidding`` is ``paper`` (eqs. 5-7) or ``plus``.
+
+    ``plan`` and ``rollouts_per_round`` configure ABBRA-plus's reference plan (the
+    benchmark runs every rollout of a re-plan at once, ``None``; the ablation has no plan).
+    """
 
     drops_itself = True
 
-    def __init__(self, bidding: str = "paper", config: PlusConfig | None = None) -> None:
-        self.name = "abbra" if bidding == "paper" else "abbra-plus-arbiter"
+    def __init__(
+        self,
+        bidding: str = "paper",
+        config: PlusConfig | None = None,
+        *,
+        plan: bool = True,
+        rollouts_per_round: int | None = None,
+        name: str | None = None,
+    ) -> None:
+        self.name = name or ("abbra" if bidding == "paper" else "abbra-plus")
         self.config = config or PlusConfig()
         self.arbiter = Arbiter(resources=("drive",))
         self.known: set[int] = set()
         self.bidding = bidding
+        self.plan = plan
+        self.rollouts_per_round = rollouts_per_round
         self._rule_set = False
 
     def _install_plus(self, view: View) -> None:
-        from app.arbiter.plus import install
-
         matrix = view.matrix
 
         def between(ids: Sequence[str]) -> FloatArray:
             nodes = np.array([int(b.split(":", 1)[1]) for b in ids], dtype=np.int64)
             return matrix[np.ix_(nodes, nodes)]
 
-        install(self.arbiter, between, config=self.config, rollouts_per_round=None)
+        install(
+            self.arbiter,
+            between,
+            config=self.config,
+            plan=self.plan,
+            rollouts_per_round=self.rollouts_per_round,
+        )
 
     def decide(self, view: View) -> Decision:
         if self.bidding == "plus" and not self._rule_set:
@@ -101,55 +120,3 @@ class ArbiterPolicy:
         self.arbiter.remove_finished()
         target = result.commands.get("drive")
         return Decision(None if target is None else int(target), dropped)
-
-
-class PlusPolicy:
-    """ABBRA-plus as a direct column auction (same levels as the arbiter with PlusRule).
-
-    Every cycle each pending task bids its travel time (distance metric and ``time_left``)
-    and its deadline; :func:`app.arbiter.plus.plus_levels` gives the levels and the
-    highest wins. Tasks that can no longer make their deadline are dropped first (the drop
-    policy), as the arbiter does.
-    """
-
-    name = "abbra-plus"
-    drops_itself = True
-
-    def __init__(
-        self,
-        config: PlusConfig | None = None,
-        *,
-        plan: bool = True,
-        rollouts_per_round: int | None = None,
-    ) -> None:
-        self.config = config or PlusConfig()
-        self.incumbent: int | None = None
-        self.planner = (
-            PlusPlanner(self.config, rollouts_per_round=rollouts_per_round) if plan else None
-        )
-
-    def decide(self, view: View) -> Decision:
-        p = view.pending
-        d = view.times[p]
-        dl = view.deadline[p]
-        late = view.now + d > dl
-        dropped = tuple(int(x) for x in p[late])
-        if late.any():
-            p, d, dl = p[~late], d[~late], dl[~late]
-        if len(p) == 0:
-            return Decision(None, dropped)
-        start = float(view.requested[p].min())
-        between = view.matrix[np.ix_(p, p)]
-        if self.planner is None:
-            levels, _ = plus_levels(view.now, d, dl, d, between, start, self.config)
-        else:
-            base = base_levels(view.now, d, dl, d, start, self.config.horizon_scale)
-            keys = p.tolist()
-            levels, _ = self.planner.levels(keys, view.now, base, d, dl, between, start)
-        best = float(levels.max())
-        tied = np.flatnonzero(levels >= best - tie_tolerance(best))
-        winner = int(p[int(tied[0])])
-        if self.incumbent is not None and len(tied) > 1 and self.incumbent in p[tied]:
-            winner = self.incumbent  # the mutex's tie rule: ties go to the holder
-        self.incumbent = winner
-        return Decision(winner, dropped)

@@ -38,26 +38,17 @@ def make_policy(name: str, options: Options = Options()) -> Policy:
         from app.bench.abbra_policy import ArbiterPolicy
 
         return ArbiterPolicy("paper")
-    if name == "abbra-plus":
-        from app.bench.abbra_policy import PlusPolicy
-
-        return PlusPolicy()
-    if name == "abbra-plus-noplan":  # ablation: look-ahead penalties without the plan
-        from app.bench.abbra_policy import PlusPolicy
-
-        policy = PlusPolicy(plan=False)
-        policy.name = name
-        return policy
-    if name == "abbra-plus-anytime":  # one rollout per cycle: no slow first cycle
-        from app.bench.abbra_policy import PlusPolicy
-
-        policy = PlusPolicy(rollouts_per_round=1)
-        policy.name = name
-        return policy
-    if name == "abbra-plus-arbiter":
+    if name in ("abbra-plus", "abbra-plus-arbiter", "abbra-plus-noplan", "abbra-plus-anytime"):
         from app.bench.abbra_policy import ArbiterPolicy
 
-        return ArbiterPolicy("plus")
+        # -noplan: the look-ahead penalties without the plan (ablation); -anytime: one
+        # rollout per cycle (no slow first cycle); -arbiter: the old name of abbra-plus
+        return ArbiterPolicy(
+            "plus",
+            plan=name != "abbra-plus-noplan",
+            rollouts_per_round=1 if name == "abbra-plus-anytime" else None,
+            name=name,
+        )
     if name in ("nearest", "edf", "slack"):
         from app.bench import policies
 

@@ -11,7 +11,6 @@ from hypothesis import strategies as st
 
 from app.arbiter import Bid, BidArrays, Metric, Mutex, auction, auction_levels, auction_vectorised
 from app.arbiter.auction import TIME_KEY, tie_tolerance
-from app.arbiter.mutex import VECTORISE_FROM
 
 SPECIAL = [0.0, -0.0, 1.0, -1.0, 2.0, 5e-324, 1e-300, 1e300, 1.7e308, -1.7e308, 3600.0]
 values = st.one_of(
@@ -25,6 +24,8 @@ times = st.one_of(
     st.floats(-1e4, 1e4, allow_nan=False),
     st.floats(allow_nan=False, allow_infinity=False),
 )
+#: Rounds this big used to switch to columns; every round is in columns now.
+VECTORISE_FROM = 64
 KINDS = ["distance", "blob", "pan", TIME_KEY]
 
 
@@ -80,7 +81,7 @@ def _assert_same(bids: list[Bid], now: float, incumbent: str | None) -> None:
     np.testing.assert_array_equal(levels, col_levels)
     mutex = Mutex("drive")
     mutex.holder = incumbent
-    via_mutex = mutex.award_columns(arrays, now).to_result()
+    via_mutex = mutex.award(bids, now)
     assert via_mutex.levels.keys() == ref.levels.keys()
     if bids and not _near_tie_boundary(list(ref.levels.values())):
         assert winner == ref.winner
@@ -183,15 +184,16 @@ def test_mutex_keeps_incumbent_on_tie_and_switches_on_clear_lead() -> None:
 def test_mutex_award_of_nothing_clears_holder() -> None:
     mutex = Mutex("drive")
     mutex.holder = "x"
-    assert mutex.award_columns(BidArrays.from_bids([]), 0.0).winner is None
+    assert mutex.award([], 0.0).winner is None
     assert mutex.holder is None
 
 
-def test_from_bids_validates_and_rejects_repeated_kinds() -> None:
+def test_from_bids_validates_and_takes_repeated_kinds() -> None:
     with pytest.raises(ValueError, match="'nan-bid'"):
         BidArrays.from_bids([Bid("nan-bid", [Metric("d", math.nan)])])
-    with pytest.raises(ValueError, match=r"'rep'.*twice"):
-        BidArrays.from_bids([Bid("rep", [Metric("d", 1.0), Metric("d", 2.0)])])
+    arrays = BidArrays.from_bids([Bid("rep", [Metric("d", 1.0), Metric("d", 2.0)])])
+    assert list(arrays.values) == ["d", "d#2"]
+    assert arrays.kind("d#2") == "d"
 
 
 def test_column_problems_name_each_bad_row() -> None:
@@ -205,7 +207,7 @@ def test_column_problems_name_each_bad_row() -> None:
     )
     problems = arrays.problems()
     assert [row for row, _ in problems] == [1, 2, 3]
-    assert "'inf'" in problems[0][1] and "infinite" in problems[0][1]
+    assert "'inf'" in problems[0][1] and "is inf, not a finite" in problems[0][1]
     assert "neither metrics nor a deadline" in problems[1][1]
     assert "time_left" in problems[2][1]
     with pytest.raises(ValueError, match="'inf'"):
@@ -234,9 +236,13 @@ def test_big_mutex_round_rejects_malformed_bids_naming_the_behavior(bad: Bid, wo
     assert words in str(info.value)
 
 
-def test_big_mutex_round_with_a_repeated_kind_falls_back_to_scalar() -> None:
+def test_big_mutex_round_with_a_repeated_kind_gives_the_scalar_numbers() -> None:
     bids = [Bid(f"r{i}", [Metric("d", float(i + 1))]) for i in range(VECTORISE_FROM)]
     bids.append(Bid("twice", [Metric("d", 0.5), Metric("d", 0.25)]))
     out = Mutex("drive").award(bids, now=0.0)
-    assert out == auction(bids, now=0.0)
+    ref = auction(bids, now=0.0)
+    assert out.winner == ref.winner
+    assert out.levels == pytest.approx(ref.levels, rel=1e-12, abs=1e-12)
+    assert out.contributions.keys() == ref.contributions.keys()
+    assert out.contributions["twice"] == pytest.approx(ref.contributions["twice"])
     assert set(out.contributions["twice"]) == {"d", "d#2"}

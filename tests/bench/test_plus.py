@@ -12,15 +12,12 @@ from app.arbiter.auction import auction
 from app.arbiter.plus import (
     KILL_WEIGHT,
     PlusConfig,
-    PlusPlanner,
-    PlusRule,
     base_levels,
-    insert,
     penalties,
-    plan_violations,
     plus_levels,
-    rollout,
 )
+from app.arbiter.plus_plan import PlusPlanner, insert, plan_violations, rollout
+from app.arbiter.plus_rule import PlusRule, lookahead_from
 
 # Three goals. From the robot: A 1, B 10, C 4. Deadlines: A 100, B 10, C 30.
 TIME_LEFT = np.array([1.0, 10.0, 4.0])
@@ -75,7 +72,7 @@ def test_mutex_with_the_plus_rule_awards_the_bid_that_dooms_nobody() -> None:
         for n, d, dl in zip(names, TIME_LEFT, DEADLINE, strict=True)
     ]
     assert Mutex("drive").award(bids, 0.0).winner == "c"  # eqs. 5-7
-    plus = Mutex("drive", rule=PlusRule(between))
+    plus = Mutex("drive", rule=PlusRule(lookahead_from(between)))
     result = plus.award(bids, 0.0)
     assert result.winner == "b"
     assert result.contributions["a"]["plus:kill"] == 1.0
@@ -164,7 +161,7 @@ def test_paper_bids_beside_plus_bids_keep_their_paper_level() -> None:
         for n, d, dl in zip(names, TIME_LEFT, DEADLINE, strict=True)
     ]
     paper = Mutex("drive").award(bids, 0.0)
-    mixed = Mutex("drive", rule=PlusRule(between, applies=lambda b: b != "c"))
+    mixed = Mutex("drive", rule=PlusRule(lookahead_from(between), applies=lambda b: b != "c"))
     result = mixed.award(bids, 0.0)
     assert result.levels["c"] == paper.levels["c"]  # c bids the paper way, and wins
     assert result.winner == "c"
@@ -183,7 +180,7 @@ def test_standing_bid_and_unreachable_goal_keep_every_level_finite() -> None:
         Bid("b", [Metric("distance", 2.0)], deadline=60.0, time_left=2.0),
     ]
     paper = Mutex("drive").award(bids, 0.0)
-    result = Mutex("drive", rule=PlusRule(between)).award(bids, 0.0)
+    result = Mutex("drive", rule=PlusRule(lookahead_from(between))).award(bids, 0.0)
     assert all(math.isfinite(v) for v in result.levels.values())
     assert result.levels["avoid"] == paper.levels["avoid"]
     assert "plus:kill" not in result.contributions["avoid"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from app.arbiter import Arbiter
-from app.bench.abbra_policy import ArbiterPolicy, PlusPolicy
+from app.bench.abbra_policy import ArbiterPolicy
 from app.bench.ortools_policy import OrToolsPolicy
 from app.bench.policies import EdfPolicy, NearestPolicy, SlackPolicy
 from app.bench.sim import Decision, Reading, View, simulate
@@ -37,7 +37,7 @@ def test_paper_auction_goes_near_and_misses_while_plus_sees_it_coming() -> None:
     res = simulate(trap(), paper, "offline")
     assert isinstance(paper.arbiter, Arbiter)
     assert (res.order, res.dropped) == ([1], [2])
-    plus = simulate(trap(), PlusPolicy(), "offline")
+    plus = simulate(trap(), ArbiterPolicy("plus"), "offline")
     assert (plus.order, plus.missed) == ([2, 1], 0)
 
 
@@ -104,12 +104,14 @@ def test_a_policy_that_chases_a_finished_task_is_ignored() -> None:
     assert res.order == [1]  # after 1 is done it keeps asking for 1; the robot stops
 
 
-def test_plus_through_the_arbiter_decides_like_the_direct_auction() -> None:
+def test_abbra_plus_is_the_plus_rule_on_the_real_arbiter() -> None:
+    policy = make_policy("abbra-plus")
+    assert isinstance(policy, ArbiterPolicy)
     inst = random_instance(25, seed=3)
-    direct = simulate(inst, PlusPolicy(), "offline")
-    via = simulate(inst, ArbiterPolicy("plus"), "offline")
-    assert via.order == direct.order
-    assert via.dropped == direct.dropped
+    res = simulate(inst, policy, "offline")
+    rule = policy.arbiter.mutexes["drive"].rule
+    assert rule.name == "plus"
+    assert res.order and res.missed == len(res.dropped)
 
 
 def test_plus_misses_no_more_than_the_paper_on_random_instances() -> None:

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.arbiter import Arbiter
-from app.arbiter.columns import BidArrays, auction_levels
+from app.arbiter import Arbiter, PlusRule
+from app.arbiter.column_auction import BidArrays, auction_levels
 from app.behaviors import Library
-from app.behaviors.bidding import LibraryPlusRule
 from app.robot.driver import Observation, Pose
 from app.robot.world import World, WorldObject
 from app.tasks import TaskKind, TaskSpec
@@ -58,7 +57,7 @@ def test_rule_leaves_a_round_without_plus_bids_exactly_as_the_paper_has_it() -> 
     for i, (x, y) in enumerate([(4.0, 6.0), (15.0, 3.0)]):
         arbiter.add(lib.build_goal(spec(f"p{i}", target=(x, y), deadline_t=60.0 + i)))
     rule = lib.install_plus(arbiter)
-    assert isinstance(rule, LibraryPlusRule)
+    assert isinstance(rule, PlusRule)
     assert arbiter.mutexes["drive"].rule is rule
     assert lib.install_plus(arbiter) is rule  # once
     snap_at(lib, 1.0, 2.0)

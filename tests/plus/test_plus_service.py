@@ -9,7 +9,7 @@ import pytest
 from pydantic import ValidationError
 
 from app.api.cli import settings_from_args
-from app.behaviors.bidding import LibraryPlusRule
+from app.arbiter import PlusRule
 from app.runtime.feeder import schedule_of
 from app.scenarios.loader import parse_scenario
 from app.settings import Settings
@@ -19,14 +19,14 @@ GOTO = {"kind": "goto", "target": {"x": 4.0, "y": 2.0}, "deadline_s": 60}
 
 
 async def test_a_task_posted_with_plus_is_stored_echoed_and_bids_plus(svc: Service) -> None:
-    assert svc.runtime.arbiter.mutexes["drive"].rule is None
+    assert svc.runtime.arbiter.mutexes["drive"].rule.name == "paper"
     r = await svc.post({**GOTO, "bidding": "plus"})
     assert r.status_code == 201, r.text
     task = r.json()
     assert task["bidding"] == "plus"
     await svc.cycles(2)
     rule = svc.runtime.arbiter.mutexes["drive"].rule
-    assert isinstance(rule, LibraryPlusRule)
+    assert isinstance(rule, PlusRule)
     assert rule.applies is not None and rule.applies(f"{task['id']}:goto")
     got = await svc.client.get(f"/api/v1/tasks/{task['id']}")
     assert got.json()["bidding"] == "plus"
@@ -41,14 +41,14 @@ async def test_paper_tasks_leave_the_drive_mutex_as_the_paper_has_it(svc: Servic
     assert r.status_code == 201
     assert r.json()["bidding"] == "paper"
     await svc.cycles(3)
-    assert svc.runtime.arbiter.mutexes["drive"].rule is None
+    assert svc.runtime.arbiter.mutexes["drive"].rule.name == "paper"
 
 
 async def test_server_wide_plus_is_the_default_for_requests_that_do_not_say(
     tmp_path: Path,
 ) -> None:
     async with open_service(tmp_path, bidding="plus") as svc:
-        assert isinstance(svc.runtime.arbiter.mutexes["drive"].rule, LibraryPlusRule)
+        assert isinstance(svc.runtime.arbiter.mutexes["drive"].rule, PlusRule)
         plain = await svc.post(GOTO)
         paper = await svc.post({**GOTO, "bidding": "paper"})
         assert plain.json()["bidding"] == "plus"

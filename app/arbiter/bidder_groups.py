@@ -1,15 +1,18 @@
-"""Batch groups: thousands of homogeneous tasks bid as columns, not one by one.
+"""Bidder groups: thousands of homogeneous tasks bid as columns, not one by one.
 
 A task is *batchable* when it is a single behavior whose class overrides
 :meth:`~app.arbiter.behavior.Behavior.offer_batch`, with no prerequisites, no parallel
-children and no custom ``achieved``/``estimate``. For such a task the step's rules reduce
-to array operations: the goal is achieved when the behavior is done, the estimate is the
-offered ``time_left``, the late policy compares arrays, and the bids are column slices.
-The arbiter keeps one :class:`Group` per (class, resource), rebuilt only when its
-membership changes, and asks the class once per cycle.
+children and no custom ``achieved``/``estimate`` (the real goto does: a service robot
+holds thousands of gotos). For such a task the step's rules reduce to array operations:
+the goal is achieved when the behavior is done, the estimate is the behavior's own, the
+late rule (:func:`app.arbiter.goal.late`) compares columns, and the bids are column
+slices validated by the one bid validation
+(:func:`~app.arbiter.column_auction.row_problems`). The arbiter keeps one
+:class:`BidderGroup` per (class, resource), rebuilt only when its membership changes, and
+asks the class once per cycle.
 
-Anything unusual (the batch hook raises, returns ``None`` or a malformed offer) falls back
-to asking each behavior, so the per-behavior API stays the reference.
+Anything unusual (the batch hook raises, returns ``None`` or columns of the wrong shape)
+falls back to asking each behavior, so the per-behavior API stays the reference.
 """
 
 from __future__ import annotations
@@ -20,23 +23,18 @@ from typing import Any
 import numpy as np
 
 from app.arbiter.behavior import BatchOffer, Behavior
-from app.arbiter.columns import BoolArray, FloatArray
-from app.arbiter.goal import DeadlineReading, Goal, GoalStatus
-from app.arbiter.rounds import Block, IntArray, Owner
-
-
-def simple(task: Goal) -> bool:
-    """One behavior, no prerequisites, no parallel children, default achieved/estimate."""
-    if len(task.behaviors) != 1 or task._achieved is not None or task._estimate is not None:
-        return False
-    b = task.behaviors[0]
-    return isinstance(b, Behavior) and not b.prerequisites
+from app.arbiter.bid_table import Block, IntArray, Owner
+from app.arbiter.column_auction import BoolArray, FloatArray, row_problems
+from app.arbiter.goal import DeadlineReading, Goal, GoalStatus, late
 
 
 def batchable(task: Goal) -> bool:
-    """A simple task whose behavior class bids in columns."""
+    """One behavior whose class bids in columns; no prerequisites, parallel children or
+    custom achieved/estimate."""
+    if len(task.behaviors) != 1 or task._achieved is not None or task._estimate is not None:
+        return False
     b = task.behaviors[0]
-    return simple(task) and isinstance(b, Behavior) and type(b).batched()
+    return isinstance(b, Behavior) and not b.prerequisites and type(b).batched()
 
 
 @dataclass(slots=True)
@@ -52,7 +50,7 @@ class Collected:
     """The batch hook failed or declined: ask the behaviors one by one this cycle."""
 
 
-class Group:
+class BidderGroup:
     """The batchable tasks of one behavior class on one resource, in the order added."""
 
     def __init__(self, cls: type[Behavior], resource: str) -> None:
@@ -82,7 +80,7 @@ class Group:
             self.ever_won[i] = True
 
     def estimate_of(self, task_id: str) -> float | None:
-        """The estimate of ``task_id`` from the latest collect (batch tasks' last_estimate)."""
+        """The estimate of ``task_id`` from the latest collect (the task's last_estimate)."""
         i = self.index.get(task_id)
         if i is None or self.estimate is None:
             return None
@@ -130,7 +128,7 @@ class Group:
         self._dirty = False
 
     def collect(self, snapshot: Any, now: float) -> Collected:
-        """Done checks, offers, late policy and the block of bids, all as arrays."""
+        """Done checks, offers, the late rule and the block of bids, all as columns."""
         if self._dirty:
             self._rebuild()
         out = Collected(None, [], [], [])
@@ -153,28 +151,31 @@ class Group:
             if offer is None:
                 out.fallback = True
                 return out
-            values, higher, time_left, bidding = _columns(offer, n)
+            values, higher, time_left, bidding, estimate = _columns(offer, n)
         except Exception:
             out.fallback = True
             return out
 
-        estimate = np.where(bidding, time_left, 0.0)
-        with np.errstate(invalid="ignore"):
-            late_finish = ~self.by_start & (now + estimate > self.deadline)
-            late_start = self.by_start & ~self.ever_won & (now > self.deadline)
-        late = self.droppable & (late_finish | late_start)
         self.estimate = estimate
-        if late.any():
-            out.missed = [(self.owners[i], float(estimate[i])) for i in np.flatnonzero(late)]
-            bidding = bidding & ~late
+        dropped = late(
+            now,
+            estimate,
+            self.deadline,
+            droppable=self.droppable,
+            by_start=self.by_start,
+            ever_won=self.ever_won,
+        )
+        if dropped.any():
+            out.missed = [(self.owners[i], float(estimate[i])) for i in np.flatnonzero(dropped)]
+            bidding = bidding & ~dropped
             self._dirty = True
-        bad = _invalid(self.ids, values, time_left, self.deadline) & bidding
-        if bad.any():
-            for i in np.flatnonzero(bad).tolist():
-                out.invalid.append(
-                    (self.owners[i], _problem(str(self.ids[i]), values, time_left, i))
-                )
-            bidding = bidding & ~bad
+        present = {k: ~np.isnan(v) for k, v in values.items()}
+        found = row_problems(self.id_list, values, present, self.deadline, time_left, self.start)
+        bad = [i for i in sorted(found) if bidding[i]]
+        if bad:
+            out.invalid = [(self.owners[i], found[i]) for i in bad]
+            bidding = bidding.copy()
+            bidding[bad] = False
             self._dirty = True
         new = bidding & ~self.active
         if new.any():
@@ -196,24 +197,26 @@ class Group:
             offered=time_left if every else time_left[rows],
             start=self.start if every else self.start[rows],
             keys=self.keys if every else self.keys[rows],
+            kind_of={c: "time" for c in values if c == "time:metric"},
         )
         return out
 
 
 def _columns(
     offer: BatchOffer, n: int
-) -> tuple[dict[str, FloatArray], dict[str, bool | BoolArray], FloatArray, BoolArray]:
+) -> tuple[dict[str, FloatArray], dict[str, bool | BoolArray], FloatArray, BoolArray, FloatArray]:
+    """The offer's columns checked for shape: values, higher, time_left, bidding, estimate."""
     values: dict[str, FloatArray] = {}
     higher: dict[str, bool | BoolArray] = {}
     for kind, col in offer.metrics.items():
         arr = np.asarray(col, dtype=float)
         if arr.shape != (n,):
             raise ValueError(f"offer_batch: metric {kind!r} has shape {arr.shape}, not ({n},)")
-        values[kind] = arr
+        values["time:metric" if kind == "time" else kind] = arr
         better = offer.better.get(kind, "lower")
         if better not in ("lower", "higher"):
             raise ValueError(f"offer_batch: metric {kind!r} has better={better!r}")
-        higher[kind] = better == "higher"
+        higher["time:metric" if kind == "time" else kind] = better == "higher"
     time_left = np.broadcast_to(np.asarray(offer.time_left, dtype=float), (n,))
     if offer.bidding is None:
         bidding = np.ones(n, dtype=bool)
@@ -221,25 +224,8 @@ def _columns(
         bidding = np.asarray(offer.bidding, dtype=bool)
         if bidding.shape != (n,):
             raise ValueError(f"offer_batch: bidding has shape {bidding.shape}, not ({n},)")
-    return values, higher, time_left, bidding
-
-
-def _invalid(
-    ids: Any, values: dict[str, FloatArray], time_left: FloatArray, deadline: FloatArray
-) -> BoolArray:
-    n = len(ids)
-    bad = ~np.isfinite(time_left)
-    carried = np.zeros(n, dtype=bool)
-    for col in values.values():
-        bad |= np.isinf(col)
-        carried |= ~np.isnan(col)
-    return bad | (~carried & np.isnan(deadline))
-
-
-def _problem(name: str, values: dict[str, FloatArray], time_left: FloatArray, i: int) -> str:
-    for kind, col in values.items():
-        if np.isinf(col[i]):
-            return f"bid of behavior {name!r}: metric {kind!r} is {col[i]!r}, not a finite number"
-    if not np.isfinite(time_left[i]):
-        return f"bid of behavior {name!r}: time_left is {time_left[i]!r}, not a finite number"
-    return f"bid of behavior {name!r}: has neither metrics nor a deadline"
+    if offer.estimate is None:
+        estimate = np.where(bidding, time_left, 0.0)
+    else:
+        estimate = np.broadcast_to(np.asarray(offer.estimate, dtype=float), (n,))
+    return values, higher, time_left, bidding, estimate

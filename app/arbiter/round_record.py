@@ -1,0 +1,149 @@
+"""What a step reports of each resource's round: the input, the outcome, bid records.
+
+An :class:`AuctionRecord` per resource carries the round's :class:`~app.arbiter.decision.RoundInput`
+(everything the decision read: replay it with :func:`~app.arbiter.decision.redecide`),
+its :class:`~app.arbiter.decision.RoundOutcome` (levels, contributions, winner) and the
+bids as :class:`BidRecord` rows for views. A round of 10,000 bidders should not build
+10,000 records nobody looks at: :class:`LazyBids` builds a record when an item is read
+(and keeps it), and :meth:`LazyBids.top` picks the best ones straight from the levels.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any, overload
+
+import numpy as np
+
+from app.arbiter.auction import Metric
+from app.arbiter.bid_table import BidTable
+from app.arbiter.decision import RoundInput, RoundOutcome
+
+
+@dataclass(frozen=True, slots=True)
+class BidRecord:
+    """One bid as the mutex saw it, with what the auction made of it."""
+
+    behavior: str
+    task: str
+    kind: str
+    metrics: Sequence[Metric]
+    contributions: dict[str, float]
+    level: float
+    deadline: float | None
+    time_left: float
+    """As offered (under the "start by" reading the bid itself used 0)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "behavior": self.behavior,
+            "task": self.task,
+            "kind": self.kind,
+            "metrics": [
+                {"kind": m.kind, "value": m.value, "better": m.better} for m in self.metrics
+            ],
+            "contributions": dict(self.contributions),
+            "level": self.level,
+            "deadline": self.deadline,
+            "time_left": self.time_left,
+        }
+
+
+@dataclass(frozen=True, slots=True)
+class AuctionRecord:
+    """One resource's round: every bid and the winner, and the round's input and outcome."""
+
+    resource: str
+    t: float
+    winner: str | None
+    winner_task: str | None
+    bids: Sequence[BidRecord] = field(default_factory=tuple)
+    input: RoundInput | None = None
+    """What the decision read (``None``: nobody bid)."""
+    outcome: RoundOutcome | None = None
+
+    def top(self, n: int) -> list[BidRecord]:
+        """The ``n`` bids with the highest levels, best first (cheap for huge rounds)."""
+        fast = getattr(self.bids, "top", None)
+        if fast is not None:
+            return list(fast(n))
+        return sorted(self.bids, key=lambda b: -b.level)[:n]
+
+    def to_dict(self, limit: int | None = None) -> dict[str, Any]:
+        """Plain JSON-ready form; ``limit`` keeps only the best ``limit`` bids."""
+        bids = self.bids if limit is None or limit >= len(self.bids) else self.top(limit)
+        return {
+            "resource": self.resource,
+            "t": self.t,
+            "winner": self.winner,
+            "winner_task": self.winner_task,
+            "bids": [b.to_dict() for b in bids],
+        }
+
+
+class LazyBids(Sequence[BidRecord]):
+    """The round's bid records, built on access (row order = task order)."""
+
+    __slots__ = ("_cache", "_outcome", "_table")
+
+    def __init__(self, table: BidTable | None, outcome: RoundOutcome | None) -> None:
+        self._table = table
+        self._outcome = outcome
+        self._cache: dict[int, BidRecord] = {}
+
+    def __len__(self) -> int:
+        return 0 if self._table is None else len(self._table)
+
+    @overload
+    def __getitem__(self, i: int) -> BidRecord: ...
+    @overload
+    def __getitem__(self, i: slice) -> Sequence[BidRecord]: ...
+    def __getitem__(self, i: int | slice) -> BidRecord | Sequence[BidRecord]:
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        n = len(self)
+        if not -n <= i < n:
+            raise IndexError(i)
+        i %= n
+        rec = self._cache.get(i)
+        if rec is None:
+            rec = self._cache[i] = self._build(i)
+        return rec
+
+    def __iter__(self) -> Iterator[BidRecord]:
+        for i in range(len(self)):
+            yield self[i]
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, Sequence) and not isinstance(other, str):
+            return len(self) == len(other) and list(self) == list(other)
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"<LazyBids {len(self)} bids>"
+
+    def top(self, n: int) -> list[BidRecord]:
+        """The ``n`` records with the highest levels, best first."""
+        if self._outcome is None or len(self) == 0:
+            return []
+        order = np.argsort(-self._outcome.levels, kind="stable")[:n]
+        return [self[int(r)] for r in order]
+
+    def _build(self, row: int) -> BidRecord:
+        table, out = self._table, self._outcome
+        assert table is not None and out is not None
+        owner = table.owner(row)
+        assert owner is not None
+        return BidRecord(
+            behavior=table.ids[row],
+            task=owner.task.id,
+            kind=owner.behavior.kind,
+            metrics=table.metrics(row),
+            contributions=out.contributions(row),
+            level=float(out.levels[row]),
+            deadline=table.deadline_at(row),
+            time_left=float(table.offered[row]),
+        )
