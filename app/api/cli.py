@@ -65,6 +65,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     p.add_argument("--web-dir", metavar="DIR", help="dashboard folder (default web/)")
     p.add_argument(
+        "--robots",
+        type=int,
+        metavar="N",
+        help="a fleet of N >= 2 simulated robots: a private nats-server, N agents and the fleet "
+        "service (app.fleet.launch); without it, one robot and no NATS",
+    )
+    p.add_argument(
         "--insecure",
         action="store_true",
         help="allow a non-loopback --host without ABBRA_API_TOKEN",
@@ -119,6 +126,10 @@ def check_settings(settings: Any) -> str | None:
 
 
 def serve(args: argparse.Namespace) -> int:
+    if getattr(args, "robots", None) is not None:
+        from app.fleet.launch import serve_fleet
+
+        return serve_fleet(args)
     try:
         settings = settings_from_args(args)
     except ValueError as exc:

@@ -1,0 +1,290 @@
+"""The fleet service's HTTP and WebSocket API: the single-robot surface, for every robot.
+
+The same paths and shapes as ``abbra serve`` (``/api/v1/tasks``, ``tasks:batch``,
+``/tasks/{id}/events``, ``/robot/estop``, ``/map``, ``/time``, ``/stream``, ``/healthz``,
+``/metrics``), plus the fleet's: ``GET /api/v1/robots``, ``/robots/{id}``,
+``POST /robots/{id}/estop|release``; a task body may pin ``"robot"``, every task carries
+``robot`` and a live ``eta``. ``POST /api/v1/robot/estop`` stops every robot. The request
+models, error answers and auth are the single-robot API's own (:mod:`app.api`).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Body, FastAPI, Header, Query, Request, WebSocket, WebSocketDisconnect
+from fastapi.responses import JSONResponse, Response
+from pydantic import ValidationError
+
+from app.api.deps import Authorized, websocket_token_ok
+from app.api.errors import BodyLimit, install_handlers
+from app.api.schemas import Name, TaskCreate
+from app.fleet.schemas import Point, TaskOrder
+from app.fleet.service import FleetService
+from app.jsonio import dumps
+from app.robot.world import World
+from app.runtime.clock import from_wall, iso, wall_now
+from app.runtime.intake import NotFound, Rejected
+from app.runtime.registry import STATUSES
+from app.settings import Settings
+
+BATCH_LIMIT = 1000
+
+
+class FleetTaskCreate(TaskCreate):
+    """A task request as for one robot, plus ``robot`` to pin it to one robot."""
+
+    robot: Name | None = None
+
+
+def _json(content: Any, status: int = 200, headers: dict[str, str] | None = None) -> Response:
+    return Response(dumps(content), status, headers, media_type="application/json")
+
+
+def order_of(svc: FleetService, body: FleetTaskCreate, ord_hint: int) -> TaskOrder:
+    deadline = svc.deadline_of(body.deadline_s, body.deadline_at)
+    if deadline is not None and deadline <= svc.now():
+        raise Rejected(
+            f"deadline_at: {iso(deadline)} is in the past (see GET /api/v1/time)", "deadline_at"
+        )
+    return TaskOrder(
+        id=svc.new_id(),
+        kind=body.kind.value,
+        label=body.label or f"{body.kind.value}-{ord_hint}",
+        target=None if body.target is None else Point(x=body.target.x, y=body.target.y),
+        object=body.object,
+        deadline_at=deadline,
+        constraint=None if deadline is None else (body.constraint or "critical"),  # type: ignore[arg-type]
+        late_policy=body.late_policy,  # type: ignore[arg-type]
+        bidding=body.bidding,
+        requester=body.requester,
+    )
+
+
+def world_view(world: World) -> dict[str, Any]:
+    return {
+        "size": list(world.size_m),
+        "walls": [w.as_list() for w in world.walls],
+        "objects": [
+            {"name": o.name, "color": o.color, "position": list(o.position) if o.known else None}
+            for o in world.objects
+        ],
+    }
+
+
+def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> FastAPI:
+    from contextlib import asynccontextmanager
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> Any:
+        await svc.start()
+        runner = asyncio.create_task(svc.run(), name="fleet-service")
+        try:
+            yield
+        finally:
+            for t in list(app.state.stream_tasks):
+                t.cancel()
+            runner.cancel()
+            with contextlib.suppress(BaseException):
+                await runner
+            await svc.close()
+
+    app = FastAPI(title="ABBRA fleet", summary="Many robots, one service", lifespan=lifespan)
+    app.state.settings = settings
+    app.state.stream_tasks = set()
+    install_handlers(app)
+    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    api = APIRouter(prefix="/api/v1")
+
+    def task_view(task_id: str) -> dict[str, Any]:
+        task = svc.tasks.get(task_id)
+        if task is None:
+            raise NotFound(f"id: no task {task_id!r}", "id")
+        return task.public(svc.clock, wall_now())
+
+    @api.post("/tasks", status_code=201, dependencies=Authorized)
+    async def create_task(
+        body: FleetTaskCreate,
+        idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
+    ) -> Response:
+        """Auction the task across the live robots (or pin it with ``robot``); 201 once saved."""
+        order = order_of(svc, body, svc._ord + 1)
+        task, replayed = await svc.submit(order, robot=body.robot, key=idempotency_key)
+        headers = {"Location": f"/api/v1/tasks/{task.id}"}
+        if replayed:
+            headers["Idempotent-Replayed"] = "true"
+        return _json(task.public(svc.clock, wall_now()), 201, headers)
+
+    @api.post("/tasks:batch", status_code=201, dependencies=Authorized)
+    async def create_batch(bodies: Annotated[list[dict[str, Any]], Body()]) -> Response:
+        """All or nothing: committed together, then auctioned one by one (``robot`` null)."""
+        if len(bodies) > BATCH_LIMIT:
+            raise Rejected(f"body: at most {BATCH_LIMIT} tasks per batch", "body")
+        orders = []
+        for i, raw in enumerate(bodies):
+            try:
+                body = FleetTaskCreate.model_validate(raw)
+                if body.robot is not None:
+                    raise Rejected("robot: pin tasks one by one (POST /api/v1/tasks)", "robot")
+                orders.append(order_of(svc, body, svc._ord + 1 + i))
+            except ValidationError as exc:
+                loc = ".".join(str(p) for p in exc.errors()[0]["loc"])
+                raise Rejected(f"[{i}]: {exc.errors()[0]['msg']}", f"[{i}].{loc}") from exc
+            except Rejected as exc:
+                raise Rejected(f"[{i}]: {exc.message}", f"[{i}].{exc.field}") from exc
+        tasks = await svc.submit_batch(orders)
+        now = wall_now()
+        return _json([t.public(svc.clock, now) for t in tasks], 201)
+
+    @api.get("/tasks")
+    async def list_tasks(
+        status: str | None = None,
+        robot: str | None = None,
+        limit: Annotated[int, Query(ge=1, le=10000)] = 100,
+        offset: Annotated[int, Query(ge=0)] = 0,
+    ) -> Response:
+        """Tasks in submission order (``?status=a,b``, ``?robot=``); ``X-Total-Count``."""
+        wanted = None
+        if status:
+            wanted = {s.strip() for s in status.split(",") if s.strip()}
+            unknown = sorted(wanted - set(STATUSES))
+            if unknown:
+                raise Rejected(f"status: unknown status {', '.join(unknown)}", "status")
+        found = [
+            t
+            for t in svc.tasks.values()
+            if (wanted is None or t.status in wanted) and (robot is None or t.robot == robot)
+        ]
+        now = wall_now()
+        page = [t.public(svc.clock, now) for t in found[offset : offset + limit]]
+        return _json(page, headers={"X-Total-Count": str(len(found))})
+
+    @api.get("/tasks/{task_id}")
+    async def get_task(task_id: str) -> Response:
+        return _json(task_view(task_id))
+
+    @api.get("/tasks/{task_id}/events")
+    async def task_events(task_id: str, after: Annotated[int, Query(ge=0)] = 0) -> Response:
+        task = svc.tasks.get(task_id)
+        if task is None:
+            raise NotFound(f"id: no task {task_id!r}", "id")
+        return _json([e for e in task.events if e["seq"] > after])
+
+    @api.delete("/tasks/{task_id}", dependencies=Authorized)
+    async def cancel_task(task_id: str) -> Response:
+        task = await svc.cancel(task_id)
+        return _json(task.public(svc.clock, wall_now()))
+
+    @api.get("/robots")
+    async def robots() -> Response:
+        """Every robot that has joined: pose, mode, unfinished tasks, ``alive``, ``last_seen``."""
+        return _json([e.public() for e in svc.robots.robots.values()])
+
+    @api.get("/robots/{robot_id}")
+    async def robot(robot_id: str) -> Response:
+        entry = svc.robots.get(robot_id)
+        if entry is None:
+            raise NotFound(f"id: no robot {robot_id!r}", "id")
+        return _json(entry.public())
+
+    @api.post("/robots/{robot_id}/estop", dependencies=Authorized)
+    async def robot_estop(robot_id: str) -> Response:
+        await svc.stop("estop", robot_id)
+        return _json(svc.robots.robots[robot_id].public())
+
+    @api.post("/robots/{robot_id}/release", dependencies=Authorized)
+    async def robot_release(robot_id: str) -> Response:
+        await svc.stop("release", robot_id)
+        return _json(svc.robots.robots[robot_id].public())
+
+    @api.get("/robot")
+    async def fleet_robot() -> Response:
+        """The fleet as one robot: ``mode`` estopped when every robot is, and the robots."""
+        entries = [e.public() for e in svc.robots.robots.values()]
+        modes = {e["mode"] for e in entries if e["alive"]}
+        mode = "estopped" if modes == {"estopped"} else ("fault" if "fault" in modes else "running")
+        return _json({"mode": mode, "estop": svc.estop_all, "robots": entries})
+
+    @api.post("/robot/estop", dependencies=Authorized)
+    async def estop_all() -> Response:
+        """E-stop every robot (and any that joins until ``/robot/release``)."""
+        ids = await svc.stop("estop", None)
+        return _json({"mode": "estopped", "estop": True, "robots": ids})
+
+    @api.post("/robot/release", dependencies=Authorized)
+    async def release_all() -> Response:
+        ids = await svc.stop("release", None)
+        return _json({"mode": "running", "estop": False, "robots": ids})
+
+    @api.get("/map")
+    async def map_view() -> Response:
+        return _json(world_view(world))
+
+    @api.get("/time")
+    async def time_view() -> Response:
+        now = wall_now()
+        return _json(
+            {
+                "t": round(from_wall(svc.clock, now), 4),
+                "now": iso(now),
+                "wall": iso(now),
+                "speed": svc.clock.speed,
+            }
+        )
+
+    @api.websocket("/stream")
+    async def stream(websocket: WebSocket) -> None:
+        if not websocket_token_ok(websocket):
+            await websocket.close(code=4401, reason="unauthorized")
+            return
+        await websocket.accept()
+        sub = svc.hub.subscribe(first=snapshot(svc, world))
+        try:
+            with contextlib.suppress(WebSocketDisconnect, RuntimeError, OSError):
+                while True:
+                    await websocket.send_text(await sub.get())
+        finally:
+            svc.hub.unsubscribe(sub)
+
+    app.include_router(api)
+
+    @app.get("/healthz")
+    async def healthz() -> JSONResponse:
+        ok = svc.connected
+        body = {
+            "status": "ok" if ok else "unhealthy",
+            "nats": svc.connected,
+            "robots": len(svc.robots.robots),
+            "alive": len(svc.robots.alive()),
+            "open_tasks": sum(1 for t in svc.tasks.values() if not t.finished),
+        }
+        return JSONResponse(body, status_code=200 if ok else 503)
+
+    @app.get("/metrics")
+    async def metrics(request: Request) -> Response:
+        lines = [
+            f"abbra_fleet_robots_alive {len(svc.robots.alive())}",
+            f"abbra_fleet_robots_known {len(svc.robots.robots)}",
+            f"abbra_fleet_awards_total {svc.awards}",
+            f"abbra_fleet_reassignments_total {svc.reassignments}",
+            f"abbra_fleet_tasks_open {sum(1 for t in svc.tasks.values() if not t.finished)}",
+        ]
+        return Response("\n".join(lines) + "\n", media_type="text/plain; version=0.0.4")
+
+    return app
+
+
+def snapshot(svc: FleetService, world: World) -> dict[str, Any]:
+    now = wall_now()
+    open_tasks = [t for t in svc.tasks.values() if not t.finished]
+    finished = [t for t in svc.tasks.values() if t.finished][-200:]
+    return {
+        "type": "snapshot",
+        "fleet": True,
+        "robots": [e.public() for e in svc.robots.robots.values()],
+        "tasks": [t.public(svc.clock, now) for t in open_tasks + finished],
+        "map": world_view(world),
+        "time": {"now": iso(now), "speed": svc.clock.speed},
+    }

@@ -1,0 +1,170 @@
+"""``abbra agent`` (one robot on the fleet) and ``abbra fleet`` (the fleet service).
+
+``abbra agent --nats URL --robot-id ID [--driver sim|rmp-can|rmp-serial|fake] [--speed F]``
+runs one robot with its own control loop and store (``--db``, default
+``abbra-agent-<ID>.db``) and its side of the protocol; it starts and keeps working with NATS
+away. ``abbra fleet --nats URL [--host --port --db]`` runs the fleet service: the REST and
+WebSocket API for all robots. ``abbra serve --robots N`` (:mod:`app.fleet.launch`) starts a
+private nats-server, N agents and the service in one command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import logging
+import signal
+import sys
+from typing import Any
+
+START_POSES = [
+    (2.0, 2.0, 0.0),
+    (18.0, 2.0, 3.1416),
+    (2.0, 12.0, 0.0),
+    (18.0, 13.0, 3.1416),
+    (10.0, 4.0, 1.5708),
+    (10.0, 11.0, -1.5708),
+    (5.0, 5.0, 0.0),
+    (16.0, 9.5, 3.1416),
+]
+"""Where the simulated robots of a fleet start on the default world (then again, shifted)."""
+
+
+def start_pose_for(index: int) -> tuple[float, float, float]:
+    x, y, h = START_POSES[index % len(START_POSES)]
+    shift = 0.6 * (index // len(START_POSES))
+    return (x + shift, y, h)
+
+
+def parse_pose(text: str) -> tuple[float, float, float]:
+    try:
+        x, y, h = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y,HEADING, got {text!r}") from None
+    return (x, y, h)
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    a = subparsers.add_parser(
+        "agent",
+        help="run one robot of a fleet (its loop + NATS protocol)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    a.add_argument("--nats", required=True, metavar="URL", help="e.g. nats://127.0.0.1:4222")
+    a.add_argument("--robot-id", required=True, metavar="ID")
+    a.add_argument("--driver", choices=("sim", "rmp-can", "rmp-serial", "fake"), default="sim")
+    a.add_argument("--speed", type=float, help="simulated time per real second (sim only)")
+    a.add_argument("--db", metavar="PATH", help="the robot's own SQLite file")
+    a.add_argument("--scenario", metavar="NAME_OR_PATH", help="start in a scenario's world")
+    a.add_argument("--start-pose", type=parse_pose, metavar="X,Y,HEADING")
+    a.add_argument("--rate-hz", type=float)
+    a.add_argument("--seed", type=int)
+    a.add_argument("--late-policy", choices=("drop", "escalate"))
+    a.add_argument("--bidding", choices=("paper", "plus"))
+    a.add_argument("--log-level", default="warning")
+    a.set_defaults(func=agent_main)
+
+    f = subparsers.add_parser(
+        "fleet",
+        help="run the fleet service (API for all robots)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    f.add_argument("--nats", required=True, metavar="URL")
+    f.add_argument("--host", default="127.0.0.1")
+    f.add_argument("--port", type=int, default=8000)
+    f.add_argument("--db", default="abbra-fleet.db", metavar="PATH")
+    f.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="robot seconds per wall second: how deadline_s is read (default 1)",
+    )
+    f.add_argument("--scenario", metavar="NAME_OR_PATH", help="the world shown at /api/v1/map")
+    f.add_argument("--web-dir", metavar="DIR")
+    f.add_argument("--log-level", default="info")
+    f.set_defaults(func=fleet_main)
+
+
+def agent_settings(args: argparse.Namespace) -> Any:
+    from app.settings import Settings
+
+    values: dict[str, Any] = {"driver": args.driver, "host": "127.0.0.1"}
+    values["db"] = args.db or f"abbra-agent-{args.robot_id}.db"
+    for opt in ("speed", "scenario", "rate_hz", "seed", "late_policy", "bidding"):
+        if getattr(args, opt, None) is not None:
+            values[opt] = getattr(args, opt)
+    values["scenario_tasks"] = False
+    return Settings(**values)
+
+
+def agent_main(args: argparse.Namespace) -> int:
+    from app.fleet.agent import Agent
+    from app.fleet.local import LocalRobot
+    from app.fleet.subjects import check_robot_id
+
+    logging.basicConfig(level=args.log_level.upper(), format="%(levelname)s %(name)s: %(message)s")
+    try:
+        check_robot_id(args.robot_id)
+        settings = agent_settings(args)
+    except ValueError as exc:
+        print(f"abbra agent: {exc}", file=sys.stderr)
+        return 2
+    robot = LocalRobot(settings, args, start_pose=args.start_pose)
+    agent = Agent(robot, url=args.nats, robot_id=args.robot_id)
+
+    async def main() -> None:
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            loop.add_signal_handler(sig, stop.set)
+        print(
+            f"abbra agent {args.robot_id}: driver {settings.driver}, db {settings.db}, "
+            f"NATS {args.nats}",
+            file=sys.stderr,
+            flush=True,
+        )
+        await agent.run(stop)
+
+    asyncio.run(main())
+    return 0
+
+
+def fleet_main(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from app.fleet.api import create_fleet_app
+    from app.fleet.service import FleetService
+    from app.robot.world import default_world
+    from app.settings import Settings
+    from app.store import Store
+
+    settings = Settings(
+        host=args.host, port=args.port, db=args.db, speed=args.speed, web_dir=args.web_dir
+    )
+    world = default_world()
+    if args.scenario:
+        from app.runtime.factory import load_scenario_setup
+
+        try:
+            world = load_scenario_setup(args.scenario).world
+        except (ValueError, OSError) as exc:
+            print(f"abbra fleet: --scenario: {exc}", file=sys.stderr)
+            return 2
+    svc = FleetService(url=args.nats, store=Store(args.db), speed=args.speed)
+    app = create_fleet_app(settings, svc, world)
+    print(
+        f"abbra fleet: serving http://{args.host}:{args.port}/ (NATS {args.nats}, db {args.db})",
+        file=sys.stderr,
+        flush=True,
+    )
+    uvicorn.run(
+        app,
+        host=args.host,
+        port=args.port,
+        log_level=args.log_level,
+        access_log=False,
+        lifespan="on",
+    )
+    return 0

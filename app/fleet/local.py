@@ -1,0 +1,346 @@
+"""The agent's robot: the real control loop on its own thread, behind a RobotPort.
+
+:class:`LocalRobot` builds the single-robot runtime from settings (driver, world, behavior
+library, its own SQLite store) and runs it on a dedicated thread with its own asyncio loop,
+so neither NATS traffic nor bid rounds can delay a control cycle. The agent talks to it only
+through coroutines scheduled onto that loop (``_call``) and reads :meth:`status`, a frozen
+:class:`~app.fleet.port.RobotStatus` the robot thread replaces after every few cycles.
+
+Fleet tasks enter the robot's own store with the idempotency key ``fleet:<id>:<attempt>``:
+a re-delivered order is the same task, and after a restart the store gives every unfinished
+attempt back with its fleet id. The robot's plan (the order it expects to serve its tasks,
+each new one where its quote put it) and the completion predictions come from
+:mod:`app.fleet.schedule` with the robot's own travel times (true path lengths on its map).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import math
+import threading
+from collections.abc import Awaitable, Callable
+from datetime import timedelta
+from typing import Any, Literal, TypeVar
+
+import orjson
+
+from app.arbiter.goal import Constraint, LatePolicy
+from app.fleet.port import Bid, EventSink, LocalEvent, Refusal, RobotStatus
+from app.fleet.schedule import Stop, predict, quote
+from app.fleet.schemas import PlannedTask, TaskOrder
+from app.runtime.clock import from_wall, parse_iso, to_wall, wall_now
+from app.runtime.intake import RequestError, TaskRequest, make_spec
+from app.runtime.loop import Runtime
+from app.runtime.registry import TaskRecord
+from app.settings import Settings
+from app.tasks import TaskKind, TaskSpec
+
+T = TypeVar("T")
+KEY_PREFIX = "fleet:"
+STATUS_EVERY_S = 0.1
+
+
+def fleet_key(task_id: str, attempt: int) -> str:
+    return f"{KEY_PREFIX}{task_id}:{attempt}"
+
+
+def parse_key(key: str | None) -> tuple[str, int] | None:
+    if not key or not key.startswith(KEY_PREFIX):
+        return None
+    task_id, _, attempt = key[len(KEY_PREFIX) :].rpartition(":")
+    return (task_id, int(attempt)) if task_id and attempt.isdigit() else None
+
+
+def request_of(order: TaskOrder) -> TaskRequest:
+    return TaskRequest(
+        kind=TaskKind(order.kind),
+        target=None if order.target is None else (order.target.x, order.target.y),
+        object=order.object,
+        deadline_at=order.deadline_at,
+        constraint=None if order.constraint is None else Constraint(order.constraint),
+        late_policy=None if order.late_policy is None else LatePolicy(order.late_policy),
+        label=order.label,
+        requester=order.requester,
+        bidding=order.bidding,
+    )
+
+
+class LocalRobot:
+    def __init__(
+        self,
+        settings: Settings,
+        args: argparse.Namespace | None = None,
+        *,
+        start_pose: tuple[float, float, float] | None = None,
+    ) -> None:
+        self.settings = settings
+        self.args = args
+        self.start_pose = start_pose
+        self.rt: Runtime | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._thread: threading.Thread | None = None
+        self._stop: asyncio.Event | None = None
+        self._sink: EventSink | None = None
+        self.plan: list[str] = []
+        """Local task ids in the order the robot expects to serve them (robot thread only)."""
+        self._status = RobotStatus("fault", "starting", (0.0, 0.0, 0.0), (0.0, 0.0), [])
+
+    # -- thread plumbing ---------------------------------------------------------------
+    async def start(self, on_event: EventSink) -> None:
+        self._sink = on_event
+        ready: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+        caller = asyncio.get_running_loop()
+
+        def signal(exc: BaseException | None) -> None:
+            if ready.done():
+                return
+            if exc is None:
+                ready.set_result(None)
+            else:
+                ready.set_exception(exc)
+
+        def main() -> None:
+            def ready_cb(exc: BaseException | None) -> None:
+                caller.call_soon_threadsafe(signal, exc)
+
+            asyncio.run(self._main(ready_cb))
+
+        self._thread = threading.Thread(target=main, name="abbra-robot", daemon=True)
+        self._thread.start()
+        await ready
+
+    async def _main(self, ready: Callable[[BaseException | None], None]) -> None:
+        from app.runtime.factory import build_runtime
+
+        self._loop = asyncio.get_running_loop()
+        self._stop = asyncio.Event()
+        try:
+            rt = self.rt = build_runtime(self.settings, args=self.args, setup=self._setup())
+            sub = rt.hub.subscribe()
+            await rt.start()
+            self._anchor()
+            self.plan = [r.id for r in rt.tasks.unfinished()]
+        except BaseException as exc:
+            ready(exc)
+            return
+        loops = [
+            asyncio.create_task(rt.run(), name="robot-loop"),
+            asyncio.create_task(rt.watchdog(), name="robot-watchdog"),
+            asyncio.create_task(self._pump(sub), name="robot-events"),
+            asyncio.create_task(self._refresh(), name="robot-status"),
+        ]
+        ready(None)
+        await self._stop.wait()
+        for t in loops:
+            t.cancel()
+        await asyncio.gather(*loops, return_exceptions=True)
+        await rt.shutdown()
+
+    async def _call(self, fn: Callable[[], Awaitable[T]]) -> T:
+        assert self._loop is not None
+        fut = asyncio.run_coroutine_threadsafe(_run(fn), self._loop)
+        return await asyncio.wrap_future(fut)
+
+    async def close(self) -> None:
+        if self._loop is not None and self._stop is not None:
+            self._loop.call_soon_threadsafe(self._stop.set)
+        if self._thread is not None:
+            await asyncio.to_thread(self._thread.join, 10.0)
+
+    def _setup(self) -> Any:
+        from app.robot.driver import FakeDriver, Pose
+        from app.runtime.factory import make_robot
+
+        setup = make_robot(self.settings, self.args)
+        if self.start_pose is not None and self.settings.driver == "sim":
+            from app.robot.sim import SimConfig, SimDriver
+
+            config = SimConfig(seed=self.settings.seed, max_speed_mps=setup.max_speed_mps)
+            setup.driver = SimDriver(setup.world, pose=Pose(*self.start_pose), config=config)
+        elif self.start_pose is not None and self.settings.driver == "fake":
+            setup.driver = FakeDriver(pose=Pose(*self.start_pose))
+        return setup
+
+    # -- RobotPort (each body runs on the robot thread) --------------------------------
+    async def quote(self, task: TaskOrder) -> Bid | Refusal:
+        async def q() -> Bid | Refusal:
+            rt = self._rt()
+            try:
+                spec = self._spec(task, "quote")
+            except RequestError as exc:
+                return Refusal(exc.message, exc.field)
+            stops = [self._stop_of(r.spec) for r in self._planned()]
+            got = quote(self._here(), rt.now, stops, self._stop_of(spec), self._travel)
+            eta = None if got.eta_t is None else to_wall(rt.clock, got.eta_t)
+            return Bid(eta, got.marginal_s, got.feasible, len(stops))
+
+        return await self._call(q)
+
+    async def accept(self, task: TaskOrder, attempt: int) -> Refusal | None:
+        async def a() -> Refusal | None:
+            rt = self._rt()
+            try:
+                spec = self._spec(task, "accept")
+                stops = [self._stop_of(r.spec) for r in self._planned()]
+                got = quote(self._here(), rt.now, stops, self._stop_of(spec), self._travel)
+                record, replayed = await rt.submit(
+                    request_of(task), idempotency_key=fleet_key(task.id, attempt)
+                )
+            except RequestError as exc:
+                return Refusal(exc.message, exc.field)
+            if not replayed and record.id not in self.plan:
+                self.plan.insert(min(got.position, len(self.plan)), record.id)
+            return None
+
+        return await self._call(a)
+
+    async def drop(self, task_id: str, why: Literal["cancel", "revoke"]) -> bool:
+        async def d() -> bool:
+            rt = self._rt()
+            found = False
+            for record in rt.tasks.unfinished():
+                parsed = parse_key(record.idempotency_key)
+                if parsed is not None and parsed[0] == task_id:
+                    with contextlib.suppress(RequestError):
+                        await rt.cancel(record.id)
+                        found = True
+            return found
+
+        return await self._call(d)
+
+    async def estop(self) -> None:
+        async def e() -> None:
+            await self._rt().estop()
+
+        await self._call(e)
+
+    async def release(self) -> None:
+        async def r() -> None:
+            self._rt().release()
+
+        await self._call(r)
+
+    def status(self) -> RobotStatus:
+        return self._status
+
+    # -- robot-thread helpers ----------------------------------------------------------
+    def _rt(self) -> Runtime:
+        assert self.rt is not None
+        return self.rt
+
+    def _spec(self, task: TaskOrder, task_id: str) -> TaskSpec:
+        rt = self._rt()
+        return make_spec(
+            request_of(task),
+            task_id=task_id,
+            label=task.label,
+            now_s=rt.now,
+            clock=rt.clock,
+            library=rt.library,
+            resources=rt.resources,
+            late_policy=rt.late_policy,
+        )
+
+    def _here(self) -> tuple[float, float]:
+        obs = self._rt().last_obs
+        return (0.0, 0.0) if obs is None else (obs.pose.x_m, obs.pose.y_m)
+
+    def _travel(self, a: tuple[float, float], b: tuple[float, float]) -> float:
+        travel: Any = getattr(self._rt().library, "travel", None)
+        if travel is None:
+            return math.dist(a, b)
+        return float(travel.seconds(a, b))
+
+    def _stop_of(self, spec: TaskSpec) -> Stop:
+        point = spec.target
+        if point is None and spec.kind is not TaskKind.FIND:
+            obj = self._rt().world.object(spec.object or "")
+            point = None if obj is None or not obj.known else obj.position
+        deadline = math.inf if spec.deadline_t is None else spec.deadline_t
+        return Stop(spec.id, point, deadline)
+
+    def _planned(self) -> list[TaskRecord]:
+        """Unfinished fleet tasks in plan order (the one holding the drive first)."""
+        rt = self._rt()
+        live = {r.id: r for r in rt.tasks.unfinished() if parse_key(r.idempotency_key)}
+        self.plan = [i for i in self.plan if i in live] + [i for i in live if i not in self.plan]
+        active = [i for i in self.plan if live[i].status == "active"]
+        return [live[i] for i in active + [i for i in self.plan if i not in active]]
+
+    def _anchor(self) -> None:
+        """Keep robot time ``now`` at the wall's now: a simulated clock only advances with
+        the cycles it ran, so it lags after a slow start-up or a busy spell, and the fleet
+        reads every instant an agent reports as a wall-clock one."""
+        clock = self._rt().clock
+        clock.epoch = wall_now() - timedelta(seconds=clock.now() / clock.speed)
+
+    async def _refresh(self) -> None:
+        while True:
+            self._anchor()
+            with contextlib.suppress(Exception):
+                self._status = self._snapshot()
+            await asyncio.sleep(STATUS_EVERY_S)
+
+    def _snapshot(self) -> RobotStatus:
+        rt = self._rt()
+        records = self._planned()
+        stops = [self._stop_of(r.spec) for r in records]
+        etas = predict(self._here(), rt.now, stops, self._travel)
+        plan = []
+        for record, stop, eta in zip(records, stops, etas, strict=True):
+            parsed = parse_key(record.idempotency_key)
+            assert parsed is not None
+            plan.append(
+                PlannedTask(
+                    id=parsed[0],
+                    attempt=parsed[1],
+                    status=record.status,  # type: ignore[arg-type]
+                    eta_at=None if eta is None else to_wall(rt.clock, eta),
+                    feasible=None if eta is None else eta <= stop.deadline_t + 1e-6,
+                )
+            )
+        view = rt.views.robot()
+        pose, vel = view["pose"], view["velocity"]
+        return RobotStatus(
+            mode=rt.mode,  # type: ignore[arg-type]
+            fault=rt.fault,
+            pose=(pose["x"] or 0.0, pose["y"] or 0.0, pose["heading"] or 0.0),
+            velocity=(vel["linear"] or 0.0, vel["angular"] or 0.0),
+            plan=plan,
+            driver=view["driver"],
+            resources=list(rt.resources),
+            speed=rt.clock.speed,
+        )
+
+    async def _pump(self, sub: Any) -> None:
+        """Task messages of the robot's stream -> fleet events (by fleet id and attempt)."""
+        rt = self._rt()
+        while True:
+            msg = orjson.loads(await sub.get())
+            if msg.get("type") != "task" or self._sink is None:
+                continue
+            record = rt.tasks.get(msg["task"]["id"])
+            parsed = parse_key(None if record is None else record.idempotency_key)
+            if parsed is None:
+                continue
+            ev = msg["event"]
+            self._sink(
+                LocalEvent(
+                    parsed[0],
+                    parsed[1],
+                    int(ev["seq"]),
+                    str(ev["kind"]),
+                    msg["task"]["status"],
+                    parse_iso(ev["at"]),
+                    ev.get("detail"),
+                )
+            )
+
+
+async def _run(fn: Callable[[], Awaitable[T]]) -> T:
+    return await fn()
+
+
+__all__ = ["LocalRobot", "fleet_key", "from_wall", "parse_key"]

@@ -1,0 +1,498 @@
+"""The fleet service's core: every task of every robot, the cross-robot auction, liveness.
+
+:class:`FleetService` owns the task records (each committed to its own SQLite
+:class:`~app.store.Store` before the API answers 201), the robot table and the NATS link. Its
+loops, all owned by :meth:`run`:
+
+* heartbeats (``abbra.v1.hb.*``) update the robot table and every task's live ``eta``;
+  a plan entry for a task the robot should no longer have gets a ``revoke``;
+* task events (the durable consumer ``fleet`` on ``ABBRA_EVT``) move tasks through their
+  statuses; events of an older attempt (the task moved on) are ignored;
+* the dispatcher (5 Hz): robots silent for 2 s are lost and their tasks re-auctioned; tasks
+  without a robot are auctioned; a task the assignee's plan predicts will miss its deadline
+  is offered to the others and moved when one of them can make it; orders not yet in
+  JetStream are sent again.
+
+Awards are serialised (one round at a time, each waiting briefly for the previous winner to
+have the task), so every quote sees the tasks already given out.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import time
+import uuid
+from collections import deque
+from datetime import UTC, datetime, timedelta
+from typing import Any
+
+from nats.aio.client import Client
+from nats.aio.msg import Msg
+from nats.js import JetStreamContext
+from pydantic import ValidationError
+
+from app.fleet import bus, subjects
+from app.fleet.auction import RoundResult, bid_round, winner
+from app.fleet.records import FleetTask
+from app.fleet.robots import LOST_AFTER_S, RobotEntry, RobotTable
+from app.fleet.schemas import (
+    BidReply,
+    Heartbeat,
+    Order,
+    OrderOp,
+    Stop,
+    TaskEvent,
+    TaskOrder,
+    decode,
+)
+from app.runtime.clock import RealClock
+from app.runtime.hub import Hub
+from app.runtime.intake import Conflict, NotFound, Rejected, Unavailable
+from app.store import Store
+
+log = logging.getLogger("abbra.fleet.service")
+
+TICK_S = 0.2
+MISSING_GRACE_S = 3.0
+"""A live robot's plan may leave out an acknowledged task this long (its final event in flight)."""
+REAUCTION_BACKOFF_S = 5.0
+SETTLE_S = 0.5
+"""How long a round waits for the previous winner to report it has its task."""
+
+
+class FleetService:
+    def __init__(
+        self,
+        *,
+        url: str,
+        store: Store,
+        speed: float = 1.0,
+        hub: Hub | None = None,
+        lost_after_s: float = LOST_AFTER_S,
+        round_s: float = 0.5,
+    ) -> None:
+        self.url = url
+        self.store = store
+        self.clock = RealClock(speed=speed)
+        self.hub = hub or Hub()
+        self.robots = RobotTable(lost_after_s)
+        self.round_s = round_s
+        self.tasks: dict[str, FleetTask] = {}
+        self.by_key: dict[str, str] = {}
+        self._ord = 0
+        self.nc: Client | None = None
+        self.js: JetStreamContext | None = None
+        self._awarding = asyncio.Lock()
+        self._unsettled: dict[str, asyncio.Event] = {}
+        self._unsent: dict[str, tuple[str, Order]] = {}
+        self._revoked: dict[tuple[str, str, int], float] = {}
+        self.estop_all = False
+        self.round_latencies: deque[float] = deque(maxlen=10_000)
+        self.awards = 0
+        self.reassignments = 0
+        self.started_mono = time.monotonic()
+
+    @property
+    def connected(self) -> bool:
+        return self.nc is not None and self.nc.is_connected
+
+    def now(self) -> datetime:
+        return datetime.now(UTC)
+
+    # -- lifecycle ---------------------------------------------------------------------
+    async def start(self) -> None:
+        await asyncio.to_thread(self.store.open)
+        for row in await asyncio.to_thread(self.store.load):
+            task = FleetTask.from_stored(row.data, row.events)
+            self.tasks[task.id] = task
+            self._ord = max(self._ord, task.ord)
+            if task.idempotency_key:
+                self.by_key[task.idempotency_key] = task.id
+            if not task.finished and task.robot is not None and not task.acked:
+                self._queue_order(task.robot, "assign", task)
+
+    async def run(self) -> None:
+        """The NATS link and the dispatcher, until cancelled."""
+        loops = [
+            asyncio.create_task(self._link(), name="fleet-link"),
+            asyncio.create_task(self._dispatcher(), name="fleet-dispatch"),
+        ]
+        try:
+            await asyncio.gather(*loops)
+        finally:
+            for t in loops:
+                t.cancel()
+            await asyncio.gather(*loops, return_exceptions=True)
+            if self.nc is not None:
+                with contextlib.suppress(Exception):
+                    await self.nc.close()
+
+    async def close(self) -> None:
+        await asyncio.to_thread(self.store.close)
+
+    async def _link(self) -> None:
+        nc = await bus.connect(self.url, "abbra-fleet", give_up_s=None)
+        self.nc = nc
+        js = self.js = nc.jetstream(timeout=2.0)
+        while True:
+            try:
+                await bus.ensure_streams(js)
+                events = await bus.fleet_events(js)
+                break
+            except Exception as exc:
+                log.debug("fleet: streams not ready: %s", exc)
+                await asyncio.sleep(bus.RECONNECT_WAIT_S)
+        await nc.subscribe(subjects.HEARTBEATS, cb=self._on_heartbeat)
+        while True:
+            try:
+                msgs = await events.fetch(256, timeout=0.5)
+            except Exception:
+                continue
+            for msg in msgs:
+                self._on_event(msg)
+            await self.store.flush()
+            for msg in msgs:
+                with contextlib.suppress(Exception):
+                    await msg.ack()
+
+    # -- requests (the API) ------------------------------------------------------------
+    def next_ord(self) -> int:
+        self._ord += 1
+        return self._ord
+
+    async def submit(
+        self, order: TaskOrder, *, robot: str | None, key: str | None
+    ) -> tuple[FleetTask, bool]:
+        """Award (or pin) and commit one task; returns (task, replayed)."""
+        if key is not None and key in self.by_key:
+            return self.tasks[self.by_key[key]], True
+        if robot is not None and self.robots.get(robot) is None:
+            known = ", ".join(sorted(self.robots.robots)) or "none yet"
+            raise Rejected(f"robot: no robot {robot!r} in this fleet (known: {known})", "robot")
+        async with self._awarding:
+            best = await self._choose(order, only=robot)
+            chosen = None if best is None else best.robot_id
+            task = FleetTask(order, self.next_ord(), self.now(), idempotency_key=key)
+            task.pinned = robot is not None
+            first = task.add_event("accepted", task.requested_at, self.clock)
+            self._assign(task, chosen or robot, None, stored=False)
+            self.tasks[task.id] = task
+            if key is not None:
+                self.by_key[key] = task.id
+            try:
+                await self.store.insert_task(task.stored(), first)
+                for ev in task.events[1:]:
+                    self.store.add_event_nowait(task.id, ev)
+            except Exception as exc:
+                self.tasks.pop(task.id, None)
+                self.by_key.pop(key or "", None)
+                raise Unavailable(f"store: the task was not saved: {exc}") from exc
+            self._publish_task(task, first)
+            if task.robot is not None:
+                await self._send_now(task.robot, "assign", task)
+        return task, False
+
+    async def submit_batch(self, orders: list[TaskOrder]) -> list[FleetTask]:
+        """Commit all together, unassigned; the dispatcher auctions them one by one."""
+        tasks = []
+        for order in orders:
+            task = FleetTask(order, self.next_ord(), self.now())
+            task.add_event("accepted", task.requested_at, self.clock, detail="batch")
+            tasks.append(task)
+
+        for task in tasks:  # one group commit on the writer thread
+            self.store.save_task_nowait(task.stored(), task.events[0])
+        await self.store.flush()
+        for task in tasks:
+            self.tasks[task.id] = task
+            self._publish_task(task, task.events[0])
+        return tasks
+
+    async def cancel(self, task_id: str) -> FleetTask:
+        task = self.tasks.get(task_id)
+        if task is None:
+            raise NotFound(f"id: no task {task_id!r}", "id")
+        if task.finished:
+            raise Conflict(f"id: task {task_id!r} is already {task.status}; nothing to cancel")
+        task.status, task.finished_at = "cancelled", self.now()
+        event = task.add_event("cancelled", task.finished_at, self.clock, detail="by request")
+        await self.store.save_task(task.stored(), event)
+        self._publish_task(task, event)
+        if task.robot is not None:
+            await self._send_now(task.robot, "cancel", task)
+        return task
+
+    async def stop(self, action: str, robot_id: str | None) -> list[str]:
+        """E-stop or release one robot (``None``: all); the robot ids it went to."""
+        if robot_id is not None and self.robots.get(robot_id) is None:
+            raise NotFound(f"id: no robot {robot_id!r}", "id")
+        if not self.connected or self.nc is None:
+            raise Unavailable("nats: the fleet service is not connected; nothing was sent")
+        wanted = action == "estop"
+        targets = [robot_id] if robot_id else list(self.robots.robots)
+        if robot_id is None:
+            self.estop_all = wanted
+        for rid in targets:
+            self.robots.robots[rid].estop_wanted = wanted
+        subject = subjects.stop(robot_id) if robot_id else subjects.STOP_ALL
+        stop = Stop(action="estop" if wanted else "release", issued_at=self.now())
+        await self.nc.publish(subject, stop.encode())
+        with contextlib.suppress(Exception):
+            await self.nc.flush(1)
+        return targets
+
+    # -- awarding ----------------------------------------------------------------------
+    async def _choose(
+        self, order: TaskOrder, *, only: str | None = None, exclude: list[str] | None = None
+    ) -> BidReply | None:
+        """The best bid for ``order`` (``Rejected`` when every live robot refuses it)."""
+        await self._settle()
+        expected = {e.id for e in self.robots.alive()} - set(exclude or [])
+        if only is not None:
+            expected &= {only}
+        if self.nc is None or not expected:
+            return None
+        result: RoundResult = await bid_round(
+            self.nc, order, expected=expected, exclude=exclude, only=only, timeout_s=self.round_s
+        )
+        if result.replies:
+            self.round_latencies.append(result.latency_s)
+        best = winner(result.replies, self.now(), self.clock.speed)
+        if best is None and result.replies and all(not r.ok for r in result.replies):
+            first = result.replies[0]
+            raise Rejected(first.reason or "no robot can do this task", first.field)
+        return best
+
+    async def _settle(self) -> None:
+        """Wait (bounded) until the last winners report they have their tasks."""
+        waits = [e.wait() for e in self._unsettled.values() if not e.is_set()]
+        if waits:
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(asyncio.gather(*waits), SETTLE_S)
+        self._unsettled = {k: e for k, e in self._unsettled.items() if not e.is_set()}
+
+    def _assign(
+        self, task: FleetTask, robot: str | None, previous: str | None, *, stored: bool = True
+    ) -> None:
+        """Give ``task`` a new attempt on ``robot`` (``None``: nobody for now)."""
+        now = self.now()
+        if previous is not None:
+            self._queue_order(previous, "revoke", task)
+        task.attempt += 1
+        task.robot, task.acked, task.status = robot, False, "queued"
+        task.eta_at = task.feasible = task.missing_since = None
+        prior = previous or task.last_robot
+        if robot is None:
+            event = task.add_event("unassigned", now, self.clock, detail="no robot can take it now")
+        elif prior is not None and prior != robot:
+            event = task.add_event("reassigned", now, self.clock, **{"from": prior, "to": robot})
+            self.reassignments += 1
+        else:
+            event = task.add_event("assigned", now, self.clock, to=robot)
+        if robot is not None:
+            task.last_robot = robot
+            self.awards += 1
+            self._unsettled[task.id] = asyncio.Event()
+        if stored:
+            self.store.save_task_nowait(task.stored(), event)
+            self._publish_task(task, event)
+
+    async def _reauction(
+        self, task: FleetTask, *, exclude: list[str], why: str, only_if_feasible: bool = False
+    ) -> None:
+        async with self._awarding:
+            if task.finished:
+                return
+            old = task.robot
+            try:
+                best = await self._choose(task.order, exclude=exclude)
+            except Rejected as exc:
+                if old is not None and old not in exclude:
+                    return  # the current robot keeps it
+                task.status, task.finished_at, task.error = "failed", self.now(), exc.message
+                ev = task.add_event("failed", task.finished_at, self.clock, detail=exc.message)
+                self.store.save_task_nowait(task.stored(), ev)
+                self._publish_task(task, ev)
+                return
+            if only_if_feasible and (best is None or not best.feasible):
+                return  # nobody else can make it either: it stays
+            robot = None if best is None else best.robot_id
+            if robot is None and old is not None and old not in exclude:
+                return  # nobody else: it stays
+            log.info("fleet: task %s %s -> %s (%s)", task.id, old, robot, why)
+            self._assign(task, robot, old)
+            if robot is not None:
+                await self._send_now(robot, "assign", task)
+
+    # -- orders ------------------------------------------------------------------------
+    def _queue_order(self, robot: str, op: OrderOp, task: FleetTask) -> str:
+        order = Order(
+            op=op,
+            task_id=task.id,
+            attempt=task.attempt,
+            task=task.order if op == "assign" else None,
+            issued_at=self.now(),
+        )
+        msg_id = f"{op}:{task.id}:{task.attempt}"
+        self._unsent[msg_id] = (robot, order)
+        return msg_id
+
+    async def _send_now(self, robot: str, op: OrderOp, task: FleetTask) -> None:
+        msg_id = self._queue_order(robot, op, task)
+        await self._send(msg_id)
+
+    async def _send(self, msg_id: str) -> None:
+        robot, order = self._unsent[msg_id]
+        if self.js is None or not self.connected:
+            return
+        try:
+            await self.js.publish(
+                subjects.orders(robot),
+                order.encode(),
+                timeout=1.0,
+                headers={"Nats-Msg-Id": msg_id},
+            )
+        except Exception as exc:
+            log.debug("fleet: order %s held: %s", msg_id, exc)
+            return
+        self._unsent.pop(msg_id, None)
+
+    # -- what the robots say -----------------------------------------------------------
+    async def _on_heartbeat(self, msg: Msg) -> None:
+        try:
+            hb = decode(Heartbeat, msg.data)
+        except ValidationError:
+            return
+        mono = time.monotonic()
+        entry, fresh = self.robots.heard(hb, mono)
+        if fresh and self.estop_all:
+            entry.estop_wanted = True
+        listed = set()
+        for p in hb.plan:
+            task = self.tasks.get(p.id)
+            if task is None or task.robot != hb.robot_id or task.attempt != p.attempt:
+                self._revoke_stale(hb.robot_id, p.id, p.attempt, task, mono)
+                continue
+            listed.add(p.id)
+            task.eta_at, task.feasible, task.missing_since = p.eta_at, p.feasible, None
+            if not task.acked:
+                self._settled(task)
+        if hb.link_buffered == 0:
+            for task in self.tasks.values():
+                mine = task.robot == hb.robot_id and task.acked and not task.finished
+                if mine and task.id not in listed and task.missing_since is None:
+                    task.missing_since = mono
+        if len(self.hub):
+            self.hub.publish({"type": "robot", **entry.public()})
+        await self._enforce_stop(entry)
+
+    def _revoke_stale(
+        self, robot: str, task_id: str, attempt: int, task: FleetTask | None, mono: float
+    ) -> None:
+        key = (robot, task_id, attempt)
+        if mono - self._revoked.get(key, -1e9) < 2.0:
+            return
+        self._revoked[key] = mono
+        order = Order(op="revoke", task_id=task_id, attempt=attempt, issued_at=self.now())
+        self._unsent[f"revoke:{task_id}:{attempt}:{int(mono)}"] = (robot, order)
+
+    async def _enforce_stop(self, entry: RobotEntry) -> None:
+        want, has = entry.estop_wanted, entry.hb.mode == "estopped"
+        if want != has and self.nc is not None and (want or entry.hb.mode != "fault"):
+            stop = Stop(
+                action="estop" if want else "release", issued_at=self.now(), reason="fleet state"
+            )
+            with contextlib.suppress(Exception):
+                await self.nc.publish(subjects.stop(entry.id), stop.encode())
+
+    def _settled(self, task: FleetTask) -> None:
+        task.acked = True
+        self.store.save_task_nowait(task.stored(), None)
+        done = self._unsettled.pop(task.id, None)
+        if done is not None:
+            done.set()
+
+    def _on_event(self, msg: Msg) -> None:
+        try:
+            ev = decode(TaskEvent, msg.data)
+        except ValidationError:
+            return
+        task = self.tasks.get(ev.task_id)
+        if task is None or task.finished:
+            return
+        if ev.attempt != task.attempt or ev.robot_id != task.robot:
+            return  # an older attempt: the task has moved on
+        if ev.kind in ("accepted", "restored") and not task.acked:
+            self._settled(task)
+        if ev.kind == "revoked":
+            return
+        task.status = ev.status
+        if task.finished:
+            task.finished_at = ev.at
+            if ev.status in ("failed", "missed"):
+                task.error = ev.detail
+        event = task.add_event(ev.kind, ev.at, self.clock, detail=ev.detail, robot=ev.robot_id)
+        self.store.save_task_nowait(task.stored(), event)
+        self._publish_task(task, event)
+
+    def _publish_task(self, task: FleetTask, event: dict[str, Any]) -> None:
+        if len(self.hub):
+            now = self.now()
+            self.hub.publish({"type": "task", "event": event, "task": task.public(self.clock, now)})
+
+    # -- the dispatcher ----------------------------------------------------------------
+    async def _dispatcher(self) -> None:
+        while True:
+            await asyncio.sleep(TICK_S)
+            try:
+                await self.dispatch_once()
+            except Exception:
+                log.exception("fleet: dispatcher round failed")
+
+    async def dispatch_once(self) -> None:
+        mono = time.monotonic()
+        for msg_id in list(self._unsent):
+            await self._send(msg_id)
+        for entry in self.robots.newly_lost(mono):
+            log.warning(
+                "fleet: robot %s lost (no heartbeat for %.1f s)", entry.id, self.robots.lost_after_s
+            )
+            if len(self.hub):
+                self.hub.publish({"type": "robot", **entry.public()})
+            for task in [t for t in self.tasks.values() if t.robot == entry.id]:
+                if not task.finished and not task.pinned:
+                    await self._reauction(task, exclude=[entry.id], why="robot lost")
+        alive = {e.id: e for e in self.robots.alive()}
+        grace_over = mono - self.started_mono > 2 * self.robots.lost_after_s
+        for task in list(self.tasks.values()):
+            if task.finished or task.pinned or mono < task.reauction_after:
+                continue
+            if task.robot is None:
+                if alive:
+                    task.reauction_after = mono + 1.0
+                    await self._reauction(task, exclude=[], why="unassigned")
+            elif task.robot not in alive and grace_over and task.robot not in self.robots.robots:
+                task.reauction_after = mono + 1.0  # assigned before a restart to a robot unseen
+                await self._reauction(task, exclude=[task.robot], why="robot unknown")
+            elif task.missing_since is not None and mono - task.missing_since > MISSING_GRACE_S:
+                task.reauction_after = mono + REAUCTION_BACKOFF_S
+                await self._reauction(task, exclude=[], why="robot dropped it")
+            elif task.feasible is False and task.status == "queued" and len(alive) > 1:
+                task.reauction_after = mono + REAUCTION_BACKOFF_S
+                await self._reauction(
+                    task, exclude=[task.robot], why="predicted miss", only_if_feasible=True
+                )
+
+    # -- views -------------------------------------------------------------------------
+    def deadline_of(
+        self, deadline_s: float | None, deadline_at: datetime | None
+    ) -> datetime | None:
+        if deadline_s is not None:
+            return self.now() + timedelta(seconds=deadline_s / self.clock.speed)
+        return deadline_at
+
+    @staticmethod
+    def new_id() -> str:
+        return uuid.uuid4().hex[:12]
