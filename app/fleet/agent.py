@@ -153,6 +153,7 @@ class Agent:
             driver=s.driver,
             resources=s.resources,
             plan=s.plan,
+            path=s.path,
             link_buffered=len(self.outbox),
         )
 
@@ -184,6 +185,8 @@ class Agent:
                 marginal_s=got.marginal_s,
                 feasible=got.feasible,
                 open_tasks=got.open_tasks,
+                min_slack_s=got.min_slack_s,
+                busy_s=got.busy_s,
             )
         else:
             reply = BidReply(

@@ -180,29 +180,29 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
     @api.get("/robots")
     async def robots() -> Response:
         """Every robot that has joined: pose, mode, unfinished tasks, ``alive``, ``last_seen``."""
-        return _json([e.public() for e in svc.robots.robots.values()])
+        return _json([e.public(svc.clock) for e in svc.robots.robots.values()])
 
     @api.get("/robots/{robot_id}")
     async def robot(robot_id: str) -> Response:
         entry = svc.robots.get(robot_id)
         if entry is None:
             raise NotFound(f"id: no robot {robot_id!r}", "id")
-        return _json(entry.public())
+        return _json(entry.public(svc.clock))
 
     @api.post("/robots/{robot_id}/estop", dependencies=Authorized)
     async def robot_estop(robot_id: str) -> Response:
         await svc.stop("estop", robot_id)
-        return _json(svc.robots.robots[robot_id].public())
+        return _json(svc.robots.robots[robot_id].public(svc.clock))
 
     @api.post("/robots/{robot_id}/release", dependencies=Authorized)
     async def robot_release(robot_id: str) -> Response:
         await svc.stop("release", robot_id)
-        return _json(svc.robots.robots[robot_id].public())
+        return _json(svc.robots.robots[robot_id].public(svc.clock))
 
     @api.get("/robot")
     async def fleet_robot() -> Response:
         """The fleet as one robot: ``mode`` estopped when every robot is, and the robots."""
-        entries = [e.public() for e in svc.robots.robots.values()]
+        entries = [e.public(svc.clock) for e in svc.robots.robots.values()]
         modes = {e["mode"] for e in entries if e["alive"]}
         mode = "estopped" if modes == {"estopped"} else ("fault" if "fault" in modes else "running")
         return _json({"mode": mode, "estop": svc.estop_all, "robots": entries})
@@ -283,7 +283,7 @@ def snapshot(svc: FleetService, world: World) -> dict[str, Any]:
     return {
         "type": "snapshot",
         "fleet": True,
-        "robots": [e.public() for e in svc.robots.robots.values()],
+        "robots": [e.public(svc.clock) for e in svc.robots.robots.values()],
         "tasks": [t.public(svc.clock, now) for t in open_tasks + finished],
         "map": world_view(world),
         "time": {"now": iso(now), "speed": svc.clock.speed},

@@ -3,7 +3,7 @@
 The fleet publishes one :class:`~app.fleet.schemas.BidRequest` on ``abbra.v1.bid`` with a
 private reply inbox and collects :class:`~app.fleet.schemas.BidReply` messages until every
 expected robot has answered or the round's deadline passes (a robot that is too slow simply
-does not take part). :func:`winner` applies :func:`app.fleet.schedule.award` to the quotes.
+does not take part). :func:`winner` applies :func:`app.fleet.allocation.award` to the quotes.
 """
 
 from __future__ import annotations
@@ -20,7 +20,8 @@ from nats.aio.msg import Msg
 from pydantic import ValidationError
 
 from app.fleet import subjects
-from app.fleet.schedule import Offer, award
+from app.fleet.allocation import AwardRule, Bid, award
+from app.fleet.routes import INF
 from app.fleet.schemas import BidReply, BidRequest, TaskOrder, decode
 
 ROUND_S = 0.5
@@ -79,19 +80,31 @@ async def bid_round(
     return RoundResult(list(replies.values()), time.perf_counter() - t0)
 
 
+#: The service's award rule: :mod:`app.fleet.allocation`'s defaults (the benchmark's).
+RULE = AwardRule()
+
+
 def winner(replies: list[BidReply], now: datetime, speed: float = 1.0) -> BidReply | None:
-    """The best able bidder by :func:`app.fleet.schedule.award` (``None``: nobody can);
-    ``speed`` puts wall seconds on the robots' clock, where ``marginal_s`` is."""
+    """The best bid by :func:`app.fleet.allocation.award` among the feasible ones; when none
+    is feasible, the able robot that would finish it soonest (least late); ``None`` when no
+    robot can do it at all. ``speed`` puts wall seconds on the robots' clock."""
     able = {r.robot_id: r for r in replies if r.ok}
-    offers = [
-        Offer(
-            r.robot_id,
-            None if r.eta_at is None else (r.eta_at - now).total_seconds() * speed,
-            r.marginal_s,
-            r.feasible,
-            r.open_tasks,
+
+    def eta(r: BidReply) -> float:
+        return INF if r.eta_at is None else (r.eta_at - now).total_seconds() * speed
+
+    bids = [
+        Bid(
+            r.robot_id, "", True, eta(r),
+            INF if r.marginal_s is None else r.marginal_s,
+            INF if r.min_slack_s is None else r.min_slack_s,
+            busy=r.busy_s,
         )
         for r in able.values()
-    ]
-    best = award(offers, 0.0)
-    return None if best is None else able[best.robot_id]
+        if r.feasible
+    ]  # fmt: skip
+    best = award(bids, RULE, 0.0)
+    if best is not None:
+        return able[best.robot]
+    late = sorted(able.values(), key=lambda r: (eta(r), r.busy_s, r.robot_id))
+    return late[0] if late else None

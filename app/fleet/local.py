@@ -10,7 +10,8 @@ Fleet tasks enter the robot's own store with the idempotency key ``fleet:<id>:<a
 a re-delivered order is the same task, and after a restart the store gives every unfinished
 attempt back with its fleet id. The robot's plan (the order it expects to serve its tasks,
 each new one where its quote put it) and the completion predictions come from
-:mod:`app.fleet.schedule` with the robot's own travel times (true path lengths on its map).
+:class:`~app.fleet.plan.AgentPlan` with the robot's own travel times (true path lengths on its
+map).
 """
 
 from __future__ import annotations
@@ -27,8 +28,9 @@ from typing import Any, Literal, TypeVar
 import orjson
 
 from app.arbiter.goal import Constraint, LatePolicy
+from app.fleet.allocation import Task
+from app.fleet.plan import AgentPlan
 from app.fleet.port import Bid, EventSink, LocalEvent, Refusal, RobotStatus
-from app.fleet.schedule import Stop, predict, quote
 from app.fleet.schemas import PlannedTask, TaskOrder
 from app.runtime.clock import from_wall, parse_iso, to_wall, wall_now
 from app.runtime.intake import RequestError, TaskRequest, make_spec
@@ -83,7 +85,7 @@ class LocalRobot:
         self._thread: threading.Thread | None = None
         self._stop: asyncio.Event | None = None
         self._sink: EventSink | None = None
-        self.plan: list[str] = []
+        self.plan = AgentPlan("local", self._travel)
         """Local task ids in the order the robot expects to serve them (robot thread only)."""
         self._status = RobotStatus("fault", "starting", (0.0, 0.0, 0.0), (0.0, 0.0), [])
 
@@ -121,7 +123,7 @@ class LocalRobot:
             sub = rt.hub.subscribe()
             await rt.start()
             self._anchor()
-            self.plan = [r.id for r in rt.tasks.unfinished()]
+            self._planned()
         except BaseException as exc:
             ready(exc)
             return
@@ -171,10 +173,10 @@ class LocalRobot:
                 spec = self._spec(task, "quote")
             except RequestError as exc:
                 return Refusal(exc.message, exc.field)
-            stops = [self._stop_of(r.spec) for r in self._planned()]
-            got = quote(self._here(), rt.now, stops, self._stop_of(spec), self._travel)
+            open_tasks = len(self._planned())
+            got = self.plan.quote(self._task_of(spec), self._here(), rt.now)
             eta = None if got.eta_t is None else to_wall(rt.clock, got.eta_t)
-            return Bid(eta, got.marginal_s, got.feasible, len(stops))
+            return Bid(eta, got.marginal_s, got.feasible, open_tasks, got.min_slack_s, got.busy_s)
 
         return await self._call(q)
 
@@ -182,16 +184,15 @@ class LocalRobot:
         async def a() -> Refusal | None:
             rt = self._rt()
             try:
-                spec = self._spec(task, "accept")
-                stops = [self._stop_of(r.spec) for r in self._planned()]
-                got = quote(self._here(), rt.now, stops, self._stop_of(spec), self._travel)
-                record, replayed = await rt.submit(
+                self._spec(task, "accept")
+                record, _ = await rt.submit(
                     request_of(task), idempotency_key=fleet_key(task.id, attempt)
                 )
             except RequestError as exc:
                 return Refusal(exc.message, exc.field)
-            if not replayed and record.id not in self.plan:
-                self.plan.insert(min(got.position, len(self.plan)), record.id)
+            self._planned()
+            if not record.finished and record.id not in self.plan:
+                self.plan.add(record.id, self._task_of(record.spec), self._here(), rt.now)
             return None
 
         return await self._call(a)
@@ -253,21 +254,29 @@ class LocalRobot:
             return math.dist(a, b)
         return float(travel.seconds(a, b))
 
-    def _stop_of(self, spec: TaskSpec) -> Stop:
+    def _task_of(self, spec: TaskSpec) -> Task | None:
         point = spec.target
         if point is None and spec.kind is not TaskKind.FIND:
             obj = self._rt().world.object(spec.object or "")
             point = None if obj is None or not obj.known else obj.position
+        if point is None:
+            return None
         deadline = math.inf if spec.deadline_t is None else spec.deadline_t
-        return Stop(spec.id, point, deadline)
+        return Task(spec.id, point, deadline)
 
     def _planned(self) -> list[TaskRecord]:
-        """Unfinished fleet tasks in plan order (the one holding the drive first)."""
+        """Unfinished fleet tasks in plan order (the plan kept in step with the robot's own
+        table: finished ones leave it, restored ones join it, the active one goes first)."""
         rt = self._rt()
         live = {r.id: r for r in rt.tasks.unfinished() if parse_key(r.idempotency_key)}
-        self.plan = [i for i in self.plan if i in live] + [i for i in live if i not in self.plan]
-        active = [i for i in self.plan if live[i].status == "active"]
-        return [live[i] for i in active + [i for i in self.plan if i not in active]]
+        for tid in [t for t in self.plan.order() if t not in live]:
+            self.plan.remove(tid)
+        for tid, record in live.items():
+            if tid not in self.plan:
+                self.plan.add(tid, self._task_of(record.spec), self._here(), rt.now)
+        active = [t for t in self.plan.order() if live[t].status == "active"]
+        self.plan.active = active[0] if active else None
+        return [live[t] for t in self.plan.order()]
 
     def _anchor(self) -> None:
         """Keep robot time ``now`` at the wall's now: a simulated clock only advances with
@@ -286,19 +295,20 @@ class LocalRobot:
     def _snapshot(self) -> RobotStatus:
         rt = self._rt()
         records = self._planned()
-        stops = [self._stop_of(r.spec) for r in records]
-        etas = predict(self._here(), rt.now, stops, self._travel)
+        etas = self.plan.etas(self._here(), rt.now)
         plan = []
-        for record, stop, eta in zip(records, stops, etas, strict=True):
+        for record in records:
             parsed = parse_key(record.idempotency_key)
             assert parsed is not None
+            eta = etas.get(record.id)
+            deadline = math.inf if record.spec.deadline_t is None else record.spec.deadline_t
             plan.append(
                 PlannedTask(
                     id=parsed[0],
                     attempt=parsed[1],
                     status=record.status,  # type: ignore[arg-type]
                     eta_at=None if eta is None else to_wall(rt.clock, eta),
-                    feasible=None if eta is None else eta <= stop.deadline_t + 1e-6,
+                    feasible=None if eta is None else eta <= deadline + 1e-6,
                 )
             )
         view = rt.views.robot()
@@ -312,6 +322,7 @@ class LocalRobot:
             driver=view["driver"],
             resources=list(rt.resources),
             speed=rt.clock.speed,
+            path=None if not view.get("path") else [(p[0], p[1]) for p in view["path"]],
         )
 
     async def _pump(self, sub: Any) -> None:

@@ -1,10 +1,10 @@
 """A robot in memory: a point that drives straight to its planned tasks, in plan order.
 
 For protocol tests and the fleet benchmark's many agents: it implements
-:class:`~app.fleet.port.RobotPort` with the same schedule and bid code as the real agent
-(:mod:`app.fleet.schedule`), but no physics, no map and no store. :meth:`MemoryRobot.advance`
-moves it by ``dt`` robot seconds (a test drives it; :meth:`MemoryRobot.start` with
-``run_hz`` also runs it on a timer).
+:class:`~app.fleet.port.RobotPort` with the same plan and bid code as the real agent
+(:class:`~app.fleet.plan.AgentPlan`, on :mod:`app.fleet.allocation`), but no physics, no
+map and no store. :meth:`MemoryRobot.advance` moves it by ``dt`` robot seconds (a test drives
+it; with ``run_hz`` :meth:`MemoryRobot.start` also runs it on a timer).
 """
 
 from __future__ import annotations
@@ -16,9 +16,11 @@ from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from typing import Literal
 
+from app.fleet.allocation import Task
+from app.fleet.plan import AgentPlan
 from app.fleet.port import Bid, EventSink, LocalEvent, Refusal, RobotStatus
-from app.fleet.schedule import Point, Stop, predict, quote
-from app.fleet.schemas import FINISHED, PlannedTask, TaskOrder
+from app.fleet.routes import euclidean
+from app.fleet.schemas import PlannedTask, Status, TaskOrder
 
 ARRIVED_M = 0.05
 
@@ -27,13 +29,14 @@ ARRIVED_M = 0.05
 class _Task:
     order: TaskOrder
     attempt: int
-    status: str = "queued"
+    status: Status = "queued"
     seq: int = 0
 
 
 class MemoryRobot:
     def __init__(
         self,
+        robot_id: str = "memory",
         pose: tuple[float, float] = (0.0, 0.0),
         *,
         speed_mps: float = 1.0,
@@ -42,14 +45,14 @@ class MemoryRobot:
         epoch: datetime | None = None,
     ) -> None:
         self.x, self.y = pose
-        self.speed_mps = speed_mps
         self.time_speed = time_speed
+        self.speed_mps = speed_mps
         self.run_hz = run_hz
         self.epoch = epoch or datetime.now(UTC)
         self.t = 0.0
         self.estopped = False
-        self.plan: list[_Task] = []
-        self.known: dict[tuple[str, int], _Task] = {}
+        self.plan = AgentPlan(robot_id, euclidean(speed_mps))
+        self.open: dict[str, _Task] = {}
         self._sink: EventSink | None = None
         self._runner: asyncio.Task[None] | None = None
 
@@ -60,16 +63,11 @@ class MemoryRobot:
     def robot_t(self, at: datetime) -> float:
         return (at - self.epoch).total_seconds() * self.time_speed
 
-    def _travel(self, a: Point, b: Point) -> float:
-        return math.dist(a, b) / self.speed_mps
-
-    def _stops(self) -> list[Stop]:
-        return [self._stop(t.order) for t in self.plan]
-
-    def _stop(self, order: TaskOrder) -> Stop:
-        point = None if order.target is None else (order.target.x, order.target.y)
+    def _task(self, order: TaskOrder) -> Task | None:
+        if order.target is None:
+            return None
         deadline = math.inf if order.deadline_at is None else self.robot_t(order.deadline_at)
-        return Stop(order.id, point, deadline)
+        return Task(order.id, (order.target.x, order.target.y), deadline)
 
     # -- RobotPort ---------------------------------------------------------------------
     async def start(self, on_event: EventSink) -> None:
@@ -91,32 +89,40 @@ class MemoryRobot:
             with contextlib.suppress(BaseException):
                 await self._runner
 
+    def _refusal(self, order: TaskOrder) -> Refusal | None:
+        if order.target is None:
+            return Refusal(f"kind: {order.kind!r} needs a camera this robot lacks", "kind")
+        return None
+
     async def quote(self, task: TaskOrder) -> Bid | Refusal:
-        if task.target is None:
-            return Refusal(f"kind: {task.kind!r} needs a camera this robot lacks", "kind")
-        q = quote((self.x, self.y), self.t, self._stops(), self._stop(task), self._travel)
+        refusal = self._refusal(task)
+        if refusal is not None:
+            return refusal
+        q = self.plan.quote(self._task(task), (self.x, self.y), self.t)
         eta = None if q.eta_t is None else self.wall(q.eta_t)
-        return Bid(eta, q.marginal_s, q.feasible, len(self.plan))
+        return Bid(eta, q.marginal_s, q.feasible, len(self.open), q.min_slack_s, q.busy_s)
 
     async def accept(self, task: TaskOrder, attempt: int) -> Refusal | None:
-        if (task.id, attempt) in self.known:
+        known = self.open.get(task.id)
+        if known is not None and known.attempt == attempt:
             return None
-        if task.target is None:
-            return Refusal(f"kind: {task.kind!r} needs a camera this robot lacks", "kind")
-        q = quote((self.x, self.y), self.t, self._stops(), self._stop(task), self._travel)
-        rec = _Task(task, attempt)
-        self.known[(task.id, attempt)] = rec
-        self.plan.insert(q.position, rec)
+        refusal = self._refusal(task)
+        if refusal is not None:
+            return refusal
+        if known is not None:
+            self.plan.remove(task.id)
+        rec = self.open[task.id] = _Task(task, attempt)
+        self.plan.add(task.id, self._task(task), (self.x, self.y), self.t)
         self._emit(rec, "accepted", "queued")
         return None
 
     async def drop(self, task_id: str, why: Literal["cancel", "revoke"]) -> bool:
-        for rec in self.plan:
-            if rec.order.id == task_id:
-                self.plan.remove(rec)
-                self._emit(rec, "cancelled" if why == "cancel" else "revoked", "cancelled")
-                return True
-        return False
+        rec = self.open.pop(task_id, None)
+        if rec is None:
+            return False
+        self.plan.remove(task_id)
+        self._emit(rec, "cancelled" if why == "cancel" else "revoked", "cancelled")
+        return True
 
     async def estop(self) -> None:
         self.estopped = True
@@ -125,22 +131,25 @@ class MemoryRobot:
         self.estopped = False
 
     def status(self) -> RobotStatus:
-        etas = predict((self.x, self.y), self.t, self._stops(), self._travel)
-        plan = [
-            PlannedTask(
-                id=r.order.id,
-                attempt=r.attempt,
-                status=r.status,  # type: ignore[arg-type]
-                eta_at=None if e is None else self.wall(e),
-                feasible=None if e is None else e <= self._stop(r.order).deadline_t + 1e-6,
+        etas = self.plan.etas((self.x, self.y), self.t)
+        plan = []
+        for tid in self.plan.order():
+            rec, eta = self.open[tid], etas.get(tid)
+            plan.append(
+                PlannedTask(
+                    id=tid,
+                    attempt=rec.attempt,
+                    status=rec.status,
+                    eta_at=None if eta is None else self.wall(eta),
+                    feasible=None if eta is None else eta <= self.plan.deadline(tid) + 1e-6,
+                )
             )
-            for r, e in zip(self.plan, etas, strict=True)
-        ]
+        moving = not self.estopped and bool(self.open)
         return RobotStatus(
             mode="estopped" if self.estopped else "running",
             fault=None,
             pose=(self.x, self.y, 0.0),
-            velocity=(0.0 if self.estopped or not self.plan else self.speed_mps, 0.0),
+            velocity=(self.speed_mps if moving else 0.0, 0.0),
             plan=plan,
             driver={"name": "memory"},
             resources=["drive"],
@@ -150,50 +159,39 @@ class MemoryRobot:
     # -- motion ------------------------------------------------------------------------
     def advance(self, dt: float) -> None:
         """Move ``dt`` robot seconds along the plan, finishing tasks on arrival."""
-        if self.estopped:
-            self.t += dt
-            return
-        budget = dt
-        while self.plan and budget > 0:
-            rec = self.plan[0]
-            stop = self._stop(rec.order)
+        end = self.t + dt
+        while not self.estopped and self.t < end:
+            order = [t for t in self.plan.order() if t in self.plan.tasks]
+            if not order:
+                break
+            rec, task = self.open[order[0]], self.plan.tasks[order[0]]
             if rec.status == "queued":
-                rec.status = "active"
-                self._emit(rec, "started", "active")
-            if stop.deadline_t < self.t and rec.order.constraint != "preferred":
-                self.plan.pop(0)
-                self._emit(rec, "missed", "missed")
+                self.plan.active = task.id
+                self._emit(rec, "active", "active")
+            if task.deadline < self.t and rec.order.constraint != "preferred":
+                self._finish(rec, "missed")
                 continue
-            assert stop.point is not None
-            d = math.dist((self.x, self.y), stop.point)
-            step = self.speed_mps * budget
+            d = math.dist((self.x, self.y), task.point)
+            step = self.speed_mps * (end - self.t)
             if d <= step + ARRIVED_M:
-                used = d / self.speed_mps
-                self.x, self.y = stop.point
-                self.t += used
-                budget -= used
-                self.plan.pop(0)
-                self._emit(rec, "completed", "completed")
+                self.t += d / self.speed_mps
+                self.x, self.y = task.point
+                self._finish(rec, "completed")
             else:
                 f = step / d
-                self.x += (stop.point[0] - self.x) * f
-                self.y += (stop.point[1] - self.y) * f
-                self.t += budget
-                budget = 0.0
-        self.t += max(budget, 0.0)
+                self.x += (task.point[0] - self.x) * f
+                self.y += (task.point[1] - self.y) * f
+                self.t = end
+        self.t = max(self.t, end)
 
-    def _emit(self, rec: _Task, kind: str, status: str) -> None:
+    def _finish(self, rec: _Task, status: Literal["completed", "missed"]) -> None:
+        self.open.pop(rec.order.id, None)
+        self.plan.remove(rec.order.id)
+        self._emit(rec, status, status)
+
+    def _emit(self, rec: _Task, kind: str, status: Status) -> None:
         rec.seq += 1
-        if status in FINISHED or status == "active":
-            rec.status = status
+        rec.status = status
         if self._sink is not None:
-            self._sink(
-                LocalEvent(
-                    rec.order.id,
-                    rec.attempt,
-                    rec.seq,
-                    kind,
-                    status,  # type: ignore[arg-type]
-                    self.wall(self.t),
-                )
-            )
+            at = self.wall(self.t)
+            self._sink(LocalEvent(rec.order.id, rec.attempt, rec.seq, kind, status, at))

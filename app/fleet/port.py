@@ -33,6 +33,8 @@ class Bid:
     marginal_s: float | None
     feasible: bool
     open_tasks: int
+    min_slack_s: float | None = None
+    busy_s: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,6 +60,7 @@ class RobotStatus:
     driver: dict[str, Any] = field(default_factory=dict)
     resources: list[str] = field(default_factory=list)
     speed: float = 1.0
+    path: list[tuple[float, float]] | None = None
 
 
 EventSink = Callable[[LocalEvent], None]

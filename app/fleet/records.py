@@ -92,7 +92,8 @@ class FleetTask:
             "constraint": o.constraint if deadline is not None else None,
             "late_policy": o.late_policy,
             "bidding": o.bidding or "paper",
-            "eta": None if eta is None else iso(eta),
+            "eta": None if eta is None else round(from_wall(clock, eta), 4),
+            "eta_at": None if eta is None else iso(eta),
             "estimate": {
                 "time_left_s": None if time_left is None else round(time_left, 3),
                 "feasible": self.feasible if not self.finished else None,

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from app.fleet.schemas import Heartbeat
-from app.runtime.clock import iso
+from app.runtime.clock import Clock, from_wall, iso
 
 LOST_AFTER_S = 2.0
 
@@ -25,7 +25,7 @@ class RobotEntry:
     estop_wanted: bool = False
     colour: int = 0
 
-    def public(self) -> dict[str, Any]:
+    def public(self, clock: Clock) -> dict[str, Any]:
         hb = self.hb
         return {
             "id": self.id,
@@ -46,11 +46,14 @@ class RobotEntry:
                 {
                     "task": p.id,
                     "status": p.status,
-                    "eta": None if p.eta_at is None else iso(p.eta_at),
+                    "attempt": p.attempt,
+                    "eta": None if p.eta_at is None else round(from_wall(clock, p.eta_at), 4),
+                    "eta_at": None if p.eta_at is None else iso(p.eta_at),
                     "feasible": p.feasible,
                 }
                 for p in hb.plan
             ],
+            "path": None if hb.path is None else [list(p) for p in hb.path],
             "link_buffered": hb.link_buffered,
         }
 

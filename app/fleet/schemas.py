@@ -110,6 +110,8 @@ class Heartbeat(Message):
     driver: dict[str, object] = Field(default_factory=dict)
     resources: list[str] = Field(default_factory=list)
     plan: list[PlannedTask] = Field(default_factory=list)
+    path: list[tuple[float, float]] | None = None
+    """Waypoints of the drive's current task (the dashboard draws them)."""
     link_buffered: int = 0
     """Events still waiting to reach JetStream (non-zero after NATS was away)."""
 
@@ -135,8 +137,13 @@ class BidReply(Message):
     marginal_s: float | None = None
     """Travel seconds the task adds to the robot's plan."""
     feasible: bool = True
-    """False: the task, or another one already planned, would miss its deadline."""
+    """False: the task, or another one already planned, would miss its deadline (then
+    ``eta_at`` is its completion at the end of the plan: how late it would be here)."""
     open_tasks: int = 0
+    min_slack_s: float | None = None
+    """The least deadline slack left on the robot's on-time tasks if it takes this one."""
+    busy_s: float = 0.0
+    """Robot seconds until the robot is through with what it already has."""
 
 
 class Order(Message):

@@ -385,7 +385,7 @@ class FleetService:
                 if mine and task.id not in listed and task.missing_since is None:
                     task.missing_since = mono
         if len(self.hub):
-            self.hub.publish({"type": "robot", **entry.public()})
+            self.hub.publish({"type": "robot", **entry.public(self.clock)})
         await self._enforce_stop(entry)
 
     def _revoke_stale(
@@ -433,7 +433,8 @@ class FleetService:
             task.finished_at = ev.at
             if ev.status in ("failed", "missed"):
                 task.error = ev.detail
-        event = task.add_event(ev.kind, ev.at, self.clock, detail=ev.detail, robot=ev.robot_id)
+        kind = "received" if ev.kind == "accepted" else ev.kind  # the robot's side of it
+        event = task.add_event(kind, ev.at, self.clock, detail=ev.detail, robot=ev.robot_id)
         self.store.save_task_nowait(task.stored(), event)
         self._publish_task(task, event)
 
@@ -460,7 +461,7 @@ class FleetService:
                 "fleet: robot %s lost (no heartbeat for %.1f s)", entry.id, self.robots.lost_after_s
             )
             if len(self.hub):
-                self.hub.publish({"type": "robot", **entry.public()})
+                self.hub.publish({"type": "robot", **entry.public(self.clock)})
             for task in [t for t in self.tasks.values() if t.robot == entry.id]:
                 if not task.finished and not task.pinned:
                     await self._reauction(task, exclude=[entry.id], why="robot lost")
