@@ -1,9 +1,9 @@
 """A robot's plan re-ordered by its own arbiter: ABBRA-plus rollouts over the plan's stops.
 
 When no cheap insertion fits a new task, the robot asks what its arbiter would do with the
-whole set: :func:`app.arbiter.plus.rollout` runs the plus auction forward in imagination
+whole set: :func:`app.arbiter.plus_plan.rollout` runs the plus auction forward in imagination
 (serve the winner, drop what is late, bid again) with each look-ahead setting of
-:data:`app.arbiter.plus.PORTFOLIO`. Service time is folded into the travel between stops
+:data:`app.arbiter.plus_plan.PORTFOLIO`. Service time is folded into the travel between stops
 (leaving ``a`` for ``b`` takes ``service[a] + travel(a, b)``), so arrivals are exact.
 """
 
@@ -13,7 +13,8 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
-from app.arbiter.plus import PORTFOLIO, PlusConfig, rollout
+from app.arbiter.plus import PlusConfig
+from app.arbiter.plus_plan import PORTFOLIO, rollout
 from app.fleet.routes import Point, Travel, Visit
 
 
