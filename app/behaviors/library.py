@@ -10,6 +10,8 @@ same way each control cycle::
 
 and, for each request, ``lib.validate(spec)`` (``ValueError`` naming the field) then
 ``arbiter.add(lib.build_goal(spec))``; ``lib.standing_goals()`` are added once at start.
+Given a ``map_source`` (a driver that learns the map from the robot, ROS 2), each snapshot
+first swaps in a newer map when there is one (:meth:`Library.use_map`).
 
 The task kinds and what they spawn:
 
@@ -50,7 +52,7 @@ from app.behaviors.gripper import REACH_M, Grip, Release
 from app.behaviors.navigation import DistanceOracle
 from app.behaviors.seek import CenterCamera, SeekDrive
 from app.behaviors.snapshot import Sighting, Snapshot, blob_position
-from app.robot.driver import CAMERA, DRIVE, GRIPPER, Observation
+from app.robot.driver import CAMERA, DRIVE, GRIPPER, MapSource, Observation
 from app.robot.world import World, WorldObject
 from app.tasks import TaskKind, TaskSpec
 
@@ -105,6 +107,7 @@ class Library:
         grid: GridMap | None = None,
         late_policy: str | LatePolicy = "drop",
         resources: Iterable[str] = (DRIVE, CAMERA, GRIPPER),
+        map_source: MapSource | None = None,
     ) -> None:
         if not (math.isfinite(max_speed_mps) and max_speed_mps > 0):
             raise ValueError(f"max_speed_mps: must be a positive number, got {max_speed_mps!r}")
@@ -129,6 +132,22 @@ class Library:
         self._snap: Snapshot | None = None
         self._target_verdicts: dict[Point, str | None] = {}
         """Target point -> ``None`` (fine) or why it is refused (see :meth:`_check_target`)."""
+        self.map_source = map_source
+        """A driver that publishes the map (ROS 2): each snapshot takes a new version."""
+        self.map_version: int | None = None
+
+    def use_map(self, world: World, grid: GridMap) -> None:
+        """Plan on a new world and grid from now on (a map the robot published).
+
+        Goals already built keep going: their behaviors read distances through the same
+        oracle, which now answers on the new grid. Kept target verdicts are forgotten.
+        """
+        grid.warm()
+        self.world = world
+        self.grid = grid
+        self.map_known = True
+        self.oracle.use_grid(grid)
+        self._target_verdicts.clear()
 
     # -- requests -------------------------------------------------------------------------
     def resources_for(self, kind: TaskKind | str) -> frozenset[str]:
@@ -373,6 +392,11 @@ class Library:
     # -- each cycle -----------------------------------------------------------------------
     def snapshot(self, obs: Observation, now: float) -> Snapshot:
         """The cycle's immutable view: observation plus distances and what has been seen."""
+        if self.map_source is not None:
+            wm = self.map_source.world_map()
+            if wm is not None and wm.version != self.map_version:
+                self.map_version = wm.version
+                self.use_map(wm.world, wm.grid)
         self._learn(obs, now)
         gone = [t for t, e in self._entries.items() if not e.live]
         for tid in gone:

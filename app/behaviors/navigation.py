@@ -88,6 +88,11 @@ class DistanceOracle:
     def planning(self) -> bool:
         return self.grid is not None
 
+    def use_grid(self, grid: GridMap | None) -> None:
+        """Plan on ``grid`` from now on (a new map); the fields of the old one are dropped."""
+        self.grid = grid
+        self._fields.clear()
+
     def has_field(self, x_m: float, y_m: float) -> bool:
         """Whether the field to (x, y) is computed already (always true without a grid)."""
         return self.grid is None or self.grid.cell_of(x_m, y_m) in self._fields

@@ -15,7 +15,11 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any, Literal, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Literal, Protocol, runtime_checkable
+
+if TYPE_CHECKING:
+    from app.robot.map import GridMap
+    from app.robot.world import World
 
 DRIVE = "drive"
 CAMERA = "camera"
@@ -159,6 +163,31 @@ class RobotDriver(Protocol):
 
     def info(self) -> dict[str, Any]:
         """Static and diagnostic facts for the API (model, port, counters)."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
+class WorldMap:
+    """A map learnt from the robot (a ROS 2 ``map`` topic): the world and its planning grid.
+
+    ``version`` counts the maps received (1 for the first), so a consumer swaps its map only
+    when the version changes.
+    """
+
+    world: World
+    grid: GridMap
+    version: int
+    frame_id: str = "map"
+    stamp_s: float = 0.0
+
+
+@runtime_checkable
+class MapSource(Protocol):
+    """A driver that also tells the world map (the runtime swaps the library's map when the
+    version changes). Optional: most drivers have no such thing."""
+
+    def world_map(self) -> WorldMap | None:
+        """The newest map, ready to plan on; ``None`` while there is none. Must be cheap."""
         ...
 
 

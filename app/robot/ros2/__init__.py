@@ -5,8 +5,8 @@
 same wire, so the pair runs on one machine. See DESIGN.md "ROS 2 robots".
 """
 
+from app.robot.driver import WorldMap
 from app.robot.ros2.config import Ros2Config, Topics
 from app.robot.ros2.driver import Ros2Driver
-from app.robot.ros2.mapmsg import WorldMap
 
 __all__ = ["Ros2Config", "Ros2Driver", "Topics", "WorldMap"]

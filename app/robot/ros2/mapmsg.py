@@ -15,10 +15,9 @@ control loop nothing.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from app.robot.driver import WorldMap
 from app.robot.map import GridMap
 from app.robot.ros2.messages import OccupancyGrid, seconds_of
 from app.robot.rosmap import grid_from_cells
@@ -26,21 +25,6 @@ from app.robot.world import World
 
 OCCUPIED_AT = 65
 """Occupancy (0..100) from which a cell is an obstacle (``map_server``'s 0.65 threshold)."""
-
-
-@dataclass(frozen=True, slots=True)
-class WorldMap:
-    """A map received from the robot: what the behavior library plans on.
-
-    ``version`` counts the maps received (1 for the first), so a consumer swaps its map only
-    when the version changes.
-    """
-
-    world: World
-    grid: GridMap
-    version: int
-    frame_id: str
-    stamp_s: float
 
 
 def world_map_of(
