@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "app.client.cli",  # task add | list | cancel, watch
     "app.bench.cli",  # bench tsptw | auction | all ...
     "app.recording.cli",  # replay
+    "app.robot.ros2.cli",  # ros2-sim
 )
 
 

@@ -13,17 +13,18 @@ from dataclasses import dataclass, field
 
 from app.robot.kinematics import DriveLimits
 from app.robot.ros2.dds import MAX_DOMAIN_ID, cyclone_config, dds_topic, normalise_namespace
+from app.robot.ros2.options import DEFAULT_TOPICS, TOPICS
 
 
 @dataclass(frozen=True, slots=True)
 class Topics:
     """ROS topic names, relative (under the namespace) unless they start with ``/``."""
 
-    cmd_vel: str = "cmd_vel"
-    odom: str = "odom"
-    scan: str = "scan"
-    map: str = "map"
-    tf: str = "/tf"
+    cmd_vel: str = DEFAULT_TOPICS["cmd_vel"]
+    odom: str = DEFAULT_TOPICS["odom"]
+    scan: str = DEFAULT_TOPICS["scan"]
+    map: str = DEFAULT_TOPICS["map"]
+    tf: str = DEFAULT_TOPICS["tf"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,7 +55,7 @@ class Ros2Config:
         normalise_namespace(self.namespace)
         if not 0 <= self.domain_id <= MAX_DOMAIN_ID:
             raise ValueError(f"ros_domain_id: {self.domain_id} must be in 0..{MAX_DOMAIN_ID}")
-        for name in ("cmd_vel", "odom", "scan", "map", "tf"):
+        for name in TOPICS:
             try:
                 dds_topic(getattr(self.topics, name), self.namespace)
             except ValueError as exc:

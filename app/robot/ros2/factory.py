@@ -12,7 +12,6 @@ The domain id defaults to ``ROS_DOMAIN_ID`` from the environment, as for ROS its
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 from typing import Any
@@ -20,37 +19,12 @@ from typing import Any
 from app.robot.kinematics import DriveLimits
 from app.robot.ros2.config import Ros2Config, Topics
 from app.robot.ros2.driver import Ros2Driver
+from app.robot.ros2.options import TOPICS
+from app.robot.world import World
 
-_TOPICS = ("cmd_vel", "odom", "scan", "map", "tf")
-
-
-def add_ros2_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the ROS 2 options (used with ``--driver ros2`` and by ``abbra ros2-sim``)."""
-    g = parser.add_argument_group("ROS 2 (--driver ros2)")
-    g.add_argument("--ros-namespace", metavar="NS", help="the robot's namespace (default none)")
-    g.add_argument(
-        "--ros-domain-id", type=int, metavar="N", help="DDS domain (default $ROS_DOMAIN_ID or 0)"
-    )
-    defaults = Topics()
-    for name in _TOPICS:
-        g.add_argument(
-            f"--ros-{name.replace('_', '-')}-topic",
-            metavar="NAME",
-            help=f"topic name (default {getattr(defaults, name)})",
-        )
-    g.add_argument("--ros-interface", metavar="NAME", help="network interface for DDS (default lo)")
-    g.add_argument(
-        "--ros-peers",
-        metavar="ADDR,...",
-        help='unicast discovery peers (default 127.0.0.1; "" for multicast discovery)',
-    )
-    g.add_argument("--ros-max-speed", type=float, metavar="MPS", help="speed limit (default 1.0)")
-    g.add_argument(
-        "--ros-max-accel", type=float, metavar="MPS2", help="acceleration limit (default 1.0)"
-    )
-    g.add_argument(
-        "--ros-max-turn-rate", type=float, metavar="RADPS", help="turn rate limit (default 1.5)"
-    )
+OPEN_WORLD = World(size_m=(200.0, 200.0), origin_m=(-100.0, -100.0))
+"""The world before the robot publishes a map: 200 m open space around the odometry origin,
+distances straight lines (no planning grid)."""
 
 
 def _get(source: Any, name: str) -> Any:
@@ -79,9 +53,7 @@ def ros2_config(args_or_settings: Any) -> Ros2Config:
             domain = int(env) if env else 0
         except ValueError:
             raise ValueError(f"ROS_DOMAIN_ID: {env!r} is not a number") from None
-    topics = Topics(
-        **{n: str(v) for n in _TOPICS if (v := _get(src, f"ros_{n}_topic")) is not None}
-    )
+    topics = Topics(**{n: str(v) for n in TOPICS if (v := _get(src, f"ros_{n}_topic")) is not None})
     peers_text = _get(src, "ros_peers")
     peers = (
         ("127.0.0.1",)

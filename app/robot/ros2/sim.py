@@ -180,16 +180,6 @@ class SimBase:
         )
 
 
-def add_sim_arguments(parser: argparse.ArgumentParser) -> None:
-    from app.robot.ros2.factory import add_ros2_arguments
-
-    add_ros2_arguments(parser)
-    parser.add_argument("--scenario", metavar="NAME_OR_PATH", help="the world of a scenario")
-    parser.add_argument("--start-pose", metavar="X,Y,HEADING", help="start pose (default 2,2,0)")
-    parser.add_argument("--no-map", action="store_true", help="do not publish the world on map")
-    parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
-
-
 def run_sim(args: argparse.Namespace) -> int:
     """``abbra ros2-sim``: run the simulated base until SIGINT/SIGTERM (or ``--duration``)."""
     from app.robot.rmp.factory import parse_pose
@@ -220,6 +210,8 @@ def run_sim(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from app.robot.ros2.cli import add_sim_arguments
+
     parser = argparse.ArgumentParser(prog="python -m app.robot.ros2.sim", description=__doc__)
     add_sim_arguments(parser)
     return run_sim(parser.parse_args(argv))
