@@ -18,7 +18,12 @@ import sys
 from typing import Any
 
 #: Modules that add their own ``bench`` verbs through ``register(bench_subparsers)``.
-VERB_MODULES = ("app.bench.arbiter_speed", "app.bench.service_load", "app.bench.fleet")
+VERB_MODULES = (
+    "app.bench.arbiter_speed",
+    "app.bench.service_load",
+    "app.bench.fleet",
+    "app.bench.map_speed",
+)
 
 
 def register(subparsers: Any) -> None:

@@ -36,55 +36,16 @@ from scipy.sparse.csgraph import dijkstra
 if TYPE_CHECKING:
     from app.robot.world import World
 
+from app.robot.moves import moves as _moves
+from app.robot.sweeper import WORKER_MIN_NODES, SweepWorker
+
 BoolGrid = NDArray[np.bool_]
 FloatGrid = NDArray[np.float64]
 Cell = tuple[int, int]
 
-_PRIMITIVES = {
-    8: ((0, 1), (1, 1)),
-    16: ((0, 1), (1, 1), (1, 2)),
-    32: ((0, 1), (1, 1), (1, 2), (1, 3), (2, 3)),
-}
-"""First-octant moves of each neighbourhood; the rest follow by symmetry. The grid metric's
-worst error against Euclidean: 8.2 % (8), 2.7 % (16), 1.3 % (32)."""
-
 _FIELD_CACHE_SIZE = 4
 #: A new distance field first searches this far (metres of path); farther cells extend it.
 FIRST_REACH_M = 40.0
-
-
-def _cells_crossed(dr: int, dc: int) -> list[Cell]:
-    """The cells (besides its ends) that the straight move between two cell centres touches.
-
-    All must be free, so no move cuts a corner. Sampled just either side of the line, so a
-    move through a cell corner (a diagonal) needs both cells beside that corner.
-    """
-    crossed: set[Cell] = set()
-    length = math.hypot(dr, dc)
-    nr, nc = -dc / length * 1e-6, dr / length * 1e-6
-    for k in range(1, 256):
-        t = k / 256
-        for side in (-1.0, 1.0):
-            cell = (
-                math.floor(t * dr + side * nr + 0.5),
-                math.floor(t * dc + side * nc + 0.5),
-            )
-            if cell not in ((0, 0), (dr, dc)):
-                crossed.add(cell)
-    return sorted(crossed)
-
-
-def _moves(neighbourhood: int) -> tuple[tuple[int, int, tuple[Cell, ...]], ...]:
-    """(d_row, d_col, cells crossed) of every move of an 8-, 16- or 32-neighbourhood."""
-    if neighbourhood not in _PRIMITIVES:
-        raise ValueError(f"neighbourhood must be 8, 16 or 32, got {neighbourhood!r}")
-    moves: set[Cell] = set()
-    for a, b in _PRIMITIVES[neighbourhood]:
-        for sa in (-1, 1):
-            for sb in (-1, 1):
-                moves.add((a * sa, b * sb))
-                moves.add((b * sa, a * sb))
-    return tuple((dr, dc, tuple(_cells_crossed(dr, dc))) for dr, dc in sorted(moves))
 
 
 def _segment_distances(px: FloatGrid, py: FloatGrid, wall: tuple[float, ...]) -> FloatGrid:
@@ -146,6 +107,9 @@ class GridMap:
         self._cells_list: list[tuple[int, int]] | None = None
         self._nearest: NDArray[np.int64] | None = None
         self._labels: NDArray[np.int32] | None = None
+        self._worker: SweepWorker | None = None
+        self.worker_nodes = WORKER_MIN_NODES
+        """Grids with this many free cells sweep in a child process (``sweeper.py``)."""
         self._fields: OrderedDict[Cell, tuple[FloatGrid, NDArray[np.int32]]] = OrderedDict()
 
     # ----- construction -------------------------------------------------------------------
@@ -271,15 +235,19 @@ class GridMap:
         return (int(self._nearest[0][cell]), int(self._nearest[1][cell]))
 
     def warm(self) -> None:
-        """Build now what the first queries would build (the planning graph, the nearest-free
-        index, the node list): tens of milliseconds that belong at start-up, not inside the
-        first control cycle or request that needs them."""
-        if self._graph is None:
+        """Build now what the first queries would build (the planning graph, or the sweep
+        process of a big grid; the nearest-free index, the node list, the components): work
+        that belongs at start-up, not inside the first control cycle or request."""
+        if not self._sweeps_elsewhere() and self._graph is None:
             self._build_graph()
+        if self._index is None:
+            self._build_nodes()
         if self.free.any():
             self.nearest_free_cell(0.0, 0.0)
             self._node_cells()
             self.connected((0, 0), (0, 0))
+        if self._worker is not None:
+            self._worker.wait_ready()
 
     def segment_free(self, x0_m: float, y0_m: float, x1_m: float, y1_m: float) -> bool:
         """Whether every point of the straight segment is on free cells."""
@@ -299,12 +267,25 @@ class GridMap:
 
     # ----- planning -----------------------------------------------------------------------
 
+    def _build_nodes(self) -> None:
+        """The node number of every free cell (``_index``) and the cell of every node."""
+        index = np.full(self.free.shape, -1, dtype=np.int64)
+        cells = np.argwhere(self.free)
+        index[self.free] = np.arange(len(cells))
+        self._index, self._cells = index, cells
+
+    def _sweeps_elsewhere(self) -> bool:
+        """Whether sweeps run in a :class:`SweepWorker` (big grids; started on first use)."""
+        if self._worker is None and self.worker_nodes <= int(np.count_nonzero(self.free)):
+            self._worker = SweepWorker(self.free, self.resolution_m, self.neighbourhood)
+        return self._worker is not None
+
     def _build_graph(self) -> None:
+        self._build_nodes()
         free = self.free
         rows, cols = self.shape
-        index = np.full(free.shape, -1, dtype=np.int64)
-        cells = np.argwhere(free)
-        index[free] = np.arange(len(cells))
+        index, cells = self._index, self._cells
+        assert index is not None and cells is not None
         pad = max(max(abs(dr), abs(dc)) for dr, dc, _ in self._moves)
         padded = np.zeros((rows + 2 * pad, cols + 2 * pad), dtype=bool)
         padded[pad:-pad, pad:-pad] = free
@@ -322,8 +303,6 @@ class GridMap:
             (np.concatenate(weights), (np.concatenate(heads), np.concatenate(tails))),
             shape=(n, n),
         )
-        self._index = index
-        self._cells = cells
 
     def _sweep(self, start: Cell, limit_m: float = math.inf) -> tuple[FloatGrid, NDArray[np.int32]]:
         """Dijkstra from ``start``; with a finite ``limit_m`` only the cells that near (the
@@ -333,16 +312,19 @@ class GridMap:
         if cached is not None:
             self._fields.move_to_end(start)
             return cached
-        if self._graph is None:
-            self._build_graph()
+        if self._index is None:
+            self._build_nodes()
         assert self._index is not None and self._cells is not None
-        dist_flat, pred = dijkstra(
-            self._graph,
-            directed=True,
-            indices=int(self._index[start]),
-            return_predecessors=True,
-            limit=limit_m,
-        )
+        node = int(self._index[start])
+        if self._sweeps_elsewhere():
+            assert self._worker is not None
+            dist_flat, pred = self._worker.sweep(node, limit_m)
+        else:
+            if self._graph is None:
+                self._build_graph()
+            dist_flat, pred = dijkstra(
+                self._graph, directed=True, indices=node, return_predecessors=True, limit=limit_m
+            )
         dist = np.full(self.free.shape, np.inf)
         dist[self._cells[:, 0], self._cells[:, 1]] = dist_flat
         dist.setflags(write=False)

@@ -155,3 +155,22 @@ def test_png_of_the_map_is_grey_top_row_first_and_scales_down() -> None:
     small = Image.open(io.BytesIO(occ.png(max_px=64)))
     assert max(small.size) <= 64
     assert (np.asarray(small)[:, 32] == 0).any()  # the middle wall survives the scaling
+
+
+def test_a_sweep_worker_process_gives_the_in_process_distances() -> None:
+    occ = room_map(size=200)
+    here = occ.planning_grid(0.4)
+    there = occ.planning_grid(0.4)
+    there.worker_nodes = 0  # every grid sweeps in a child process
+    try:
+        there.warm()
+        assert there._worker is not None and here._worker is None
+        a = here.distances_from(-4.0, -4.0, reach_m=math.inf)
+        b = there.distances_from(-4.0, -4.0, reach_m=math.inf)
+        assert np.array_equal(a.distances_m, b.distances_m)
+        assert a.path_to(3.0, 3.0) == b.path_to(3.0, 3.0)
+        bounded = there.distances_from(-4.0, -4.0, reach_m=2.0)
+        assert bounded.grid_distance_to(3.0, 3.0) == pytest.approx(a.grid_distance_to(3.0, 3.0))
+    finally:
+        if there._worker is not None:
+            there._worker.close()
