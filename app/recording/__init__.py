@@ -10,18 +10,15 @@ changes for ``GET /api/v1/auctions``.
 from app.recording.frame import Frame, Scan, frame_messages, map_message
 from app.recording.reader import read_messages, recording_files
 from app.recording.replay import explain, format_table, replay
-from app.recording.rounds import BidInput, RoundInput, redecide
 from app.recording.schemas import CHANNELS
 from app.recording.writer import McapFile, Recorder, RotatingMcap
 
 __all__ = [
     "CHANNELS",
-    "BidInput",
     "Frame",
     "McapFile",
     "Recorder",
     "RotatingMcap",
-    "RoundInput",
     "Scan",
     "explain",
     "format_table",
@@ -29,6 +26,5 @@ __all__ = [
     "map_message",
     "read_messages",
     "recording_files",
-    "redecide",
     "replay",
 ]

@@ -54,15 +54,11 @@ def cmd_replay(args: argparse.Namespace) -> int:
         print(
             f"{args.file}: {report.cycles} cycles, {report.rounds} rounds replayed, "
             f"{report.differences} differences"
-            + (
-                f", {report.unsupported} rounds under a rule replay cannot run"
-                if report.unsupported
-                else ""
-            )
+            + (f", {report.undecidable} rounds it could not decide" if report.undecidable else "")
         )
         for d in report.listed:
             print(
                 f"  cycle {d['cycle']} t={d['t']:.3f} {d['resource']}: recorded "
                 f"{d['recorded']}, replayed {d['replayed']}"
             )
-    return 0 if report.differences == 0 else 1
+    return 0 if report.differences == 0 and report.undecidable == 0 else 1

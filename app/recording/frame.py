@@ -48,7 +48,8 @@ class Frame:
     events: Sequence[Message] = ()
     """Task events: ``{"kind", "task_id", "task", "goal", "behavior", "resource", "detail"}``."""
     rounds: Sequence[Message] = field(default_factory=tuple)
-    """Per resource: ``{"resource", "input" (a round input as JSON), "winner"}``."""
+    """Per decided round: ``{"resource", "input" (``RoundInput.to_dict()``), "winner"}``
+    (a resource nobody bid for has none)."""
 
 
 def stamp(t: float) -> dict[str, int]:
@@ -82,8 +83,7 @@ def frame_messages(f: Frame) -> Iterator[tuple[str, Message]]:
         yield AUCTIONS, {**base, **auction}
     for event in f.events:
         yield TASKS, {**base, **event}
-    if f.rounds:
-        yield ARBITER_INPUT, {**base, "rounds": list(f.rounds)}
+    yield ARBITER_INPUT, {**base, "rounds": list(f.rounds)}
 
 
 def _color(name: str, a: float = 1.0) -> Message:

@@ -14,19 +14,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from app.arbiter import RoundInput, redecide
 from app.recording.reader import read_messages
-from app.recording.rounds import UNSUPPORTED, RoundInput, redecide
 from app.recording.schemas import ARBITER_INPUT, AUCTIONS
 
 #: How many differences the report lists (all are counted).
 LIST_AT_MOST = 50
 
-Redecide = Callable[[dict[str, Any]], Any]
-"""Round input (JSON) -> winner, or :data:`~app.recording.rounds.UNSUPPORTED`."""
+Redecide = Callable[[dict[str, Any]], str | None]
+"""Round input (JSON) -> winner; ``ValueError`` for an input it cannot decide."""
 
 
-def redecide_json(inp: dict[str, Any]) -> Any:
-    return redecide(RoundInput.from_dict(inp))
+def redecide_json(inp: dict[str, Any]) -> str | None:
+    """The arbiter's own pure decision, on the recorded input."""
+    return redecide(RoundInput.from_dict(inp)).winner
 
 
 @dataclass(slots=True)
@@ -34,7 +35,8 @@ class ReplayReport:
     cycles: int = 0
     rounds: int = 0
     differences: int = 0
-    unsupported: int = 0
+    undecidable: int = 0
+    """Rounds whose input the arbiter refused (an unknown rule, a malformed bid)."""
     first_t: float | None = None
     last_t: float | None = None
     listed: list[dict[str, Any]] = field(default_factory=list)
@@ -44,7 +46,7 @@ class ReplayReport:
             "cycles": self.cycles,
             "rounds": self.rounds,
             "differences": self.differences,
-            "unsupported": self.unsupported,
+            "undecidable": self.undecidable,
             "first_t": self.first_t,
             "last_t": self.last_t,
             "different": self.listed,
@@ -62,9 +64,10 @@ def replay(path: str | Path, decide: Redecide = redecide_json) -> ReplayReport:
         report.last_t = m["t"]
         for rnd in m["rounds"]:
             report.rounds += 1
-            got = decide(rnd["input"])
-            if got is UNSUPPORTED:
-                report.unsupported += 1
+            try:
+                got = decide(rnd["input"])
+            except ValueError:
+                report.undecidable += 1
                 continue
             if got != rnd["winner"]:
                 report.differences += 1

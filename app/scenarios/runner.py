@@ -285,12 +285,10 @@ def run_scenario(
                 pending.remove(i)
         obs = driver.advance(now)
         snap = lib.snapshot(obs, now)
-        incumbents = {r: m.holder for r, m in arbiter.mutexes.items()} if on_cycle else {}
         res = arbiter.step(snap, now)
         driver.apply(res.commands)
         if on_cycle is not None:
-            rules = {r: "paper" if m.rule is None else "plus" for r, m in arbiter.mutexes.items()}
-            on_cycle(Capture(now, cycle, obs, res, incumbents, rules, labels))
+            on_cycle(Capture(now, cycle, obs, res, labels))
         cycle += 1
 
         for ev in res.events:

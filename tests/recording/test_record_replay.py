@@ -9,8 +9,9 @@ import orjson
 import pytest
 from mcap.reader import make_reader
 
+from app.arbiter import RoundInput, redecide
 from app.cli import main
-from app.recording import CHANNELS, RoundInput, read_messages, redecide, replay
+from app.recording import CHANNELS, read_messages, replay
 from app.recording.replay import explain, format_table
 from app.recording.session import scenario_recorder
 from app.scenarios.loader import load_scenario
@@ -117,15 +118,16 @@ def test_replay_finds_no_difference(recorded: tuple[Path, dict]) -> None:
     path, result = recorded
     report = replay(path)
     assert report.cycles == result["cycles"]
-    assert report.rounds == 3 * result["cycles"]  # drive, camera, gripper
-    assert report.differences == 0 and report.unsupported == 0
+    bid_for = [r for r in read_messages(path, ["/auctions"]) if r.message["bids"]]
+    assert report.rounds == len(bid_for) > result["cycles"]
+    assert report.differences == 0 and report.undecidable == 0
 
 
 def test_replay_catches_a_changed_decision(recorded: tuple[Path, dict]) -> None:
     path, _ = recorded
 
     def contrary(inp: dict) -> object:
-        got = redecide(RoundInput.from_dict(inp))
+        got = redecide(RoundInput.from_dict(inp)).winner
         bids = [b["behavior"] for b in inp["bids"]]
         return next((b for b in bids if b != got), got) if len(bids) > 1 else got
 
@@ -188,3 +190,22 @@ def test_the_foxglove_layout_shows_only_recorded_channels() -> None:
     }
     leaves = re.findall(r'"(?:first|second)": "([^"]+)"', json.dumps(layout["layout"]))
     assert set(leaves) == panels
+
+
+def test_a_plus_bidding_run_replays_with_its_rule_and_parameters(tmp_path: Path) -> None:
+    path = tmp_path / "plus.mcap"
+    scenario = load_scenario("paper-2.1")
+    recorder = scenario_recorder(path, build_world(scenario))
+    try:
+        run_scenario(scenario, bidding="plus", on_cycle=recorder.record)
+    finally:
+        recorder.close()
+    rules = {
+        rnd["input"]["rule"]
+        for rec in read_messages(path, ["/arbiter/input"])
+        for rnd in rec.message["rounds"]
+        if rnd["resource"] == "drive"
+    }
+    assert rules == {"plus"}
+    report = replay(path)
+    assert report.rounds > 0 and report.differences == 0 and report.undecidable == 0

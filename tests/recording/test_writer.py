@@ -7,31 +7,27 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 
-from app.arbiter import Metric
 from app.recording import Frame, McapFile, Recorder, RotatingMcap, Scan, read_messages
 from app.recording.frame import map_message
 from app.recording.reader import recording_files
 from app.recording.replay import replay
-from app.recording.rounds import BidInput, RoundInput
 
 MAP = map_message([[0, 0, 4, 0], [4, 0, 4, 4]], [("ball", "red", (1.0, 1.0))])[1]
 
 
+def _bid(behavior: str, distance: float) -> dict:
+    metric = {"kind": "distance", "value": distance, "better": "lower"}
+    return {"behavior": behavior, "task": behavior.upper(), "deadline": None, "time_left": None,
+            "start": None, "metrics": [metric]}  # fmt: skip
+
+
 def frame(cycle: int, dt: float = 0.05) -> Frame:
     t = round(cycle * dt, 6)
-    bids = (
-        BidInput("a", "A", (Metric("distance", 2.0),)),
-        BidInput("b", "B", (Metric("distance", 1.0 + cycle % 3),)),
-    )
-    inp = RoundInput(t, "drive", None, bids)
+    inp = {"now": t, "resource": "drive", "incumbent": None, "rule": "paper", "params": {},
+           "bids": [_bid("a", 2.0), _bid("b", 1.0 + cycle % 3)]}  # fmt: skip
     winner = "b" if cycle % 3 == 0 else "a"
-    return Frame(
-        t,
-        cycle,
-        (t, 0.0, 0.0),
-        Scan((0.0,), (1.0,)),
-        rounds=[{"resource": "drive", "input": inp.to_dict(), "winner": winner}],
-    )
+    return Frame(t, cycle, (t, 0.0, 0.0), Scan((0.0,), (1.0,)),
+                 rounds=[{"resource": "drive", "input": inp, "winner": winner}])  # fmt: skip
 
 
 def test_a_full_queue_drops_and_counts_instead_of_waiting(tmp_path: Path) -> None:
