@@ -194,7 +194,38 @@ ARBITER_INPUT_SCHEMA: Schema = _obj(
             _obj(
                 {
                     "resource": {"type": "string"},
-                    "input": {"type": "object", "description": "everything the round read"},
+                    "input": _obj(
+                        {
+                            "now": _num(),
+                            "resource": {"type": "string"},
+                            "incumbent": _nullable("string"),
+                            "rule": {"type": "string", "description": "paper | plus"},
+                            "params": {"type": "object", "description": "the rule's inputs"},
+                            "columns": _array(_array({"type": "string"})),
+                            "bids": _array(
+                                _obj(
+                                    {
+                                        "behavior": {"type": "string"},
+                                        "task": _nullable("string"),
+                                        "metrics": _array(_METRIC),
+                                        "deadline": _nullable("number"),
+                                        "time_left": _nullable("number"),
+                                        "start": _nullable("number"),
+                                    },
+                                    [
+                                        "behavior",
+                                        "task",
+                                        "metrics",
+                                        "deadline",
+                                        "time_left",
+                                        "start",
+                                    ],
+                                )
+                            ),
+                        },
+                        ["now", "resource", "incumbent", "rule", "params", "bids"],
+                        description="app.arbiter.RoundInput.to_dict(): all the round read",
+                    ),
                     "winner": _nullable("string"),
                 },
                 ["resource", "input", "winner"],
