@@ -110,7 +110,7 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
         idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
     ) -> Response:
         """Auction the task across the live robots (or pin it with ``robot``); 201 once saved."""
-        order = order_of(svc, body, svc._ord + 1)
+        order = order_of(svc, body, svc.ledger.last_ord + 1)
         task, replayed = await svc.submit(order, robot=body.robot, key=idempotency_key)
         headers = {"Location": f"/api/v1/tasks/{task.id}"}
         if replayed:
@@ -128,7 +128,7 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
                 body = FleetTaskCreate.model_validate(raw)
                 if body.robot is not None:
                     raise Rejected("robot: pin tasks one by one (POST /api/v1/tasks)", "robot")
-                orders.append(order_of(svc, body, svc._ord + 1 + i))
+                orders.append(order_of(svc, body, svc.ledger.last_ord + 1 + i))
             except ValidationError as exc:
                 loc = ".".join(str(p) for p in exc.errors()[0]["loc"])
                 raise Rejected(f"[{i}]: {exc.errors()[0]['msg']}", f"[{i}].{loc}") from exc

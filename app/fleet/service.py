@@ -26,7 +26,6 @@ import time
 import uuid
 from collections import deque
 from datetime import UTC, datetime, timedelta
-from typing import Any
 
 from nats.aio.client import Client
 from nats.aio.msg import Msg
@@ -35,6 +34,7 @@ from pydantic import ValidationError
 
 from app.fleet import bus, subjects
 from app.fleet.auction import RoundResult, bid_round, winner
+from app.fleet.ledger import Ledger
 from app.fleet.records import FleetTask
 from app.fleet.robots import LOST_AFTER_S, RobotEntry, RobotTable
 from app.fleet.schemas import (
@@ -74,14 +74,12 @@ class FleetService:
         round_s: float = 0.5,
     ) -> None:
         self.url = url
-        self.store = store
         self.clock = RealClock(speed=speed)
         self.hub = hub or Hub()
         self.robots = RobotTable(lost_after_s)
         self.round_s = round_s
-        self.tasks: dict[str, FleetTask] = {}
-        self.by_key: dict[str, str] = {}
-        self._ord = 0
+        self.ledger = Ledger(store, self.clock, self.hub)
+        self.tasks = self.ledger.tasks
         self.nc: Client | None = None
         self.js: JetStreamContext | None = None
         self._awarding = asyncio.Lock()
@@ -103,14 +101,8 @@ class FleetService:
 
     # -- lifecycle ---------------------------------------------------------------------
     async def start(self) -> None:
-        await asyncio.to_thread(self.store.open)
-        for row in await asyncio.to_thread(self.store.load):
-            task = FleetTask.from_stored(row.data, row.events)
-            self.tasks[task.id] = task
-            self._ord = max(self._ord, task.ord)
-            if task.idempotency_key:
-                self.by_key[task.idempotency_key] = task.id
-            if not task.finished and task.robot is not None and not task.acked:
+        for task in await self.ledger.open():
+            if task.robot is not None and not task.acked:
                 self._queue_order(task.robot, "assign", task)
 
     async def run(self) -> None:
@@ -130,7 +122,7 @@ class FleetService:
                     await self.nc.close()
 
     async def close(self) -> None:
-        await asyncio.to_thread(self.store.close)
+        await self.ledger.close()
 
     async def _link(self) -> None:
         nc = await bus.connect(self.url, "abbra-fleet", give_up_s=None)
@@ -152,62 +144,40 @@ class FleetService:
                 continue
             for msg in msgs:
                 self._on_event(msg)
-            await self.store.flush()
+            await self.ledger.store.flush()
             for msg in msgs:
                 with contextlib.suppress(Exception):
                     await msg.ack()
 
     # -- requests (the API) ------------------------------------------------------------
-    def next_ord(self) -> int:
-        self._ord += 1
-        return self._ord
-
     async def submit(
         self, order: TaskOrder, *, robot: str | None, key: str | None
     ) -> tuple[FleetTask, bool]:
         """Award (or pin) and commit one task; returns (task, replayed)."""
-        if key is not None and key in self.by_key:
-            return self.tasks[self.by_key[key]], True
+        known = self.ledger.by_idempotency(key)
+        if known is not None:
+            return known, True
         if robot is not None and self.robots.get(robot) is None:
-            known = ", ".join(sorted(self.robots.robots)) or "none yet"
-            raise Rejected(f"robot: no robot {robot!r} in this fleet (known: {known})", "robot")
+            names = ", ".join(sorted(self.robots.robots)) or "none yet"
+            raise Rejected(f"robot: no robot {robot!r} in this fleet (known: {names})", "robot")
         async with self._awarding:
+            known = self.ledger.by_idempotency(key)  # a retry that raced the first request
+            if known is not None:
+                return known, True
             best = await self._choose(order, only=robot)
             chosen = None if best is None else best.robot_id
-            task = FleetTask(order, self.next_ord(), self.now(), idempotency_key=key)
+            task = self.ledger.new(order, key)
             task.pinned = robot is not None
-            first = task.add_event("accepted", task.requested_at, self.clock)
             self._assign(task, chosen or robot, None, stored=False)
-            self.tasks[task.id] = task
-            if key is not None:
-                self.by_key[key] = task.id
-            try:
-                await self.store.insert_task(task.stored(), first)
-                for ev in task.events[1:]:
-                    self.store.add_event_nowait(task.id, ev)
-            except Exception as exc:
-                self.tasks.pop(task.id, None)
-                self.by_key.pop(key or "", None)
-                raise Unavailable(f"store: the task was not saved: {exc}") from exc
-            self._publish_task(task, first)
+            await self.ledger.commit([task])
             if task.robot is not None:
                 await self._send_now(task.robot, "assign", task)
         return task, False
 
     async def submit_batch(self, orders: list[TaskOrder]) -> list[FleetTask]:
         """Commit all together, unassigned; the dispatcher auctions them one by one."""
-        tasks = []
-        for order in orders:
-            task = FleetTask(order, self.next_ord(), self.now())
-            task.add_event("accepted", task.requested_at, self.clock, detail="batch")
-            tasks.append(task)
-
-        for task in tasks:  # one group commit on the writer thread
-            self.store.save_task_nowait(task.stored(), task.events[0])
-        await self.store.flush()
-        for task in tasks:
-            self.tasks[task.id] = task
-            self._publish_task(task, task.events[0])
+        tasks = [self.ledger.new(order, detail="batch") for order in orders]
+        await self.ledger.commit(tasks)
         return tasks
 
     async def cancel(self, task_id: str) -> FleetTask:
@@ -218,8 +188,7 @@ class FleetService:
             raise Conflict(f"id: task {task_id!r} is already {task.status}; nothing to cancel")
         task.status, task.finished_at = "cancelled", self.now()
         event = task.add_event("cancelled", task.finished_at, self.clock, detail="by request")
-        await self.store.save_task(task.stored(), event)
-        self._publish_task(task, event)
+        await self.ledger.record_now(task, event)
         if task.robot is not None:
             await self._send_now(task.robot, "cancel", task)
         return task
@@ -296,8 +265,7 @@ class FleetService:
             self.awards += 1
             self._unsettled[task.id] = asyncio.Event()
         if stored:
-            self.store.save_task_nowait(task.stored(), event)
-            self._publish_task(task, event)
+            self.ledger.record(task, event)
 
     async def _reauction(
         self, task: FleetTask, *, exclude: list[str], why: str, only_if_feasible: bool = False
@@ -313,8 +281,7 @@ class FleetService:
                     return  # the current robot keeps it
                 task.status, task.finished_at, task.error = "failed", self.now(), exc.message
                 ev = task.add_event("failed", task.finished_at, self.clock, detail=exc.message)
-                self.store.save_task_nowait(task.stored(), ev)
-                self._publish_task(task, ev)
+                self.ledger.record(task, ev)
                 return
             if only_if_feasible and (best is None or not best.feasible):
                 return  # nobody else can make it either: it stays
@@ -409,7 +376,7 @@ class FleetService:
 
     def _settled(self, task: FleetTask) -> None:
         task.acked = True
-        self.store.save_task_nowait(task.stored(), None)
+        self.ledger.record(task, None)
         done = self._unsettled.pop(task.id, None)
         if done is not None:
             done.set()
@@ -419,29 +386,9 @@ class FleetService:
             ev = decode(TaskEvent, msg.data)
         except ValidationError:
             return
-        task = self.tasks.get(ev.task_id)
-        if task is None or task.finished:
-            return
-        if ev.attempt != task.attempt or ev.robot_id != task.robot:
-            return  # an older attempt: the task has moved on
-        if ev.kind in ("accepted", "restored") and not task.acked:
+        task = self.ledger.apply(ev)
+        if task is not None and ev.kind in ("accepted", "restored") and not task.acked:
             self._settled(task)
-        if ev.kind == "revoked":
-            return
-        task.status = ev.status
-        if task.finished:
-            task.finished_at = ev.at
-            if ev.status in ("failed", "missed"):
-                task.error = ev.detail
-        kind = "received" if ev.kind == "accepted" else ev.kind  # the robot's side of it
-        event = task.add_event(kind, ev.at, self.clock, detail=ev.detail, robot=ev.robot_id)
-        self.store.save_task_nowait(task.stored(), event)
-        self._publish_task(task, event)
-
-    def _publish_task(self, task: FleetTask, event: dict[str, Any]) -> None:
-        if len(self.hub):
-            now = self.now()
-            self.hub.publish({"type": "task", "event": event, "task": task.public(self.clock, now)})
 
     # -- the dispatcher ----------------------------------------------------------------
     async def _dispatcher(self) -> None:
