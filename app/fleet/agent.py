@@ -202,10 +202,9 @@ class Agent:
     # -- orders ------------------------------------------------------------------------
     async def _orders(self, sub: JetStreamContext.PullSubscription) -> None:
         while True:
-            try:
-                msgs = await sub.fetch(32, timeout=0.5)
-            except Exception:  # nats.errors.TimeoutError when idle; link errors while away
-                continue
+            msgs = await bus.pull(sub, 32, 0.5)
+            if not msgs and not (self.nc and self.nc.is_connected):
+                await asyncio.sleep(bus.RECONNECT_WAIT_S)
             for msg in msgs:
                 await self._order(msg)
 

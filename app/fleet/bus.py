@@ -18,6 +18,7 @@ from collections.abc import Awaitable, Callable
 
 import nats
 from nats.aio.client import Client
+from nats.aio.msg import Msg
 from nats.js import JetStreamContext
 from nats.js.api import AckPolicy, ConsumerConfig, DeliverPolicy, StorageType, StreamConfig
 from nats.js.errors import BadRequestError
@@ -124,3 +125,19 @@ async def fleet_events(js: JetStreamContext) -> JetStreamContext.PullSubscriptio
             max_ack_pending=100_000,
         ),
     )
+
+
+async def pull(sub: JetStreamContext.PullSubscription, batch: int, wait_s: float) -> list[Msg]:
+    """The next messages of a pull consumer: waits up to ``wait_s`` for the first, then takes
+    the ones the server says are already waiting behind it (up to ``batch``). A plain
+    ``fetch(batch)`` would hold the first message until the whole batch came or the wait ran
+    out."""
+    try:
+        msgs = await sub.fetch(1, timeout=wait_s)
+    except Exception:  # nats.errors.TimeoutError when idle; link errors while NATS is away
+        return []
+    waiting = min(batch - 1, msgs[-1].metadata.num_pending or 0)
+    if waiting > 0:
+        with contextlib.suppress(Exception):
+            msgs += await sub.fetch(waiting, timeout=1.0)
+    return msgs

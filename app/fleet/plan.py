@@ -4,8 +4,8 @@ The numbers are :mod:`app.fleet.allocation`'s (the code ``abbra bench fleet`` me
 the robot's :class:`~app.fleet.allocation.RobotPlan` is free at the end of the task it is
 doing now (or where it stands), then serves its stops in order; a quote is
 :func:`~app.fleet.allocation.bid` (cheapest place that keeps every on-time task on time,
-ABBRA-plus rollouts when insertion fails); an accepted task goes where
-:func:`~app.fleet.allocation.assign` puts it; ETAs come from
+ABBRA-plus rollouts when insertion fails, for plans of up to a dozen stops); an accepted
+task goes where :func:`~app.fleet.allocation.assign` puts it; ETAs come from
 :func:`~app.fleet.allocation.predict`. When no place keeps every deadline, the quote is
 marked infeasible and gives the completion the task would have at the end of the plan, so
 the fleet can still give it to the robot that would be least late.
@@ -21,6 +21,10 @@ from dataclasses import dataclass, replace
 
 from app.fleet.allocation import RobotPlan, Task, assign, bid, predict
 from app.fleet.routes import Point, Travel
+
+DEEP_MAX_STOPS = 12
+"""Plans longer than this skip the ABBRA-plus rollouts when insertion fails (a rollout is
+``O(n^3)``: past a dozen stops it would not answer within a bid round)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,7 +65,7 @@ class AgentPlan:
         busy = max(0.0, max(self.etas(here, now).values(), default=now) - now)
         if task is None:
             return Quote(True, None, None, None, busy)
-        b = bid(plan, task, self.tasks, now, self.travel, deep=True)
+        b = bid(plan, task, self.tasks, now, self.travel, deep=self._deep(plan))
         if b.feasible:
             return Quote(True, b.eta, b.marginal_travel, b.min_slack, busy)
         tail = replace(plan, stops=(*plan.stops, task.id))
@@ -75,12 +79,16 @@ class AgentPlan:
             self.unplaced.append(task_id)
             return
         plan = self.robot_plan(here, now)
-        b = bid(plan, task, self.tasks, now, self.travel, deep=True)
+        b = bid(plan, task, self.tasks, now, self.travel, deep=self._deep(plan))
         self.tasks[task_id] = task
         if b.feasible:
             self.stops = assign(plan, b, self.tasks, now, self.travel).stops
         else:
             self.stops = (*plan.stops, task_id)
+
+    @staticmethod
+    def _deep(plan: RobotPlan) -> bool:
+        return len(plan.stops) <= DEEP_MAX_STOPS
 
     def remove(self, task_id: str) -> None:
         self.tasks.pop(task_id, None)

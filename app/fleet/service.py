@@ -83,7 +83,8 @@ class FleetService:
         self.nc: Client | None = None
         self.js: JetStreamContext | None = None
         self._awarding = asyncio.Lock()
-        self._unsettled: dict[str, asyncio.Event] = {}
+        self._unsettled: dict[str, tuple[asyncio.Event, str, float]] = {}
+        """Tasks just awarded: (set when the winner has it, the winner, monotonic award time)."""
         self._unsent: dict[str, tuple[str, Order]] = {}
         self._revoked: dict[tuple[str, str, int], float] = {}
         self.estop_all = False
@@ -138,9 +139,10 @@ class FleetService:
                 await asyncio.sleep(bus.RECONNECT_WAIT_S)
         await nc.subscribe(subjects.HEARTBEATS, cb=self._on_heartbeat)
         while True:
-            try:
-                msgs = await events.fetch(256, timeout=0.5)
-            except Exception:
+            msgs = await bus.pull(events, 256, 0.5)
+            if not msgs:
+                if not nc.is_connected:
+                    await asyncio.sleep(bus.RECONNECT_WAIT_S)
                 continue
             for msg in msgs:
                 self._on_event(msg)
@@ -236,11 +238,16 @@ class FleetService:
 
     async def _settle(self) -> None:
         """Wait (bounded) until the last winners report they have their tasks."""
-        waits = [e.wait() for e in self._unsettled.values() if not e.is_set()]
+        mono = time.monotonic()
+        alive = {e.id for e in self.robots.alive()}
+        self._unsettled = {
+            k: v for k, v in self._unsettled.items()
+            if not v[0].is_set() and v[1] in alive and mono - v[2] < SETTLE_S
+        }  # fmt: skip
+        waits = [done.wait() for done, _, _ in self._unsettled.values()]
         if waits:
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(asyncio.gather(*waits), SETTLE_S)
-        self._unsettled = {k: e for k, e in self._unsettled.items() if not e.is_set()}
 
     def _assign(
         self, task: FleetTask, robot: str | None, previous: str | None, *, stored: bool = True
@@ -263,7 +270,7 @@ class FleetService:
         if robot is not None:
             task.last_robot = robot
             self.awards += 1
-            self._unsettled[task.id] = asyncio.Event()
+            self._unsettled[task.id] = (asyncio.Event(), robot, time.monotonic())
         if stored:
             self.ledger.record(task, event)
 
@@ -377,9 +384,9 @@ class FleetService:
     def _settled(self, task: FleetTask) -> None:
         task.acked = True
         self.ledger.record(task, None)
-        done = self._unsettled.pop(task.id, None)
-        if done is not None:
-            done.set()
+        waiting = self._unsettled.pop(task.id, None)
+        if waiting is not None:
+            waiting[0].set()
 
     def _on_event(self, msg: Msg) -> None:
         try:
