@@ -104,7 +104,6 @@ class GridMap:
         self._graph: Any = None
         self._index: NDArray[np.int64] | None = None
         self._cells: NDArray[np.int64] | None = None
-        self._cells_list: list[tuple[int, int]] | None = None
         self._nearest: NDArray[np.int64] | None = None
         self._labels: NDArray[np.int32] | None = None
         self._worker: SweepWorker | None = None
@@ -236,7 +235,7 @@ class GridMap:
 
     def warm(self) -> None:
         """Build now what the first queries would build (the planning graph, or the sweep
-        process of a big grid; the nearest-free index, the node list, the components): work
+        process of a big grid; the nearest-free index, the components): work
         that belongs at start-up, not inside the first control cycle or request."""
         if not self._sweeps_elsewhere() and self._graph is None:
             self._build_graph()
@@ -244,7 +243,6 @@ class GridMap:
             self._build_nodes()
         if self.free.any():
             self.nearest_free_cell(0.0, 0.0)
-            self._node_cells()
             self.connected((0, 0), (0, 0))
         if self._worker is not None:
             self._worker.wait_ready()
@@ -354,12 +352,10 @@ class GridMap:
         assert self._index is not None
         return int(self._index[cell])
 
-    def _node_cells(self) -> list[tuple[int, int]]:
-        """(row, col) of every graph node, as a plain list for fast path walking."""
-        if self._cells_list is None:
-            assert self._cells is not None
-            self._cells_list = [(int(r), int(c)) for r, c in self._cells.tolist()]
-        return self._cells_list
+    def _node_cells(self, nodes: list[int]) -> list[list[int]]:
+        """[row, col] of graph nodes (one array lookup for a whole path)."""
+        assert self._cells is not None
+        return self._cells[np.asarray(nodes, dtype=np.int64)].tolist() if nodes else []
 
     def distances_from(
         self, x_m: float, y_m: float, reach_m: float = FIRST_REACH_M

@@ -164,16 +164,17 @@ class DistanceField:
 
     def _descend(self, goal_cell: Cell) -> list[Cell]:
         """Cells from the start to the goal, following the sweep's predecessors."""
-        pred, cells_of = self.predecessors, self.grid._node_cells()
+        pred = self.predecessors
         node = self.grid._node_index(goal_cell)
-        cells = [goal_cell]
+        nodes: list[int] = []
         for _ in range(len(pred)):
             node = pred.item(node)
             if node < 0:
                 break
-            cells.append(cells_of[node])
-        cells.reverse()
-        return cells
+            nodes.append(node)
+        nodes.reverse()
+        rows_cols = self.grid._node_cells(nodes)
+        return [*((int(r), int(c)) for r, c in rows_cols), goal_cell]
 
     def _string_pull(self, points: list[Point]) -> list[Point]:
         """Keep a waypoint only where the straight line would leave free space.
