@@ -15,9 +15,11 @@ import contextlib
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, FastAPI, Header, Query, Request, WebSocket, WebSocketDisconnect
-from fastapi.responses import JSONResponse, Response
+from fastapi.responses import HTMLResponse, JSONResponse, Response
+from fastapi.staticfiles import StaticFiles
 from pydantic import ValidationError
 
+from app.api.app import PLACEHOLDER, find_web_dir
 from app.api.deps import Authorized, websocket_token_ok
 from app.api.errors import BodyLimit, install_handlers
 from app.api.schemas import Name, TaskCreate
@@ -273,6 +275,20 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
         ]
         return Response("\n".join(lines) + "\n", media_type="text/plain; version=0.0.4")
 
+    @app.api_route("/api/{rest:path}", methods=["GET", "POST", "PUT", "PATCH", "DELETE"],
+                   include_in_schema=False)  # fmt: skip
+    async def no_such_endpoint(rest: str) -> Response:
+        return _json({"detail": f"path: no endpoint /api/{rest} (see /docs)"}, 404)
+
+    web = find_web_dir(settings)  # the same dashboard as abbra serve
+    if web is None:
+
+        @app.get("/", response_class=HTMLResponse, include_in_schema=False)
+        async def placeholder() -> str:
+            return PLACEHOLDER
+    else:
+        app.mount("/static", StaticFiles(directory=web), name="static")
+        app.mount("/", StaticFiles(directory=web, html=True), name="web")
     return app
 
 

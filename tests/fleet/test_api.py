@@ -1,0 +1,128 @@
+"""The fleet service's HTTP API over in-memory agents and a real nats-server: the
+single-robot task surface plus robots, pinning, per-robot and fleet-wide e-stop."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from collections.abc import AsyncIterator
+from pathlib import Path
+
+import httpx
+import pytest
+
+from app.fleet.agent import Agent
+from app.fleet.api import create_fleet_app
+from app.fleet.memrobot import MemoryRobot
+from app.fleet.natsserver import NatsServer
+from app.fleet.service import FleetService
+from app.robot.world import default_world
+from app.settings import Settings
+from app.store import Store
+from tests.fleet.conftest import until
+
+ROBOT_FIELDS = {"id", "pose", "velocity", "mode", "driver", "tasks", "alive", "last_seen"}
+
+
+@pytest.fixture
+async def client(nats_server: NatsServer, tmp_path: Path) -> AsyncIterator[httpx.AsyncClient]:
+    svc = FleetService(url=nats_server.url, store=Store(tmp_path / "fleet.db"), speed=10.0)
+    await svc.start()
+    runner = asyncio.create_task(svc.run())
+    stop = asyncio.Event()
+    robots = {rid: MemoryRobot(rid, pose, time_speed=10.0, run_hz=50)
+              for rid, pose in (("a", (2.0, 2.0)), ("b", (18.0, 2.0)))}  # fmt: skip
+    agents = [asyncio.create_task(Agent(r, url=nats_server.url, robot_id=rid).run(stop))
+              for rid, r in robots.items()]  # fmt: skip
+    app = create_fleet_app(Settings(db=":memory:"), svc, default_world())
+    app.state.robots = robots
+    transport = httpx.ASGITransport(app=app)
+    try:
+        await until(lambda: len(svc.robots.alive()) == 2, what="two robots")
+        async with httpx.AsyncClient(transport=transport, base_url="http://fleet") as c:
+            yield c
+    finally:
+        stop.set()
+        await asyncio.gather(*agents, return_exceptions=True)
+        runner.cancel()
+        with contextlib.suppress(BaseException):
+            await runner
+        await svc.close()
+
+
+async def test_robots_list_every_robot_with_the_contract_fields(client: httpx.AsyncClient) -> None:
+    robots = (await client.get("/api/v1/robots")).json()
+    assert sorted(r["id"] for r in robots) == ["a", "b"]
+    for r in robots:
+        assert set(r) >= ROBOT_FIELDS and r["alive"] is True and r["mode"] == "running"
+    one = await client.get("/api/v1/robots/b")
+    assert one.status_code == 200 and one.json()["pose"]["x"] == 18.0
+    missing = await client.get("/api/v1/robots/zed")
+    assert missing.status_code == 404 and missing.json()["field"] == "id"
+
+
+async def test_a_task_is_auctioned_carries_its_robot_and_a_live_eta(
+    client: httpx.AsyncClient,
+) -> None:
+    r = await client.post("/api/v1/tasks", json={"kind": "goto", "target": {"x": 17, "y": 3},
+                                                 "deadline_s": 300})  # fmt: skip
+    assert r.status_code == 201
+    task = r.json()
+    assert task["robot"] == "b" and task["status"] == "queued" and task["deadline_at"]
+
+    async def has_eta() -> bool:
+        got = (await client.get(f"/api/v1/tasks/{task['id']}")).json()
+        return got["eta"] is not None or got["status"] == "completed"
+
+    for _ in range(200):
+        if await has_eta():
+            break
+        await asyncio.sleep(0.02)
+    else:
+        raise AssertionError("no eta and not completed")
+    mine = (await client.get("/api/v1/tasks?robot=b")).json()
+    assert [t["id"] for t in mine] == [task["id"]]
+    kinds = [e["kind"] for e in (await client.get(f"/api/v1/tasks/{task['id']}/events")).json()]
+    assert kinds[:2] == ["accepted", "assigned"]
+
+
+async def test_bad_bodies_are_422_naming_the_field(client: httpx.AsyncClient) -> None:
+    r = await client.post("/api/v1/tasks", json={"kind": "goto"})
+    assert r.status_code == 422
+    r = await client.post("/api/v1/tasks", json={"kind": "goto", "target": {"x": 1, "y": 1},
+                                                 "robot": "zed"})  # fmt: skip
+    assert r.status_code == 422 and r.json()["field"] == "robot"
+    bad = [{"kind": "goto", "target": {"x": 1, "y": 1}}, {"kind": "goto", "target": {"x": 1}}]
+    r = await client.post("/api/v1/tasks:batch", json=bad)
+    assert r.status_code == 422 and r.json()["field"].startswith("[1].target")
+    assert (await client.get("/api/v1/tasks")).json() == []
+
+
+async def test_a_pinned_task_and_a_batch(client: httpx.AsyncClient) -> None:
+    r = await client.post("/api/v1/tasks", json={"kind": "goto", "target": {"x": 3, "y": 3},
+                                                 "robot": "b"})  # fmt: skip
+    assert r.status_code == 201 and r.json()["robot"] == "b" and r.json()["pinned"] is True
+    r = await client.post("/api/v1/tasks:batch", json=[
+        {"kind": "goto", "target": {"x": 3, "y": 4}}, {"kind": "goto", "target": {"x": 17, "y": 4}}
+    ])  # fmt: skip
+    assert r.status_code == 201 and len(r.json()) == 2
+    ids = [t["id"] for t in r.json()]
+    for _ in range(300):
+        got = [(await client.get(f"/api/v1/tasks/{i}")).json()["robot"] for i in ids]
+        if all(got):
+            break
+        await asyncio.sleep(0.02)
+    assert set(got) <= {"a", "b"}
+
+
+async def test_estop_one_robot_then_all_then_release(client: httpx.AsyncClient) -> None:
+    robots = client._transport.app.state.robots  # type: ignore[attr-defined]
+    r = await client.post("/api/v1/robots/a/estop")
+    assert r.status_code == 200 and r.json()["id"] == "a"
+    await until(lambda: robots["a"].estopped and not robots["b"].estopped, what="a stopped")
+    r = await client.post("/api/v1/robot/estop")
+    assert r.status_code == 200 and sorted(r.json()["robots"]) == ["a", "b"]
+    await until(lambda: all(x.estopped for x in robots.values()), what="all stopped")
+    await client.post("/api/v1/robot/release")
+    await until(lambda: not any(x.estopped for x in robots.values()), what="released")
+    assert (await client.post("/api/v1/robots/zed/estop")).status_code == 404
