@@ -260,7 +260,7 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
             "nats": svc.connected,
             "robots": len(svc.robots.robots),
             "alive": len(svc.robots.alive()),
-            "open_tasks": sum(1 for t in svc.tasks.values() if not t.finished),
+            "open_tasks": len(svc.ledger.unfinished),
         }
         return JSONResponse(body, status_code=200 if ok else 503)
 
@@ -271,7 +271,7 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
             f"abbra_fleet_robots_known {len(svc.robots.robots)}",
             f"abbra_fleet_awards_total {svc.awards}",
             f"abbra_fleet_reassignments_total {svc.reassignments}",
-            f"abbra_fleet_tasks_open {sum(1 for t in svc.tasks.values() if not t.finished)}",
+            f"abbra_fleet_tasks_open {len(svc.ledger.unfinished)}",
         ]
         return Response("\n".join(lines) + "\n", media_type="text/plain; version=0.0.4")
 
@@ -294,7 +294,7 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
 
 def snapshot(svc: FleetService, world: World) -> dict[str, Any]:
     now = wall_now()
-    open_tasks = [t for t in svc.tasks.values() if not t.finished]
+    open_tasks = list(svc.ledger.unfinished.values())
     finished = [t for t in svc.tasks.values() if t.finished][-200:]
     return {
         "type": "snapshot",

@@ -27,6 +27,8 @@ class Ledger:
         self.clock = clock
         self.hub = hub
         self.tasks: dict[str, FleetTask] = {}
+        self.unfinished: dict[str, FleetTask] = {}
+        """The unfinished ones (what the service's loops walk)."""
         self.by_key: dict[str, str] = {}
         self.last_ord = 0
 
@@ -36,10 +38,12 @@ class Ledger:
         for row in await asyncio.to_thread(self.store.load):
             task = FleetTask.from_stored(row.data, row.events)
             self.tasks[task.id] = task
+            if not task.finished:
+                self.unfinished[task.id] = task
             self.last_ord = max(self.last_ord, task.ord)
             if task.idempotency_key:
                 self.by_key[task.idempotency_key] = task.id
-        return [t for t in self.tasks.values() if not t.finished]
+        return list(self.unfinished.values())
 
     async def close(self) -> None:
         await asyncio.to_thread(self.store.close)
@@ -65,17 +69,22 @@ class Ledger:
             raise Unavailable(f"store: the task was not saved: {exc}") from exc
         for task in tasks:
             self.tasks[task.id] = task
+            self.unfinished[task.id] = task
             if task.idempotency_key is not None:
                 self.by_key[task.idempotency_key] = task.id
             self.publish(task, task.events[-1])
 
     def record(self, task: FleetTask, event: dict[str, Any] | None) -> None:
         """Queue the task's new state (and event) for the store and the stream."""
+        if task.finished:
+            self.unfinished.pop(task.id, None)
         self.store.save_task_nowait(task.stored(), event)
         if event is not None:
             self.publish(task, event)
 
     async def record_now(self, task: FleetTask, event: dict[str, Any]) -> None:
+        if task.finished:
+            self.unfinished.pop(task.id, None)
         await self.store.save_task(task.stored(), event)
         self.publish(task, event)
 
@@ -99,6 +108,3 @@ class Ledger:
         if len(self.hub):
             view = task.public(self.clock, datetime.now(UTC))
             self.hub.publish({"type": "task", "event": event, "task": view})
-
-    def open_tasks(self) -> list[FleetTask]:
-        return [t for t in self.tasks.values() if not t.finished]

@@ -354,7 +354,7 @@ class FleetService:
             if not task.acked:
                 self._settled(task)
         if hb.link_buffered == 0:
-            for task in self.tasks.values():
+            for task in self.ledger.unfinished.values():
                 mine = task.robot == hb.robot_id and task.acked and not task.finished
                 if mine and task.id not in listed and task.missing_since is None:
                     task.missing_since = mono
@@ -416,12 +416,12 @@ class FleetService:
             )
             if len(self.hub):
                 self.hub.publish({"type": "robot", **entry.public(self.clock)})
-            for task in [t for t in self.tasks.values() if t.robot == entry.id]:
+            for task in [t for t in self.ledger.unfinished.values() if t.robot == entry.id]:
                 if not task.finished and not task.pinned:
                     await self._reauction(task, exclude=[entry.id], why="robot lost")
         alive = {e.id: e for e in self.robots.alive()}
         grace_over = mono - self.started_mono > 2 * self.robots.lost_after_s
-        for task in list(self.tasks.values()):
+        for task in list(self.ledger.unfinished.values()):
             if task.finished or task.pinned or mono < task.reauction_after:
                 continue
             if task.robot is None:
