@@ -38,6 +38,9 @@ ROBOT_RADIUS_M = 0.32
 LOOKAHEAD_M = 1.3
 #: Look-ahead used to decide which way round an obstacle to go.
 SIDE_LOOKAHEAD_M = 3.5
+#: Cells of distance fields an oracle keeps (~12 bytes each: ~400 MB), so that a long search on
+#: a big map (a field per exploration goal) does not grow without bound.
+FIELD_CELLS_KEPT = 32_000_000
 #: Extra side margin around the body when checking a corridor.
 SIDE_MARGIN_M = 0.12
 
@@ -77,7 +80,8 @@ class DistanceOracle:
     """Distances and paths to goals: true path length on a grid, or Euclidean without one.
 
     With a grid, one field per goal cell is computed on first use and kept: the map is
-    static, so every later query is a lookup of the robot's cell.
+    static, so every later query is a lookup of the robot's cell. At most
+    ``FIELD_CELLS_KEPT`` cells' worth of fields are kept (12 bytes a cell; the oldest goes).
     """
 
     def __init__(self, grid: GridMap | None) -> None:
@@ -106,6 +110,9 @@ class DistanceOracle:
         if found is None:
             found = self.grid.distances_from(x_m, y_m)
             self._fields[key] = found
+            rows, cols = self.grid.shape
+            if len(self._fields) > max(16, FIELD_CELLS_KEPT // (rows * cols)):
+                del self._fields[next(iter(self._fields))]  # the oldest goal's field
         return found
 
     def distance(self, pose: Pose, x_m: float, y_m: float) -> float:

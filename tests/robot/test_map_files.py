@@ -174,3 +174,16 @@ def test_a_sweep_worker_process_gives_the_in_process_distances() -> None:
     finally:
         if there._worker is not None:
             there._worker.close()
+
+
+def test_the_oracle_keeps_a_bounded_number_of_fields(monkeypatch: pytest.MonkeyPatch) -> None:
+    from app.behaviors import navigation
+
+    monkeypatch.setattr(navigation, "FIELD_CELLS_KEPT", 0)  # the floor: 16 fields
+    grid = room_map(size=100).planning_grid(0.4)
+    oracle = navigation.DistanceOracle(grid)
+    goals = [(-1.5 + 0.2 * k, -1.0) for k in range(17)]
+    for gx, gy in goals:
+        oracle.field_to(gx, gy)
+    assert not oracle.has_field(*goals[0]) and oracle.has_field(*goals[-1])
+    assert sum(oracle.has_field(*g) for g in goals) == 16
