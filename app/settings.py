@@ -51,6 +51,8 @@ class Settings(BaseSettings):
     """Mutating requests per second per client (token bucket)."""
     rate_burst: int = Field(default=4000, ge=1)
     max_body_bytes: int = Field(default=64 * 1024, ge=256)
+    max_batch_bytes: int = Field(default=4 * 1024 * 1024, ge=256)
+    """Body limit of ``POST /api/v1/tasks:batch``."""
     watchdog_periods: int = Field(default=5, ge=2)
     """Stop the robot when no cycle completed within this many periods..."""
     watchdog_min_s: float = Field(default=0.25, gt=0.0)
@@ -65,16 +67,28 @@ class Settings(BaseSettings):
     """Wall seconds between ``metrics`` messages."""
     max_batch_cycles: int = Field(default=50, ge=1)
     """With ``speed`` > 1, at most this many cycles run back to back per wall tick."""
-    fine_sleep_s: float = Field(default=0.002, ge=0.0, le=0.05)
-    """The last part of each wait is a blocking sleep this long, for a precise wake-up."""
-    request_quiet_s: float = Field(default=0.004, ge=0.0, le=0.05)
-    """HTTP requests that arrive this close to the loop's next wake-up (at most a quarter of
-    a tick) wait until that cycle has run, so request handling cannot delay the wake-up."""
+    recent_tasks: int = Field(default=1000, ge=1)
+    """Finished tasks kept in memory (older ones are read from the store)."""
+    max_batch_tasks: int = Field(default=1000, ge=1)
+    """Most task bodies in one ``POST /api/v1/tasks:batch``."""
     min_tick_s: float = Field(default=0.01, gt=0.0)
     """Shortest wall sleep between ticks; faster speeds run several cycles per tick."""
     seed: int = 1
     web_dir: str | None = None
     """Dashboard folder; default: ``web/`` of the source tree, or ``./web``."""
+    # -- the Segway RMP driver (``driver`` rmp-serial | rmp-can; app.robot.rmp.factory) --
+    serial_port: str | None = None
+    can_interface: str = "socketcan"
+    can_channel: str = "can0"
+    rmp_model: str = "rmp200"
+    turn_scale: float | None = Field(default=None, gt=0.0)
+    """Turn command counts per rad/s (default: the driver's calibration)."""
+    turn_sign: Literal[1, -1] = 1
+    rmp_max_speed: float = Field(default=1.0, gt=0.0)
+    rmp_max_accel: float = Field(default=1.0, gt=0.0)
+    rmp_start_pose: str | None = None
+    """``X,Y,HEADING`` where odometry starts (default: the default world's start)."""
+    rmp_keep_power: bool = False
 
     @field_validator("api_token", mode="before")
     @classmethod

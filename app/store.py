@@ -22,11 +22,21 @@ import queue
 import sqlite3
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from app.jsonio import dumps_text
+from app.store_rows import (
+    FINISHED_SQL,
+    EventRow,
+    Rows,
+    StoredTask,
+    TaskRow,
+    event_row,
+    stored,
+    write_rows,
+)
+
+__all__ = ["Rows", "Store", "StoredTask"]
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS tasks (
@@ -51,14 +61,6 @@ _STOP = object()
 _MAX_BATCH = 1000
 
 
-@dataclass(frozen=True, slots=True)
-class StoredTask:
-    """A task row as loaded at start-up: its record and its event log, oldest first."""
-
-    data: dict[str, Any]
-    events: list[dict[str, Any]]
-
-
 class Store:
     """SQLite behind a writer thread. Create, :meth:`open`, use, then :meth:`close`."""
 
@@ -70,6 +72,8 @@ class Store:
         self.writes = 0
         self.batches = 0
         self.errors: list[str] = []
+        self._reader: sqlite3.Connection | None = None
+        self._read_lock = threading.Lock()
 
     # -- lifecycle ----------------------------------------------------------------------
     def open(self) -> None:
@@ -94,6 +98,10 @@ class Store:
         if self._conn is not None:
             self._conn.close()
             self._conn = None
+        with self._read_lock:
+            if self._reader is not None:
+                self._reader.close()
+                self._reader = None
 
     @property
     def journal_mode(self) -> str:
@@ -125,7 +133,20 @@ class Store:
         self._nowait(Rows.of(data, event))
 
     def add_event_nowait(self, task_id: str, event: dict[str, Any]) -> None:
-        self._nowait(Rows(None, _event_row(task_id, event)))
+        self._nowait(Rows((), (event_row(task_id, event),)))
+
+    def write(self, rows: Rows) -> asyncio.Future[Any]:
+        """Queue ``rows`` as one unit; the future (of the running loop) resolves once they
+        are committed, or fails with the reason, having written none of them."""
+        fut: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
+        if self._thread is None:
+            fut.set_exception(RuntimeError("the store is not open"))
+        else:
+            self._jobs.put((rows, fut))
+        return fut
+
+    def write_nowait(self, rows: Rows) -> None:
+        self._nowait(rows)
 
     async def _wait(self, job: Job | Rows) -> Any:
         """Queue ``job`` and wait for its commit. The waiter is an asyncio future that the
@@ -153,22 +174,73 @@ class Store:
         """Wait until every job queued so far is committed."""
         await self.run(lambda c: None)
 
-    # -- reading (start-up) ---------------------------------------------------------------
+    # -- reading -------------------------------------------------------------------------
     def load(self) -> list[StoredTask]:
-        """Every task with its events, in submission order."""
+        """Every task with its events, in submission order (tests, tools)."""
+        result: list[StoredTask] = self._call_sync(lambda c: stored(c, "1", ()))
+        return result
 
-        def job(c: sqlite3.Connection) -> list[StoredTask]:
-            events: dict[str, list[dict[str, Any]]] = {}
-            for task_id, data in c.execute(
-                "SELECT task_id, data FROM events ORDER BY task_id, seq"
-            ):
-                events.setdefault(task_id, []).append(json.loads(data))
-            return [
-                StoredTask(json.loads(data), events.get(task_id, []))
-                for task_id, data in c.execute("SELECT id, data FROM tasks ORDER BY ord")
-            ]
+    def load_live(self, recent: int) -> tuple[list[StoredTask], list[StoredTask], int]:
+        """At start-up: the unfinished tasks, the ``recent`` latest finished ones (both in
+        submission order, with their events) and the highest ``ord`` ever given."""
 
-        result: list[StoredTask] = self._call_sync(job)
+        def job(c: sqlite3.Connection) -> tuple[list[StoredTask], list[StoredTask], int]:
+            live = stored(c, f"status NOT IN ({FINISHED_SQL})", ())
+            done = stored(
+                c,
+                f"id IN (SELECT id FROM tasks WHERE status IN ({FINISHED_SQL}) "
+                "ORDER BY ord DESC LIMIT ?)",
+                (recent,),
+            )
+            top = c.execute("SELECT COALESCE(MAX(ord), 0) FROM tasks").fetchone()[0]
+            return live, done, int(top)
+
+        result: tuple[list[StoredTask], list[StoredTask], int] = self._call_sync(job)
+        return result
+
+    async def read(self, job: Job) -> Any:
+        """Run a read-only ``job(conn)`` on the reader connection (in a worker thread), so
+        readers never queue behind writes; an in-memory store reads on its writer."""
+        if self.path == ":memory:":
+            return await self.run(job)
+        return await asyncio.to_thread(self._read_sync, job)
+
+    def _read_sync(self, job: Job) -> Any:
+        with self._read_lock:
+            if self._reader is None:
+                self._reader = sqlite3.connect(
+                    self.path, check_same_thread=False, isolation_level=None
+                )
+                self._reader.execute("PRAGMA busy_timeout=5000")
+            return job(self._reader)
+
+    async def get_task(self, task_id: str) -> StoredTask | None:
+        found = await self.read(lambda c: stored(c, "id = ?", (task_id,)))
+        return found[0] if found else None
+
+    async def find_key(self, key: str) -> StoredTask | None:
+        found = await self.read(lambda c: stored(c, "idempotency_key = ?", (key,)))
+        return found[0] if found else None
+
+    async def page(
+        self, statuses: frozenset[str] | None, limit: int, offset: int
+    ) -> tuple[list[dict[str, Any]], int]:
+        """Task data in submission order, filtered by status; and how many match."""
+        where: str = "1"
+        args: tuple[str, ...] = ()
+        if statuses is not None:
+            where = "status IN (" + ",".join("?" * len(statuses)) + ")"
+            args = tuple(sorted(statuses))
+
+        def job(c: sqlite3.Connection) -> tuple[list[dict[str, Any]], int]:
+            total = c.execute(f"SELECT COUNT(*) FROM tasks WHERE {where}", args).fetchone()[0]
+            rows = c.execute(
+                f"SELECT data FROM tasks WHERE {where} ORDER BY ord LIMIT ? OFFSET ?",
+                (*args, limit, offset),
+            ).fetchall()
+            return [json.loads(r[0]) for r in rows], int(total)
+
+        result: tuple[list[dict[str, Any]], int] = await self.read(job)
         return result
 
     def get_meta(self, key: str) -> str | None:
@@ -218,16 +290,14 @@ class Store:
         try:
             for job, fut in jobs:
                 if isinstance(job, Rows):
-                    if job.task is not None:
-                        tasks.append(job.task)
-                    if job.event is not None:
-                        events.append(job.event)
+                    tasks.extend(job.task_rows)
+                    events.extend(job.event_rows)
                     done.append((fut, None, None))
                     continue
-                _write_rows(conn, tasks, events)  # what came before this job, first
+                write_rows(conn, tasks, events)  # what came before this job, first
                 tasks, events = [], []
                 done.append((fut, job(conn), None))
-            _write_rows(conn, tasks, events)
+            write_rows(conn, tasks, events)
         except Exception as exc:
             conn.execute("ROLLBACK")
             raise _JobFailed from exc
@@ -239,7 +309,7 @@ class Store:
             try:
                 conn.execute("SAVEPOINT job")
                 if isinstance(job, Rows):
-                    _write_rows(conn, job.tasks(), job.events())
+                    write_rows(conn, job.tasks(), job.events())
                     result = None
                 else:
                     result = job(conn)
@@ -296,56 +366,3 @@ def _settle(items: _Done) -> None:
             fut.set_result(result)
         else:
             fut.set_exception(error)
-
-
-TaskRow = tuple[str, int, str, str | None, str]
-"""A ``tasks`` row: id, ord, status, idempotency key, the record as JSON."""
-EventRow = tuple[str, int, str]
-"""An ``events`` row: task id, seq, the event as JSON."""
-
-_ROWS_PER_STATEMENT = 400
-"""Rows per multi-row statement (well under SQLite's limit of host parameters)."""
-
-
-@dataclass(frozen=True, slots=True)
-class Rows:
-    """A write of a task row and/or one event row, encoded on the caller's thread."""
-
-    task: TaskRow | None
-    event: EventRow | None
-
-    def tasks(self) -> list[TaskRow]:
-        return [] if self.task is None else [self.task]
-
-    def events(self) -> list[EventRow]:
-        return [] if self.event is None else [self.event]
-
-    @classmethod
-    def of(cls, data: dict[str, Any], event: dict[str, Any] | None) -> Rows:
-        row = (data["id"], data["ord"], data["status"], data.get("idempotency_key"))
-        return cls(
-            (*row, dumps_text(data)), None if event is None else _event_row(data["id"], event)
-        )
-
-
-def _event_row(task_id: str, event: dict[str, Any]) -> EventRow:
-    return (task_id, event["seq"], dumps_text(event))
-
-
-def _write_rows(c: sqlite3.Connection, tasks: list[TaskRow], events: list[EventRow]) -> None:
-    """Upsert task rows (in order: a later row for the same id wins) and insert events."""
-    for k in range(0, len(tasks), _ROWS_PER_STATEMENT):
-        chunk = tasks[k : k + _ROWS_PER_STATEMENT]
-        c.execute(
-            "INSERT INTO tasks (id, ord, status, idempotency_key, data) VALUES "
-            + ",".join(["(?, ?, ?, ?, ?)"] * len(chunk))
-            + " ON CONFLICT(id) DO UPDATE SET status = excluded.status, data = excluded.data",
-            [v for row in chunk for v in row],
-        )
-    for k in range(0, len(events), _ROWS_PER_STATEMENT):
-        chunk_e = events[k : k + _ROWS_PER_STATEMENT]
-        c.execute(
-            "INSERT OR REPLACE INTO events (task_id, seq, data) VALUES "
-            + ",".join(["(?, ?, ?)"] * len(chunk_e)),
-            [v for row in chunk_e for v in row],
-        )

@@ -1,19 +1,15 @@
 """Assemble the FastAPI app: routers, error handlers, limits, the dashboard, the lifespan.
 
 ``create_app(settings)`` only wires things together. The lifespan owns every background
-task: it builds and starts the :class:`~app.runtime.loop.Runtime` (driver, store, restored
-tasks), runs the control loop and its watchdog, and on the way out cancels them, closes the
-streams and leaves zero velocity as the driver's last command.
-
-Tests pass a ready runtime and ``run_loop=False`` and drive cycles themselves.
+part: it builds the :class:`~app.runtime.control.ControlLoop` (unless one is given), hangs
+the stream feed on it, and runs it on its own :class:`~app.runtime.thread.LoopThread`; on
+the way out it closes the streams and stops the thread, which leaves zero velocity as the
+driver's last command. Tests pass ``run_loop=False`` and step the loop themselves.
 """
 
 from __future__ import annotations
 
-import argparse
 import asyncio
-import contextlib
-import gc
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -22,16 +18,14 @@ from pathlib import Path
 from fastapi import APIRouter, FastAPI, Request, Response
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
-from starlette.types import ASGIApp, Receive, Scope, Send
 
 from app import __version__
-from app.api.deps import RateLimiter
+from app.api.deps import LoopHandle, RateLimiter, Shell
 from app.api.errors import BodyLimit, install_handlers
-from app.api.guard import LoopGuard
-from app.api.hot import HotTasks
 from app.api.routes import robot, stream, system, tasks, world
-from app.runtime.feeder import feed
-from app.runtime.loop import Runtime
+from app.runtime.control import ControlLoop
+from app.runtime.hub import Hub, StreamFeed
+from app.runtime.thread import LoopThread
 from app.settings import Settings, get_settings
 
 log = logging.getLogger("abbra.api")
@@ -58,66 +52,65 @@ def find_web_dir(settings: Settings) -> Path | None:
 def create_app(
     settings: Settings | None = None,
     *,
-    runtime: Runtime | None = None,
+    loop: ControlLoop | None = None,
     run_loop: bool = True,
-    args: argparse.Namespace | None = None,
-    hot_routes: bool = True,
 ) -> FastAPI:
     """The ABBRA service app for ``settings`` (default: from the environment).
 
-    ``hot_routes=False`` serves task creation and cancellation through the FastAPI routes
-    instead of :class:`~app.api.hot.HotTasks` (tests compare the two).
-    """
+    ``loop``: a control loop built by the caller (default: from ``settings``);
+    ``run_loop=False``: nobody paces it (tests call ``loop.step()``)."""
     settings = settings or get_settings()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        from app.runtime.factory import build_runtime
+        from app.runtime.factory import build_loop
 
-        rt = runtime or build_runtime(settings, args=args)
-        app.state.runtime = rt
-        await rt.start()
-        background: list[asyncio.Task[None]] = []
+        control = loop or build_loop(settings)
+        hub = Hub(settings.stream_queue, on_drop=control.metrics.stream_dropped.inc)
+        feed = StreamFeed(
+            hub,
+            asyncio.get_running_loop(),
+            resources=control.resources,
+            settings=settings,
+            metrics=control.metrics,
+        )
+        control.add_listener(feed)
+        handle: LoopHandle
+        thread: LoopThread | None = None
         if run_loop:
-            gc.collect()
-            gc.freeze()  # start-up objects (map, library, world) leave the collector's work
-            background = [
-                asyncio.create_task(rt.run(), name="abbra-loop"),
-                asyncio.create_task(rt.watchdog(), name="abbra-watchdog"),
-            ]
-        if rt.schedule is not None:
-            feeder = feed(rt, rt.schedule, rt.scenario_name)
-            background.append(asyncio.create_task(feeder, name="abbra-scenario"))
-        for task in background:
-            task.add_done_callback(_report_crash)
+            thread = LoopThread(control)
+            await asyncio.to_thread(thread.start)
+            handle = thread
+        else:
+            await control.start()
+            handle = control
+        app.state.shell = Shell(handle, control, hub, settings)
         try:
             yield
         finally:
             for task in list(app.state.stream_tasks):
                 task.cancel()
-            for task in background:
-                task.cancel()
-            for task in background:
-                with contextlib.suppress(BaseException):
-                    await task
-            await rt.shutdown()
+            control.remove_listener(feed)
+            if thread is not None:
+                await asyncio.to_thread(thread.stop)
+            else:
+                await control.shutdown()
 
-    app = ServiceApp(
+    app = FastAPI(
         title="ABBRA",
         version=__version__,
         summary="Auction behavior-based task arbitration for a service robot",
         lifespan=lifespan,
     )
     app.state.settings = settings
-    app.state.runtime = runtime
     app.state.stream_tasks = set()
     app.state.rate_limiter = RateLimiter(settings.rate_limit_per_s, settings.rate_burst)
     install_handlers(app)
-    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
-    inner: ASGIApp = app.framework
-    if hot_routes:  # in front of the framework: it checks the size of what it reads itself
-        inner = HotTasks(inner, max_bytes=settings.max_body_bytes)
-    app.front = LoopGuard(inner, quiet_s=settings.request_quiet_s)
+    app.add_middleware(
+        BodyLimit,
+        max_bytes=settings.max_body_bytes,
+        large=("/api/v1/tasks:batch", settings.max_batch_bytes),
+    )
 
     api = APIRouter(prefix="/api/v1")
     for module in (tasks, robot, world, stream):
@@ -145,32 +138,3 @@ def create_app(
         app.mount("/static", StaticFiles(directory=web), name="static")
         app.mount("/", StaticFiles(directory=web, html=True), name="web")
     return app
-
-
-class ServiceApp(FastAPI):
-    """The FastAPI app with a lean front for HTTP requests.
-
-    Every HTTP request passes :class:`~app.api.guard.LoopGuard` first (so it starts outside
-    the control loop's quiet window), then :class:`~app.api.hot.HotTasks`, which answers
-    task creation and cancellation itself; everything else (and anything the hot routes hand
-    back) goes through the framework's own stack (:meth:`framework`). WebSocket and
-    lifespan messages go straight to the framework.
-    """
-
-    front: ASGIApp | None = None
-
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if self.front is not None and scope["type"] == "http":
-            scope["app"] = self
-            await self.front(scope, receive, send)
-        else:
-            await super().__call__(scope, receive, send)
-
-    async def framework(self, scope: Scope, receive: Receive, send: Send) -> None:
-        """The FastAPI application proper: its middleware, routes and error handlers."""
-        await super().__call__(scope, receive, send)
-
-
-def _report_crash(task: asyncio.Task[None]) -> None:
-    if not task.cancelled() and task.exception() is not None:
-        log.error("background task %s died", task.get_name(), exc_info=task.exception())

@@ -27,6 +27,20 @@ _OVERRIDES = {
     "late_policy": "late_policy",
     "bidding": "bidding",
     "web_dir": "web_dir",
+    **{
+        name: name
+        for name in (
+            "serial_port",
+            "can_interface",
+            "can_channel",
+            "rmp_model",
+            "turn_scale",
+            "turn_sign",
+            "rmp_max_speed",
+            "rmp_max_accel",
+            "rmp_start_pose",
+        )
+    },
 }
 
 
@@ -103,6 +117,8 @@ def settings_from_args(args: argparse.Namespace) -> Any:
         overrides["insecure"] = True
     if getattr(args, "no_scenario_tasks", False):
         overrides["scenario_tasks"] = False
+    if getattr(args, "rmp_keep_power", False):
+        overrides["rmp_keep_power"] = True
     try:
         return Settings(**overrides)
     except ValidationError as exc:
@@ -142,15 +158,15 @@ def serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from app.api.app import create_app
-    from app.runtime.factory import build_runtime
+    from app.runtime.factory import build_loop
 
     try:
-        runtime = build_runtime(settings, args=args)
+        loop = build_loop(settings)
     except (ValueError, OSError, ImportError) as exc:
         where = "--scenario" if settings.scenario else "--driver"
         print(f"abbra serve: {where}: {exc}", file=sys.stderr)
         return 2
-    app = create_app(settings, runtime=runtime, args=args)
+    app = create_app(settings, loop=loop)
     print(
         f"abbra: serving http://{settings.host}:{settings.port}/ (driver {settings.driver}, "
         f"db {settings.db}, speed {settings.speed:g}, {settings.rate_hz:g} Hz)",

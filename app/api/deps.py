@@ -1,9 +1,11 @@
-"""Dependencies of the routes: the runtime, the settings, bearer-token auth, the rate limit.
+"""Dependencies of the routes: the shell, the settings, bearer-token auth, the rate limit.
 
-``Annotated`` aliases (``RuntimeDep``, ``SettingsDep``) keep the route signatures short; the
-``Mutating`` dependency list guards every request that changes something: with
-``ABBRA_API_TOKEN`` set it needs ``Authorization: Bearer <token>`` (401 otherwise), and each
-client gets a token bucket of requests per second (429 with ``Retry-After`` past it).
+``ShellDep`` gives a route the running :class:`Shell`: ``loop`` to send commands to and
+read the latest state from, and the loop's static parts (world, resources, clock, store
+for reads, metrics). The ``Mutating`` dependency list guards every request that changes
+something: with ``ABBRA_API_TOKEN`` set it needs ``Authorization: Bearer <token>`` (401
+otherwise), and each client gets a token bucket of requests per second (429 with
+``Retry-After`` past it).
 """
 
 from __future__ import annotations
@@ -11,26 +13,47 @@ from __future__ import annotations
 import hmac
 import time
 from collections.abc import Callable
-from typing import Annotated, Any
+from dataclasses import dataclass
+from typing import Annotated, Any, Protocol
 
 from fastapi import Depends, HTTPException, Request, WebSocket
 
-from app.runtime.loop import Runtime
+from app.runtime.commands import Command
+from app.runtime.control import ControlLoop
+from app.runtime.hub import Hub
+from app.runtime.state import CycleState
 from app.settings import Settings
 
 
-async def get_runtime(request: Request) -> Runtime:
-    runtime: Runtime = request.app.state.runtime
-    return runtime
+class LoopHandle(Protocol):
+    """A :class:`~app.runtime.thread.LoopThread`, or a ControlLoop stepped by hand."""
+
+    @property
+    def state(self) -> CycleState: ...
+
+    async def call(self, cmd: Command) -> Any: ...
 
 
-async def get_settings_dep(request: Request) -> Settings:
-    settings: Settings = request.app.state.settings
-    return settings
+@dataclass(frozen=True, slots=True)
+class Shell:
+    loop: LoopHandle
+    control: ControlLoop
+    """For its static parts only (world, resources, clock, store, metrics, library): its
+    state belongs to the loop's thread."""
+    hub: Hub
+    settings: Settings
+
+    @property
+    def state(self) -> CycleState:
+        return self.loop.state
 
 
-RuntimeDep = Annotated[Runtime, Depends(get_runtime)]
-SettingsDep = Annotated[Settings, Depends(get_settings_dep)]
+async def get_shell(request: Request) -> Shell:
+    shell: Shell = request.app.state.shell
+    return shell
+
+
+ShellDep = Annotated[Shell, Depends(get_shell)]
 
 
 def token_ok(
@@ -51,21 +74,14 @@ def token_ok(
     return hmac.compare_digest(supplied.encode(), expected.encode())
 
 
-def auth_refusal(settings: Settings, authorization: str | None) -> HTTPException | None:
-    """The 401 for a mutating request without the expected bearer token, else ``None``."""
-    if token_ok(settings.token, authorization):
-        return None
-    return HTTPException(
-        status_code=401,
-        detail="authorization: this request needs 'Authorization: Bearer <ABBRA_API_TOKEN>'",
-        headers={"WWW-Authenticate": "Bearer"},
-    )
-
-
 async def require_token(request: Request) -> None:
-    refusal = auth_refusal(request.app.state.settings, request.headers.get("authorization"))
-    if refusal is not None:
-        raise refusal
+    settings: Settings = request.app.state.settings
+    if not token_ok(settings.token, request.headers.get("authorization")):
+        raise HTTPException(
+            status_code=401,
+            detail="authorization: this request needs 'Authorization: Bearer <ABBRA_API_TOKEN>'",
+            headers={"WWW-Authenticate": "Bearer"},
+        )
 
 
 def websocket_token_ok(websocket: WebSocket) -> bool:
@@ -102,30 +118,20 @@ class RateLimiter:
         return (1.0 - tokens) / self.rate_per_s
 
 
-def rate_refusal(state: Any, client: str) -> HTTPException | None:
-    """Take a token from ``client``'s bucket (``state``: the app's state); the 429 when
-    the bucket is empty, else ``None``."""
-    limiter: RateLimiter = state.rate_limiter
+async def rate_limit(request: Request) -> None:
+    limiter: RateLimiter = request.app.state.rate_limiter
+    client = request.client.host if request.client is not None else "unknown"
     wait_s = limiter.take(client)
     if wait_s <= 0.0:
-        return None
-    runtime: Runtime = state.runtime
-    runtime.metrics.rejected.labels("rate_limit").inc()
-    return HTTPException(
+        return
+    shell: Shell = request.app.state.shell
+    shell.control.metrics.rejected.labels("rate_limit").inc()
+    raise HTTPException(
         status_code=429,
         detail=f"rate: more than {limiter.rate_per_s:g} requests/s from {client}; "
         f"retry in {wait_s:.3f} s",
         headers={"Retry-After": f"{max(1, round(wait_s + 0.5))}"},
     )
-
-
-async def rate_limit(request: Request) -> None:
-    if getattr(request.state, "abbra_limited", False):
-        return  # the hot route (app.api.hot) already took this request's token
-    client = request.client.host if request.client is not None else "unknown"
-    refusal = rate_refusal(request.app.state, client)
-    if refusal is not None:
-        raise refusal
 
 
 Authorized = [Depends(require_token)]

@@ -1,8 +1,9 @@
 """Error bodies: every refusal is JSON that names the problem (and the field, when known).
 
-* :class:`~app.runtime.intake.RequestError` (validation the runtime does, limits, conflicts)
-  -> its status with ``{"detail": "field: problem", "field": "field"}``;
-* pydantic's request validation -> FastAPI's 422 ``{"detail": [{"loc", "msg", "type"}]}``;
+* the runtime's domain errors (:mod:`app.runtime.errors`) -> the status :data:`STATUS`
+  gives them, with ``{"detail": "field: problem", "field": "field"}``;
+* pydantic's request validation -> 422 ``{"detail": [{"loc", "msg", "type"}], "field"}``,
+  ``field`` naming the first error's place (``"target.x"``, ``"[3].target"`` in a batch);
 * a body larger than the limit -> 413 (see :class:`BodyLimit`).
 """
 
@@ -18,7 +19,22 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from app.runtime.intake import RequestError
+from app.runtime.errors import (
+    Conflict,
+    NotFound,
+    Rejected,
+    RequestError,
+    TooMany,
+    Unavailable,
+)
+
+STATUS: dict[type[RequestError], int] = {
+    Rejected: 422,
+    NotFound: 404,
+    Conflict: 409,
+    TooMany: 429,
+    Unavailable: 503,
+}
 
 
 def _json_safe(value: Any) -> Any:
@@ -36,18 +52,24 @@ def install_handlers(app: FastAPI) -> None:
     @app.exception_handler(RequestValidationError)
     async def _validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
         errors = _json_safe(jsonable_encoder(exc.errors()))
-        return JSONResponse({"detail": errors}, status_code=422)
+        field = _place(errors[0]["loc"]) if errors else None
+        return JSONResponse({"detail": errors, "field": field}, status_code=422)
 
     @app.exception_handler(RequestError)
     async def _request_error(request: Request, exc: RequestError) -> JSONResponse:
-        status, content, headers = request_error_answer(exc)
-        return JSONResponse(content, status_code=status, headers=dict(headers) or None)
+        status = next((code for cls, code in STATUS.items() if isinstance(exc, cls)), 400)
+        headers = {"retry-after": "1"} if status == 429 else None
+        body = {"detail": exc.message, "field": exc.field}
+        return JSONResponse(body, status_code=status, headers=headers)
 
 
-def request_error_answer(exc: RequestError) -> tuple[int, dict[str, Any], list[tuple[str, str]]]:
-    """Status, JSON body and headers of the answer to a refused request."""
-    headers = [("retry-after", "1")] if exc.status == 429 else []
-    return exc.status, {"detail": exc.message, "field": exc.field}, headers
+def _place(loc: Any) -> str | None:
+    """``("body", 3, "target", "x")`` -> ``"[3].target.x"``; ``("body",)`` -> ``"body"``."""
+    parts = list(loc)[1:] if list(loc)[:1] == ["body"] and len(loc) > 1 else list(loc)
+    out = ""
+    for p in parts:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
+    return out or None
 
 
 class _TooLarge(Exception):
@@ -57,17 +79,22 @@ class _TooLarge(Exception):
 class BodyLimit:
     """ASGI middleware: refuse request bodies over ``max_bytes`` with 413 (declared or not)."""
 
-    def __init__(self, app: ASGIApp, max_bytes: int) -> None:
+    def __init__(self, app: ASGIApp, max_bytes: int, large: tuple[str, int] | None = None) -> None:
         self.app = app
         self.max_bytes = max_bytes
+        self.large = large
+        """(path, limit): one path that takes larger bodies (the task batch)."""
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
+        max_bytes = self.max_bytes
+        if self.large is not None and scope.get("path") == self.large[0]:
+            max_bytes = self.large[1]
         declared = dict(scope.get("headers") or []).get(b"content-length")
-        if declared is not None and declared.isdigit() and int(declared) > self.max_bytes:
-            await refuse_too_large(send, int(declared), self.max_bytes)
+        if declared is not None and declared.isdigit() and int(declared) > max_bytes:
+            await refuse_too_large(send, int(declared), max_bytes)
             return
         seen = 0
         started = False
@@ -78,7 +105,7 @@ class BodyLimit:
             message = await receive()
             if message["type"] == "http.request":
                 seen += len(message.get("body", b""))
-                if seen > self.max_bytes:
+                if seen > max_bytes:
                     too_large = True
                     raise _TooLarge
             return message
@@ -88,7 +115,7 @@ class BodyLimit:
             if too_large:  # the app turned our exception into some error: answer 413
                 if message["type"] == "http.response.start" and not started:
                     started = True
-                    await refuse_too_large(send, seen, self.max_bytes)
+                    await refuse_too_large(send, seen, max_bytes)
                 return
             if message["type"] == "http.response.start":
                 started = True
@@ -98,7 +125,7 @@ class BodyLimit:
             await self.app(scope, counted, tracked)
         except _TooLarge:
             if not started:
-                await refuse_too_large(send, seen, self.max_bytes)
+                await refuse_too_large(send, seen, max_bytes)
 
 
 async def refuse_too_large(send: Send, size: int, max_bytes: int) -> None:

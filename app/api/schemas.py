@@ -10,10 +10,10 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field
 
 from app.arbiter.goal import Constraint, LatePolicy
-from app.tasks import NEEDS_OBJECT, NEEDS_TARGET, TaskKind
+from app.tasks import TaskKind
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Name = Annotated[str, Field(min_length=1, max_length=100)]
@@ -29,7 +29,8 @@ class Point(BaseModel):
 class TaskCreate(BaseModel):
     """A task request. ``goto``/``drop`` take a ``target``; ``visit``/``find``/``pick`` an
     ``object``. The deadline is ``deadline_s`` (seconds from now) or ``deadline_at`` (ISO 8601
-    on the robot's clock, see ``GET /api/v1/time``)."""
+    on the robot's clock, see ``GET /api/v1/time``). This model checks the shape; what the
+    fields mean together is checked once, by the runtime (``app.runtime.validate``)."""
 
     model_config = ConfigDict(
         extra="forbid",
@@ -60,16 +61,6 @@ class TaskCreate(BaseModel):
         default=None,
         description="paper (eqs. 5-7) or plus (ABBRA-plus); default: the server's --bidding",
     )
-
-    @model_validator(mode="after")
-    def _shape(self) -> TaskCreate:
-        if self.kind in NEEDS_TARGET and self.target is None:
-            raise ValueError(f"target: kind {self.kind.value!r} needs a target {{x, y}}")
-        if self.kind in NEEDS_OBJECT and self.object is None:
-            raise ValueError(f"object: kind {self.kind.value!r} needs an object name")
-        if self.deadline_s is not None and self.deadline_at is not None:
-            raise ValueError("deadline_s: give deadline_s or deadline_at, not both")
-        return self
 
 
 class Estimate(BaseModel):

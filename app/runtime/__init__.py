@@ -1,29 +1,39 @@
 """The runtime: the imperative shell that owns the driver and runs the auction loop.
 
-``Runtime`` (``loop``) runs one cycle at a time (read, snapshot, arbiter step, write,
-publish) at a fixed period; ``TaskDesk`` (``desk``) keeps every task's record and event log;
-``Hub`` (``hub``) fans stream messages out to bounded per-client queues; ``clock`` holds the
-simulated and real clocks and the drift-free ``Pacer``; ``factory`` builds it all from
-settings (driver, world, behavior library, store).
+``ControlLoop`` (``control``) runs one cycle at a time and answers commands
+(``commands``); ``LoopThread`` (``thread``) paces it on a thread of its own; each cycle
+publishes a frozen ``CycleState`` (``state``) that the JSON ``views`` read; ``TaskTable``
+(``tasktable``) keeps tasks from request to final status in bounded memory; ``Hub`` and
+``StreamFeed`` (``hub``) fan stream messages out; ``clock`` holds the simulated and real
+clocks and the drift-free ``Pacer``; ``factory`` builds a loop from settings.
 """
 
 from app.runtime.clock import Pacer, RealClock, SimulatedClock
-from app.runtime.desk import TaskDesk
-from app.runtime.hub import Hub, Subscriber
-from app.runtime.intake import RequestError, TaskRequest
-from app.runtime.loop import Runtime
-from app.runtime.registry import TaskRecord, TaskRegistry
+from app.runtime.commands import Cancel, EStop, Release, Submit, Submitted, TaskRequest
+from app.runtime.control import ControlLoop
+from app.runtime.errors import RequestError
+from app.runtime.hub import Hub, StreamFeed, Subscriber
+from app.runtime.state import CycleState, TaskEvent
+from app.runtime.taskrecord import TaskRecord
+from app.runtime.thread import LoopThread
 
 __all__ = [
+    "Cancel",
+    "ControlLoop",
+    "CycleState",
+    "EStop",
     "Hub",
+    "LoopThread",
     "Pacer",
     "RealClock",
+    "Release",
     "RequestError",
-    "Runtime",
     "SimulatedClock",
+    "StreamFeed",
+    "Submit",
+    "Submitted",
     "Subscriber",
-    "TaskDesk",
+    "TaskEvent",
     "TaskRecord",
-    "TaskRegistry",
     "TaskRequest",
 ]

@@ -3,7 +3,7 @@
 The runtime never calls ``time.time()`` in decision logic: it asks a :class:`Clock`.
 
 * :class:`SimulatedClock` is advanced explicitly, one control period per cycle
-  (:meth:`Clock.tick`). Tests drive it with ``run_cycles(n)`` and never sleep; the served
+  (:meth:`Clock.tick`). Tests step the loop by hand and never sleep; the served
   simulation uses it too, paced against the wall clock ``speed`` times faster than real time,
   so robot time is exactly ``cycles * period``.
 * :class:`RealClock` reads ``time.monotonic()`` (a real robot keeps real time); ``tick`` does
@@ -19,6 +19,7 @@ that passed while the service was down are past).
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from datetime import UTC, datetime, timedelta
@@ -110,6 +111,28 @@ def parse_iso(text: str) -> datetime:
 def wall_now() -> datetime:
     """The real UTC now (for the epoch and for ``/time``; never for decisions)."""
     return datetime.now(UTC)
+
+
+class Pacing(Protocol):
+    @property
+    def period_s(self) -> float: ...
+    @property
+    def speed(self) -> float: ...
+    @property
+    def min_tick_s(self) -> float: ...
+    @property
+    def max_batch_cycles(self) -> int: ...
+
+
+def pacing(settings: Pacing) -> tuple[int, float]:
+    """(cycles per tick, wall seconds per tick): with ``speed`` > 1 a tick runs several
+    cycles (at most ``max_batch_cycles``) so that ticks stay ``min_tick_s`` apart."""
+    wall_period_s = settings.period_s / settings.speed
+    per_tick = 1
+    if wall_period_s < settings.min_tick_s:
+        need = math.ceil(settings.min_tick_s / wall_period_s)
+        per_tick = min(settings.max_batch_cycles, need)
+    return per_tick, per_tick * wall_period_s
 
 
 class Pacer:

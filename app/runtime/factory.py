@@ -1,10 +1,10 @@
-"""The driver factory: settings -> driver, world, behavior library, clock -> :class:`Runtime`.
+"""The factory: settings -> driver, world, behavior library, clock -> :class:`ControlLoop`.
 
 * ``sim``: :class:`~app.robot.sim.SimDriver` on ``default_world()`` or on the world (and
   robot pose) of ``--scenario`` (a bundled name or a TOML path); a :class:`SimulatedClock`
   that advances one period per cycle, paced ``speed`` times faster than real time.
 * ``rmp-serial`` / ``rmp-can``: the Segway RMP driver from ``app.robot.rmp.factory`` (built
-  from the ``abbra serve`` arguments it registered); a :class:`RealClock`.
+  from the ``rmp_*`` settings); a :class:`RealClock`.
 * ``fake``: the in-memory :class:`~app.robot.driver.FakeDriver` (tests, demos without pymunk).
 
 Heavy modules (pymunk, python-can, the behavior library) are imported here, lazily.
@@ -12,7 +12,6 @@ Heavy modules (pymunk, python-can, the behavior library) are imported here, lazi
 
 from __future__ import annotations
 
-import argparse
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -23,10 +22,9 @@ from app.arbiter.goal import LatePolicy
 from app.robot.driver import FakeDriver, Pose, RobotDriver
 from app.robot.world import World, default_world
 from app.runtime.clock import Clock, RealClock, SimulatedClock
-from app.runtime.feeder import schedule_of
-from app.runtime.loop import Runtime
-from app.runtime.metrics import LoopMetrics
-from app.runtime.ports import BehaviorLibrary
+from app.runtime.control import ControlLoop
+from app.runtime.library import BehaviorLibrary
+from app.runtime.schedule import schedule_of
 from app.settings import Settings
 from app.store import Store
 
@@ -77,7 +75,7 @@ def load_scenario_setup(name_or_path: str) -> ScenarioSetup:
     )
 
 
-def make_robot(settings: Settings, args: argparse.Namespace | None = None) -> RobotSetup:
+def make_robot(settings: Settings) -> RobotSetup:
     """Build the driver named by ``settings.driver``."""
     kind = settings.driver
     world = default_world()
@@ -116,8 +114,8 @@ def make_robot(settings: Settings, args: argparse.Namespace | None = None) -> Ro
 
         driver = make_rmp_driver(
             kind,
-            args if args is not None else argparse.Namespace(),
-            pose=pose if settings.scenario else None,  # else --rmp-start-pose applies
+            settings,
+            pose=pose if settings.scenario else None,  # else rmp_start_pose
         )
         return RobotSetup(
             driver, world, RealClock(speed=1.0), max_speed_mps, map_known, late_policy, scenario
@@ -138,29 +136,27 @@ def make_library(setup: RobotSetup) -> BehaviorLibrary:
     return library
 
 
-def build_runtime(
+def build_loop(
     settings: Settings,
     *,
-    args: argparse.Namespace | None = None,
     setup: RobotSetup | None = None,
     library: BehaviorLibrary | None = None,
     store: Store | None = None,
     monotonic: Callable[[], float] = time.monotonic,
-) -> Runtime:
-    """A ready-to-start runtime for ``settings`` (parts may be given, e.g. by tests)."""
-    setup = setup or make_robot(settings, args)
-    runtime = Runtime(
+) -> ControlLoop:
+    """A ready-to-start control loop for ``settings`` (parts may be given, e.g. by tests)."""
+    setup = setup or make_robot(settings)
+    schedule = None
+    if setup.scenario is not None and settings.scenario_tasks:
+        schedule = schedule_of(setup.scenario)
+    return ControlLoop(
         driver=setup.driver,
         library=library or make_library(setup),
         world=setup.world,
         settings=settings,
         clock=setup.clock,
         store=store or Store(Path(settings.db) if settings.db != ":memory:" else ":memory:"),
-        metrics=LoopMetrics(),
+        late_policy=LatePolicy(setup.late_policy),
+        schedule=schedule,
         monotonic=monotonic,
     )
-    runtime.late_policy = LatePolicy(setup.late_policy)
-    if setup.scenario is not None and settings.scenario_tasks:
-        runtime.schedule = schedule_of(setup.scenario)
-        runtime.scenario_name = str(setup.scenario.name)
-    return runtime

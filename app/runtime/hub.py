@@ -1,19 +1,28 @@
 """The event hub: fan-out of stream messages to bounded per-subscriber queues.
 
-Publishing never awaits a subscriber: each message is encoded to JSON once, then put on
-every subscriber's own :class:`asyncio.Queue`; a full queue drops its oldest message (a slow
-client loses old frames, never slows the loop or the other clients). Each WebSocket client
-has a sender task that drains its queue (see ``app.api.stream``).
+The hub lives on the web server's event loop. :class:`StreamFeed` is a listener of the
+control loop: after each cycle it hands the new state to the hub's event loop with one
+``call_soon_threadsafe`` (whatever the number of messages or clients), where the cycle's
+messages are built (pure views of the state) and published. Publishing never awaits a
+subscriber: each message is encoded to JSON once, then put on every subscriber's own
+:class:`asyncio.Queue`; a full queue drops its oldest message (a slow client loses old
+frames, never slows the loop or the other clients). Each WebSocket client has a sender task
+that drains its queue (see ``app.api.routes.stream``).
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import time
 from collections.abc import Callable
 from typing import Any
 
 from app.jsonio import dumps_text
+from app.runtime import views
+from app.runtime.metrics import LoopMetrics
+from app.runtime.state import CycleState
+from app.settings import Settings
 
 
 class Subscriber:
@@ -77,6 +86,57 @@ class Hub:
             self.dropped += lost
             if self._on_drop is not None:
                 self._on_drop(lost)
+
+
+class StreamFeed:
+    """The control loop's listener that feeds a :class:`Hub` on another event loop.
+
+    ``auction`` and ``robot`` messages take turns, each at ``stream_hz``; ``metrics`` every
+    ``metrics_every_s``; a ``task`` message for every task event the stream shows."""
+
+    def __init__(
+        self,
+        hub: Hub,
+        loop: asyncio.AbstractEventLoop,
+        *,
+        resources: list[str],
+        settings: Settings,
+        metrics: LoopMetrics,
+        monotonic: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.hub = hub
+        self.loop = loop
+        self.resources = resources
+        self.settings = settings
+        self.metrics = metrics
+        self.monotonic = monotonic
+        self._next_stream = 0.0
+        self._turn = False
+        self._next_metrics = 0.0
+
+    def __call__(self, state: CycleState) -> None:
+        """On the loop's thread: one hand-over per cycle, nothing when nobody listens."""
+        if len(self.hub):
+            with contextlib.suppress(RuntimeError):  # the web server's loop has closed
+                self.loop.call_soon_threadsafe(self.publish, state)
+
+    def publish(self, state: CycleState) -> None:
+        """On the hub's loop: the cycle's messages to every subscriber."""
+        for item in state.events:
+            if item.stream:
+                self.hub.publish(views.task_message(state, item))
+        mono = self.monotonic()
+        if mono >= self._next_stream:
+            self._next_stream = mono + 0.5 / self.settings.stream_hz
+            self._turn = not self._turn
+            if self._turn:
+                self.hub.publish(views.auction_message(state, self.resources))
+            else:
+                self.hub.publish(views.robot_message(state, self.resources))
+        if mono >= self._next_metrics:
+            self._next_metrics = mono + self.settings.metrics_every_s
+            summary = self.metrics.summary()
+            self.hub.publish(views.metrics_message(state, summary, len(self.hub), self.hub.dropped))
 
 
 def encode(message: dict[str, Any]) -> str:

@@ -10,7 +10,7 @@ from pydantic import ValidationError
 
 from app.api.cli import settings_from_args
 from app.arbiter import PlusRule
-from app.runtime.feeder import schedule_of
+from app.runtime.schedule import schedule_of
 from app.scenarios.loader import parse_scenario
 from app.settings import Settings
 from tests.service.conftest import Service, open_service
@@ -19,21 +19,21 @@ GOTO = {"kind": "goto", "target": {"x": 4.0, "y": 2.0}, "deadline_s": 60}
 
 
 async def test_a_task_posted_with_plus_is_stored_echoed_and_bids_plus(svc: Service) -> None:
-    assert svc.runtime.arbiter.mutexes["drive"].rule.name == "paper"
+    assert svc.loop.arbiter.mutexes["drive"].rule.name == "paper"
     r = await svc.post({**GOTO, "bidding": "plus"})
     assert r.status_code == 201, r.text
     task = r.json()
     assert task["bidding"] == "plus"
     await svc.cycles(2)
-    rule = svc.runtime.arbiter.mutexes["drive"].rule
+    rule = svc.loop.arbiter.mutexes["drive"].rule
     assert isinstance(rule, PlusRule)
     assert rule.applies is not None and rule.applies(f"{task['id']}:goto")
     got = await svc.client.get(f"/api/v1/tasks/{task['id']}")
     assert got.json()["bidding"] == "plus"
-    await svc.runtime.store.flush()
-    stored = {s.data["id"]: s.data for s in svc.runtime.store.load()}
+    await svc.loop.store.flush()
+    stored = {s.data["id"]: s.data for s in svc.loop.store.load()}
     assert stored[task["id"]]["bidding"] == "plus"
-    await svc.run_until(lambda: svc.runtime.tasks.get(task["id"]).status == "completed")
+    await svc.run_until(lambda: svc.task(task["id"]).status == "completed")
 
 
 async def test_paper_tasks_leave_the_drive_mutex_as_the_paper_has_it(svc: Service) -> None:
@@ -41,14 +41,14 @@ async def test_paper_tasks_leave_the_drive_mutex_as_the_paper_has_it(svc: Servic
     assert r.status_code == 201
     assert r.json()["bidding"] == "paper"
     await svc.cycles(3)
-    assert svc.runtime.arbiter.mutexes["drive"].rule.name == "paper"
+    assert svc.loop.arbiter.mutexes["drive"].rule.name == "paper"
 
 
 async def test_server_wide_plus_is_the_default_for_requests_that_do_not_say(
     tmp_path: Path,
 ) -> None:
     async with open_service(tmp_path, bidding="plus") as svc:
-        assert isinstance(svc.runtime.arbiter.mutexes["drive"].rule, PlusRule)
+        assert isinstance(svc.loop.arbiter.mutexes["drive"].rule, PlusRule)
         plain = await svc.post(GOTO)
         paper = await svc.post({**GOTO, "bidding": "paper"})
         assert plain.json()["bidding"] == "plus"

@@ -1,6 +1,6 @@
 """The whole service (FastAPI app, runtime loop, arbiter, behaviors) driving the emulated RMP.
 
-``create_app(settings, args=...)`` builds the runtime with ``--driver rmp-serial`` (the
+``create_app(settings)`` builds the control loop with ``--driver rmp-serial`` (the
 emulator on a pty) or ``--driver rmp-can`` (the python-can virtual bus), exactly as
 ``abbra serve`` does; a goto task is posted over HTTP and driven to completion from the
 driver's odometry. Real time is inherent (20 Hz loop and sender, 100 Hz emulator): every
@@ -9,11 +9,9 @@ wait polls with a deadline.
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import math
 import time
-import warnings
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -60,22 +58,17 @@ def stopped_by_runtime(served: Served) -> Any:
     """A check: the runtime's stop on the fault has reached the driver."""
 
     async def check() -> bool:
-        return bool(served.app.state.runtime.driver.stops >= 1)
+        return bool(served.app.state.shell.control.driver.stops >= 1)
 
     return check
 
 
-def serve_args(kind: str, emu: RmpEmulator) -> argparse.Namespace:
-    parser = argparse.ArgumentParser()
-    from app.robot.rmp.factory import add_rmp_arguments
-
-    add_rmp_arguments(parser)
+def rmp_settings(kind: str, emu: RmpEmulator) -> dict[str, Any]:
+    """The RMP options ``abbra serve --serial-port ...`` / ``--can-*`` would set."""
     if kind == "serial":
-        argv = ["--serial-port", emu.path]
-    else:
-        interface, _, channel = emu.path.partition(":")
-        argv = ["--can-interface", interface, "--can-channel", channel]
-    return parser.parse_args(argv)
+        return {"serial_port": emu.path}
+    interface, _, channel = emu.path.partition(":")
+    return {"can_interface": interface, "can_channel": channel}
 
 
 @pytest.fixture(params=["serial", "can"])
@@ -85,33 +78,15 @@ async def served(request: pytest.FixtureRequest) -> AsyncIterator[Served]:
     emu, _ = make_emulator(kind, EmulatorConfig(), corrupt_every=50 if kind == "serial" else 0)
     await emu.start()
     driver: Literal["rmp-serial", "rmp-can"] = "rmp-serial" if kind == "serial" else "rmp-can"
-    settings = Settings(driver=driver, db=":memory:", rate_hz=20.0)
-    app = create_app(settings, args=serve_args(kind, emu))
-    rescue: asyncio.Task[None] | None = None
+    settings = Settings(driver=driver, db=":memory:", rate_hz=20.0, **rmp_settings(kind, emu))
+    app = create_app(settings)
     try:
         async with app.router.lifespan_context(app):
             transport = httpx.ASGITransport(app=app)
             async with httpx.AsyncClient(transport=transport, base_url="http://rmp") as client:
                 yield Served(client, emu, app)
-            rescue = asyncio.create_task(recancel_loop_if_stuck())
     finally:
-        if rescue is not None:
-            rescue.cancel()
         await emu.close()
-
-
-async def recancel_loop_if_stuck(after_s: float = 10.0) -> None:
-    """Work around a lost cancellation (reported to the runtime's owner).
-
-    On Python 3.11, ``asyncio.wait_for`` swallows a cancellation that arrives in the loop
-    iteration where the awaited coroutine finishes; the runtime's ``_safe_stop`` uses it, so
-    a shutdown that lands just then leaves the loop task running and the lifespan waiting.
-    """
-    await asyncio.sleep(after_s)
-    for task in asyncio.all_tasks():
-        if task.get_name() == "abbra-loop" and not task.done():
-            warnings.warn("runtime loop ignored its cancellation; cancelling again", stacklevel=1)
-            task.cancel()
 
 
 async def test_goto_is_driven_to_completion_from_odometry(served: Served) -> None:
@@ -193,6 +168,6 @@ async def test_pulling_the_link_faults_the_robot_and_zeroes_the_command(served: 
 
     await served.until(faulted, timeout_s=5.0)
     await served.until(stopped_by_runtime(served), timeout_s=5.0)
-    driver = served.app.state.runtime.driver
+    driver = served.app.state.shell.control.driver
     assert driver.shaper.output.linear_mps == 0.0
     assert (await served.robot())["velocity"]["linear"] == 0.0

@@ -1,8 +1,9 @@
-"""In-process service fixtures: a runtime on a simulated clock, the app, an httpx client.
+"""In-process service fixtures: a control loop on a simulated clock, the app, an httpx client.
 
-Nothing here sleeps: ``svc.cycles(n)`` runs control cycles back to back; the app's lifespan
-starts and stops the runtime, but its loop task is not started (``run_loop=False``). The
-fake driver moves by integrating its last command, so tasks really complete.
+Nothing here sleeps: ``svc.cycles(n)`` steps the :class:`ControlLoop` back to back; the
+app's lifespan starts and stops it, but no thread paces it (``run_loop=False``), so the
+routes' commands are answered on the test's own event loop. The fake driver moves by
+integrating its last command, so tasks really complete.
 """
 
 from __future__ import annotations
@@ -26,8 +27,9 @@ from app.robot.driver import DRIVE, FakeDriver, Pose
 from app.robot.map import GridMap
 from app.robot.world import default_world
 from app.runtime.clock import SimulatedClock
-from app.runtime.factory import RobotSetup, build_runtime
-from app.runtime.loop import Runtime
+from app.runtime.control import ControlLoop
+from app.runtime.factory import RobotSetup, build_loop
+from app.runtime.taskrecord import TaskRecord
 from app.settings import Settings
 from app.tasks import TaskSpec
 
@@ -46,23 +48,33 @@ class ManualMonotonic:
 
 @dataclass
 class Service:
-    runtime: Runtime
+    loop: ControlLoop
     client: httpx.AsyncClient
     driver: FakeDriver
     clock: SimulatedClock
     mono: ManualMonotonic
     settings: Settings
+    app: Any = None
+
+    @property
+    def shell(self) -> Any:
+        return self.app.state.shell
 
     async def cycles(self, n: int = 1) -> None:
         for _ in range(n):
-            await self.runtime.step_once()
-            self.mono.t_s += self.runtime.period_s
-            await asyncio.sleep(0)  # let woken tasks (the scenario feeder) take their turn
-            if self.runtime.store is not None:
-                # A submission in flight waits for the store's writer thread: wait for that
-                # commit (an event, not a sleep) so a busy machine cannot outrun it.
-                await self.runtime.store.flush()
-                await asyncio.sleep(0)
+            await self.loop.step()
+            self.mono.t_s += self.loop.period_s
+            await asyncio.sleep(0)  # let the stream feed's hand-over run
+            # The cycle's rows went to the store's writer thread: wait for their commit (an
+            # event, not a sleep), so reads of the store see them.
+            await self.loop.store.flush()
+            await asyncio.sleep(0)
+
+    def task(self, task_id: str) -> TaskRecord:
+        """The loop's record of an unfinished or recently finished task."""
+        record = self.loop.table.get(task_id)
+        assert record is not None, task_id
+        return record
 
     async def post(self, body: dict[str, Any], **kw: Any) -> httpx.Response:
         return await self.client.post("/api/v1/tasks", json=body, **kw)
@@ -120,7 +132,6 @@ async def open_service(
     resources: frozenset[str] = frozenset({"drive", "camera", "gripper"}),
     library_cls: type[Library] = Library,
     epoch: datetime = EPOCH,
-    hot_routes: bool = True,
     **overrides: Any,
 ) -> AsyncIterator[Service]:
     """A started service on ``tmp_path``'s database; stopped (and flushed) on exit."""
@@ -131,12 +142,12 @@ async def open_service(
     world = default_world()
     setup = RobotSetup(driver, world, clock)
     library = library_cls(world, resources=resources, grid=shared_grid())
-    runtime = build_runtime(settings, setup=setup, library=library, monotonic=mono)
-    app = create_app(settings, runtime=runtime, run_loop=False, hot_routes=hot_routes)
+    loop = build_loop(settings, setup=setup, library=library, monotonic=mono)
+    app = create_app(settings, loop=loop, run_loop=False)
     async with app.router.lifespan_context(app):
         transport = httpx.ASGITransport(app=app)
         async with httpx.AsyncClient(transport=transport, base_url="http://abbra.test") as client:
-            yield Service(runtime, client, driver, clock, mono, settings)
+            yield Service(loop, client, driver, clock, mono, settings, app)
 
 
 @pytest.fixture

@@ -46,7 +46,7 @@ async def test_with_a_token_every_change_needs_the_bearer(tmp_path: Path) -> Non
         assert (await svc.client.delete(f"/api/v1/tasks/{task_id}")).status_code == 401
         assert (await svc.client.post("/api/v1/robot/estop")).status_code == 401
         assert (await svc.client.post("/api/v1/robot/release")).status_code == 401
-        assert svc.runtime.estopped is False
+        assert svc.loop.estopped is False
         assert (await svc.client.get("/api/v1/tasks")).status_code == 200
         assert (await svc.client.get(f"/api/v1/tasks/{task_id}")).status_code == 200
         r = await svc.client.delete(f"/api/v1/tasks/{task_id}", headers=good)

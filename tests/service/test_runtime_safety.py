@@ -65,17 +65,17 @@ async def test_a_driver_that_raises_does_not_stop_the_loop(svc: Service) -> None
 
     svc.driver.read = broken  # type: ignore[method-assign]
     await svc.cycles(3)
-    assert svc.runtime.fault is not None and "serial port vanished" in svc.runtime.fault
+    assert svc.loop.fault is not None and "serial port vanished" in svc.loop.fault
     assert svc.driver.writes[-1]["drive"] == STOP
     svc.driver.read = real_read  # type: ignore[method-assign]
     await svc.cycles(2)
-    assert svc.runtime.fault is None and moving(svc.driver.writes[-1]["drive"])
+    assert svc.loop.fault is None and moving(svc.driver.writes[-1]["drive"])
 
 
 async def test_watchdog_stops_the_robot_when_no_cycle_completes(svc: Service) -> None:
     await svc.post(GOTO)
     await svc.cycles(5)
-    rt = svc.runtime
+    rt = svc.loop
     assert not rt.watchdog_check()
     assert rt.watchdog_limit_s() == 0.25  # 5 periods of 50 ms
     svc.mono.t_s += 0.2
@@ -105,9 +105,8 @@ async def test_a_behavior_that_raises_fails_its_task_and_the_loop_goes_on(
         assert "sensor model exploded" in failed["error"]
         events = (await svc.client.get(f"/api/v1/tasks/{boom['id']}/events")).json()
         assert events[-1]["kind"] == "failed" and "exploded" in events[-1]["detail"]
-        rt = svc.runtime
-        await svc.run_until(lambda: rt.tasks.get(ok["id"]).finished)  # type: ignore[union-attr]
-        assert rt.tasks.get(ok["id"]).status == "completed"  # type: ignore[union-attr]
+        await svc.run_until(lambda: svc.task(ok["id"]).finished)
+        assert svc.task(ok["id"]).status == "completed"
 
 
 async def test_shutdown_leaves_zero_velocity_as_the_last_command(tmp_path: Path) -> None:
@@ -139,7 +138,7 @@ class FlakyReflexLibrary(BoomLibrary):
 async def test_a_standing_goal_that_fails_is_added_again(tmp_path: Path) -> None:
     async with open_service(tmp_path, library_cls=FlakyReflexLibrary) as svc:
         await svc.cycles(3)
-        rt = svc.runtime
+        rt = svc.loop
         assert FlakyReflexLibrary.made == 2
         assert rt.standing["safe-avoid"] in rt.arbiter.unfinished()
         await svc.post(GOTO)

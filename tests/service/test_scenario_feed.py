@@ -7,9 +7,9 @@ from pathlib import Path
 import httpx
 
 from app.api.app import create_app
-from app.runtime.factory import build_runtime, make_robot
-from app.runtime.feeder import Schedule, ScheduledTask
-from app.runtime.intake import TaskRequest
+from app.runtime.commands import TaskRequest
+from app.runtime.factory import build_loop, make_robot
+from app.runtime.schedule import Schedule, ScheduledTask
 from app.tasks import TaskKind
 from tests.service.conftest import ManualMonotonic, Service, make_settings
 
@@ -47,10 +47,10 @@ def test_schedule_releases_by_time_and_by_completion() -> None:
             ScheduledTask("c", req, after="a"),
         ]
     )
-    assert [t.label for t in s.due(0.0, set())] == ["a"]
-    assert s.due(4.9, set()) == []
-    assert [t.label for t in s.due(5.0, set())] == ["b"]
-    assert [t.label for t in s.due(6.0, {"a"})] == ["c"]
+    assert [(t.label, due) for t, due in s.due(0.0, {})] == [("a", 0.0)]
+    assert s.due(4.9, {}) == []
+    assert [(t.label, due) for t, due in s.due(5.0, {})] == [("b", 5.0)]
+    assert [(t.label, due) for t, due in s.due(6.0, {"a": 5.5})] == [("c", 5.5)]
     assert len(s) == 0
 
 
@@ -58,10 +58,10 @@ async def _serve(tmp_path: Path, path: Path) -> tuple[Service, object]:
     settings = make_settings(tmp_path, scenario=str(path))
     setup = make_robot(settings)
     mono = ManualMonotonic()
-    runtime = build_runtime(settings, setup=setup, monotonic=mono)
-    app = create_app(settings, runtime=runtime, run_loop=False)
+    loop = build_loop(settings, setup=setup, monotonic=mono)
+    app = create_app(settings, loop=loop, run_loop=False)
     client = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://t")
-    svc = Service(runtime, client, setup.driver, setup.clock, mono, settings)  # type: ignore[arg-type]
+    svc = Service(loop, client, setup.driver, setup.clock, mono, settings, app)  # type: ignore[arg-type]
     return svc, app
 
 
@@ -72,7 +72,9 @@ async def test_scenario_tasks_are_requested_on_their_timetable_once(tmp_path: Pa
     async with app.router.lifespan_context(app), svc.client:  # type: ignore[attr-defined]
         m = (await svc.client.get("/api/v1/map")).json()
         assert m["size"] == [10.0, 6.0]
-        await svc.run_until(lambda: len(svc.runtime.tasks) == 3)
+        schedule = svc.loop.schedule
+        assert schedule is not None
+        await svc.run_until(lambda: len(schedule.ids) == 3)
         tasks = (await svc.client.get("/api/v1/tasks")).json()
         by_label = {t["label"]: t for t in tasks}
         assert by_label["later"]["requested_t"] >= 2.0

@@ -29,8 +29,7 @@ async def test_an_accepted_task_is_on_disk_before_the_answer(tmp_path: Path) -> 
 async def test_restart_restores_unfinished_tasks_and_keeps_finished_ones(tmp_path: Path) -> None:
     async with open_service(tmp_path) as a:
         done = (await a.post({"kind": "goto", "target": {"x": 3, "y": 2}, "label": "done"})).json()
-        rt = a.runtime
-        await a.run_until(lambda: rt.tasks.get(done["id"]).finished)  # type: ignore[union-attr]
+        await a.run_until(lambda: a.task(done["id"]).finished)
         pending = (await a.post({**GOTO, "deadline_s": 600, "label": "pending"})).json()
         cancelled = (await a.post({**GOTO, "label": "gone"})).json()
         await a.client.delete(f"/api/v1/tasks/{cancelled['id']}")
@@ -49,10 +48,11 @@ async def test_restart_restores_unfinished_tasks_and_keeps_finished_ones(tmp_pat
         assert events[: len(events_before)] == events_before
         assert events[-1]["kind"] == "restored" and events[-1]["seq"] == len(events_before) + 1
         await b.cycles(1)
-        assert b.runtime.views.auctions()["drive"]["winner_task"] == pending["id"]
+        auctions = (await b.client.get("/api/v1/auctions/latest")).json()
+        assert auctions["drive"]["winner_task"] == pending["id"]
         # A minute later on the wall: the deadline kept its instant, so 60 s less are left.
         assert restored["deadline_t"] == before[pending["id"]]["deadline_t"] - 60.0
-        assert b.runtime.tasks.next_ord > 3
+        assert b.loop.table.next_ord > 3
 
 
 async def test_a_deadline_that_passed_while_down_ends_missed(tmp_path: Path) -> None:

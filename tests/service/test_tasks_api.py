@@ -94,8 +94,7 @@ async def test_a_new_task_bids_in_the_very_next_cycle(svc: Service) -> None:
 
 async def test_a_goto_completes_and_its_event_log_counts_up(svc: Service) -> None:
     task = (await svc.post(BODIES["goto"])).json()
-    rt = svc.runtime
-    await svc.run_until(lambda: rt.tasks.get(task["id"]).finished)  # type: ignore[union-attr]
+    await svc.run_until(lambda: svc.task(task["id"]).finished)
     got = (await svc.client.get(f"/api/v1/tasks/{task['id']}")).json()
     assert got["status"] == "completed"
     assert got["completed_at"] is not None and got["late"] is False

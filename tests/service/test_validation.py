@@ -93,4 +93,4 @@ async def test_bad_input_creates_nothing_and_never_moves_the_robot(svc: Service)
     assert all(w.get("drive") in (None, STOP) for w in svc.driver.writes)
     robot = (await svc.client.get("/api/v1/robot")).json()
     assert robot["pose"] == {"x": 2.0, "y": 2.0, "heading": 0.0}
-    assert svc.runtime.cycles == 20
+    assert svc.loop.cycles == 20

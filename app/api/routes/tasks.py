@@ -1,27 +1,29 @@
-"""``/api/v1/tasks``: create, list (``?status=``, ``limit``, ``offset``), get, cancel, events.
-
-Create and cancel are normally answered by :mod:`app.api.hot` (the same checks and answers
-without the framework's per-request dispatch cost); these routes describe them in OpenAPI
-and answer whatever the hot path hands back, such as a body that does not validate.
+"""``/api/v1/tasks``: create (one, or a batch), list (``?status=``, ``limit``, ``offset``),
+get, cancel, events.
 
 A created task is persisted before the 201 is sent, and joins the auctions on the next
-cycle. ``Idempotency-Key`` makes a retried POST return the same task (also across restarts,
-the key is stored with the task); reusing a key with a different body is 409.
+cycle. ``POST /api/v1/tasks:batch`` creates up to ``max_batch_tasks`` at once, all or
+nothing, in one commit; a bad body is a 422 whose ``field`` names its index (``[3].target``).
+``Idempotency-Key`` makes a retried POST return the same task(s) (also across restarts, the
+key is stored); reusing a key with a different body is 409. Unfinished and recently
+finished tasks are read from the loop's latest state, older ones from the store.
 """
 
 from __future__ import annotations
 
+import asyncio
 import hashlib
 import json
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Header, Query, Response
+from fastapi import APIRouter, Body, Header, Query, Response
 
-from app.api.deps import Mutating, RuntimeDep
+from app.api.deps import Mutating, Shell, ShellDep
 from app.api.schemas import ErrorOut, EventOut, TaskCreate, TaskOut
 from app.jsonio import dumps
-from app.runtime.intake import NotFound, Rejected, TaskRequest
-from app.runtime.registry import STATUSES
+from app.runtime.commands import Cancel, Submit, Submitted, TaskRequest
+from app.runtime.errors import NotFound, Rejected
+from app.runtime.taskrecord import STATUSES, TaskRecord
 
 router = APIRouter(prefix="/tasks", tags=["tasks"])
 
@@ -33,10 +35,12 @@ ERRORS: dict[int | str, dict[str, Any]] = {
     422: {"model": ErrorOut, "description": "invalid request; the body names the field"},
     429: {"model": ErrorOut, "description": "too many active tasks or requests"},
 }
+KeyHeader = Annotated[str | None, Header(max_length=200)]
+
+_planning = asyncio.Lock()
 
 
 def _json(content: Any, status_code: int = 200, headers: dict[str, str] | None = None) -> Response:
-    """A JSON answer without re-validating it against the response model (the hot path)."""
     return Response(dumps(content), status_code, headers, media_type="application/json")
 
 
@@ -55,32 +59,76 @@ def request_of(body: TaskCreate) -> TaskRequest:
     )
 
 
-def request_digest(body: TaskCreate) -> str:
+def request_digest(bodies: list[TaskCreate]) -> str:
     """What an ``Idempotency-Key`` is bound to: a hash of the request's canonical JSON."""
-    canonical = json.dumps(body.model_dump(mode="json", exclude_none=True), sort_keys=True)
+    dumped = [b.model_dump(mode="json", exclude_none=True) for b in bodies]
+    canonical = json.dumps(dumped[0] if len(dumped) == 1 else dumped, sort_keys=True)
     return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+async def _plan(shell: Shell, requests: list[TaskRequest]) -> None:
+    """Compute the path fields new goals need (milliseconds each) in a worker thread, before
+    the loop sees the requests, so no control cycle waits for one."""
+    library = shell.control.library
+    points = {
+        p for r in requests if (p := library.unplanned(r.kind, r.target, r.object)) is not None
+    }
+    if points:
+        async with _planning:
+            for point in points:
+                await asyncio.to_thread(library.plan_ahead, point)
+
+
+async def _submit(shell: Shell, bodies: list[TaskCreate], key: str | None) -> Submitted:
+    requests = [request_of(b) for b in bodies]
+    await _plan(shell, requests)
+    digest = None if key is None else request_digest(bodies)
+    result: Submitted = await shell.loop.call(Submit(tuple(requests), key, digest))
+    return result
+
+
+def _public(shell: Shell, record: TaskRecord) -> dict[str, Any]:
+    return shell.state.public(record)
 
 
 @router.post("", status_code=201, response_model=TaskOut, dependencies=Mutating, responses=ERRORS)
 async def create_task(
-    body: TaskCreate,
-    runtime: RuntimeDep,
-    idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
+    body: TaskCreate, shell: ShellDep, idempotency_key: KeyHeader = None
 ) -> Response:
     """Accept a task; the answer tells the estimate and whether the deadline looks feasible."""
-    digest = None if idempotency_key is None else request_digest(body)
-    record, replayed = await runtime.submit(
-        request_of(body), idempotency_key=idempotency_key, request_hash=digest
-    )
+    result = await _submit(shell, [body], idempotency_key)
+    record = result.tasks[0]
     headers = {"Location": f"/api/v1/tasks/{record.id}"}
-    if replayed:
+    if result.replayed:
         headers["Idempotent-Replayed"] = "true"
-    return _json(record.public(runtime.now), 201, headers)
+    return _json(_public(shell, record), 201, headers)
+
+
+@router.post(
+    ":batch",
+    status_code=201,
+    response_model=list[TaskOut],
+    dependencies=Mutating,
+    responses=ERRORS,
+)
+async def create_tasks(
+    shell: ShellDep,
+    bodies: Annotated[list[TaskCreate], Body(min_length=1)],
+    idempotency_key: KeyHeader = None,
+) -> Response:
+    """Accept up to ``max_batch_tasks`` tasks at once: all of them, in order, in one
+    commit, or none (422 naming the index of the first bad body)."""
+    limit = shell.settings.max_batch_tasks
+    if len(bodies) > limit:
+        raise Rejected(f"body: {len(bodies)} tasks is more than the limit of {limit}", "body")
+    result = await _submit(shell, bodies, idempotency_key)
+    headers = {"Idempotent-Replayed": "true"} if result.replayed else None
+    return _json([_public(shell, r) for r in result.tasks], 201, headers)
 
 
 @router.get("", response_model=list[TaskOut])
 async def list_tasks(
-    runtime: RuntimeDep,
+    shell: ShellDep,
     status: Annotated[
         str | None, Query(description="comma-separated: " + ", ".join(STATUSES))
     ] = None,
@@ -97,34 +145,45 @@ async def list_tasks(
                 f"status: unknown status {', '.join(unknown)} (one of {', '.join(STATUSES)})",
                 "status",
             )
-    page, total = runtime.tasks.page(statuses, limit, offset)
-    now = runtime.now
-    return _json([r.public(now) for r in page], headers={"X-Total-Count": str(total)})
+    state = shell.state
+    rows, total = await shell.control.store.page(statuses, limit, offset)
+    clock = shell.control.clock
+    page = []
+    for data in rows:
+        record = state.task(data["id"]) or TaskRecord.from_stored(data, [], clock)
+        if statuses is None or record.status in statuses:
+            page.append(state.public(record))
+    return _json(page, headers={"X-Total-Count": str(total)})
+
+
+async def _find(shell: Shell, task_id: str) -> TaskRecord:
+    record = shell.state.task(task_id)
+    if record is not None:
+        return record
+    stored = await shell.control.store.get_task(task_id)
+    if stored is None:
+        raise NotFound(f"id: no task {task_id!r}", "id")
+    return TaskRecord.from_stored(stored.data, stored.events, shell.control.clock)
 
 
 @router.get("/{task_id}", response_model=TaskOut, responses=ERRORS)
-async def get_task(task_id: str, runtime: RuntimeDep) -> Response:
-    record = runtime.tasks.get(task_id)
-    if record is None:
-        raise NotFound(f"id: no task {task_id!r}", "id")
-    return _json(record.public(runtime.now))
+async def get_task(task_id: str, shell: ShellDep) -> Response:
+    return _json(_public(shell, await _find(shell, task_id)))
 
 
 @router.get("/{task_id}/events", response_model=list[EventOut], responses=ERRORS)
 async def task_events(
     task_id: str,
-    runtime: RuntimeDep,
+    shell: ShellDep,
     after: Annotated[int, Query(ge=0, description="only events with a larger seq")] = 0,
-) -> list[dict[str, Any]]:
+) -> Response:
     """The task's append-only lifecycle log, ``seq`` 1, 2, ..."""
-    record = runtime.tasks.get(task_id)
-    if record is None:
-        raise NotFound(f"id: no task {task_id!r}", "id")
-    return [e for e in record.events if e["seq"] > after]
+    record = await _find(shell, task_id)
+    return _json([e for e in record.events if e["seq"] > after])
 
 
 @router.delete("/{task_id}", response_model=TaskOut, dependencies=Mutating, responses=ERRORS)
-async def cancel_task(task_id: str, runtime: RuntimeDep) -> Response:
+async def cancel_task(task_id: str, shell: ShellDep) -> Response:
     """Cancel: the task ends ``cancelled`` and leaves the auctions on the next cycle."""
-    record = await runtime.cancel(task_id)
-    return _json(record.public(runtime.now))
+    record: TaskRecord = await shell.loop.call(Cancel(task_id))
+    return _json(_public(shell, record))

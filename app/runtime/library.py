@@ -1,4 +1,4 @@
-"""The seams the runtime depends on, as Protocols (the behavior library and its snapshot).
+"""The seam the runtime depends on: the behavior library and its snapshot, as a Protocol.
 
 The runtime needs only this much of ``app.behaviors.Library`` (interfaces.md section 3), so
 it type-checks and is tested against small stand-ins without importing the real library.

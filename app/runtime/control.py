@@ -1,0 +1,394 @@
+"""The control loop: one object owns the robot, the arbiter and the tasks (ros2_control style).
+
+One cycle (:meth:`ControlLoop.step`) at robot time ``now``:
+
+1. tasks a scenario schedules for now are submitted (``abbra serve --scenario`` and
+   ``abbra scenario run`` alike);
+2. ``obs = driver.read(now)``; ``snap = library.snapshot(obs, now)``;
+3. ``res = arbiter.step(snap, now)`` (a behavior that raises fails its own task there);
+4. ``driver.write(commands)``, or zero velocity unless the mode is ``running``;
+5. task events become new records, store rows (written without waiting) and stream events;
+6. a new frozen :class:`~app.runtime.state.CycleState` is published, the clock ticks one
+   period, and every listener is called with the state.
+
+Commands (:mod:`app.runtime.commands`) arrive through :meth:`ControlLoop.call`, on the
+loop's own event loop, between cycles: tests and scenario runs call it directly; a
+:class:`~app.runtime.thread.LoopThread` forwards calls from other threads. Nothing here
+sleeps or paces: the thread does that.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+from app.arbiter import Arbiter, StepResult
+from app.arbiter.goal import Goal, LatePolicy
+from app.robot.driver import DRIVE, STOP, DriverMode, Observation, RobotDriver
+from app.robot.world import World
+from app.runtime.clock import Clock, iso, pacing, to_wall
+from app.runtime.commands import Cancel, Command, EStop, Release, Submit, Submitted
+from app.runtime.errors import Conflict, NotFound, Unavailable
+from app.runtime.library import BehaviorLibrary
+from app.runtime.metrics import LoopMetrics
+from app.runtime.observed import Observed
+from app.runtime.schedule import Schedule, adopt, feed
+from app.runtime.state import CycleState
+from app.runtime.taskrecord import TaskRecord
+from app.runtime.tasktable import TaskTable
+from app.settings import Settings
+from app.store import Store
+
+log = logging.getLogger("abbra.runtime")
+
+Listener = Callable[[CycleState], None]
+
+
+class ControlLoop:
+    """Owns the driver, the arbiter, the behavior library, the task table and store writes."""
+
+    def __init__(
+        self,
+        *,
+        driver: RobotDriver,
+        library: BehaviorLibrary,
+        world: World,
+        settings: Settings,
+        clock: Clock,
+        store: Store,
+        late_policy: LatePolicy | None = None,
+        schedule: Schedule | None = None,
+        metrics: LoopMetrics | None = None,
+        monotonic: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.driver = driver
+        self.library = library
+        self.world = world
+        self.settings = settings
+        self.clock = clock
+        self.store = store
+        self.schedule = schedule
+        self.metrics = metrics or LoopMetrics()
+        self.monotonic = monotonic
+        self.resources = sorted(driver.resources)
+        self.arbiter = Arbiter(self.resources)
+        self.table = TaskTable(
+            clock=clock,
+            library=library,
+            store=store,
+            metrics=self.metrics,
+            settings=settings,
+            late_policy=LatePolicy(late_policy or settings.late_policy),
+        )
+        self.period_s = settings.period_s
+        self.tick_s = pacing(settings)[1]
+        """Wall seconds between the pacer's wake-ups (see ``LoopThread``)."""
+        self.estopped = False
+        self.fault: str | None = None
+        self.watchdog_tripped = False
+        self.started = False
+        self.running = False
+        self.cycles = 0
+        self.last_obs: Observation | None = None
+        self.last_snap: Any = None
+        self.last_result: StepResult | None = None
+        self.last_cycle_mono = monotonic()
+        self.standing: dict[str, Goal] = {}
+        self.plus_rule: Any = None
+        self._plus_unavailable = False
+        self._stopped_sent = False
+        self.observed = Observed()
+        self._estimates: dict[str, float] = {}
+        self._listeners: list[Listener] = []
+        self._static: dict[str, Any] = {}
+        self.state = CycleState(t=clock.now(), cycle=0, clock_t=clock.now())
+        if settings.bidding == "plus":
+            self.use_plus()
+
+    # -- lifecycle ----------------------------------------------------------------------
+    @property
+    def mode(self) -> str:
+        if self.estopped:
+            return "estopped"
+        return "running" if self.fault is None else "fault"
+
+    @property
+    def now(self) -> float:
+        return self.clock.now()
+
+    def add_listener(self, fn: Listener) -> None:
+        """``fn(state)`` after every cycle, on the loop's thread: cheap, never blocking."""
+        self._listeners.append(fn)
+
+    def remove_listener(self, fn: Listener) -> None:
+        with contextlib.suppress(ValueError):
+            self._listeners.remove(fn)
+
+    async def start(self) -> None:
+        """Open the store, start the driver, take a first reading, restore unfinished tasks."""
+        await asyncio.to_thread(self.store.open)
+        await self.driver.start()
+        for goal in self.library.standing_goals():
+            self.standing[goal.id] = goal
+            self.arbiter.add(goal)
+        now = self.now
+        try:
+            self.last_obs = await self.driver.read(now)
+            self.last_snap = self.library.snapshot(self.last_obs, now)
+        except Exception as exc:
+            self.fault = f"start: {type(exc).__name__}: {exc}"
+        live, recent, top = await asyncio.to_thread(self.store.load_live, self.table.recent_limit)
+        for goal in self.table.restore(live, recent, top, now):
+            self._add_goal(goal, now)
+        self.table.flush()
+        await self.store.flush()
+        if self.schedule is not None:
+            await adopt(self.schedule, self.store, now)
+        self.started = True
+        self._publish(cycle_done=False)
+
+    async def shutdown(self) -> None:
+        """Zero velocity as the last command, close the driver, flush and close the store."""
+        now = self.now
+        with contextlib.suppress(Exception):
+            await self.driver.write(self._zero_commands(), now)
+        try:
+            await self.driver.stop()
+        finally:
+            await self.driver.close()
+            if self.started:
+                self.table.flush()
+                self.store.set_meta_nowait("stopped_at", iso(to_wall(self.clock, now)))
+                await asyncio.to_thread(self.store.close)
+            self.started = False
+
+    # -- commands -------------------------------------------------------------------------
+    async def call(self, cmd: Command) -> Any:
+        """Answer ``cmd`` now, on this event loop (see :mod:`app.runtime.commands`); a caller
+        that gives up does not cancel it."""
+        return await asyncio.shield(asyncio.ensure_future(self._answer(cmd)))
+
+    async def _answer(self, cmd: Command) -> Any:
+        if isinstance(cmd, Submit):
+            return await self._submit(cmd)
+        if isinstance(cmd, Cancel):
+            return await self._cancel(cmd.task_id)
+        if isinstance(cmd, EStop):
+            self.estopped = True
+            self.metrics.estopped.set(1)
+            await self._safe_stop()
+            self._publish(cycle_done=False)
+            return None
+        if isinstance(cmd, Release):
+            self.estopped = False
+            self.metrics.estopped.set(0)
+            self._publish(cycle_done=False)
+            return None
+        raise TypeError(f"not a command: {cmd!r}")
+
+    async def _submit(self, cmd: Submit) -> Submitted:
+        replayed = await self.table.replay(cmd)
+        if replayed is not None:
+            return replayed
+        now = self.now
+        accepted = await self.table.accept(cmd, now, self.last_snap)
+        for goal in accepted.goals:
+            self._add_goal(goal, now)
+        self._publish(cycle_done=False)
+        try:
+            return await self.table.committed(accepted, cmd.idempotency_key)
+        except Unavailable:
+            for record in accepted.records:
+                self.arbiter.cancel(record.id)
+            self._publish(cycle_done=False)
+            raise
+
+    async def _cancel(self, task_id: str) -> TaskRecord:
+        record = self.table.get(task_id)
+        if record is None:
+            stored = await self.store.get_task(task_id)
+            if stored is None:
+                raise NotFound(f"id: no task {task_id!r}", "id")
+            raise Conflict(
+                f"id: task {task_id!r} is already {stored.data['status']}; nothing to cancel"
+            )
+        if record.finished:
+            raise Conflict(f"id: task {task_id!r} is already {record.status}; nothing to cancel")
+        estimate = self._estimates.get(task_id)
+        record = self.table.finish(record, "cancelled", self.now, "cancelled by request", estimate)
+        self.arbiter.cancel(task_id)
+        self.table.flush()
+        self._publish(cycle_done=False)
+        try:
+            await self.store.flush()
+        except Exception as exc:
+            raise Unavailable(f"store: the cancellation could not be saved ({exc})") from exc
+        return record
+
+    def _add_goal(self, goal: Goal, now: float) -> None:
+        record = self.table.active(goal.id)
+        if record is not None and record.spec.bidding == "plus":
+            self.use_plus()
+        try:
+            self.arbiter.add(goal)
+        except ValueError as exc:
+            if record is not None:
+                self.table.finish(record, "failed", now, str(exc))
+
+    async def step(self) -> StepResult | None:
+        """One control cycle at the clock's ``now``; then the clock ticks one period."""
+        t0 = time.perf_counter()
+        now = self.now
+        if self.schedule is not None and len(self.schedule):
+            for goal in feed(self.schedule, self.table, now, self.last_snap):
+                self._add_goal(goal, now)
+        result: StepResult | None = None
+        fault: str | None = None
+        obs: Observation | None = None
+        try:
+            obs = await self.driver.read(now)
+        except Exception as exc:
+            fault = f"driver read: {type(exc).__name__}: {exc}"
+        if obs is not None:
+            self.last_obs = obs
+            self.observed.note(obs)
+            if obs.mode in (DriverMode.FAULT, DriverMode.DISCONNECTED) or obs.fault:
+                fault = f"driver: {obs.fault or obs.mode.value}"
+            try:
+                self.last_snap = self.library.snapshot(obs, now)
+                result = self.arbiter.step(self.last_snap, now)
+            except Exception as exc:
+                fault = fault or f"cycle: {type(exc).__name__}: {exc}"
+        self.fault = fault
+        if fault is not None:
+            self.metrics.driver_faults.inc()
+        running = self.mode == "running" and result is not None
+        commands = dict(result.commands) if running and result is not None else None
+        try:
+            await self.driver.write(commands or self._zero_commands(), now)
+        except Exception as exc:
+            self.fault = f"driver write: {type(exc).__name__}: {exc}"
+            running = False
+        if not running and not self._stopped_sent:
+            await self._safe_stop()
+        self._stopped_sent = not running
+        if result is not None:
+            self.last_result = result
+            self._estimates = {
+                g.id: est
+                for g in self.arbiter.unfinished()
+                if (est := g.last_estimate) is not None and math.isfinite(est)
+            }
+            self.table.apply(result, now, self._estimates)
+            self._renew_standing(self.arbiter.remove_finished())
+        self.table.flush()
+        self.cycles += 1
+        self.metrics.cycle(time.perf_counter() - t0)
+        self.metrics.robot_time.set(now)
+        self.last_cycle_mono = self.monotonic()
+        self.watchdog_tripped = False
+        self.clock.tick(self.period_s)
+        self._publish(cycle_done=True, t=now)
+        state = self.state
+        for fn in self._listeners:
+            try:
+                fn(state)
+            except Exception:
+                log.exception("cycle listener %r failed", fn)
+        return result
+
+    async def crashed(self, exc: Exception) -> None:
+        """A cycle raised (a bug in the shell): fault, keep time moving, stop the robot."""
+        self.fault = f"loop: {type(exc).__name__}: {exc}"
+        self.clock.tick(self.period_s)
+        await self._safe_stop()
+        self._publish(cycle_done=False)
+
+    # -- the watchdog's side (it runs outside this loop: see LoopThread) -------------------
+    def watchdog_limit_s(self) -> float:
+        """Wall seconds without a completed cycle after which the watchdog stops the robot."""
+        return max(self.settings.watchdog_periods * self.tick_s, self.settings.watchdog_min_s)
+
+    def watchdog_check(self) -> bool:
+        """Whether the loop has stalled past the limit (and not yet been stopped for it)."""
+        stalled_s = self.monotonic() - self.last_cycle_mono
+        return stalled_s > self.watchdog_limit_s() and not self.watchdog_tripped
+
+    async def trip_watchdog(self) -> None:
+        self.watchdog_tripped = True
+        self.metrics.watchdog_trips.inc()
+        stalled_s = self.monotonic() - self.last_cycle_mono
+        self.fault = f"watchdog: no control cycle for {stalled_s:.3f} s"
+        await self._safe_stop()
+        self._publish(cycle_done=False)
+
+    # -- internals ------------------------------------------------------------------------
+    def use_plus(self) -> bool:
+        """Put ABBRA-plus bidding on the drive mutex (once); ``False`` if the library or
+        the robot cannot (no ``install_plus``, no drive): plus tasks then bid the paper way."""
+        if self.plus_rule is None and not self._plus_unavailable:
+            install = getattr(self.library, "install_plus", None)
+            self.plus_rule = install(self.arbiter) if install is not None else None
+            if self.plus_rule is None:
+                self._plus_unavailable = True
+                log.warning("plus bidding unavailable here; plus tasks bid the paper way")
+        return self.plus_rule is not None
+
+    def _zero_commands(self) -> dict[str, Any]:
+        commands: dict[str, Any] = dict.fromkeys(self.resources)
+        if DRIVE in commands:
+            commands[DRIVE] = STOP
+        return commands
+
+    async def _safe_stop(self) -> None:
+        with contextlib.suppress(Exception):
+            async with asyncio.timeout(1.0):
+                await self.driver.stop()
+
+    def _renew_standing(self, gone: list[str]) -> None:
+        """A standing goal (safe-avoid) that ended (its behavior raised) is added afresh."""
+        ended = [g for g in gone if g in self.standing]
+        if not ended:
+            return
+        for goal in self.library.standing_goals():
+            if goal.id in ended:
+                log.warning("standing goal %s ended; adding it again", goal.id)
+                self.standing[goal.id] = goal
+                self.arbiter.add(goal)
+
+    def _publish(self, *, cycle_done: bool, t: float | None = None) -> None:
+        """Swap in a new state; a cycle's also refreshes what only cycles change."""
+        if cycle_done or not self._static:
+            holders = self.last_result.holders if self.last_result is not None else {}
+            drive = holders.get(DRIVE)
+            task = drive[0] if drive is not None and self.table.active(drive[0]) else None
+            self._static = self.observed.parts(
+                self.driver, self.library, self.last_snap, task, self.standing
+            )
+        tasks, recent = self.table.views()
+        result = self.last_result
+        self.state = CycleState(
+            t=self.state.t if t is None else t,
+            cycle=self.cycles,
+            clock_t=self.now,
+            mode=self.mode,
+            estop=self.estopped,
+            fault=self.fault,
+            obs=self.last_obs,
+            holders=dict(result.holders) if result is not None else {},
+            auctions=dict(result.auctions) if result is not None else {},
+            events=tuple(self.table.events),
+            tasks=tasks,
+            estimates=self._estimates,
+            recent=recent,
+            running=self.running,
+            mono=self.last_cycle_mono,
+            **self._static,
+        )
+        if cycle_done:
+            self.table.events = []

@@ -1,0 +1,86 @@
+"""What the loop remembers of what the robot saw, beyond one reading (for the views).
+
+The trail of recent positions, the objects the camera has recognised, and, gathered once
+per cycle for the :class:`~app.runtime.state.CycleState`: where the library believes the
+seen objects are, the drive holder's planned path, the driver's ``info()`` and, from a
+simulated driver, where the objects really are.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections import deque
+from collections.abc import Mapping
+from typing import Any
+
+from app.arbiter.goal import Goal
+from app.robot.driver import Observation, RobotDriver
+from app.runtime.library import BehaviorLibrary
+
+Point = tuple[float, float]
+
+
+class Observed:
+    def __init__(self, trail_len: int = 300, trail_step_m: float = 0.1) -> None:
+        self.trail: deque[Point] = deque(maxlen=trail_len)
+        self.trail_step_m = trail_step_m
+        self.seen: set[str] = set()
+
+    def note(self, obs: Observation) -> None:
+        p = obs.pose
+        if not self.trail or math.dist(self.trail[-1], (p.x_m, p.y_m)) >= self.trail_step_m:
+            self.trail.append((round(p.x_m, 3), round(p.y_m, 3)))
+        for blob in obs.blobs:
+            if blob.object is not None:
+                self.seen.add(blob.object)
+
+    def parts(
+        self,
+        driver: RobotDriver,
+        library: BehaviorLibrary,
+        snap: Any,
+        drive_task: str | None,
+        standing: Mapping[str, Goal],
+    ) -> dict[str, Any]:
+        """The cycle's part of a ``CycleState`` that is not the reading or the tasks."""
+        path = None
+        if drive_task is not None and snap is not None:
+            with contextlib.suppress(Exception):
+                raw = library.path_for(drive_task, snap)
+                path = None if raw is None else tuple((x, y) for x, y in raw)
+        try:
+            info = {"name": driver.name, **driver.info()}
+        except Exception as exc:
+            info = {"name": driver.name, "error": f"{type(exc).__name__}: {exc}"}
+        sightings = getattr(library, "sightings", None)
+        return {
+            "trail": tuple(self.trail),
+            "path": path,
+            "sightings": dict(sightings()) if callable(sightings) else {},
+            "seen": frozenset(self.seen),
+            "objects": object_positions(driver),
+            "driver": info,
+            "labels": {gid: g.label or gid for gid, g in standing.items()},
+        }
+
+
+def object_positions(driver: Any) -> dict[str, Point]:
+    """True object positions from a simulated driver's ``world_state()`` (else empty)."""
+    state_fn = getattr(driver, "world_state", None)
+    if state_fn is None:
+        return {}
+    try:
+        objs = state_fn().get("objects")
+    except Exception:
+        return {}
+    items = (
+        [{"name": k, "position": v} for k, v in objs.items()] if isinstance(objs, dict) else objs
+    )
+    out: dict[str, Point] = {}
+    for item in items or []:
+        name, pos = item.get("name"), item.get("position")
+        if isinstance(name, str) and pos is not None:
+            with contextlib.suppress(TypeError, ValueError, IndexError):
+                out[name] = (float(pos[0]), float(pos[1]))
+    return out

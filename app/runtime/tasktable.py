@@ -1,0 +1,370 @@
+"""The loop's task table: every task's record from request to final status, in bounded memory.
+
+A task lives here while it is unfinished, then among the ``recent_limit`` most recently
+finished, then only in the store (the API reads older tasks from SQLite). The table turns
+requests into records and goals (:meth:`TaskTable.accept`, all or nothing), the arbiter's
+events into new records (:meth:`TaskTable.apply`), and queues the store rows and the
+stream events each change makes. It never touches the arbiter or the driver: the
+:class:`~app.runtime.control.ControlLoop` that owns it adds and cancels the goals. Only the
+loop's thread uses a table.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import uuid
+from collections import OrderedDict
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from app.arbiter import EventKind, StepResult
+from app.arbiter.goal import Goal, LatePolicy
+from app.runtime.clock import Clock, iso, to_wall
+from app.runtime.commands import Submit, Submitted, TaskRequest
+from app.runtime.errors import Conflict, Rejected, TooMany, Unavailable
+from app.runtime.library import BehaviorLibrary
+from app.runtime.metrics import LoopMetrics
+from app.runtime.state import TaskEvent
+from app.runtime.taskrecord import Event, TaskRecord
+from app.runtime.validate import field_of, indexed, make_spec
+from app.settings import Settings
+from app.store import Rows, Store, StoredTask
+
+_FINAL = {
+    EventKind.COMPLETED: "completed",
+    EventKind.MISSED: "missed",
+    EventKind.CANCELLED: "cancelled",
+    EventKind.FAILED: "failed",
+}
+_HOLDING = frozenset({EventKind.WON, EventKind.LOST})
+"""Resource changes: in the event log, on the stream only with ``stream_all_events``."""
+
+SLICE = 64
+"""Requests of a batch validated between two yields to the loop's own event loop, so a
+1,000-task batch never holds a control cycle's wake-up back by more than a slice."""
+
+RowItem = tuple[dict[str, Any] | None, Event | None, str]
+
+
+@dataclass(frozen=True, slots=True)
+class Accepted:
+    """A submission's new records and goals, and the commit its answer waits for."""
+
+    records: tuple[TaskRecord, ...]
+    goals: tuple[Goal, ...]
+    commit: asyncio.Future[Any]
+
+
+class TaskTable:
+    def __init__(
+        self,
+        *,
+        clock: Clock,
+        library: BehaviorLibrary,
+        store: Store,
+        metrics: LoopMetrics,
+        settings: Settings,
+        late_policy: LatePolicy,
+    ) -> None:
+        self.clock = clock
+        self.library = library
+        self.store = store
+        self.metrics = metrics
+        self.settings = settings
+        self.late_policy = late_policy
+        self.recent_limit = settings.recent_tasks
+        self._unfinished: dict[str, TaskRecord] = {}
+        self._recent: OrderedDict[str, TaskRecord] = OrderedDict()
+        self._by_key: dict[str, str] = {}
+        self._inflight: dict[str, asyncio.Future[Submitted]] = {}
+        self.next_ord = 1
+        self.events: list[TaskEvent] = []
+        """Task events since the loop last published a cycle's state."""
+        self._rows: list[RowItem] = []
+        self._views: tuple[Mapping[str, TaskRecord], Mapping[str, TaskRecord]] | None = None
+
+    # -- reading ---------------------------------------------------------------------------
+    @property
+    def active_count(self) -> int:
+        return len(self._unfinished)
+
+    def get(self, task_id: str) -> TaskRecord | None:
+        """An unfinished or recently finished task."""
+        return self._unfinished.get(task_id) or self._recent.get(task_id)
+
+    def active(self, task_id: str) -> TaskRecord | None:
+        return self._unfinished.get(task_id)
+
+    def views(self) -> tuple[Mapping[str, TaskRecord], Mapping[str, TaskRecord]]:
+        """(unfinished, recent) as copies nobody changes afterwards (made after a change)."""
+        if self._views is None:
+            self._views = (dict(self._unfinished), dict(self._recent))
+        return self._views
+
+    # -- submission ------------------------------------------------------------------------
+    async def replay(self, cmd: Submit) -> Submitted | None:
+        """The tasks an earlier submission with the same key created, or ``None``, in which
+        case this submission holds the key until it is answered (concurrent retries wait)."""
+        key = cmd.idempotency_key
+        if key is None:
+            return None
+        inflight = self._inflight.get(key)
+        if inflight is not None:
+            try:
+                first = await asyncio.shield(inflight)
+            except Exception:
+                return await self.replay(cmd)  # the first attempt failed: try afresh
+            self._check_hash(first.tasks[0], cmd)
+            return Submitted(first.tasks, replayed=True)
+        self._inflight[key] = asyncio.get_running_loop().create_future()
+        try:
+            found = await self._find_keyed(key, len(cmd.requests))
+        except BaseException as exc:
+            self._settle(key, None, exc)
+            raise
+        if not found:
+            return None
+        self._settle(key, Submitted(found), None)
+        self._check_hash(found[0], cmd)
+        return Submitted(found, replayed=True)
+
+    async def _find_keyed(self, key: str, n: int) -> tuple[TaskRecord, ...]:
+        found: list[TaskRecord] = []
+        for i in range(n):
+            k = key if i == 0 else f"{key}#{i}"
+            task_id = self._by_key.get(k)
+            record = None if task_id is None else self.get(task_id)
+            if record is None:
+                stored = await self.store.find_key(k)
+                record = None if stored is None else self._from_stored(stored)
+            if record is None:
+                break
+            found.append(record)
+        return tuple(found)
+
+    @staticmethod
+    def _check_hash(record: TaskRecord, cmd: Submit) -> None:
+        if cmd.request_hash is not None and record.request_hash not in (None, cmd.request_hash):
+            raise Conflict(
+                "Idempotency-Key: this key was already used with a different body",
+                "Idempotency-Key",
+            )
+
+    async def accept(self, cmd: Submit, now: float, snap: Any) -> Accepted:
+        """Validate every request (all or nothing), then record them and queue their commit."""
+        n = len(cmd.requests)
+        key = cmd.idempotency_key
+        try:
+            if self.active_count + n > self.settings.max_active_tasks:
+                self.metrics.rejected.labels("active_limit").inc()
+                raise TooMany(
+                    f"too many active tasks ({self.active_count} + {n}, limit "
+                    f"{self.settings.max_active_tasks}); cancel some or wait for them to finish"
+                )
+            built: list[tuple[TaskRecord, Goal]] = []
+            for i, req in enumerate(cmd.requests):
+                if i and i % SLICE == 0:
+                    await asyncio.sleep(0)  # a cycle may run here; nothing is recorded yet
+                try:
+                    k = key if key is None or i == 0 else f"{key}#{i}"
+                    built.append(self._build(req, now, snap, k, cmd.request_hash))
+                except Rejected as exc:
+                    raise exc if n == 1 else indexed(exc, i) from None
+        except BaseException as exc:
+            self._settle(key, None, exc)
+            raise
+        items: list[RowItem] = []
+        for record, _ in built:
+            self.put(record)
+            self.events.append(TaskEvent(record, record.events[-1]))
+            items.append((record.stored(), record.events[-1], record.id))
+        self.metrics.tasks_active.set(self.active_count)
+        records = tuple(r for r, _ in built)
+        return Accepted(records, tuple(g for _, g in built), self.store.write(Rows.many(items)))
+
+    async def committed(self, accepted: Accepted, key: str | None) -> Submitted:
+        """Wait for the commit; on failure the tasks are forgotten (:class:`Unavailable`)."""
+        try:
+            await accepted.commit
+        except Exception as exc:
+            for record in accepted.records:
+                self.forget(record.id)
+            error = Unavailable(f"store: the task could not be saved ({exc})")
+            self._settle(key, None, error)
+            raise error from exc
+        result = Submitted(accepted.records)
+        self.metrics.tasks_submitted.inc(len(accepted.records))
+        self._settle(key, result, None)
+        return result
+
+    def accept_now(
+        self, req: TaskRequest, now: float, snap: Any, key: str | None
+    ) -> tuple[TaskRecord, Goal]:
+        """Accept one request without waiting for its commit (a scenario's own tasks)."""
+        record, goal = self._build(req, now, snap, key, None)
+        self.note(record)
+        self.metrics.tasks_submitted.inc()
+        self.metrics.tasks_active.set(self.active_count)
+        return record, goal
+
+    def _settle(self, key: str | None, result: Submitted | None, exc: BaseException | None) -> None:
+        fut = None if key is None else self._inflight.pop(key, None)
+        if fut is None or fut.done():
+            return
+        if result is not None:
+            fut.set_result(result)
+        else:
+            fut.set_exception(exc if isinstance(exc, Exception) else Unavailable("cancelled"))
+            fut.exception()  # retrieved: the waiting retries raise their own
+
+    def _build(
+        self, req: TaskRequest, now: float, snap: Any, key: str | None, digest: str | None
+    ) -> tuple[TaskRecord, Goal]:
+        ord_ = self.next_ord
+        spec = make_spec(
+            req,
+            task_id=uuid.uuid4().hex[:12],
+            label=req.label or f"{req.kind.value}-{ord_}",
+            now_s=now,
+            clock=self.clock,
+            library=self.library,
+            late_policy=self.late_policy,
+            bidding=self.settings.bidding,
+        )
+        try:
+            goal = self.library.build_goal(spec, validated=True)
+        except ValueError as exc:
+            raise Rejected(str(exc), field_of(str(exc))) from exc
+        estimate: float | None = None
+        if snap is not None:
+            try:
+                estimate = self.library.estimate(spec, snap)
+            except Exception:
+                estimate = None
+        self.next_ord += 1
+        record = TaskRecord(
+            spec=spec,
+            ord=ord_,
+            requested_at=iso(to_wall(self.clock, now)),
+            deadline_at=None
+            if spec.deadline_t is None
+            else iso(to_wall(self.clock, spec.deadline_t)),
+            estimate_s=estimate,
+            idempotency_key=key,
+            request_hash=digest,
+        )
+        record, _ = record.with_event("accepted", now, self.clock, status="queued")
+        return record, goal
+
+    # -- changes ---------------------------------------------------------------------------
+    def put(self, record: TaskRecord) -> None:
+        """Add or replace a task's record (a finished one moves to the recent cache)."""
+        self._views = None
+        self.next_ord = max(self.next_ord, record.ord + 1)
+        if record.idempotency_key is not None:
+            self._by_key[record.idempotency_key] = record.id
+        if not record.finished:
+            self._unfinished[record.id] = record
+            return
+        self._unfinished.pop(record.id, None)
+        self._recent[record.id] = record
+        self._recent.move_to_end(record.id)
+        while len(self._recent) > self.recent_limit:
+            _, old = self._recent.popitem(last=False)
+            if old.idempotency_key is not None:
+                self._by_key.pop(old.idempotency_key, None)
+
+    def forget(self, task_id: str) -> None:
+        """Drop a task that was never committed."""
+        self._views = None
+        record = self._unfinished.pop(task_id, None) or self._recent.pop(task_id, None)
+        if record is not None and record.idempotency_key is not None:
+            self._by_key.pop(record.idempotency_key, None)
+
+    def note(self, record: TaskRecord, *, stream: bool = True, row: bool = True) -> None:
+        """Keep ``record`` after its latest event; queue that event (and, with ``row``, the
+        task row) for the store and the event for the stream."""
+        event = record.events[-1]
+        self.put(record)
+        self.events.append(TaskEvent(record, event, stream))
+        self._rows.append((record.stored() if row else None, event, record.id))
+
+    def finish(
+        self,
+        record: TaskRecord,
+        status: str,
+        now: float,
+        detail: str | None,
+        estimate_s: float | None = None,
+        extra: dict[str, Any] | None = None,
+    ) -> TaskRecord:
+        """End a task with ``status``; its final event is recorded and queued."""
+        error = detail if status == "failed" else None
+        record = record.finish(status, now, self.clock, estimate_s, error)
+        record, _ = record.with_event(status, now, self.clock, detail, **(extra or {}))
+        self.note(record)
+        self.metrics.tasks_finished.labels(status).inc()
+        self.metrics.tasks_active.set(self.active_count)
+        return record
+
+    def apply(self, result: StepResult, now: float, estimates: Mapping[str, float]) -> None:
+        """The cycle's task events: status changes, event-log entries, store rows."""
+        for ev in result.events:
+            record = self._unfinished.get(ev.task)
+            if record is None:
+                continue
+            extra = {"goal": ev.goal, "behavior": ev.behavior, "resource": ev.resource}
+            if ev.kind in _FINAL and ev.goal in (None, ev.task):
+                self.finish(record, _FINAL[ev.kind], now, ev.detail, estimates.get(ev.task), extra)
+                continue
+            kind = ev.kind.value
+            if ev.kind is EventKind.COMPLETED:
+                kind = "subgoal_completed"
+            elif ev.kind is EventKind.ACTIVE and record.status == "queued":
+                record = record.changed(status="active")
+            record, _ = record.with_event(kind, now, self.clock, ev.detail, **extra)
+            stream = self.settings.stream_all_events or ev.kind not in _HOLDING
+            self.note(record, stream=stream, row=ev.kind is EventKind.ACTIVE)
+
+    def flush(self) -> None:
+        """Hand the rows queued since the last flush to the store (no waiting)."""
+        if self._rows:
+            rows, self._rows = self._rows, []
+            self.store.write_nowait(Rows.many(rows))
+
+    # -- start-up --------------------------------------------------------------------------
+    def restore(
+        self, live: Sequence[StoredTask], recent: Sequence[StoredTask], top_ord: int, now: float
+    ) -> list[Goal]:
+        """Bring back stored tasks; returns the goals of the unfinished ones to rejoin
+        (a critical deadline that passed while the service was down: ``missed``)."""
+        self.next_ord = top_ord + 1
+        for item in recent:
+            record = self._from_stored(item)
+            if record is not None:
+                self.put(record)
+        goals: list[Goal] = []
+        for item in live:
+            record = self._from_stored(item)
+            if record is None:
+                continue
+            tc = record.spec.time_constraint()
+            if tc is not None and tc.deadline <= now and tc.droppable:
+                self.finish(record, "missed", now, "the deadline passed while the service was down")
+                continue
+            try:
+                goals.append(self.library.build_goal(record.spec))
+            except Exception as exc:
+                self.finish(record, "failed", now, f"restore: {type(exc).__name__}: {exc}")
+                continue
+            record, _ = record.with_event("restored", now, self.clock, "back after a restart")
+            self.note(record)
+        self.metrics.tasks_active.set(self.active_count)
+        return goals
+
+    def _from_stored(self, item: StoredTask) -> TaskRecord | None:
+        try:
+            return TaskRecord.from_stored(item.data, item.events, self.clock)
+        except (KeyError, ValueError, TypeError):
+            return None

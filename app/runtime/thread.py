@@ -1,0 +1,174 @@
+"""The control loop on its own thread, with its own asyncio loop and pacer.
+
+:class:`LoopThread` is the ros2_control controller manager's shape: read -> update -> write
+(:meth:`~app.runtime.control.ControlLoop.step`), then sleep until the next absolute deadline
+(:class:`~app.runtime.clock.Pacer`, ``next += period``), so the loop does not drift and work
+on other threads (HTTP, WebSocket fan-out) cannot delay its wake-ups beyond the interpreter's
+thread switch. Everything else reaches the loop through :meth:`LoopThread.call`: the
+command is answered on the loop thread as soon as it arrives (its event loop is idle between
+cycles), and the answer, or the refusal, comes back to the caller's event loop. Readers take
+:attr:`LoopThread.state`, the latest frozen :class:`~app.runtime.state.CycleState`.
+
+With ``speed`` > 1 a tick runs several cycles back to back (at most ``max_batch_cycles``),
+so a fast simulation does not sleep for less than ``min_tick_s``.
+
+The :class:`Watchdog` is a separate thread: when no cycle has completed within the limit it
+stops the driver (on the loop's event loop: a cycle stuck in a driver call still lets the
+stop through) and faults the loop until cycles resume. A loop thread stuck for good leaves
+the robot to its own command timeout (the Segway RMP stops without fresh commands).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import contextlib
+import logging
+import threading
+from typing import Any
+
+from app.runtime.clock import Pacer, pacing
+from app.runtime.commands import Command
+from app.runtime.control import ControlLoop
+from app.runtime.state import CycleState
+
+log = logging.getLogger("abbra.runtime")
+
+START_TIMEOUT_S = 60.0
+
+
+class LoopThread:
+    """Runs a :class:`ControlLoop` (start, paced cycles, shutdown) on a thread of its own."""
+
+    def __init__(self, control: ControlLoop) -> None:
+        self.control = control
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._thread: threading.Thread | None = None
+        self._ready = threading.Event()
+        self._stop: asyncio.Event | None = None
+        self._error: BaseException | None = None
+        self.watchdog: Watchdog | None = None
+
+    @property
+    def state(self) -> CycleState:
+        return self.control.state
+
+    def start(self) -> None:
+        """Start the thread; returns once the loop has started (store open, tasks restored)
+        or raises what stopped it."""
+        self._thread = threading.Thread(target=self._main, name="abbra-loop", daemon=True)
+        self._thread.start()
+        if not self._ready.wait(START_TIMEOUT_S):
+            raise RuntimeError("the control loop did not start")
+        if self._error is not None:
+            raise self._error
+
+    def stop(self, timeout_s: float = 30.0) -> None:
+        """Stop pacing, shut the loop down (zero velocity last) and join the thread."""
+        if self.watchdog is not None:
+            self.watchdog.stop()
+        loop, stop = self._loop, self._stop
+        if loop is not None and stop is not None and not loop.is_closed():
+            with contextlib.suppress(RuntimeError):  # the loop already ended
+                loop.call_soon_threadsafe(stop.set)
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+
+    async def call(self, cmd: Command) -> Any:
+        """Hand ``cmd`` to the loop thread and wait for its answer (on the caller's loop).
+
+        A caller that gives up does not cancel the command: it still completes there."""
+        loop = self._loop
+        if loop is None or self._stop is None or self._stop.is_set():
+            from app.runtime.errors import Unavailable
+
+            raise Unavailable("the control loop is not running")
+        fut = asyncio.run_coroutine_threadsafe(self.control.call(cmd), loop)
+        return await asyncio.shield(asyncio.wrap_future(fut))
+
+    # -- the thread --------------------------------------------------------------------
+    def _main(self) -> None:
+        loop = asyncio.new_event_loop()
+        self._loop = loop
+        try:
+            loop.run_until_complete(self._life())
+        except BaseException as exc:
+            self._error = exc
+            log.exception("the control loop thread ended")
+        finally:
+            self._ready.set()
+            loop.close()
+
+    async def _life(self) -> None:
+        control = self.control
+        self._stop = asyncio.Event()
+        await control.start()
+        self.watchdog = Watchdog(control, asyncio.get_running_loop())
+        self.watchdog.start()
+        self._ready.set()
+        try:
+            await self._pace()
+        finally:
+            await control.shutdown()
+
+    async def _pace(self) -> None:
+        control = self.control
+        assert self._stop is not None
+        per_tick, tick_s = pacing(control.settings)
+        pacer = Pacer(tick_s)
+        mono = control.monotonic
+        control.running = True
+        pacer.start(mono())
+        try:
+            while not self._stop.is_set():
+                control.metrics.wake(pacer.lateness(mono()))
+                for _ in range(per_tick):
+                    try:
+                        await control.step()
+                    except Exception as exc:  # a bug in the shell must not end the loop
+                        log.exception("control cycle failed")
+                        await control.crashed(exc)
+                overruns = pacer.overruns
+                delay = pacer.after_tick(mono())
+                if pacer.overruns > overruns:
+                    control.metrics.overrun()
+                if delay > 0:
+                    try:
+                        async with asyncio.timeout(delay):
+                            await self._stop.wait()
+                    except TimeoutError:
+                        pass
+        finally:
+            control.running = False
+
+
+class Watchdog:
+    """A thread that stops the robot when the loop stops completing cycles."""
+
+    def __init__(self, control: ControlLoop, loop: asyncio.AbstractEventLoop) -> None:
+        self.control = control
+        self.loop = loop
+        self.interval_s = control.watchdog_limit_s() / 4
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="abbra-watchdog", daemon=True)
+        self._pending: concurrent.futures.Future[None] | None = None
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(5.0)
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.interval_s):
+            pending = self._pending
+            if pending is not None and not pending.done():
+                continue  # the last stop has not run yet: the loop thread is stuck
+            if self.control.watchdog_check():
+                try:
+                    self._pending = asyncio.run_coroutine_threadsafe(
+                        self.control.trip_watchdog(), self.loop
+                    )
+                except RuntimeError:
+                    return  # the loop has closed
