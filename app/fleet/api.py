@@ -28,8 +28,8 @@ from app.fleet.service import FleetService
 from app.jsonio import dumps
 from app.robot.world import World
 from app.runtime.clock import from_wall, iso, wall_now
-from app.runtime.intake import NotFound, Rejected
-from app.runtime.registry import STATUSES
+from app.runtime.errors import NotFound, Rejected
+from app.runtime.taskrecord import STATUSES
 from app.settings import Settings
 
 BATCH_LIMIT = 1000

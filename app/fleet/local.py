@@ -25,17 +25,20 @@ from collections.abc import Awaitable, Callable
 from datetime import timedelta
 from typing import Any, Literal, TypeVar
 
-import orjson
-
 from app.arbiter.goal import Constraint, LatePolicy
 from app.fleet.allocation import Task
 from app.fleet.plan import AgentPlan
 from app.fleet.port import Bid, EventSink, LocalEvent, Refusal, RobotStatus
 from app.fleet.schemas import PlannedTask, TaskOrder
+from app.runtime import views
 from app.runtime.clock import from_wall, parse_iso, to_wall, wall_now
-from app.runtime.intake import RequestError, TaskRequest, make_spec
-from app.runtime.loop import Runtime
-from app.runtime.registry import TaskRecord
+from app.runtime.commands import Cancel, EStop, Release, Submit, TaskRequest
+from app.runtime.control import ControlLoop
+from app.runtime.errors import RequestError
+from app.runtime.state import CycleState
+from app.runtime.taskrecord import TaskRecord
+from app.runtime.thread import Watchdog, pace
+from app.runtime.validate import make_spec
 from app.settings import Settings
 from app.tasks import TaskKind, TaskSpec
 
@@ -80,7 +83,7 @@ class LocalRobot:
         self.settings = settings
         self.args = args
         self.start_pose = start_pose
-        self.rt: Runtime | None = None
+        self.rt: ControlLoop | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
         self._stop: asyncio.Event | None = None
@@ -114,27 +117,28 @@ class LocalRobot:
         await ready
 
     async def _main(self, ready: Callable[[BaseException | None], None]) -> None:
-        from app.runtime.factory import build_runtime
+        from app.runtime.factory import build_loop
 
         self._loop = asyncio.get_running_loop()
         self._stop = asyncio.Event()
         try:
-            rt = self.rt = build_runtime(self.settings, args=self.args, setup=self._setup())
-            sub = rt.hub.subscribe()
+            rt = self.rt = build_loop(self.settings, setup=self._setup())
+            rt.add_listener(self._pump)
             await rt.start()
             self._anchor()
             self._planned()
         except BaseException as exc:
             ready(exc)
             return
+        watchdog = Watchdog(rt, self._loop)
+        watchdog.start()
         loops = [
-            asyncio.create_task(rt.run(), name="robot-loop"),
-            asyncio.create_task(rt.watchdog(), name="robot-watchdog"),
-            asyncio.create_task(self._pump(sub), name="robot-events"),
+            asyncio.create_task(pace(rt, self._stop), name="robot-loop"),
             asyncio.create_task(self._refresh(), name="robot-status"),
         ]
         ready(None)
         await self._stop.wait()
+        await asyncio.to_thread(watchdog.stop)
         for t in loops:
             t.cancel()
         await asyncio.gather(*loops, return_exceptions=True)
@@ -155,7 +159,7 @@ class LocalRobot:
         from app.robot.driver import FakeDriver, Pose
         from app.runtime.factory import make_robot
 
-        setup = make_robot(self.settings, self.args)
+        setup = make_robot(self.settings)
         if self.start_pose is not None and self.settings.driver == "sim":
             from app.robot.sim import SimConfig, SimDriver
 
@@ -185,9 +189,8 @@ class LocalRobot:
             rt = self._rt()
             try:
                 self._spec(task, "accept")
-                record, _ = await rt.submit(
-                    request_of(task), idempotency_key=fleet_key(task.id, attempt)
-                )
+                done = await rt.call(Submit((request_of(task),), fleet_key(task.id, attempt)))
+                record = done.tasks[0]
             except RequestError as exc:
                 return Refusal(exc.message, exc.field)
             self._planned()
@@ -201,11 +204,11 @@ class LocalRobot:
         async def d() -> bool:
             rt = self._rt()
             found = False
-            for record in rt.tasks.unfinished():
+            for record in list(rt.state.tasks.values()):
                 parsed = parse_key(record.idempotency_key)
                 if parsed is not None and parsed[0] == task_id:
                     with contextlib.suppress(RequestError):
-                        await rt.cancel(record.id)
+                        await rt.call(Cancel(record.id))
                         found = True
             return found
 
@@ -213,13 +216,13 @@ class LocalRobot:
 
     async def estop(self) -> None:
         async def e() -> None:
-            await self._rt().estop()
+            await self._rt().call(EStop())
 
         await self._call(e)
 
     async def release(self) -> None:
         async def r() -> None:
-            self._rt().release()
+            await self._rt().call(Release())
 
         await self._call(r)
 
@@ -227,7 +230,7 @@ class LocalRobot:
         return self._status
 
     # -- robot-thread helpers ----------------------------------------------------------
-    def _rt(self) -> Runtime:
+    def _rt(self) -> ControlLoop:
         assert self.rt is not None
         return self.rt
 
@@ -240,8 +243,7 @@ class LocalRobot:
             now_s=rt.now,
             clock=rt.clock,
             library=rt.library,
-            resources=rt.resources,
-            late_policy=rt.late_policy,
+            late_policy=rt.table.late_policy,
         )
 
     def _here(self) -> tuple[float, float]:
@@ -268,7 +270,7 @@ class LocalRobot:
         """Unfinished fleet tasks in plan order (the plan kept in step with the robot's own
         table: finished ones leave it, restored ones join it, the active one goes first)."""
         rt = self._rt()
-        live = {r.id: r for r in rt.tasks.unfinished() if parse_key(r.idempotency_key)}
+        live = {r.id: r for r in rt.state.tasks.values() if parse_key(r.idempotency_key)}
         for tid in [t for t in self.plan.order() if t not in live]:
             self.plan.remove(tid)
         for tid, record in live.items():
@@ -311,7 +313,7 @@ class LocalRobot:
                     feasible=None if eta is None else eta <= deadline + 1e-6,
                 )
             )
-        view = rt.views.robot()
+        view = views.robot(rt.state, rt.resources)
         pose, vel = view["pose"], view["velocity"]
         return RobotStatus(
             mode=rt.mode,  # type: ignore[arg-type]
@@ -325,25 +327,24 @@ class LocalRobot:
             path=None if not view.get("path") else [(p[0], p[1]) for p in view["path"]],
         )
 
-    async def _pump(self, sub: Any) -> None:
-        """Task messages of the robot's stream -> fleet events (by fleet id and attempt)."""
-        rt = self._rt()
-        while True:
-            msg = orjson.loads(await sub.get())
-            if msg.get("type") != "task" or self._sink is None:
+    def _pump(self, state: CycleState) -> None:
+        """The cycle's task events -> fleet events (by fleet id and attempt); a listener of
+        the robot's loop, on the robot thread."""
+        if self._sink is None:
+            return
+        for item in state.events:
+            record = item.task
+            parsed = parse_key(record.idempotency_key)
+            if parsed is None or not item.stream:
                 continue
-            record = rt.tasks.get(msg["task"]["id"])
-            parsed = parse_key(None if record is None else record.idempotency_key)
-            if parsed is None:
-                continue
-            ev = msg["event"]
+            ev = item.event
             self._sink(
                 LocalEvent(
                     parsed[0],
                     parsed[1],
                     int(ev["seq"]),
                     str(ev["kind"]),
-                    msg["task"]["status"],
+                    record.status,  # type: ignore[arg-type]
                     parse_iso(ev["at"]),
                     ev.get("detail"),
                 )

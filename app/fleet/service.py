@@ -48,8 +48,8 @@ from app.fleet.schemas import (
     decode,
 )
 from app.runtime.clock import RealClock
+from app.runtime.errors import Conflict, NotFound, Rejected, Unavailable
 from app.runtime.hub import Hub
-from app.runtime.intake import Conflict, NotFound, Rejected, Unavailable
 from app.store import Store
 
 log = logging.getLogger("abbra.fleet.service")

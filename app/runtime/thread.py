@@ -107,39 +107,39 @@ class LoopThread:
         self.watchdog.start()
         self._ready.set()
         try:
-            await self._pace()
+            await pace(control, self._stop)
         finally:
             await control.shutdown()
 
-    async def _pace(self) -> None:
-        control = self.control
-        assert self._stop is not None
-        per_tick, tick_s = pacing(control.settings)
-        pacer = Pacer(tick_s)
-        mono = control.monotonic
-        control.running = True
-        pacer.start(mono())
-        try:
-            while not self._stop.is_set():
-                control.metrics.wake(pacer.lateness(mono()))
-                for _ in range(per_tick):
-                    try:
-                        await control.step()
-                    except Exception as exc:  # a bug in the shell must not end the loop
-                        log.exception("control cycle failed")
-                        await control.crashed(exc)
-                overruns = pacer.overruns
-                delay = pacer.after_tick(mono())
-                if pacer.overruns > overruns:
-                    control.metrics.overrun()
-                if delay > 0:
-                    try:
-                        async with asyncio.timeout(delay):
-                            await self._stop.wait()
-                    except TimeoutError:
-                        pass
-        finally:
-            control.running = False
+
+async def pace(control: ControlLoop, stop: asyncio.Event) -> None:
+    """Run ``control``'s cycles on this event loop at its period until ``stop`` is set:
+    read -> update -> write, then sleep to the next absolute deadline (commands are
+    answered while it sleeps). :class:`LoopThread` runs this on its own thread."""
+    per_tick, tick_s = pacing(control.settings)
+    pacer = Pacer(tick_s)
+    mono = control.monotonic
+    control.running = True
+    pacer.start(mono())
+    try:
+        while not stop.is_set():
+            control.metrics.wake(pacer.lateness(mono()))
+            for _ in range(per_tick):
+                try:
+                    await control.step()
+                except Exception as exc:  # a bug in the shell must not end the loop
+                    log.exception("control cycle failed")
+                    await control.crashed(exc)
+            overruns = pacer.overruns
+            delay = pacer.after_tick(mono())
+            if pacer.overruns > overruns:
+                control.metrics.overrun()
+            if delay > 0:
+                with contextlib.suppress(TimeoutError):
+                    async with asyncio.timeout(delay):
+                        await stop.wait()
+    finally:
+        control.running = False
 
 
 class Watchdog:

@@ -17,7 +17,7 @@ from app.fleet.memrobot import MemoryRobot
 from app.fleet.natsserver import NatsServer
 from app.fleet.schemas import Point, TaskOrder
 from app.fleet.service import FleetService
-from app.runtime.intake import Rejected
+from app.runtime.errors import Rejected
 from app.store import Store
 from tests.fleet.conftest import until
 
