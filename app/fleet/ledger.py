@@ -17,7 +17,7 @@ from app.fleet.records import FleetTask
 from app.fleet.schemas import TaskEvent, TaskOrder
 from app.runtime.clock import Clock
 from app.runtime.hub import Hub
-from app.runtime.intake import Unavailable
+from app.runtime.errors import Unavailable
 from app.store import Store
 
 
