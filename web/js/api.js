@@ -88,6 +88,20 @@ export async function api(path, { method = "GET", body, headers = {}, signal } =
   return data;
 }
 
+/** Fetch a binary body (a map image) from `path`, with the token. Throws ApiError. */
+export async function fetchBlob(path) {
+  const token = getToken();
+  const headers = token ? { Authorization: `Bearer ${token}` } : {};
+  let res;
+  try {
+    res = await fetch(path, { headers });
+  } catch {
+    throw new ApiError(0, "The server cannot be reached", null);
+  }
+  if (!res.ok) throw new ApiError(res.status, `${res.status} ${res.statusText}`, null);
+  return res.blob();
+}
+
 /** The WebSocket URL of the stream, relative to the page, with ?token= when one is stored. */
 export function streamUrl() {
   const url = new URL("api/v1/stream", window.location.href);

@@ -103,7 +103,8 @@ const holder = nullable(shape({ task: string, behavior: string, label: nullable(
 
 const robot = shape({
   t: nullable(number),
-  robot_id: optional(nullable(string)),
+  robot_id: optional(nullable(string)), // a fleet's robots carry their id
+  alive: optional(boolean, true), // a fleet's robot whose heartbeat stopped: false
   pose: shape({ x: nullable(number), y: nullable(number), heading: nullable(number) }),
   velocity: shape({ linear: nullable(number), angular: nullable(number) }),
   mode: oneOf("running", "estopped", "fault"),
@@ -139,6 +140,7 @@ const map = shape({
   objects: list(object),
   origin: optional(point, [0, 0]), // the lower-left corner in the map's own frame
   resolution: optional(nullable(number)),
+  grid: optional(nullable(shape({ image: string, width: number, height: number }))), // a grid map's picture
 });
 
 const metric = shape({ kind: string, value: number, better: oneOf("lower", "higher") });
@@ -189,7 +191,7 @@ const event = shape({ seq: number, kind: string, t: number, detail: nullable(str
 const winnerChange = shape({ t: number, resource: string, task: nullable(string), behavior: nullable(string) });
 
 const MESSAGES = {
-  snapshot: shape({ t: number, time, robot, map, tasks: list(task), auctions, metrics }),
+  snapshot: shape({ t: number, time, robot, robots: optional(list(robot)), map, tasks: list(task), auctions, metrics }),
   auction: shape({ t: number, auctions }),
   robot: robot,
   task: shape({ t: number, event, task }),

@@ -193,8 +193,12 @@ export class TaskForm {
     const body = { kind: this.kind };
     if (TARGET_KINDS.has(this.kind)) {
       if (!Number.isFinite(v.x) || !Number.isFinite(v.y)) throw new Error("target: click the map or type x and y");
-      const [w, h] = this.store.map?.size ?? [Infinity, Infinity];
-      if (v.x < 0 || v.y < 0 || v.x > w || v.y > h) throw new Error(`target: (${v.x}, ${v.y}) is outside the ${w} × ${h} m map`);
+      const map = this.store.map;
+      if (map) {
+        const [x0, y0] = map.origin;
+        const [w, h] = map.size;
+        if (v.x < x0 || v.y < y0 || v.x > x0 + w || v.y > y0 + h) throw new Error(`target: (${v.x}, ${v.y}) is outside the map (x ${x0} to ${x0 + w}, y ${y0} to ${y0 + h} m)`);
+      }
       body.target = { x: v.x, y: v.y };
     } else {
       if (!v.object) throw new Error("object: choose one");

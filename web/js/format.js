@@ -25,6 +25,8 @@ const TASK_PALETTE = [
   "#ff7a59", "#b7d94c", "#f0c24b", "#f472b6", "#7dd3fc", "#c084fc",
 ];
 const NO_TASK = "#8793a8";
+/** Robots of a fleet: bright, and unlike the task colours' order. */
+export const ROBOT_PALETTE = ["#60a5fa", "#fbbf24", "#34d399", "#f472b6", "#a78bfa", "#22d3ee", "#fb7185", "#a3e635"];
 
 /**
  * A colour per task, handed out in the order tasks are first seen so that the first dozen
@@ -32,8 +34,9 @@ const NO_TASK = "#8793a8";
  * no known task (standing goals such as obstacle avoidance) are grey.
  */
 export class Palette {
-  constructor(isKnown) {
+  constructor(isKnown, colors = TASK_PALETTE) {
     this.isKnown = isKnown;
+    this.colors = colors;
     this.assigned = new Map();
   }
 
@@ -42,7 +45,7 @@ export class Palette {
     let c = this.assigned.get(taskId);
     if (c) return c;
     if (!this.isKnown(taskId)) return NO_TASK;
-    c = TASK_PALETTE[this.assigned.size % TASK_PALETTE.length];
+    c = this.colors[this.assigned.size % this.colors.length];
     this.assigned.set(taskId, c);
     return c;
   }

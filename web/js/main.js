@@ -87,6 +87,9 @@ const mapView = new MapView($("map"), store, {
     if (p) el.textContent = `${p.x.toFixed(1)}, ${p.y.toFixed(1)} m`;
   },
 });
+$("zoom-in").addEventListener("click", () => mapView.vp.zoomAt(mapView.cssW / 2, mapView.cssH / 2, 1.6));
+$("zoom-out").addEventListener("click", () => mapView.vp.zoomAt(mapView.cssW / 2, mapView.cssH / 2, 1 / 1.6));
+$("zoom-fit").addEventListener("click", () => mapView.vp.fit());
 const chart = new WinnersChart($("winners"), store);
 const bids = new BidsView($("resource-tabs"), $("bids"), store);
 const tasks = new TasksView(

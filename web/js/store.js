@@ -6,7 +6,7 @@
 // have their types, so nothing here guesses.
 
 import { isOpen } from "./contract.js";
-import { Palette } from "./format.js";
+import { Palette, ROBOT_PALETTE } from "./format.js";
 
 export { isOpen };
 
@@ -20,7 +20,8 @@ export class Store {
     this.rate = 1; // robot seconds per wall second (the --speed factor)
     this.rateFromServer = false;
     this.time = null;
-    this.robot = null;
+    this.robot = null; // the robot of a one-robot service; in a fleet, the first one seen
+    this.robots = new Map(); // robot_id ("" for a one-robot service) -> its latest view
     this.map = null;
     this.tasks = new Map();
     this.auctions = {};
@@ -30,11 +31,23 @@ export class Store {
     this.version = { robot: 0, map: 0, tasks: 0, auctions: 0, metrics: 0 };
     this.listeners = new Set();
     this.palette = new Palette((id) => this.tasks.has(id));
+    this.robotPalette = new Palette(() => true, ROBOT_PALETTE);
   }
 
   /** The colour of a task everywhere on the page. */
   color(taskId) {
     return this.palette.color(taskId);
+  }
+
+  /** The colour of a robot of a fleet everywhere on the page. */
+  robotColor(robotId) {
+    return this.robotPalette.color(robotId ?? "");
+  }
+
+  _setRobot(robot) {
+    const id = robot.robot_id ?? "";
+    this.robots.set(id, robot);
+    if (this.robot == null || (this.robot.robot_id ?? "") === id) this.robot = robot;
   }
 
   subscribe(fn) {
@@ -92,7 +105,7 @@ export class Store {
       case "robot": {
         this._tick(msg.t);
         const { type, ...robot } = msg;
-        this.robot = robot;
+        this._setRobot(robot);
         this._changed("robot");
         break;
       }
@@ -128,7 +141,7 @@ export class Store {
       this._setTime(time);
       if (this.t == null) this._tick(time.t);
     }
-    if (robot && !this.robot) this.robot = robot;
+    if (robot && !this.robot) this._setRobot(robot);
     if (map && !this.map) this.map = map;
     if (tasks && this.tasks.size === 0) for (const task of tasks) this.tasks.set(task.id, task);
     if (auctions && Object.keys(this.auctions).length === 0) this.auctions = auctions;
@@ -144,7 +157,9 @@ export class Store {
     }
     this._setTime(msg.time);
     this._tick(msg.t);
-    this.robot = msg.robot;
+    this.robot = null;
+    this.robots = new Map();
+    for (const robot of msg.robots ?? [msg.robot]) this._setRobot(robot); // robots: a fleet
     this.map = msg.map;
     this.metrics = msg.metrics;
     const sorted = [...msg.tasks].sort((a, b) => a.requested_t - b.requested_t);
@@ -200,8 +215,15 @@ export class Store {
     return v > 0 ? v : 1.0;
   }
 
-  /** The freshest estimate of a task's time to finish: its live bids, else the task's own. */
+  /**
+   * The freshest estimate of a task's time to finish, in seconds from now: the server's
+   * predicted completion (`eta`) when it sends one, else the task's live bids, else its own
+   * estimate; null when the server cannot make one (an object whose place is unknown).
+   */
   liveEstimate(task) {
+    const now = this.now();
+    if (task.eta != null && now != null) return Math.max(0, task.eta - now);
+    if (task.estimate.time_left_s == null) return null;
     let best = null;
     for (const a of Object.values(this.auctions)) {
       for (const b of a.bids) {
