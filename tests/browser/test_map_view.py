@@ -8,10 +8,12 @@ not asserted: figures go in RESULTS.md).
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import pytest
-from playwright.sync_api import expect
+from PIL import Image, ImageDraw
+from playwright.sync_api import Route, expect
 
 from tests.browser.harness import Server, Watched, choose, click_world, wait_live
 
@@ -52,23 +54,21 @@ def test_the_wheel_zooms_about_the_pointer_and_a_drag_pans_without_placing_a_tar
 
 BIG_GRID = """async () => {
   const W = 4000, H = 4000, RES = 0.05, ORIGIN = [-10, -10];
-  const c = new OffscreenCanvas(W, H), g = c.getContext("2d");
-  g.fillStyle = "#fff"; g.fillRect(0, 0, W, H);
-  g.fillStyle = "#808080"; g.fillRect(0, 0, W, 200);           // unknown: the top 10 m
-  g.fillStyle = "#000";
-  for (let i = 1; i < 40; i++) g.fillRect(100 * i, 200, 10, H - 600);  // 39 walls, 0.5 m thick
-  const blob = await c.convertToBlob({ type: "image/png" });
-  const url = URL.createObjectURL(blob);
+  const url = "grid-test.png";  // answered by the test (page.route) with grid_png()
   const { store, mapView } = window.abbra;
   const t0 = performance.now();
+  const grid = { image: url, width: W, height: H, free: 254, occupied: 0, unknown: 205 };
   store.map = { ...store.map, origin: ORIGIN, size: [W * RES, H * RES], resolution: RES,
-                walls: [], grid: { image: url, width: W, height: H } };
+                walls: [], grid };
   mapView.resize();
   while (!mapView.floor.ready) await new Promise((r) => setTimeout(r, 20));
   const loadMs = performance.now() - t0;
+  mapView.draw();  // asks for the copy this zoom needs
+  while (mapView.floor.levels.includes(null)) await new Promise((r) => setTimeout(r, 20));
   const frames = [];
   const vp = mapView.vp;
   for (let i = 0; i < 60; i++) {
+    await new Promise((r) => requestAnimationFrame(r));
     const f0 = performance.now();
     if (i < 30) vp.zoomAt(mapView.cssW / 2, mapView.cssH / 2, 1.12);
     else vp.panBy(7, -5);
@@ -94,6 +94,18 @@ BIG_GRID = """async () => {
 }"""
 
 
+def grid_png() -> bytes:
+    """A 4,000 x 4,000 map at map_saver's levels: 200 rows unknown at the top, 39 walls."""
+    image = Image.new("L", (4000, 4000), 254)
+    draw = ImageDraw.Draw(image)
+    draw.rectangle((0, 0, 3999, 199), fill=205)
+    for i in range(1, 40):
+        draw.rectangle((100 * i, 200, 100 * i + 9, 3599), fill=0)
+    out = io.BytesIO()
+    image.save(out, format="PNG")
+    return out.getvalue()
+
+
 def _near(rgb: list[int], want: tuple[int, int, int], tol: int = 14) -> bool:
     return all(abs(a - b) <= tol for a, b in zip(rgb[:3], want, strict=True))
 
@@ -102,13 +114,22 @@ def test_a_4000_by_4000_grid_map_is_one_image_cells_in_place_smooth_on_a_phone(
     phone: Watched, server: Server, artifacts: Path
 ) -> None:
     page = phone.page
+    png = grid_png()
+    asked: list[str] = []
+
+    def answer(route: Route) -> None:
+        asked.append(route.request.url)
+        route.fulfill(status=200, content_type="image/png", body=png)
+
+    page.route("**/grid-test.png*", answer)
     wait_live(page)
     out = page.evaluate(BIG_GRID)
+    assert len(asked) == 1 and asked[0].endswith("grid-test.png?max_px=2048")  # once, phone size
     print(
         f"\n4000x4000 grid map on a phone viewport: decode+theme {out['loadMs']:.0f} ms once; "
         f"pan/zoom frame p50 {out['p50']:.2f} ms, p95 {out['p95']:.2f} ms, max {out['max']:.2f} ms"
     )
-    assert out["bitmap"] == [4000, 4000]
+    assert out["bitmap"] == [4000, 4000]  # the server would have scaled it; this one did not
     assert out["walls"] == 0
     assert _near(out["wall"], (203, 213, 225)), out["wall"]  # an occupied cell, in place
     assert _near(out["free"], (17, 26, 43)), out["free"]  # a free cell between two walls

@@ -140,7 +140,8 @@ const map = shape({
   objects: list(object),
   origin: optional(point, [0, 0]), // the lower-left corner in the map's own frame
   resolution: optional(nullable(number)),
-  grid: optional(nullable(shape({ image: string, width: number, height: number }))), // a grid map's picture
+  // A grid map's picture (null or absent for a world of walls): the PNG's path and grey levels.
+  grid: optional(nullable(shape({ image: string, width: number, height: number, free: number, occupied: number, unknown: number }))),
 });
 
 const metric = shape({ kind: string, value: number, better: oneOf("lower", "higher") });

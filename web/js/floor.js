@@ -1,14 +1,18 @@
 // The map's floor, the part that does not move: the occupancy grid as one image (a grid map,
 // e.g. a ROS map file), or the walls as lines (a world of segments), and the metre grid.
 //
-// A grid map's PNG is fetched and decoded once into an ImageBitmap, recoloured to the theme
-// (free, occupied, unknown) in strips so a 4,000 × 4,000 map never needs one giant buffer,
+// A grid map's PNG (`GET api/v1/map/image?max_px=N`: 8-bit grey at map_saver's levels, top
+// row first, scaled down by the server so walls survive) is fetched and decoded once into an
+// ImageBitmap, recoloured to the theme (free, occupied, unknown: the nearest of the three
+// levels the map names) in strips so a 4,000 × 4,000 map never needs one giant buffer,
 // and drawn each frame as the one visible crop of that bitmap, scaled: panning and zooming
-// cost one drawImage however big the map is.
+// cost one drawImage however big the map is. Half-size copies (made once, on demand) serve the
+// zoomed-out views, so a frame never resamples many more pixels than the screen has.
 
 import { fetchBlob } from "./api.js";
 
 const MAX_SIDE_PX = 4096; // larger images are scaled down once (phone texture limits)
+const PHONE_SIDE_PX = 2048; // what a small screen asks the server for
 const STRIP_ROWS = 256;
 const FREE = [17, 26, 43]; // #111a2b, the floor
 const OCCUPIED = [203, 213, 225]; // #cbd5e1, the walls' colour
@@ -19,29 +23,32 @@ export class Floor {
     this.onReady = onReady;
     this.url = null;
     this.bitmap = null;
+    this.levels = []; // [full, half, quarter, ...] as they are made
     this.error = null;
   }
 
   /** Start loading the map's grid image when it is new (nothing to do for a segment world). */
   update(map) {
-    const url = map?.grid?.image ?? null;
+    const url = map?.grid ? imageUrl(map.grid.image) : null;
     if (url === this.url) return;
     this.url = url;
-    this.bitmap?.close();
+    for (const level of this.levels) level?.close();
+    this.levels = [];
     this.bitmap = null;
     this.error = null;
-    if (url) this.load(url);
+    if (url) this.load(url, map.grid);
   }
 
-  async load(url) {
+  async load(url, grid) {
     try {
       const blob = await fetchBlob(url);
-      const bitmap = await themed(blob);
+      const bitmap = await themed(blob, grid);
       if (url !== this.url) {
         bitmap.close();
         return;
       }
       this.bitmap = bitmap;
+      this.levels = [bitmap];
     } catch (err) {
       this.error = `map image: ${err.message}`;
       console.error(`ABBRA ${this.error}`);
@@ -59,14 +66,39 @@ export class Floor {
     const s = vp.s;
     ctx.fillStyle = map?.grid ? `rgb(${UNKNOWN})` : `rgb(${FREE})`;
     ctx.fillRect(ax, ay, w * s, h * s);
-    if (this.bitmap) this.drawImage(ctx, vp);
+    if (this.bitmap) this.drawImage(ctx, vp, this.level(vp.bounds.w * vp.s * (window.devicePixelRatio || 1)));
     this.drawGrid(ctx, vp);
     if (!map?.grid) this.drawWalls(ctx, vp, map);
   }
 
+  /** The smallest copy with at least `widthPx` pixels across (the full one while it is made). */
+  level(widthPx) {
+    let i = 0;
+    while (this.bitmap.width / 2 ** (i + 1) >= widthPx && this.bitmap.width / 2 ** (i + 1) >= 64) i++;
+    if (this.levels[i]) return this.levels[i];
+    if (this.levels[i] === undefined) this.makeLevel(i);
+    for (let j = i - 1; j >= 0; j--) if (this.levels[j]) return this.levels[j];
+    return this.bitmap;
+  }
+
+  async makeLevel(i) {
+    this.levels[i] = null; // being made
+    const source = this.bitmap;
+    const copy = await createImageBitmap(source, {
+      resizeWidth: Math.max(1, Math.round(source.width / 2 ** i)),
+      resizeHeight: Math.max(1, Math.round(source.height / 2 ** i)),
+      resizeQuality: "medium",
+    });
+    if (source !== this.bitmap) {
+      copy.close();
+      return;
+    }
+    this.levels[i] = copy;
+    this.onReady();
+  }
+
   /** Only the visible crop of the bitmap, scaled to the view. */
-  drawImage(ctx, vp) {
-    const bmp = this.bitmap;
+  drawImage(ctx, vp, bmp) {
     const { x0, y0, w, h } = vp.bounds;
     const v = vp.visible();
     const kx = bmp.width / w; // bitmap pixels per metre
@@ -145,7 +177,7 @@ function niceStep(minStep) {
 }
 
 /** The grid image in the theme's colours: light cells free, dark occupied, the rest unknown. */
-async function themed(blob) {
+async function themed(blob, grid) {
   const source = await createImageBitmap(blob);
   const k = Math.min(1, MAX_SIDE_PX / Math.max(source.width, source.height));
   const width = Math.max(1, Math.round(source.width * k));
@@ -158,23 +190,36 @@ async function themed(blob) {
   for (let y = 0; y < height; y += STRIP_ROWS) {
     const rows = Math.min(STRIP_ROWS, height - y);
     const strip = ctx.getImageData(0, y, width, rows);
-    recolour(strip.data);
+    recolour(strip.data, grid);
     ctx.putImageData(strip, 0, y);
   }
   return createImageBitmap(canvas);
 }
 
-function recolour(px) {
-  const free = 0.75 * 255;
-  const occupied = 0.25 * 255;
+function recolour(px, { free, occupied, unknown }) {
+  const levels = [
+    [free, FREE],
+    [occupied, OCCUPIED],
+    [unknown, UNKNOWN],
+  ];
+  const theme = new Array(256);
+  for (let v = 0; v < 256; v++) {
+    theme[v] = levels.reduce((best, l) => (Math.abs(l[0] - v) < Math.abs(best[0] - v) ? l : best))[1];
+  }
   for (let i = 0; i < px.length; i += 4) {
-    const lum = (px[i] + px[i + 1] + px[i + 2]) / 3;
-    const c = px[i + 3] < 128 ? UNKNOWN : lum >= free ? FREE : lum <= occupied ? OCCUPIED : UNKNOWN;
+    const c = px[i + 3] < 128 ? UNKNOWN : theme[px[i]]; // grey: r = g = b
     px[i] = c[0];
     px[i + 1] = c[1];
     px[i + 2] = c[2];
     px[i + 3] = 255;
   }
+}
+
+/** The server's image path, relative to the page (the dashboard may sit behind a prefix). */
+function imageUrl(path) {
+  const url = new URL(path.replace(/^\//, ""), document.baseURI);
+  url.searchParams.set("max_px", String(window.innerWidth < 860 ? PHONE_SIDE_PX : MAX_SIDE_PX));
+  return url.href;
 }
 
 function makeCanvas(width, height) {
