@@ -1,11 +1,14 @@
 // The dashboard's contract with the server: every message and REST body it reads, parsed once.
 //
-// The shapes are those of app/runtime/views.py and the task record (DESIGN.md): one producer,
-// so one reading. A parser checks each field it names and keeps the others untouched (the
-// server may add fields freely); a missing field or a wrong type throws ContractError naming
-// the path ("robot.pose.x: expected a number or null, got "3""), so a change on the server
-// shows up at once instead of as a blank panel. Fields that exist only on some servers (a
-// fleet's `robot_id`, a grid map's `origin`) are optional and read as null when absent.
+// Two producers, each read exactly: a one-robot service (app/runtime/views.py and the task
+// record) and a fleet service (app/fleet/api.py: its snapshot says `"fleet": true`; robots are
+// the heartbeat view with `alive` and a planned `plan`). A parser checks each field it names
+// and keeps the others untouched (servers may add fields freely); a missing field or a wrong
+// type throws ContractError naming the path ("robot.pose.x: expected a number or null, got
+// "3""), so a change on the server shows up at once instead of as a blank panel. A fleet's
+// robot is then turned into the one-robot form (what a heartbeat does not carry is empty:
+// no trail, no camera), so the views read one shape. Fields only some servers send (a grid
+// map's `grid`, a task's `eta`) are optional and read as null when absent.
 
 export class ContractError extends Error {
   constructor(path, expected, value) {
@@ -77,7 +80,7 @@ export const FINAL = ["completed", "missed", "cancelled", "failed"];
 
 const estimate = shape({ time_left_s: nullable(number), feasible: nullable(boolean) });
 
-const task = shape({
+const TASK_FIELDS = {
   id: string,
   kind: oneOf(...TASK_KINDS),
   label: nullable(string),
@@ -97,7 +100,10 @@ const task = shape({
   finished_t: nullable(number),
   robot: optional(nullable(string)), // fleet: the assignee
   eta: optional(nullable(number)), // robot time of the predicted completion
-});
+  attempt: optional(number),
+  pinned: optional(boolean),
+};
+const task = shape(TASK_FIELDS);
 
 const holder = nullable(shape({ task: string, behavior: string, label: nullable(string) }));
 
@@ -173,9 +179,9 @@ const time = shape({
   t: number,
   now: string,
   speed: number,
-  rate_hz: number,
-  period_s: number,
-  cycles: number,
+  rate_hz: optional(number), // a fleet has no one control rate
+  period_s: optional(number),
+  cycles: optional(number),
 });
 
 const metrics = shape({
@@ -192,26 +198,109 @@ const event = shape({ seq: number, kind: string, t: number, detail: nullable(str
 const winnerChange = shape({ t: number, resource: string, task: nullable(string), behavior: nullable(string) });
 
 const MESSAGES = {
-  snapshot: shape({ t: number, time, robot, robots: optional(list(robot)), map, tasks: list(task), auctions, metrics }),
+  snapshot: shape({ t: number, time, robot, map, tasks: list(task), auctions, metrics }),
   auction: shape({ t: number, auctions }),
   robot: robot,
   task: shape({ t: number, event, task }),
   metrics,
 };
 
+// ---- a fleet service's shapes ---------------------------------------------------------------
+const planned = shape({
+  task: string,
+  status: string,
+  attempt: number,
+  eta: nullable(number), // robot seconds on the fleet's clock
+  eta_at: nullable(string),
+  feasible: nullable(boolean),
+});
+
+const fleetRobotShape = shape({
+  id: string,
+  alive: boolean,
+  last_seen: nullable(string),
+  colour: number, // a stable index in join order
+  pose: shape({ x: nullable(number), y: nullable(number), heading: nullable(number) }),
+  velocity: shape({ linear: nullable(number), angular: nullable(number) }),
+  mode: oneOf("running", "estopped", "fault", "lost"),
+  estop: boolean,
+  fault: nullable(string),
+  driver: dict((v) => v),
+  resources: list(string),
+  tasks: list(string),
+  plan: list(planned),
+  path: nullable(list(point)),
+});
+
+/** A fleet robot in the one-robot form the views read. */
+const fleetRobot = (v, path) => {
+  const r = fleetRobotShape(v, path);
+  const driver = { ...r.driver, name: typeof r.driver.name === "string" ? r.driver.name : "agent" };
+  return {
+    ...r,
+    robot_id: r.id,
+    t: null,
+    driver,
+    resource_names: r.resources,
+    resources: {}, // who holds what stays on the robot
+    trail: [], // the store draws one from the poses it sees
+    camera: { pan: null, fov: null },
+    holding: null,
+    ranges: null,
+    blobs: [],
+  };
+};
+
+const fleetObject = shape({ name: string, color: string, position: nullable(point) });
+
+/** A fleet's map: its objects in the one-robot form (what the fleet does not know is empty). */
+const fleetMap = (v, path) => {
+  const m = shape({ size: point, walls: list(tuple(4)), objects: list(fleetObject) })(v, path);
+  const known = (o) => ({ known: o.position != null, portable: true, held: false, true_position: null, ...o });
+  return { ...map(m, path), objects: m.objects.map(known) };
+};
+
+const fleetTime = shape({ t: optional(number), now: string, speed: number });
+
+/** A fleet's task: the one-robot task, where `slack_s` and `finished_t` may be missing. */
+const fleetTask = shape({ ...TASK_FIELDS, slack_s: optional(nullable(number)), finished_t: optional(nullable(number)) });
+
+const FLEET_MESSAGES = {
+  snapshot: shape({ fleet: oneOf(true), robots: list(fleetRobot), tasks: list(fleetTask), map: fleetMap, time: fleetTime }),
+  robot: fleetRobot,
+  task: shape({ t: optional(number), event: shape({ kind: string }), task: fleetTask }),
+};
+
 // ---- the entry points -----------------------------------------------------------------------
-/** A stream message: {type, ...} with `type` one the server sends. */
-export function parseMessage(msg) {
+/**
+ * A stream message: {type, ...} with a `type` the server sends. `fleet` says which server this
+ * is (known from its snapshot, which says so itself).
+ */
+export function parseMessage(msg, fleet = false) {
   if (!isObject(msg)) throw new ContractError("message", "an object", msg);
-  const parse = MESSAGES[msg.type];
-  if (!parse) throw new ContractError("message.type", `one of ${Object.keys(MESSAGES).join(", ")}`, msg.type);
-  return parse(msg, msg.type);
+  const kinds = fleet || (msg.type === "snapshot" && msg.fleet !== undefined) ? FLEET_MESSAGES : MESSAGES;
+  const parse = kinds[msg.type];
+  if (!parse) throw new ContractError("message.type", `one of ${Object.keys(kinds).join(", ")}`, msg.type);
+  const out = parse(msg, msg.type);
+  return kinds === FLEET_MESSAGES && msg.type === "snapshot" ? { ...out, t: out.time.t ?? null } : out;
 }
 
-export const parseTask = (v) => task(v, "task");
-export const parseTasks = (v) => list(task)(v, "tasks");
+export const parseTask = (v, fleet = false) => (fleet ? fleetTask : task)(v, "task");
+export const parseTasks = (v, fleet = false) => list(fleet ? fleetTask : task)(v, "tasks");
 export const parseRobot = (v) => robot(v, "robot");
-export const parseMap = (v) => map(v, "map");
+export const parseFleetRobot = (v) => fleetRobot(v, "robot");
+export const parseFleetRobots = (v) => list(fleetRobot)(v, "robots");
+/** The answer of POST robot/estop|release on a fleet: the mode and the ids it reached. */
+export const parseFleetStop = (v) => shape({ mode: oneOf("running", "estopped"), estop: boolean, robots: list(string) })(v, "robot");
+
+/** GET robot: one robot's view, or on a fleet `{mode, estop, robots}`. */
+export function parseRobotAnswer(v) {
+  if (isObject(v) && Array.isArray(v.robots)) {
+    return shape({ mode: oneOf("running", "estopped", "fault"), estop: boolean, robots: list(fleetRobot) })(v, "robot");
+  }
+  return robot(v, "robot");
+}
+export const parseMap = (v, fleet = false) => (fleet ? fleetMap : map)(v, "map");
 export const parseAuctions = (v) => auctions(v, "auctions");
 export const parseTime = (v) => time(v, "time");
 export const parseWinnerHistory = (v) => list(winnerChange)(v, "auctions");

@@ -226,7 +226,7 @@ export class TaskForm {
     this.submit.disabled = true;
     this.submit.textContent = "Adding…";
     try {
-      const task = parseTask(await api("api/v1/tasks", { method: "POST", body, headers: { "Idempotency-Key": uuid() } }));
+      const task = parseTask(await api("api/v1/tasks", { method: "POST", body, headers: { "Idempotency-Key": uuid() } }), this.store.fleet);
       this.onCreated(task);
       const est = task.estimate;
       const unknown = !TARGET_KINDS.has(this.kind) && !taskPoint(this.kind, this.values(), this.store.map);

@@ -3,10 +3,23 @@
 
 import { api, getToken, setToken, streamUrl } from "./api.js";
 import { BidsView } from "./bids.js";
-import { ContractError, parseAuctions, parseMap, parseMessage, parseRobot, parseTask, parseTasks, parseTime } from "./contract.js";
+import {
+  ContractError,
+  parseAuctions,
+  parseFleetRobot,
+  parseFleetStop,
+  parseMap,
+  parseMessage,
+  parseRobot,
+  parseRobotAnswer,
+  parseTask,
+  parseTasks,
+  parseTime,
+} from "./contract.js";
 import { esc, num, taskTitle } from "./format.js";
 import { TaskForm } from "./form.js";
 import { MapView } from "./mapview.js";
+import { RobotsView } from "./robots.js";
 import { Store } from "./store.js";
 import { Stream } from "./stream.js";
 import { TasksView } from "./tasks.js";
@@ -98,7 +111,7 @@ const tasks = new TasksView(
   {
     onCancel: async (id, btn) => {
       try {
-        const task = parseTask(await api(`api/v1/tasks/${encodeURIComponent(id)}`, { method: "DELETE" }));
+        const task = parseTask(await api(`api/v1/tasks/${encodeURIComponent(id)}`, { method: "DELETE" }), store.fleet);
         store.mergeRestTask(task);
         toast(`Cancelled ${taskTitle(task)}`);
       } catch (err) {
@@ -109,6 +122,7 @@ const tasks = new TasksView(
     },
   },
 );
+const robotsView = new RobotsView({ card: $("robots-card"), list: $("robot-list"), count: $("robot-count") }, store, { onStop: robotStop });
 const form = new TaskForm(store, mapView, {
   onCreated: (task) => store.mergeRestTask(task),
   onAuth: (msg) => askToken(msg),
@@ -122,7 +136,7 @@ function contractBroken(where, err) {
   console.error(`ABBRA contract: ${where}: ${err.message}`);
   if (contractErrors.length <= 3) toast(`The server sent ${where} this dashboard cannot read: ${err.message}`, "bad");
 }
-window.abbra = { store, mapView, chart, form, contractErrors }; // for the browser tests and curious people
+window.abbra = { store, mapView, chart, form, robotsView, contractErrors }; // for the browser tests and curious people
 $("window-group").addEventListener("change", (ev) => {
   chart.windowS = Number(ev.target.value);
   chart.draw();
@@ -134,7 +148,7 @@ let estopBusy = false;
 
 function renderStatus() {
   const pill = $("conn-pill");
-  const mode = store.robot?.mode ?? null;
+  const mode = store.mode();
   const live = conn.state === "live";
   const secs = conn.retryAt ? Math.max(0, Math.ceil((conn.retryAt - Date.now()) / 1000)) : 0;
   const connText = {
@@ -149,7 +163,7 @@ function renderStatus() {
 
   const mp = $("mode-pill");
   mp.dataset.mode = mode ?? "unknown";
-  $("mode-text").textContent = { running: "Running", estopped: "E-stopped", fault: "Fault" }[mode] ?? (mode ? String(mode) : "Robot —");
+  $("mode-text").textContent = modeText(mode);
   document.body.dataset.mode = mode ?? "unknown";
 
   const btn = $("estop");
@@ -159,7 +173,10 @@ function renderStatus() {
   btn.title = stopped ? "Let the auctions drive the robot again" : "Stop the robot now (POST robot/estop)";
 
   let banner = null;
-  if (mode === "estopped") banner = { kind: "stop", text: "Emergency stop engaged — the robot is halted and stays stopped until released.", action: "Release", run: release };
+  if (mode === "estopped") {
+    const who = store.fleet ? "every robot is halted and stays" : "the robot is halted and stays";
+    banner = { kind: "stop", text: `Emergency stop engaged — ${who} stopped until released.`, action: "Release", run: release };
+  }
   else if (mode === "fault") {
     const why = store.robot?.fault;
     banner = { kind: "stop", text: `Robot fault${why ? `: ${why}` : ""} — the robot is stopped.` };
@@ -195,10 +212,12 @@ async function robotAction(verb, busyText, doneText, mode) {
   try {
     const res = await api(`api/v1/robot/${verb}`, { method: "POST" });
     try {
-      store.robot = parseRobot(res);
+      if (store.fleet) store.fleetMode = parseFleetStop(res).mode;
+      else store._setRobot(parseRobot(res));
     } catch (err) {
       contractBroken(`the ${verb} answer`, err);
-      if (store.robot) store.robot = { ...store.robot, mode };
+      if (store.fleet) store.fleetMode = mode;
+      else if (store.robot) store._setRobot({ ...store.robot, mode });
     }
     store._changed("robot");
     if (verb !== "estop") toast(doneText, "ok"); // the stop has its own banner
@@ -210,7 +229,30 @@ async function robotAction(verb, busyText, doneText, mode) {
     renderStatus();
   }
 }
-$("estop").addEventListener("click", () => (store.robot?.mode === "estopped" ? release() : estop()));
+$("estop").addEventListener("click", () => (store.mode() === "estopped" ? release() : estop()));
+
+function modeText(mode) {
+  const base = { running: "Running", estopped: "E-stopped", fault: "Fault" }[mode] ?? "Robot —";
+  if (!store.fleet) return base;
+  const robots = [...store.robots.values()];
+  const lost = robots.filter((r) => !r.alive).length;
+  return `${base} · ${robots.length} robot${robots.length === 1 ? "" : "s"}${lost ? ` · ${lost} lost` : ""}`;
+}
+
+/** One robot of a fleet: stop or release it alone. */
+async function robotStop(id, verb, btn) {
+  try {
+    const res = await api(`api/v1/robots/${encodeURIComponent(id)}/${verb}`, { method: "POST" });
+    store._setRobot(parseFleetRobot(res));
+    store._changed("robot");
+  } catch (err) {
+    if (err instanceof ContractError) contractBroken(`the ${id} ${verb} answer`, err);
+    else if (err.name === "AuthRequired") askToken(err.message);
+    toast(`${id}: ${verb === "estop" ? "STOP NOT SENT" : "release failed"}: ${err.message}`, "bad");
+  } finally {
+    btn.disabled = false;
+  }
+}
 
 // ---- readouts -------------------------------------------------------------------------------
 function renderReadouts() {
@@ -267,6 +309,7 @@ function frame() {
   if (dirty.has("map")) mapView.resize();
   if (dirty.has("map") || dirty.has("robot") || dirty.has("tasks")) mapView.draw();
   if (dirty.has("tasks") || dirty.has("robot") || dirty.has("auctions")) tasks.render();
+  if (dirty.has("tasks") || dirty.has("robot")) robotsView.render();
   if (dirty.has("auctions")) {
     const now = performance.now();
     if (now - lastBids > 200) {
@@ -286,6 +329,7 @@ function frame() {
 setInterval(() => {
   chart.draw();
   tasks.render();
+  robotsView.render();
   renderReadouts();
   renderStatus();
 }, 250);
@@ -294,12 +338,12 @@ setInterval(() => {
 async function refreshMap() {
   let body;
   try {
-    body = await api("api/v1/map");
+    body = await api(store.map?.grid ? "api/v1/map?walls=false" : "api/v1/map");
   } catch {
     return; // the next snapshot brings it
   }
   try {
-    store.map = parseMap(body);
+    store.map = parseMap(body, store.fleet);
     store._changed("map");
   } catch (err) {
     contractBroken("a map", err);
@@ -321,14 +365,16 @@ async function loadRest() {
       return null;
     }
   };
-  const [time, robot, map, tasks, auctions] = await Promise.all([
+  const robot = await get("api/v1/robot", parseRobotAnswer);
+  const fleet = Array.isArray(robot?.robots);
+  const [time, map, tasks, auctions] = await Promise.all([
     get("api/v1/time", parseTime),
-    get("api/v1/robot", parseRobot),
-    get("api/v1/map", parseMap),
-    get("api/v1/tasks", parseTasks),
-    get("api/v1/auctions/latest", parseAuctions),
+    get("api/v1/map", (v) => parseMap(v, fleet)),
+    get("api/v1/tasks", (v) => parseTasks(v, fleet)),
+    fleet ? null : get("api/v1/auctions/latest", parseAuctions),
   ]);
-  store.applyRest({ time, robot, map, tasks, auctions });
+  if (fleet) store.applyFleet(robot);
+  store.applyRest({ time, robot: fleet ? null : robot, map, tasks, auctions });
 }
 
 /** Task events worth telling a person about. */
@@ -346,7 +392,7 @@ const stream = new Stream({
   onMessage: (raw) => {
     let msg;
     try {
-      msg = parseMessage(raw);
+      msg = parseMessage(raw, store.fleet);
     } catch (err) {
       contractBroken(`a ${raw.type} message`, err);
       return;

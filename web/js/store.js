@@ -11,6 +11,7 @@ import { Palette, ROBOT_PALETTE } from "./format.js";
 export { isOpen };
 
 const MAX_SEGMENTS = 4000;
+const MAX_TRAIL = 400;
 const MAX_HISTORY_T = 3600;
 
 export class Store {
@@ -22,6 +23,8 @@ export class Store {
     this.time = null;
     this.robot = null; // the robot of a one-robot service; in a fleet, the first one seen
     this.robots = new Map(); // robot_id ("" for a one-robot service) -> its latest view
+    this.fleet = false; // a fleet service (its snapshot says so)
+    this.fleetMode = null; // a fleet's own stop state: "running" | "estopped", from e-stop answers
     this.map = null;
     this.tasks = new Map();
     this.auctions = {};
@@ -46,6 +49,7 @@ export class Store {
 
   _setRobot(robot) {
     const id = robot.robot_id ?? "";
+    if (this.fleet) robot = { ...robot, trail: this._trail(this.robots.get(id), robot) };
     this.robots.set(id, robot);
     if (this.robot == null || (this.robot.robot_id ?? "") === id) this.robot = robot;
   }
@@ -60,6 +64,34 @@ export class Store {
     for (const fn of this.listeners) fn(parts);
   }
 
+  /** A fleet robot's trail, from the poses its heartbeats brought (the server keeps none). */
+  _trail(before, robot) {
+    const trail = before?.trail ?? [];
+    const { x, y } = robot.pose;
+    if (x == null || y == null) return trail;
+    const last = trail[trail.length - 1];
+    if (!last || Math.hypot(last[0] - x, last[1] - y) > 0.05) trail.push([x, y]);
+    if (trail.length > MAX_TRAIL) trail.splice(0, trail.length - MAX_TRAIL);
+    return trail;
+  }
+
+  /** The fleet-wide mode: stopped when the fleet was stopped or every live robot is. */
+  mode() {
+    if (!this.fleet) return this.robot?.mode ?? null;
+    const live = [...this.robots.values()].filter((r) => r.alive);
+    if (this.fleetMode === "estopped" || (live.length && live.every((r) => r.mode === "estopped"))) return "estopped";
+    if (live.some((r) => r.mode === "fault")) return "fault";
+    return live.length || this.robots.size ? "running" : null;
+  }
+
+  /** GET robot on a fleet: `{mode, estop, robots}`. */
+  applyFleet(answer) {
+    this.fleet = true;
+    this.fleetMode = answer.estop ? "estopped" : "running";
+    for (const robot of answer.robots) this._setRobot(robot);
+    this._changed("robot");
+  }
+
   /** The robot clock now, extrapolated from the last message (frozen after 5 s of silence). */
   now() {
     if (this.t == null) return null;
@@ -68,7 +100,7 @@ export class Store {
   }
 
   _tick(t) {
-    if (typeof t !== "number" || !Number.isFinite(t)) return;
+    if (t == null) return; // a fleet's messages carry no robot time
     const wall = performance.now();
     if (this.t != null && !this.rateFromServer) {
       const dw = (wall - this.wallAt) / 1000;
@@ -157,20 +189,26 @@ export class Store {
     }
     this._setTime(msg.time);
     this._tick(msg.t);
+    this.fleet = msg.fleet === true;
     this.robot = null;
+    const before = this.robots;
     this.robots = new Map();
-    for (const robot of msg.robots ?? [msg.robot]) this._setRobot(robot); // robots: a fleet
+    for (const robot of this.fleet ? msg.robots : [msg.robot]) {
+      this.robots.set(robot.robot_id ?? "", before.get(robot.robot_id ?? "") ?? robot); // keep trails
+      this._setRobot(robot);
+    }
     this.map = msg.map;
-    this.metrics = msg.metrics;
+    this.metrics = msg.metrics ?? null; // a fleet has no one loop to measure
     const sorted = [...msg.tasks].sort((a, b) => a.requested_t - b.requested_t);
     this.tasks = new Map(sorted.map((task) => [task.id, task]));
     this._closeOpenSegments(msg.t);
     this.auctions = {};
-    this._auctions(msg.auctions, msg.t);
+    if (msg.auctions) this._auctions(msg.auctions, msg.t); // a fleet's auctions stay on its robots
     this._changed("robot", "map", "tasks", "auctions");
   }
 
   _closeOpenSegments(t) {
+    if (t == null) return;
     for (const segs of Object.values(this.history)) {
       const last = segs[segs.length - 1];
       if (last && last.t1 == null) last.t1 = Math.max(last.t0, Math.min(t, this.t ?? t));

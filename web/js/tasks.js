@@ -120,6 +120,7 @@ export class TasksView {
     const holds = resources.length
       ? `<span class="holds">${resourceOrder(resources).map((r) => `<span class="chip chip-res">${esc(r)}</span>`).join("")}</span>`
       : "";
+    const assignee = task.robot != null ? `<span class="chip chip-robot" style="border-color:${this.store.robotColor(task.robot)}" title="The robot doing this task"><i class="dot" style="background:${this.store.robotColor(task.robot)}"></i>${esc(task.robot)}</span>` : "";
     const error = task.error != null ? `<div class="task-error">${esc(task.error)}</div>` : "";
     const html = `
       <i class="task-color" style="background:${this.store.color(task.id)}"></i>
@@ -130,7 +131,7 @@ export class TasksView {
           <span class="task-what mono" title="${esc(taskWhat(task))}">${esc(taskWhat(task))}</span>
           <span class="status status-${esc(task.status)}">${esc(task.status)}</span>
         </div>
-        <div class="task-meta">${holds}${deadlineHtml}${etaHtml}${slackHtml}${constraint}${feasible}</div>
+        <div class="task-meta">${assignee}${holds}${deadlineHtml}${etaHtml}${slackHtml}${constraint}${feasible}</div>
         ${error}
       </div>
       ${open ? `<button class="cancel" type="button" data-cancel="${esc(task.id)}" title="Cancel this task" aria-label="Cancel ${esc(taskTitle(task))}">✕</button>` : ""}`;
