@@ -37,7 +37,7 @@ export class BidsView {
     for (const input of this.tabs.querySelectorAll("input")) input.checked = input.value === this.resource;
     const a = this.resource ? this.store.auctions[this.resource] : null;
     if (!a) {
-      this.body.innerHTML = `<p class="empty">No auction yet.</p>`;
+      this.body.innerHTML = `<p class="empty">${this.store.fleet ? "Each robot of the fleet holds its own auctions." : "No auction yet."}</p>`;
       return;
     }
     const bids = [...a.bids].sort((x, y) => (y.level ?? 0) - (x.level ?? 0)); // level: null if not finite

@@ -257,7 +257,7 @@ const fleetObject = shape({ name: string, color: string, position: nullable(poin
 const fleetMap = (v, path) => {
   const m = shape({ size: point, walls: list(tuple(4)), objects: list(fleetObject) })(v, path);
   const known = (o) => ({ known: o.position != null, portable: true, held: false, true_position: null, ...o });
-  return { ...map(m, path), objects: m.objects.map(known) };
+  return map({ ...m, objects: m.objects.map(known) }, path);
 };
 
 const fleetTime = shape({ t: optional(number), now: string, speed: number });

@@ -122,7 +122,7 @@ const tasks = new TasksView(
     },
   },
 );
-const robotsView = new RobotsView({ card: $("robots-card"), list: $("robot-list"), count: $("robot-count") }, store, { onStop: robotStop });
+const robotsView = new RobotsView({ card: $("robots-card"), list: $("robot-list"), count: $("robot-count"), horizon: $("robots-horizon") }, store, { onStop: robotStop });
 const form = new TaskForm(store, mapView, {
   onCreated: (task) => store.mergeRestTask(task),
   onAuth: (msg) => askToken(msg),

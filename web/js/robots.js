@@ -8,8 +8,9 @@ const MODE_TEXT = { running: "running", estopped: "e-stopped", fault: "fault", l
 const MIN_WINDOW_S = 60;
 
 export class RobotsView {
-  constructor({ card, list, count }, store, { onStop }) {
+  constructor({ card, list, count, horizon }, store, { onStop }) {
     this.card = card;
+    this.horizon = horizon;
     this.list = list;
     this.count = count;
     this.store = store;
@@ -34,6 +35,7 @@ export class RobotsView {
       MIN_WINDOW_S,
       ...robots.flatMap((r) => r.plan.map((p) => (p.eta != null && now != null ? p.eta - now : 0))),
     );
+    this.horizon.textContent = `planned tasks, now → +${duration(horizon * 1.1)}`;
     const keep = new Set();
     let prev = null;
     for (const robot of robots) {

@@ -129,7 +129,7 @@ export class WinnersChart {
       ctx.fillStyle = "#8793a8";
       ctx.textAlign = "center";
       ctx.textBaseline = "middle";
-      ctx.fillText("Waiting for the first auction…", cssW / 2, cssH / 2);
+      ctx.fillText(this.store.fleet ? "In a fleet each robot holds its own auctions (not streamed)." : "Waiting for the first auction…", cssW / 2, cssH / 2);
       return;
     }
 
