@@ -195,7 +195,15 @@ const metrics = shape({
 
 const event = shape({ seq: number, kind: string, t: number, detail: nullable(string) });
 
-const winnerChange = shape({ t: number, resource: string, task: nullable(string), behavior: nullable(string) });
+// GET auctions?since=T: winner changes, oldest first (task = label, behavior = kind; null: idle).
+const winnerChange = shape({
+  t: number,
+  resource: string,
+  task: nullable(string),
+  behavior: nullable(string),
+  behavior_id: optional(nullable(string)),
+  task_id: optional(nullable(string)),
+});
 
 const MESSAGES = {
   snapshot: shape({ t: number, time, robot, map, tasks: list(task), auctions, metrics }),

@@ -3,22 +3,12 @@
 
 import { api, getToken, setToken, streamUrl } from "./api.js";
 import { BidsView } from "./bids.js";
-import {
-  ContractError,
-  parseAuctions,
-  parseFleetRobot,
-  parseFleetStop,
-  parseMap,
-  parseMessage,
-  parseRobot,
-  parseRobotAnswer,
-  parseTask,
-  parseTasks,
-  parseTime,
-} from "./contract.js";
+import { ContractError, parseFleetRobot, parseFleetStop, parseMessage, parseRobot, parseTask } from "./contract.js";
 import { esc, num, taskTitle } from "./format.js";
 import { TaskForm } from "./form.js";
+import { loadRest, loadWinners, refreshMap } from "./loading.js";
 import { MapView } from "./mapview.js";
+import { contractBroken, contractErrors, toast } from "./notices.js";
 import { RobotsView } from "./robots.js";
 import { Store } from "./store.js";
 import { Stream } from "./stream.js";
@@ -27,43 +17,6 @@ import { WinnersChart } from "./winners.js";
 
 const $ = (id) => document.getElementById(id);
 const store = new Store();
-
-// ---- toasts ---------------------------------------------------------------------------------
-const TOAST_MS = 3800;
-
-/** A short notice. Notices of one `group` (e.g. completions) coalesce into one while visible. */
-function toast(text, kind = "info", group = null) {
-  const box = $("toasts");
-  if (group) {
-    const el = [...box.children].find((c) => c.dataset.group === group && !c.classList.contains("out"));
-    if (el) {
-      el._items.push(text);
-      const n = el._items.length;
-      el.textContent = `${el._prefix}${el._items.slice(-2).join(", ")}${n > 2 ? ` and ${n - 2} more` : ""}${el._suffix}`;
-      clearTimeout(el._timer);
-      el._timer = setTimeout(() => dismiss(el), TOAST_MS);
-      return;
-    }
-  }
-  const el = document.createElement("div");
-  el.className = `toast toast-${kind}`;
-  if (group) {
-    el.dataset.group = group;
-    el._items = [text];
-    [el._prefix, el._suffix] = group === "completed" ? ["✓ ", " completed"] : group === "missed" ? ["", " missed the deadline"] : ["", ""];
-    el.textContent = `${el._prefix}${text}${el._suffix}`;
-  } else {
-    el.textContent = text;
-  }
-  box.appendChild(el);
-  el._timer = setTimeout(() => dismiss(el), TOAST_MS);
-  while (box.children.length > 3) box.firstChild.remove();
-}
-
-function dismiss(el) {
-  el.classList.add("out");
-  setTimeout(() => el.remove(), 450);
-}
 
 // ---- token dialog ---------------------------------------------------------------------------
 const dialog = $("token-dialog");
@@ -103,7 +56,7 @@ const mapView = new MapView($("map"), store, {
 $("zoom-in").addEventListener("click", () => mapView.vp.zoomAt(mapView.cssW / 2, mapView.cssH / 2, 1.6));
 $("zoom-out").addEventListener("click", () => mapView.vp.zoomAt(mapView.cssW / 2, mapView.cssH / 2, 1 / 1.6));
 $("zoom-fit").addEventListener("click", () => mapView.vp.fit());
-const chart = new WinnersChart($("winners"), store);
+const chart = new WinnersChart($("winners"), store, { scrub: $("winners-scrub"), at: $("winners-at"), live: $("winners-live") });
 const bids = new BidsView($("resource-tabs"), $("bids"), store);
 const tasks = new TasksView(
   { list: $("task-list"), empty: $("tasks-empty"), count: $("task-count"), holders: $("holders"), filter: $("task-filter") },
@@ -128,14 +81,6 @@ const form = new TaskForm(store, mapView, {
   onAuth: (msg) => askToken(msg),
   toast,
 });
-// Anything the server sent that the contract does not describe: said loudly, kept for the tests.
-const contractErrors = [];
-function contractBroken(where, err) {
-  if (!(err instanceof ContractError)) throw err;
-  contractErrors.push(`${where}: ${err.message}`);
-  console.error(`ABBRA contract: ${where}: ${err.message}`);
-  if (contractErrors.length <= 3) toast(`The server sent ${where} this dashboard cannot read: ${err.message}`, "bad");
-}
 window.abbra = { store, mapView, chart, form, robotsView, contractErrors }; // for the browser tests and curious people
 $("window-group").addEventListener("change", (ev) => {
   chart.windowS = Number(ev.target.value);
@@ -293,7 +238,7 @@ store.subscribe((parts) => {
     const spotted = store.robot.blobs.some((b) => b.object && unknown.has(b.object));
     if ((holdingChanged || spotted) && performance.now() - lastMapFetch > 1000) {
       lastMapFetch = performance.now();
-      refreshMap();
+      refreshMap(store);
     }
   }
   queueFrame();
@@ -335,48 +280,6 @@ setInterval(() => {
 }, 250);
 
 // ---- data -----------------------------------------------------------------------------------
-async function refreshMap() {
-  let body;
-  try {
-    body = await api(store.map?.grid ? "api/v1/map?walls=false" : "api/v1/map");
-  } catch {
-    return; // the next snapshot brings it
-  }
-  try {
-    store.map = parseMap(body, store.fleet);
-    store._changed("map");
-  } catch (err) {
-    contractBroken("a map", err);
-  }
-}
-
-async function loadRest() {
-  const get = async (path, parse) => {
-    let body;
-    try {
-      body = await api(path);
-    } catch {
-      return null; // not answered: the stream's snapshot brings it
-    }
-    try {
-      return parse(body);
-    } catch (err) {
-      contractBroken(path, err);
-      return null;
-    }
-  };
-  const robot = await get("api/v1/robot", parseRobotAnswer);
-  const fleet = Array.isArray(robot?.robots);
-  const [time, map, tasks, auctions] = await Promise.all([
-    get("api/v1/time", parseTime),
-    get("api/v1/map", (v) => parseMap(v, fleet)),
-    get("api/v1/tasks", (v) => parseTasks(v, fleet)),
-    fleet ? null : get("api/v1/auctions/latest", parseAuctions),
-  ]);
-  if (fleet) store.applyFleet(robot);
-  store.applyRest({ time, robot: fleet ? null : robot, map, tasks, auctions });
-}
-
 /** Task events worth telling a person about. */
 function announce(msg) {
   const { task } = msg;
@@ -399,6 +302,7 @@ const stream = new Stream({
     }
     store.apply(msg);
     if (msg.type === "task") announce(msg);
+    if (msg.type === "snapshot" && !store.fleet) loadWinners(store, msg.t);
   },
   onState: (state, retryAt) => {
     conn = { state, retryAt };
@@ -429,6 +333,6 @@ window.addEventListener("resize", () => {
   mapView.resize();
   chart.draw();
 });
-loadRest();
+loadRest(store);
 stream.start();
 renderStatus();

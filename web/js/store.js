@@ -247,6 +247,41 @@ export class Store {
     }
   }
 
+  /**
+   * Winner changes from before the page opened (GET auctions?since=T), put in front of what the
+   * stream brought: a stretch still running when the stream began joins its live bar.
+   */
+  seedHistory(rows) {
+    const byResource = {};
+    for (const r of rows) (byResource[r.resource] ??= []).push(r);
+    for (const [resource, changes] of Object.entries(byResource)) {
+      const live = this.history[resource] ?? [];
+      const liveStart = live.length ? live[0].t0 : Infinity;
+      const segs = [];
+      for (const r of changes) {
+        if (r.t >= liveStart) break;
+        const prev = segs[segs.length - 1];
+        if (prev && prev.t1 == null) prev.t1 = r.t;
+        if (r.behavior == null) continue; // nothing held the resource from here
+        // Without behavior_id (an older server) a winner is known by its task label and kind.
+        const behavior = r.behavior_id ?? `${r.task}|${r.behavior}`;
+        segs.push({ t0: r.t, t1: null, tEnd: r.t, behavior, task: r.task_id ?? null, label: r.task ?? behavior, kind: r.behavior });
+      }
+      const last = segs[segs.length - 1];
+      if (last && last.t1 == null && live.length) {
+        if (live[0].behavior === last.behavior) {
+          live[0].t0 = last.t0;
+          segs.pop();
+        } else {
+          last.t1 = liveStart;
+        }
+      }
+      this.history[resource] = [...segs, ...live];
+      if (changes.length) this.historyStart = Math.min(this.historyStart ?? Infinity, changes[0].t);
+    }
+    this._changed("auctions");
+  }
+
   /** Max speed of the base in m/s, as the driver reports it (1.0 when it says nothing). */
   maxSpeed() {
     const v = this.robot?.driver.max_speed_mps;

@@ -1,6 +1,8 @@
 // "Winning behaviors over time", live: for each resource a band with one row per behavior
 // that won an auction in the window and a bar for each stretch it held the resource, joined
 // by a thin step line at every hand-over (the paper's figures 2-22, drawn as it happens).
+// The history starts before the page opened (GET auctions?since=T, seeded into the store);
+// the slider or a drag on the chart moves the window back in time, "Back to live" returns.
 
 import { roundRect } from "./mapview.js";
 
@@ -27,11 +29,38 @@ function niceStep(span, px) {
 }
 
 export class WinnersChart {
-  constructor(canvas, store) {
+  constructor(canvas, store, { scrub, at, live } = {}) {
     this.canvas = canvas;
     this.ctx = canvas.getContext("2d");
     this.store = store;
     this.windowS = 60;
+    this.endT = null; // robot time at the right edge; null: live (now)
+    this.scrub = scrub;
+    this.at = at;
+    this.live = live;
+    this.range = null; // {start, now} of the last drawing
+    scrub?.addEventListener("input", () => {
+      const t = Number(scrub.value);
+      this.endT = this.range && t >= this.range.now - 0.25 ? null : t;
+      this.draw();
+    });
+    live?.addEventListener("click", () => {
+      this.endT = null;
+      this.draw();
+    });
+    let drag = null;
+    canvas.addEventListener("pointerdown", (ev) => {
+      drag = { x: ev.clientX, end: this.endT ?? this.store.now() ?? 0 };
+    });
+    canvas.addEventListener("pointermove", (ev) => {
+      if (!drag || !this.span || Math.abs(ev.clientX - drag.x) < 4) return;
+      const t = drag.end - ((ev.clientX - drag.x) / this.span.px) * this.span.s;
+      const now = this.store.now() ?? t;
+      const start = this.store.historyStart ?? t;
+      this.endT = t >= now ? null : Math.max(start + Math.min(this.span.s, now - start), t);
+      this.draw();
+    });
+    for (const type of ["pointerup", "pointercancel", "pointerleave"]) canvas.addEventListener(type, () => (drag = null));
     this.cssW = 0;
     this.hits = []; // [{x0, x1, y0, y1, seg, resource}] of the last drawing, for the tooltip
     new ResizeObserver(() => {
@@ -95,14 +124,28 @@ export class WinnersChart {
     return out;
   }
 
+  /** The slider follows the history's span; it shows the window's right edge. */
+  syncScrub(start, now) {
+    if (!this.scrub) return;
+    this.scrub.min = String(start);
+    this.scrub.max = String(Math.max(now, start + 1e-3));
+    if (document.activeElement !== this.scrub || this.endT == null) this.scrub.value = String(this.endT ?? now);
+    this.live.hidden = this.endT == null;
+    this.at.textContent = this.endT == null ? "live" : `at ${this.endT.toFixed(1)} s`;
+  }
+
   draw() {
     const wrap = this.canvas.parentElement;
     const cssW = wrap.clientWidth;
     if (!cssW) return;
     const now = this.store.now() ?? 0;
     const start = this.store.historyStart ?? now;
-    const t1 = Math.max(now, start + 1);
+    if (this.endT != null && this.endT >= now) this.endT = null;
+    const end = this.endT ?? now;
+    const t1 = Math.max(end, start + 1);
     const t0 = this.windowS > 0 ? Math.max(start, t1 - this.windowS) : start;
+    this.range = { start, now };
+    this.syncScrub(start, now);
     const bands = this.bands(t0, t1);
     this.drawn = Object.fromEntries(bands.map((b) => [b.resource, b.rows.map((r) => r.label ?? r.behavior)]));
     let cssH = AXIS_H + 8;
@@ -123,6 +166,7 @@ export class WinnersChart {
     const x0 = gutter;
     const x1 = cssW - 12;
     const tx = (t) => x0 + ((t - t0) / Math.max(1e-6, t1 - t0)) * (x1 - x0);
+    this.span = { px: x1 - x0, s: t1 - t0 };
     ctx.font = "11px Inter, system-ui, sans-serif";
 
     if (bands.length === 0) {
@@ -218,8 +262,8 @@ export class WinnersChart {
       y = top + Math.max(1, band.rows.length) * ROW_H + BAND_GAP;
     }
     this.hover(null); // bars move as time passes: keep the tooltip true
-    // "Now" marker.
-    const xn = tx(now);
+    // "Now" marker (off the right edge while looking back).
+    const xn = tx(Math.min(now, t1));
     ctx.strokeStyle = "rgba(79,140,255,0.7)";
     ctx.setLineDash([3, 3]);
     ctx.beginPath();
