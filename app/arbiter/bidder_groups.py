@@ -50,6 +50,15 @@ class Collected:
     """The batch hook failed or declined: ask the behaviors one by one this cycle."""
 
 
+class Members(list[Behavior]):
+    """A group's behaviors in order; the same object (and its ``memo``, where a batch hook
+    keeps what it derived from them, e.g. target columns) until the membership changes."""
+
+    def __init__(self, behaviors: list[Behavior]) -> None:
+        super().__init__(behaviors)
+        self.memo: dict[object, Any] = {}
+
+
 class BidderGroup:
     """The batchable tasks of one behavior class on one resource, in the order added."""
 
@@ -59,7 +68,7 @@ class BidderGroup:
         self.members: dict[str, tuple[Goal, int]] = {}
         self._dirty = True
         self.owners: list[Owner] = []
-        self.behaviors: list[Behavior] = []
+        self.behaviors = Members([])
         self.index: dict[str, int] = {}
         self.estimate: FloatArray | None = None
 
@@ -96,12 +105,13 @@ class BidderGroup:
         tasks = [(t, k) for t, k in self.members.values() if not t.status.finished]
         self.members = {t.id: (t, k) for t, k in tasks}
         self.owners = []
-        self.behaviors = []
+        behaviors: list[Behavior] = []
         for t, _ in tasks:
             b = t.behaviors[0]
             assert isinstance(b, Behavior)
             self.owners.append(Owner(t, t, b))
-            self.behaviors.append(b)
+            behaviors.append(b)
+        self.behaviors = Members(behaviors)
         self.index = {t.id: i for i, (t, _) in enumerate(tasks)}
         self.id_list = [b.id for b in self.behaviors]
         self.ids = np.array(self.id_list, dtype=object)

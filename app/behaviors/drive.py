@@ -19,9 +19,13 @@ arbiter feeds to the temporal term (eq. 7); the plain estimate decides feasibili
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import Any
 
-from app.arbiter import Behavior, Metric, Offer
+import numpy as np
+
+from app.arbiter import BatchOffer, Behavior, Metric, Offer
+from app.behaviors.goal_distances import goal_distances, straight_distances
 from app.behaviors.navigation import (
     ROBOT_RADIUS_M,
     PathFollower,
@@ -125,6 +129,9 @@ class GotoBehavior(Behavior):
             return Offer([], time_left=time_left)
         return Offer([Metric("distance", d, "lower")], time_left=time_left)
 
+    def estimate(self, snapshot: Any, now: float, offered: float | None) -> float:
+        return self.estimate_s(snapshot)
+
     def estimate_s(self, snapshot: Snapshot) -> float:
         """Plain seconds to arrive: path length over nominal speed (what the drop policy uses)."""
         d = snapshot.distance_to(self.target)
@@ -143,6 +150,85 @@ class GotoBehavior(Behavior):
 
     def planned_path(self, snapshot: Snapshot) -> list[Point]:
         return self.nav.planned_path(snapshot, self.target)
+
+    # -- many gotos at once: the same numbers as offer / done / estimate, in columns -----
+    @classmethod
+    def offer_batch(
+        cls, behaviors: Sequence[Behavior], snapshot: Any, now: float
+    ) -> BatchOffer | None:
+        table = _GotoColumns.of(behaviors)
+        if table is None:
+            return None
+        snap: Snapshot = snapshot
+        d = goal_distances(snap.oracle, snap.pose, table.xs, table.ys, table.memo)[table.inverse]
+        finite = np.isfinite(d)
+        bidding = finite.copy()
+        for i in table.gated:
+            gate = behaviors[i].when  # type: ignore[attr-defined]
+            bidding[i] = bool(finite[i]) and bool(gate(snap))
+        speed = snap.max_speed_mps
+        with np.errstate(invalid="ignore"):
+            time_left = np.where(finite, (1.0 + TIME_RESERVE) * d / speed, 0.0)
+            plain = d / speed
+            urgent = np.array([b.urgent for b in behaviors], dtype=np.bool_)  # type: ignore[attr-defined]
+            newly = bidding & table.finish_by & ~urgent
+            newly &= table.must_finish_by - now - plain < URGENT_SLACK * plain
+        for i in np.flatnonzero(newly).tolist():
+            behaviors[i].urgent = True  # type: ignore[attr-defined]
+        urgent |= newly
+        straight = straight_distances(snap.pose, table.xs, table.ys, table.memo)[table.inverse]
+        return BatchOffer(
+            {"distance": np.where(urgent, np.nan, d)},
+            {"distance": "lower"},
+            time_left=time_left,
+            bidding=bidding,
+            estimate=np.where(finite, d, straight) / speed,
+        )
+
+    @classmethod
+    def done_batch(cls, behaviors: Sequence[Behavior], snapshot: Any, now: float) -> Any:
+        table = _GotoColumns.of(behaviors)
+        if table is None:
+            return super().done_batch(behaviors, snapshot, now)
+        straight = straight_distances(snapshot.pose, table.xs, table.ys, table.memo)
+        return straight[table.inverse] <= table.arrive_m
+
+
+class _GotoColumns:
+    """The targets and settings of a group of gotos, as columns (one per distinct target).
+
+    Kept in the group's ``memo`` (the arbiter's member list carries one while its
+    membership stays the same), so they are built once, not every cycle.
+    """
+
+    def __init__(self, behaviors: Sequence[GotoBehavior]) -> None:
+        points = [b.target for b in behaviors]
+        unique = list(dict.fromkeys(points))
+        where = {p: i for i, p in enumerate(unique)}
+        self.xs = np.array([p[0] for p in unique], dtype=np.float64)
+        self.ys = np.array([p[1] for p in unique], dtype=np.float64)
+        self.inverse = np.array([where[p] for p in points], dtype=np.intp)
+        self.arrive_m = np.array([b.arrive_m for b in behaviors], dtype=np.float64)
+        nan = math.nan
+        self.must_finish_by = np.array(
+            [nan if b.must_finish_by is None else b.must_finish_by for b in behaviors]
+        )
+        self.finish_by = ~np.isnan(self.must_finish_by)
+        self.gated = [i for i, b in enumerate(behaviors) if b.when is not None]
+        self.memo: dict[str, Any] = {}
+        """Per-cycle and per-cell distances (:func:`goal_distances`)."""
+
+    @classmethod
+    def of(cls, behaviors: Sequence[Behavior]) -> _GotoColumns | None:
+        memo: dict[object, Any] | None = getattr(behaviors, "memo", None)
+        found = None if memo is None else memo.get(cls)
+        if found is None:
+            if not all(isinstance(b, GotoBehavior) for b in behaviors):
+                return None
+            found = cls(behaviors)  # type: ignore[arg-type]
+            if memo is not None:
+                memo[cls] = found
+        return found
 
 
 class SafeAvoid(Behavior):

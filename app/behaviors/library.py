@@ -77,6 +77,8 @@ PLAN_INFLATE_M = 0.4
 VISIT_ARRIVE_M = 0.6
 #: Target points whose verdict :meth:`Library._check_target` keeps.
 _TARGET_CACHE = 4096
+#: Snapshots between two sweeps that forget the entries of finished goals.
+_FORGET_EVERY = 20
 #: Weight of a new sighting in the running estimate of an object's position.
 SIGHTING_GAIN = 0.35
 
@@ -130,6 +132,7 @@ class Library:
         """Drive behavior id -> its task id (what plus bidding looks up)."""
         self.travel = TravelTimes(self.oracle, self.max_speed_mps)
         self._snap: Snapshot | None = None
+        self._cycles = 0
         self._target_verdicts: dict[Point, str | None] = {}
         """Target point -> ``None`` (fine) or why it is refused (see :meth:`_check_target`)."""
         self.map_source = map_source
@@ -307,9 +310,11 @@ class Library:
             )  # fmt: skip
             release = Release(f"{tid}:release", spec.target)
             behaviors = [drive, release]
+        # a lone goto estimates itself (GotoBehavior.estimate): it can then bid in columns
+        alone = isinstance(drive, GotoBehavior) and behaviors == [drive]
         goal = Goal(
             tid, behaviors, label=spec.label, time=time, start=spec.requested_t, meta=meta,
-            estimate=self._estimator(drive),
+            estimate=None if alone else self._estimator(drive),
         )  # fmt: skip
         self._remember(spec, goal, drive)
         return goal
@@ -398,11 +403,13 @@ class Library:
                 self.map_version = wm.version
                 self.use_map(wm.world, wm.grid)
         self._learn(obs, now)
-        gone = [t for t, e in self._entries.items() if not e.live]
-        for tid in gone:
-            drive = self._entries.pop(tid).drive
-            if drive is not None:
-                self._drive_task.pop(drive.id, None)
+        self._cycles += 1
+        if self._cycles % _FORGET_EVERY == 0:  # finished goals: no longer asked about
+            gone = [t for t, e in self._entries.items() if not e.live]
+            for tid in gone:
+                drive = self._entries.pop(tid).drive
+                if drive is not None:
+                    self._drive_task.pop(drive.id, None)
         snap = Snapshot(
             obs=obs,
             now=now,
@@ -411,7 +418,7 @@ class Library:
             map_known=self.map_known,
             sightings=dict(self._sightings),
         )
-        waiting = sum(1 for e in self._entries.values() if self._targeted(e, snap))
+        waiting = int(any(self._targeted(e, snap) for e in self._entries.values()))
         self._snap = Snapshot(
             obs=obs,
             now=now,

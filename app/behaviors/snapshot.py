@@ -41,7 +41,8 @@ class Snapshot:
     sightings: dict[str, Sighting] = field(default_factory=dict)
     """Objects seen so far (by object name), with their estimated positions."""
     waiting_targets: int = 0
-    """How many unfinished navigation goals have a known target (goto, known visit, ...)."""
+    """1 when some unfinished navigation goal has a known target (goto, known visit, ...)
+    and would bid for the drive now, else 0."""
     _distances: dict[Point, float] = field(default_factory=dict, repr=False, compare=False)
     """``distance_to`` answers of this cycle: a behavior's offer and its task's estimate ask
     the same question, and the robot has not moved in between."""
