@@ -6,8 +6,9 @@ path length (never less than the line), ``inf`` where the map does not connect t
 :func:`goal_distances` gives the same numbers for a column of goals (the thousands of
 gotos a service robot may hold), with the work shared:
 
-* the grid distances depend only on the robot's cell, so they are looked up once per cell
-  the robot enters (one lookup per goal, kept in the caller's ``memo``);
+* the grid distances depend only on the robot's cell (and the grid: a new map starts
+  afresh), so they are looked up once per cell the robot enters (one lookup per goal,
+  kept in the caller's ``memo``);
 * the segment test only matters where the grid distance exceeds the straight line, and
   :func:`segments_free` samples all those segments in one ragged numpy pass, at exactly
   the points :meth:`GridMap.segment_free <app.robot.map.GridMap.segment_free>` uses.
@@ -41,8 +42,8 @@ def goal_distances(
     if grid is None:
         return straight
     cell = (grid._clamped_cell(pose.x_m, pose.y_m), grid.contains(pose.x_m, pose.y_m))
-    if memo.get("cell") != cell:
-        memo["cell"] = cell
+    if memo.get("cell") != cell or memo.get("on") is not grid:
+        memo["cell"], memo["on"] = cell, grid
         memo["grid"] = np.array(
             [
                 oracle.field_to(x, y).grid_distance_to(pose.x_m, pose.y_m)  # type: ignore[union-attr]
