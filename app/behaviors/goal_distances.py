@@ -55,7 +55,8 @@ def goal_distances(
     out = np.where(np.isfinite(d), np.maximum(straight, d), np.inf)
     check = np.flatnonzero(np.isfinite(d) & (d > straight))
     if len(check):
-        visible = segments_free(grid, pose.x_m, pose.y_m, xs[check], ys[check])
+        assert oracle.grid is not None
+        visible = segments_free(oracle.grid, pose.x_m, pose.y_m, xs[check], ys[check])
         out[check[visible]] = straight[check[visible]]
     return out
 

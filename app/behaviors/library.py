@@ -13,15 +13,9 @@ and, for each request, ``lib.validate(spec)`` (``ValueError`` naming the field) 
 Given a ``map_source`` (a driver that learns the map from the robot, ROS 2), each snapshot
 first swaps in a newer map when there is one (:meth:`Library.use_map`).
 
-The task kinds and what they spawn:
-
-==========  ==============================================================================
-``goto``    :class:`~app.behaviors.drive.GotoBehavior` on the drive
-``visit``   a goto to the marker when its position is known, else a search-and-approach
-``find``    a :class:`~app.arbiter.ParallelBehavior`: camera child and drive child
-``pick``    an approach on the drive (goto or search) and a :class:`Grip` on the gripper
-``drop``    a carrying goto on the drive (while holding) and a :class:`Release`
-==========  ==============================================================================
+What each task kind spawns is in :mod:`app.behaviors.task_goals`. The library honours
+each request's own late policy (``TaskSpec.late_policy``, the server's default filled in
+where requests are made); ``late_policy`` here is only that default's record.
 
 For ABBRA-plus bidding (``TaskSpec.bidding == "plus"``, :mod:`app.behaviors.bidding`) the
 library also tells where each drive bidder is going (:meth:`Library.drive_goal`) and the
@@ -33,27 +27,22 @@ from __future__ import annotations
 
 import math
 import weakref
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from app.arbiter import (
-    Behavior,
-    Constraint,
-    DeadlineReading,
     Goal,
     LatePolicy,
-    ParallelBehavior,
-    TimeConstraint,
 )
 from app.behaviors.bidding import TravelTimes, install_plus
 from app.behaviors.drive import ARRIVE_M, GotoBehavior, SafeAvoid
-from app.behaviors.gripper import REACH_M, Grip, Release
 from app.behaviors.navigation import DistanceOracle
-from app.behaviors.seek import CenterCamera, SeekDrive
+from app.behaviors.seek import SeekDrive
 from app.behaviors.snapshot import Sighting, Snapshot, blob_position
+from app.behaviors.task_goals import task_goal
 from app.robot.driver import CAMERA, DRIVE, GRIPPER, MapSource, Observation
-from app.robot.world import World, WorldObject
+from app.robot.world import World
 from app.tasks import TaskKind, TaskSpec
 
 if TYPE_CHECKING:
@@ -73,8 +62,6 @@ RESOURCES: dict[TaskKind, frozenset[str]] = {
 
 #: Planning keeps the robot's centre this far from walls (body radius ~0.3 m plus a margin).
 PLAN_INFLATE_M = 0.4
-#: A visit is done when the robot is this close to the marker.
-VISIT_ARRIVE_M = 0.6
 #: Target points whose verdict :meth:`Library._check_target` keeps.
 _TARGET_CACHE = 4096
 #: Snapshots between two sweeps that forget the entries of finished goals.
@@ -249,146 +236,16 @@ class Library:
                 raise ValueError(f"target: {text} is too close to a wall for the robot to reach")
 
     def build_goal(self, spec: TaskSpec, *, validated: bool = False) -> Goal:
-        """The goal (``goal.id == spec.id``) and behaviors for a request; it is validated
-        first unless the caller just did (``validated``)."""
+        """The goal (``goal.id == spec.id``) and behaviors for a request (see
+        :func:`app.behaviors.task_goals.task_goal`); it is validated first unless the caller
+        just did (``validated``)."""
         if not validated:
             self.validate(spec)
-        time = self._time_constraint(spec)
-        tid = spec.id
-        drive: GotoBehavior | SeekDrive | None
-        behaviors: list[Behavior | ParallelBehavior]
-        meta = {"kind": spec.kind.value, "label": spec.label}
-        if spec.kind is TaskKind.GOTO:
-            assert spec.target is not None
-            drive = GotoBehavior(
-                f"{tid}:goto", spec.target, kind="goto", must_finish_by=self._finish_by(time)
-            )
-            behaviors = [drive]
-        elif spec.kind is TaskKind.VISIT:
-            obj = self._object(spec)
-            if obj.known:
-                drive = GotoBehavior(
-                    f"{tid}:visit", obj.position, arrive_m=VISIT_ARRIVE_M, kind="visit",
-                    must_finish_by=self._finish_by(time),
-                )  # fmt: skip
-            else:
-                drive = SeekDrive(
-                    f"{tid}:visit",
-                    obj,
-                    self.world,
-                    has_deadline=time is not None,
-                    arrive_m=VISIT_ARRIVE_M,
-                    kind="visit",
-                )
-            behaviors = [drive]
-        elif spec.kind is TaskKind.FIND:
-            obj = self._object(spec)
-            drive = SeekDrive(f"{tid}:seek", obj, self.world, has_deadline=time is not None)
-            camera = CenterCamera(f"{tid}:camera", obj)
-            children = [Goal(f"{tid}/drive", [drive]), Goal(f"{tid}/camera", [camera])]
-            behaviors = [ParallelBehavior(f"{tid}:find", children, latch=False)]
-        elif spec.kind is TaskKind.PICK:
-            obj = self._object(spec)
-            drive = self._approach(tid, obj, time)
-            grip = Grip(f"{tid}:grip", obj.name, self._locator(obj))
-            behaviors = [drive, grip]
-
-            def picked(s: Snapshot, now: float, name: str = obj.name) -> bool:
-                return s.holding == name
-
-            goal = Goal(
-                tid, behaviors, label=spec.label, time=time, start=spec.requested_t, meta=meta,
-                achieved=picked, estimate=self._estimator(drive),
-            )  # fmt: skip
-            self._remember(spec, goal, drive)
-            return goal
-        else:  # DROP
-            assert spec.target is not None
-            drive = GotoBehavior(
-                f"{tid}:carry", spec.target, kind="carry", when=lambda s: s.holding is not None,
-                must_finish_by=self._finish_by(time),
-            )  # fmt: skip
-            release = Release(f"{tid}:release", spec.target)
-            behaviors = [drive, release]
-        # a lone goto estimates itself (GotoBehavior.estimate): it can then bid in columns
-        alone = isinstance(drive, GotoBehavior) and behaviors == [drive]
-        goal = Goal(
-            tid, behaviors, label=spec.label, time=time, start=spec.requested_t, meta=meta,
-            estimate=None if alone else self._estimator(drive),
-        )  # fmt: skip
-        self._remember(spec, goal, drive)
-        return goal
-
-    def _remember(self, spec: TaskSpec, goal: Goal, drive: GotoBehavior | SeekDrive | None) -> None:
+        goal, drive = task_goal(spec, self.world)
         self._entries[spec.id] = _Entry(spec, weakref.ref(goal), drive)
         if drive is not None:
             self._drive_task[drive.id] = spec.id
-
-    @staticmethod
-    def _estimator(drive: GotoBehavior | SeekDrive | None) -> Callable[[Snapshot, float], float]:
-        """The goal's plain time-to-finish (path / speed), which the drop policy judges."""
-
-        def estimate(snapshot: Snapshot, now: float) -> float:
-            return 0.0 if drive is None else drive.estimate_s(snapshot)
-
-        return estimate
-
-    def _approach(
-        self, tid: str, obj: WorldObject, time: TimeConstraint | None
-    ) -> GotoBehavior | SeekDrive:
-        """The drive leg of a pick. It sits out while the gripper holds something else: the
-        pick could not finish there, and the drop that empties the gripper must get the base."""
-
-        def free_hand(s: Snapshot, name: str = obj.name) -> bool:
-            return s.holding is None or s.holding == name
-
-        if obj.known:
-            return GotoBehavior(
-                f"{tid}:approach", obj.position, arrive_m=REACH_M - 0.15, kind="approach",
-                when=free_hand, must_finish_by=self._finish_by(time),
-            )  # fmt: skip
-        return SeekDrive(
-            f"{tid}:approach",
-            obj,
-            self.world,
-            has_deadline=time is not None,
-            arrive_m=REACH_M - 0.15,
-            kind="approach",
-            when=free_hand,
-        )
-
-    def _locator(self, obj: WorldObject) -> Callable[[Snapshot], Point | None]:
-        def where(snapshot: Snapshot) -> Point | None:
-            seen = snapshot.sightings.get(obj.name)
-            if seen is not None:
-                return seen.position
-            return obj.position if obj.known else None
-
-        return where
-
-    def _object(self, spec: TaskSpec) -> WorldObject:
-        obj = self.world.object(spec.object or "")
-        if obj is None:
-            raise ValueError(f"object: no object named {spec.object!r} in the world")
-        return obj
-
-    @staticmethod
-    def _finish_by(time: TimeConstraint | None) -> float | None:
-        """The deadline a goto must finish by, when it is critical and read as "finish by"."""
-        if time is None or time.constraint is not Constraint.CRITICAL:
-            return None
-        return time.deadline if time.reading is DeadlineReading.FINISH else None
-
-    def _time_constraint(self, spec: TaskSpec) -> TimeConstraint | None:
-        tc = spec.time_constraint()
-        if tc is None:
-            return None
-        return TimeConstraint(
-            deadline=tc.deadline,
-            constraint=tc.constraint,
-            late_policy=self.late_policy,
-            reading=tc.reading,
-        )
+        return goal
 
     def standing_goals(self) -> list[Goal]:
         """Always-on goals the loop adds once at start: the safe-avoid reflex."""

@@ -87,3 +87,24 @@ def test_validate_unknown_object_and_missing_resource() -> None:
         lib.validate(spec("x", TaskKind.FIND, object="nope"))
     assert lib.resources_for(TaskKind.FIND) == frozenset({"drive", "camera"})
     assert math.isfinite(lib.max_speed_mps)
+
+
+@pytest.mark.parametrize(("policy", "status"), [("escalate", "active"), ("drop", "missed")])
+def test_a_tasks_own_late_policy_decides_when_its_deadline_is_impossible(
+    policy: str, status: str
+) -> None:
+    from app.arbiter import LatePolicy
+
+    lib = Library(open_world(), map_known=True, late_policy="drop")  # the server's default
+    arb = Arbiter()
+    arb.add(
+        lib.build_goal(
+            spec("far", target=(18.0, 13.0), deadline_t=2.0, late_policy=LatePolicy(policy))
+        )
+    )
+    drv = fake()
+    import asyncio
+
+    obs = asyncio.run(drv.read(0.0))
+    arb.step(lib.snapshot(obs, 0.0), 0.0)
+    assert arb.tasks["far"].status.value == status

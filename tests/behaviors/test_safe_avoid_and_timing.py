@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from app.arbiter import Arbiter, GoalStatus
+from app.arbiter import Arbiter, GoalStatus, LatePolicy
 from app.behaviors import Library, SafeAvoid
 from app.robot.driver import Observation, Pose, RangeScan
 from app.tasks import TaskKind
@@ -61,9 +61,10 @@ def test_infeasible_critical_deadline_is_missed_at_once_under_drop() -> None:
 
 
 def test_infeasible_critical_deadline_keeps_bidding_under_escalate() -> None:
-    lib = Library(open_world(), map_known=True, late_policy="escalate")
+    lib = Library(open_world(), map_known=True)
     arb = Arbiter()
-    arb.add(lib.build_goal(spec("late", target=(8.0, 12.0), deadline_t=5.0)))
+    escalate = LatePolicy.ESCALATE  # the task's own policy
+    arb.add(lib.build_goal(spec("late", target=(8.0, 12.0), deadline_t=5.0, late_policy=escalate)))
     arb.add(lib.build_goal(spec("ok", target=(4.0, 2.0))))
     res = arb.step(lib.snapshot(at(0.0), 0.0), 0.0)
     assert arb.tasks["late"].status is GoalStatus.ACTIVE

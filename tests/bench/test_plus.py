@@ -6,6 +6,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+import pytest
 
 from app.arbiter import Bid, Metric, Mutex
 from app.arbiter.auction import auction
@@ -200,3 +201,23 @@ def test_anytime_planner_spreads_the_rollouts_over_rounds() -> None:
     planner.levels(keys, 0.0, base, tl, dl, between, 0.0)
     assert len(planner._todo) == len(planner.portfolio) - 1
     assert set(planner.plan) == set(keys)  # the insertion plan holds every task at once
+
+
+def test_predict_schedule_rolls_the_robots_own_auction_forward() -> None:
+    from app.arbiter import predict_schedule
+
+    # A is near but late-tolerant, B is far and urgent: the paper goes near first and
+    # loses B; plus sees it and serves B first, then A.
+    time_left = np.array([1.0, 10.0])
+    deadline = np.array([100.0, 10.0])
+    between = np.array([[0.0, 10.0], [10.0, 0.0]])
+    paper = predict_schedule(0.0, ["a", "b"], time_left, deadline, between)
+    assert (paper.order, paper.missed) == (["a"], ["b"])
+    assert paper.arrival == {"a": 1.0}
+    plus = predict_schedule(0.0, ["a", "b"], time_left, deadline, between, rule="plus")
+    assert (plus.order, plus.missed) == (["b", "a"], [])
+    assert plus.arrival == {"b": 10.0, "a": 20.0} and plus.travel_s == 20.0
+    free = predict_schedule(5.0, ["x"], [3.0], [math.nan], [[0.0]])
+    assert free.arrival == {"x": 8.0}  # no deadline: never dropped
+    with pytest.raises(ValueError, match="rule"):
+        predict_schedule(0.0, ["a"], [1.0], [2.0], [[0.0]], rule="fastest")
