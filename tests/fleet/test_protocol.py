@@ -215,3 +215,23 @@ async def test_estop_reaches_one_robot_or_all_and_release_lets_them_go(fleet: Fl
     )
     await fleet.svc.stop("release", None)
     await until(lambda: not any(r.estopped for r in fleet.robots.values()), what="released")
+
+
+@pytest.mark.slow
+async def test_a_task_its_robot_predicts_to_miss_moves_to_one_that_can_make_it(
+    fleet: Fleet,
+) -> None:
+    far = await fleet.add_agent("far", (0.0, 0.0))
+    await until(lambda: len(fleet.svc.robots.alive()) == 1, what="one robot")
+    busy, _ = await fleet.svc.submit(fleet.order("busy", 0.0, 200.0), robot=None, key=None)
+    await until(lambda: busy.status == "active", what="far on its way to 'busy' (20 s)")
+    late, _ = await fleet.svc.submit(fleet.order("late", 100.0, 0.0, 30.0), robot=None, key=None)
+    assert busy.robot == "far" and late.robot == "far"
+    await until(lambda: late.feasible is False, what="far predicts it will miss 'late'")
+    assert far.open[late.id].status == "queued"
+    await fleet.add_agent("near", (99.0, 0.0))
+    await until(lambda: late.robot == "near", 10.0, "'late' moved to the robot near it")
+    moved = [e for e in late.events if e["kind"] == "reassigned"]
+    assert moved[-1]["from"] == "far" and moved[-1]["to"] == "near"
+    await until(lambda: late.status == "completed", what="'late' done in time")
+    await until(lambda: late.id not in far.open, what="far got the revoke")
