@@ -16,8 +16,8 @@ from typing import Any
 from app.fleet.records import FleetTask
 from app.fleet.schemas import TaskEvent, TaskOrder
 from app.runtime.clock import Clock
-from app.runtime.hub import Hub
 from app.runtime.errors import Unavailable
+from app.runtime.hub import Hub
 from app.store import Store
 
 
