@@ -17,7 +17,7 @@ from typing import Literal
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-DriverName = Literal["sim", "rmp-can", "rmp-serial", "fake"]
+DriverName = Literal["sim", "rmp-can", "rmp-serial", "ros2", "fake"]
 
 
 class Settings(BaseSettings):
@@ -89,6 +89,21 @@ class Settings(BaseSettings):
     rmp_start_pose: str | None = None
     """``X,Y,HEADING`` where odometry starts (default: the default world's start)."""
     rmp_keep_power: bool = False
+    # -- ROS 2 (``driver`` ros2; app.robot.ros2.factory) ----------------------------------
+    ros_namespace: str = ""
+    ros_domain_id: int | None = Field(default=None, ge=0, le=232)
+    """DDS domain; default ``ROS_DOMAIN_ID`` from the environment, else 0."""
+    ros_cmd_vel_topic: str | None = None
+    ros_odom_topic: str | None = None
+    ros_scan_topic: str | None = None
+    ros_map_topic: str | None = None
+    ros_tf_topic: str | None = None
+    ros_interface: str = "lo"
+    ros_peers: str | None = None
+    """Comma-separated unicast discovery peers (default 127.0.0.1; empty: multicast)."""
+    ros_max_speed: float = Field(default=1.0, gt=0.0)
+    ros_max_accel: float = Field(default=1.0, gt=0.0)
+    ros_max_turn_rate: float = Field(default=1.5, gt=0.0)
 
     @field_validator("api_token", mode="before")
     @classmethod

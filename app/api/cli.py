@@ -12,6 +12,8 @@ import argparse
 import sys
 from typing import Any
 
+from app.robot.ros2.options import ROS2_SETTINGS, add_ros2_arguments
+
 #: option name -> Settings field, for the options that override settings.
 _OVERRIDES = {
     "host": "host",
@@ -41,6 +43,7 @@ _OVERRIDES = {
             "rmp_start_pose",
         )
     },
+    **{name: name for name in ROS2_SETTINGS},
 }
 
 
@@ -54,7 +57,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument("--host", help="address to listen on (default 127.0.0.1)")
     p.add_argument("--port", type=int, help="TCP port (default 8000)")
     p.add_argument(
-        "--driver", choices=("sim", "rmp-can", "rmp-serial", "fake"), help="robot (default sim)"
+        "--driver",
+        choices=("sim", "rmp-can", "rmp-serial", "ros2", "fake"),
+        help="robot (default sim)",
     )
     p.add_argument("--scenario", metavar="NAME_OR_PATH", help="start in a scenario's world")
     p.add_argument(
@@ -99,6 +104,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         pass
     else:
         add_rmp_arguments(p)
+    add_ros2_arguments(p)
     p.set_defaults(func=serve)
 
 
@@ -136,7 +142,7 @@ def check_settings(settings: Any) -> str | None:
             f"--host: refusing to listen on {settings.host} without ABBRA_API_TOKEN; set a token "
             "or pass --insecure"
         )
-    if settings.driver.startswith("rmp") and settings.speed != 1.0:
+    if settings.driver in ("rmp-serial", "rmp-can", "ros2") and settings.speed != 1.0:
         return "--speed: a real robot runs in real time; --speed works with --driver sim only"
     return None
 

@@ -29,7 +29,7 @@ from typing import Any
 
 from app.arbiter import Arbiter, StepResult
 from app.arbiter.goal import Goal, LatePolicy
-from app.robot.driver import DRIVE, STOP, DriverMode, Observation, RobotDriver
+from app.robot.driver import DRIVE, STOP, DriverMode, MapSource, Observation, RobotDriver
 from app.robot.world import World
 from app.runtime.clock import Clock, iso, pacing, to_wall
 from app.runtime.commands import Cancel, Command, EStop, Release, Submit, Submitted
@@ -257,6 +257,8 @@ class ControlLoop:
         if obs is not None:
             self.last_obs = obs
             self.observed.note(obs)
+            if isinstance(self.driver, MapSource) and (wm := self.driver.world_map()):
+                self.world = wm.world  # a map the robot published (the library follows too)
             if obs.mode in (DriverMode.FAULT, DriverMode.DISCONNECTED) or obs.fault:
                 fault = f"driver: {obs.fault or obs.mode.value}"
             try:

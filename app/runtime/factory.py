@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from app.arbiter.goal import LatePolicy
-from app.robot.driver import FakeDriver, Pose, RobotDriver
+from app.robot.driver import FakeDriver, MapSource, Pose, RobotDriver
 from app.robot.world import World, default_world
 from app.runtime.clock import Clock, RealClock, SimulatedClock
 from app.runtime.control import ControlLoop
@@ -120,7 +120,19 @@ def make_robot(settings: Settings) -> RobotSetup:
         return RobotSetup(
             driver, world, RealClock(speed=1.0), max_speed_mps, map_known, late_policy, scenario
         )
-    raise ValueError(f"driver: unknown driver {kind!r} (sim, rmp-can, rmp-serial, fake)")
+    if kind == "ros2":
+        from app.robot.ros2.factory import OPEN_WORLD, make_ros2_driver
+
+        return RobotSetup(
+            make_ros2_driver(settings),
+            world if settings.scenario else OPEN_WORLD,
+            RealClock(speed=1.0),
+            settings.ros_max_speed,
+            map_known if settings.scenario else False,  # until the robot publishes a map
+            late_policy,
+            scenario,
+        )
+    raise ValueError(f"driver: unknown driver {kind!r} (sim, rmp-can, rmp-serial, ros2, fake)")
 
 
 def make_library(setup: RobotSetup) -> BehaviorLibrary:
@@ -132,6 +144,7 @@ def make_library(setup: RobotSetup) -> BehaviorLibrary:
         max_speed_mps=setup.max_speed_mps,
         late_policy=setup.late_policy,
         resources=setup.driver.resources,
+        map_source=setup.driver if isinstance(setup.driver, MapSource) else None,
     )
     return library
 
