@@ -24,6 +24,7 @@ VERB_MODULES = (
     "app.bench.fleet",
     "app.bench.map_speed",
     "app.bench.fleet_service",
+    "app.robot.ros2.bench",
 )
 
 

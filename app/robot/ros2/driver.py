@@ -25,7 +25,7 @@ import logging
 import math
 import time
 from collections import deque
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
@@ -44,12 +44,14 @@ from app.robot.driver import (
     Observation,
     Pose,
     RangeScan,
+    WorldMap,
 )
 from app.robot.kinematics import limit_velocity, wrap_angle
 from app.robot.ros2 import messages as msg
 from app.robot.ros2.config import Ros2Config
 from app.robot.ros2.dds import Participant, default_qos, latched_qos, sensor_qos
-from app.robot.ros2.mapmsg import WorldMap, world_map_of
+from app.robot.ros2.mapmsg import world_map_of
+from app.runtime.metrics import percentile
 
 log = logging.getLogger(__name__)
 
@@ -231,7 +233,8 @@ class Ros2Driver:
             "fault": self.fault,
             "max_speed_mps": cfg.limits.max_speed_mps,
             "max_accel_mps2": cfg.limits.max_accel_mps2,
-            "send_period_ms_max": round(max(periods) * 1000.0, 2) if periods else None,
+            "send_period_ms": summary_ms(periods),
+            "odom_to_command_ms": summary_ms(list(self.odom_to_command_s)),
             "map_version": self._world_map.version if self._world_map else None,
             "last_error": self.last_error,
             **self.counts,
@@ -393,3 +396,20 @@ class Ros2Driver:
             "odom_age_s": age,
             "map_version": self._world_map.version if self._world_map else None,
         }
+
+
+def summary_ms(values_s: Sequence[float]) -> dict[str, float] | None:
+    """p50, p99 (nearest rank) and max of samples in seconds, as milliseconds; ``None`` if none."""
+    if not values_s:
+        return None
+    samples = list(values_s)
+
+    def ms(v: float) -> float:
+        return round(v * 1000.0, 2)
+
+    return {
+        "p50": ms(percentile(samples, 50)),
+        "p99": ms(percentile(samples, 99)),
+        "max": ms(max(samples)),
+        "n": len(samples),
+    }
