@@ -185,7 +185,9 @@ class Ros2Driver:
         self._out, self._out_at_s = DriveCommand(v, w), now
         self._publish(self._out)
         if self._odom_stamp_wall is not None and self._mode is DriverMode.RUNNING:
-            self.odom_to_command_s.append(time.time() - self._odom_stamp_wall)
+            age = time.time() - self._odom_stamp_wall
+            if 0.0 <= age < 5.0:  # stamps on another clock (sim time, no NTP): no figure
+                self.odom_to_command_s.append(age)
             self._odom_stamp_wall = None
 
     async def stop(self) -> None:
