@@ -6,13 +6,14 @@ import time
 
 import numpy as np
 import pytest
+from cyclonedds.util import duration
 
 from app.robot.map import GridMap
 from app.robot.ros2 import Ros2Config, Ros2Driver
 from app.robot.ros2 import messages as msg
 from app.robot.ros2.mapmsg import occupancy_of, world_map_of
 from app.robot.world import World
-from tests.ros2.conftest import Peer, apoll
+from tests.ros2.conftest import FakeClock, Peer, apoll
 
 
 def grid_msg(
@@ -107,4 +108,26 @@ async def test_a_map_published_before_start_reaches_a_late_driver_and_a_new_one_
 
     assert await apoll(refused)
     assert driver.world_map() is second  # the bad map changed nothing
+    await driver.close()
+
+
+async def test_maps_republished_quickly_are_taken_at_most_once_per_interval(
+    ros_config: Ros2Config, peer: Peer
+) -> None:
+    clock = FakeClock()
+    config = Ros2Config(domain_id=ros_config.domain_id, connect_timeout_s=0.05, map_interval_s=5)
+    driver = Ros2Driver(config, clock=clock)
+    await driver.start()
+    peer.map_w.write(grid_msg(40, 30, (0.0, 0.0), wall_col=20))
+    assert await apoll(lambda: _map_version(driver, 1))
+    for col in (5, 6, 7):  # a SLAM node refining its map
+        peer.map_w.write(grid_msg(40, 30, (0.0, 0.0), wall_col=col))
+    assert peer.map_w.wait_for_acks(duration(seconds=10))  # all in the driver's reader
+    await driver.read(0.0)
+    assert driver.info()["map"] >= 2  # taken (the reader keeps only the newest)...
+    assert driver.world_map().version == 1  # type: ignore[union-attr]  # ...not yet used
+    clock.t += 5.0
+    assert await apoll(lambda: _map_version(driver, 2))
+    newest = driver.world_map()
+    assert newest is not None and newest.grid.is_occupied(0.75, 1.0)  # column 7, the last
     await driver.close()

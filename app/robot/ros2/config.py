@@ -49,6 +49,8 @@ class Ros2Config:
     """A received map's obstacles grow by this much for planning (the robot's radius)."""
     map_resolution_m: float | None = None
     """Plan a finer map at this coarser resolution (blocks of cells merged)."""
+    map_interval_s: float = 5.0
+    """A newer map is taken at most this often (SLAM republishes its map every few seconds)."""
     scan_max_beams: int = 360
 
     def __post_init__(self) -> None:
@@ -64,6 +66,8 @@ class Ros2Config:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}: {value!r} must be a positive number of seconds")
+        if not (math.isfinite(self.map_interval_s) and self.map_interval_s >= 0):
+            raise ValueError(f"map_interval_s: {self.map_interval_s!r} must be >= 0")
         if not (math.isfinite(self.map_inflate_m) and self.map_inflate_m >= 0):
             raise ValueError(f"map_inflate_m: {self.map_inflate_m!r} must be >= 0")
         if self.scan_max_beams < 1:

@@ -80,6 +80,8 @@ class Ros2Driver:
         self._map_to_odom: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self._world_map: WorldMap | None = None
         self._map_job: Future[WorldMap] | None = None
+        self._map_pending: msg.OccupancyGrid | None = None
+        self._map_at_s: float | None = None
         self._maps = 0
         self._pool: ThreadPoolExecutor | None = None
         # what was sent
@@ -317,7 +319,8 @@ class Ros2Driver:
                 self._apply_tf(tfm)
             maps = self._take("map")
             if maps:
-                self._convert_map(maps[-1])
+                self._map_pending = maps[-1]
+            self._next_map(now)
         except Exception as exc:  # never let a bad sample stop the loop
             self.last_error = f"read: {exc!r}"
             log.exception("ROS 2 driver: read failed")
@@ -374,14 +377,21 @@ class Ros2Driver:
                 tr = t.transform
                 self._map_to_odom = (tr.translation.x, tr.translation.y, msg.yaw_of(tr.rotation))
 
-    def _convert_map(self, grid: msg.OccupancyGrid) -> None:
-        """Build the world map on a worker thread (tens of ms for a big grid)."""
+    def _next_map(self, now: float) -> None:
+        """Convert the newest map received on a worker thread (tens of ms for a big grid),
+        one at a time and at most one per ``map_interval_s``: a SLAM node republishes its
+        map every few seconds, and each version is a new planning grid."""
+        grid = self._map_pending
+        if grid is None or (self._map_job is not None and not self._map_job.done()):
+            return
+        cfg = self.config
+        if self._map_at_s is not None and now - self._map_at_s < cfg.map_interval_s:
+            return
+        self.world_map()  # collect the finished job first
+        self._map_pending, self._map_at_s = None, now
         if self._pool is None:
             self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ros2-map")
-        if self._map_job is not None:
-            self._map_job.cancel()
         self._maps += 1
-        cfg = self.config
         self._map_job = self._pool.submit(
             world_map_of,
             grid,
