@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from app.robot.ros2.bench import run
-from app.robot.ros2.driver import summary_ms
+from app.robot.ros2.convert import summary_ms
 from tests.ros2.conftest import _IDS
 
 pytestmark = pytest.mark.slow

@@ -89,8 +89,8 @@ def run(
 
     from app.robot.ros2 import messages as msg
     from app.robot.ros2.config import Ros2Config
+    from app.robot.ros2.convert import summary_ms
     from app.robot.ros2.dds import Participant, default_qos, sensor_qos
-    from app.robot.ros2.driver import summary_ms
 
     domain = domain_id if domain_id is not None else 180 + os.getpid() % 50
     cfg = Ros2Config(domain_id=domain)

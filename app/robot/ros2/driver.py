@@ -22,10 +22,9 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import math
 import time
 from collections import deque
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
@@ -46,12 +45,18 @@ from app.robot.driver import (
     RangeScan,
     WorldMap,
 )
-from app.robot.kinematics import limit_velocity, wrap_angle
+from app.robot.kinematics import limit_velocity
 from app.robot.ros2 import messages as msg
 from app.robot.ros2.config import Ros2Config
+from app.robot.ros2.convert import (
+    pose_in,
+    range_scan_of,
+    summary_ms,
+    transform_of,
+    twist_of,
+)
 from app.robot.ros2.dds import Participant, default_qos, latched_qos, sensor_qos
 from app.robot.ros2.mapmsg import world_map_of
-from app.runtime.metrics import percentile
 
 log = logging.getLogger(__name__)
 
@@ -265,10 +270,7 @@ class Ros2Driver:
         if self._odom is None:
             return Pose(*self._map_to_odom)
         p = self._odom.pose.pose
-        x, y, yaw = p.position.x, p.position.y, msg.yaw_of(p.orientation)
-        tx, ty, tyaw = self._map_to_odom
-        c, s = math.cos(tyaw), math.sin(tyaw)
-        return Pose(tx + c * x - s * y, ty + s * x + c * y, wrap_angle(tyaw + yaw))
+        return pose_in(self._map_to_odom, p.position.x, p.position.y, msg.yaw_of(p.orientation))
 
     def _open(self) -> None:
         cfg = self.config
@@ -314,9 +316,10 @@ class Ros2Driver:
                 self._odom_stamp_wall = stamp if stamp > 0 else None
             scans = self._take("scan")
             if scans:
-                self._scan = self._range_scan(scans[-1])
+                self._scan = range_scan_of(scans[-1], self.config.scan_max_beams)
             for tfm in self._take("tf"):
-                self._apply_tf(tfm)
+                found = transform_of(tfm, self.config.map_frame, self.config.odom_frame)
+                self._map_to_odom = found or self._map_to_odom
             maps = self._take("map")
             if maps:
                 self._map_pending = maps[-1]
@@ -338,9 +341,7 @@ class Ros2Driver:
         writer = self._cmd_writer
         if writer is None:
             return
-        twist = msg.Twist(
-            msg.Vector3(cmd.linear_mps, 0.0, 0.0), msg.Vector3(0.0, 0.0, cmd.angular_radps)
-        )
+        twist = twist_of(cmd)
         try:
             writer.write(twist)
         except Exception as exc:  # must not raise out of stop()/close()
@@ -348,34 +349,6 @@ class Ros2Driver:
             return
         self.counts["cmd_vel"] += 1
         self.send_times.append(self.clock())
-
-    def _range_scan(self, scan: msg.LaserScan) -> RangeScan:
-        ranges = scan.ranges
-        n = len(ranges)
-        max_r = (
-            float(scan.range_max) if math.isfinite(scan.range_max) and scan.range_max > 0 else 5.0
-        )
-        if n == 0:
-            return RangeScan(max_range_m=max_r)
-        stride = max(1, math.ceil(n / self.config.scan_max_beams))
-        lo = float(scan.range_min)
-        angles, values = [], []
-        for i in range(0, n, stride):
-            r = float(ranges[i])
-            angles.append(wrap_angle(scan.angle_min + i * scan.angle_increment))
-            values.append(r if math.isfinite(r) and lo <= r <= max_r else max_r)
-        return RangeScan(tuple(angles), tuple(values), max_r)
-
-    def _apply_tf(self, tfm: msg.TFMessage) -> None:
-        want_parent = self.config.map_frame.lstrip("/")
-        want_child = self.config.odom_frame.lstrip("/")
-        for t in tfm.transforms:
-            if (
-                t.header.frame_id.lstrip("/") == want_parent
-                and t.child_frame_id.lstrip("/") == want_child
-            ):
-                tr = t.transform
-                self._map_to_odom = (tr.translation.x, tr.translation.y, msg.yaw_of(tr.rotation))
 
     def _next_map(self, now: float) -> None:
         """Convert the newest map received on a worker thread (tens of ms for a big grid),
@@ -408,20 +381,3 @@ class Ros2Driver:
             "odom_age_s": age,
             "map_version": self._world_map.version if self._world_map else None,
         }
-
-
-def summary_ms(values_s: Sequence[float]) -> dict[str, float] | None:
-    """p50, p99 (nearest rank) and max of samples in seconds, as milliseconds; ``None`` if none."""
-    if not values_s:
-        return None
-    samples = list(values_s)
-
-    def ms(v: float) -> float:
-        return round(v * 1000.0, 2)
-
-    return {
-        "p50": ms(percentile(samples, 50)),
-        "p99": ms(percentile(samples, 99)),
-        "max": ms(max(samples)),
-        "n": len(samples),
-    }
