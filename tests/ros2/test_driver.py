@@ -211,3 +211,33 @@ async def test_stop_and_close_before_start_publish_nothing_and_do_not_raise() ->
     await driver.stop()
     await driver.close()
     assert driver.info()["cmd_vel"] == 0 and driver.info()["stops"] == 1
+
+
+async def test_a_domain_that_cannot_be_joined_is_disconnected_and_harmless(domain_id: int) -> None:
+    driver = Ros2Driver(Ros2Config(domain_id=domain_id, interface="nosuch0"))
+    await driver.start()
+    obs = await driver.read(0.0)
+    assert obs.mode is DriverMode.DISCONNECTED
+    assert (obs.fault or "").startswith(f"DDS: cannot join domain {domain_id} on nosuch0:")
+    await driver.write({DRIVE: DriveCommand(0.5, 0.0)}, 0.0)
+    await driver.close()
+    assert driver.info()["cmd_vel"] == 0
+
+
+def test_options_become_the_driver_configuration() -> None:
+    from app.robot.ros2.factory import ros2_config
+
+    cfg = ros2_config(
+        {"ros_namespace": "r1", "ros_domain_id": 9, "ros_odom_topic": "/odometry/filtered",
+         "ros_peers": "127.0.0.1, 127.0.0.2", "ros_max_speed": 0.4, "ros_max_accel": 0.5}
+    )  # fmt: skip
+    assert (cfg.namespace, cfg.domain_id, cfg.peers) == ("r1", 9, ("127.0.0.1", "127.0.0.2"))
+    assert cfg.topic("odom") == "rt/odometry/filtered" and cfg.topic("cmd_vel") == "rt/r1/cmd_vel"
+    assert (cfg.limits.max_speed_mps, cfg.limits.max_accel_mps2) == (0.4, 0.5)
+    assert ros2_config({"ros_peers": ""}).peers == ()
+    with pytest.raises(ValueError, match=r"^--ros-interface: no network interface 'nosuch0'"):
+        ros2_config({"ros_interface": "nosuch0"})
+    with pytest.raises(ValueError, match=r"^--ros-domain-id: 300 must be in 0\.\.232"):
+        ros2_config({"ros_domain_id": 300})
+    with pytest.raises(ValueError, match=r"^--ros-max-speed: -1\.0 must be a positive number"):
+        ros2_config({"ros_max_speed": -1})

@@ -140,9 +140,10 @@ class Ros2Driver:
         try:
             self._open()
         except Exception as exc:  # a bad interface, a taken domain: report, do not crash
-            self.last_error = str(exc)
+            cfg = self.config
+            self.last_error = f"cannot join domain {cfg.domain_id} on {cfg.interface}: {exc}"
             self._mode = DriverMode.DISCONNECTED
-            log.error("ROS 2 driver: cannot open DDS: %s", exc)
+            log.error("ROS 2 driver: %s", self.last_error)
             return
         self._mode = DriverMode.FAULT
         loop = asyncio.get_running_loop()  # wall time: the injected clock may stand still

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import os
+import socket
 from typing import Any
 
 from app.robot.kinematics import DriveLimits
@@ -71,12 +72,18 @@ def ros2_config(args_or_settings: Any) -> Ros2Config:
         max_angular_radps=max_turn,
         max_angular_accel_radps2=4.0,
     )
+    interface = str(_get(src, "ros_interface") or "lo")
+    names = [name for _, name in socket.if_nameindex()]
+    if interface not in names:
+        raise ValueError(
+            f"--ros-interface: no network interface {interface!r} here ({', '.join(names)})"
+        )
     try:
         return Ros2Config(
             namespace=str(_get(src, "ros_namespace") or ""),
             domain_id=int(domain),
             topics=topics,
-            interface=str(_get(src, "ros_interface") or "lo"),
+            interface=interface,
             peers=peers,
             limits=limits,
         )
