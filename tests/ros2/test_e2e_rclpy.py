@@ -158,7 +158,7 @@ def test_a_goto_around_the_robots_mapped_wall_completes(rig: Rig) -> None:
     # the rclpy map has a wall at x = 5 from the floor up to y = 4: the way is around it
     shown = rig.http.get("/api/v1/map").json()
     assert shown["size"] == pytest.approx([12.0, 8.0])
-    assert [5.0, -1.0, 5.0, 4.0] in shown["walls"] or [5.0, 4.0, 5.0, -1.0] in shown["walls"]
+    assert any(w == pytest.approx([5.0, 4.0, 5.1, 4.0]) for w in shown["walls"])  # its top
     r = rig.http.post("/api/v1/tasks", json={"kind": "goto", "target": {"x": 5.0, "y": 2.0}})
     assert r.status_code == 422 and "inside a wall" in r.text
     task = post_goto(rig, 2.5, 1.0)
