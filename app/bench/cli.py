@@ -181,7 +181,7 @@ def cmd_recording(args: argparse.Namespace) -> int:
         for k in ("cycle_ms_mean", "cycle_ms_median", "cycle_ms_p99"):
             print(f"  {k:<16} off {off[k]:.4f}  on {on[k]:.4f}")
         print(
-            f"  writer {on['writer_ms_per_frame']:.4f} ms/frame, "
+            f"  writer {on['writer_cpu_ms_per_frame']:.4f} ms CPU/frame, "
             f"{on['bytes_per_cycle']:.0f} B/cycle"
         )
     return 0

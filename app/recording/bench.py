@@ -62,7 +62,7 @@ def run_once(name: str, record_to: Path | None) -> dict[str, Any]:
         t0 = time.perf_counter()
         recorder.close()
         out["drain_s"] = round(time.perf_counter() - t0, 3)
-        out["writer_ms_per_frame"] = round(recorder.busy_s / max(1, recorder.frames) * 1e3, 4)
+        out["writer_cpu_ms_per_frame"] = round(recorder.busy_s / max(1, recorder.frames) * 1e3, 4)
         out["bytes_per_cycle"] = round(record_to.stat().st_size / max(1, len(marks)), 1)
         out["dropped"] = recorder.dropped
     return out
@@ -84,6 +84,6 @@ def bench_recording(name: str = "paper-3.3", repeat: int = 3) -> dict[str, Any]:
         "repeat": repeat,
         "cycles": runs["off"][0]["cycles"],
         "off": {k: med("off", k) for k in keys},
-        "on": {k: med("on", k) for k in (*keys, "writer_ms_per_frame", "bytes_per_cycle")},
+        "on": {k: med("on", k) for k in (*keys, "writer_cpu_ms_per_frame", "bytes_per_cycle")},
         "runs": runs,
     }

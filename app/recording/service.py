@@ -19,6 +19,9 @@ from app.recording.writer import Recorder, RotatingMcap, Sink
 
 log = logging.getLogger("abbra.recording")
 
+QUEUE_CYCLES = 256
+"""States the writer may fall behind by (12.8 s at 20 Hz) before it drops cycles."""
+
 
 def kind_of(state: Any, resource: str, behavior_id: str | None) -> str | None:
     """The behavior kind of a resource's holder (``goto``, ``visit``...), from its bid."""
@@ -51,7 +54,8 @@ class Recording:
             log.warning("foxglove: ws://%s:%d", settings.foxglove_host, self.live.port)
         self.recorder: Recorder | None = None
         if sinks:
-            self.recorder = Recorder(sinks, convert=StateFrames())
+            # A queued state keeps its bid tables alive: a short queue bounds the memory.
+            self.recorder = Recorder(sinks, convert=StateFrames(), queue_size=QUEUE_CYCLES)
             self.recorder.set_map(world_map(control.world, control.now), control.now)
 
     def __call__(self, state: Any) -> None:
@@ -66,3 +70,6 @@ class Recording:
     def close(self) -> None:
         if self.recorder is not None:
             self.recorder.close()
+            if self.recorder.dropped:
+                log.warning("recording dropped %d cycles (the writer fell behind)",
+                            self.recorder.dropped)  # fmt: skip

@@ -164,7 +164,7 @@ class Recorder:
         self.frames = 0
         self.errors = 0
         self.busy_s = 0.0
-        """Seconds the writer thread spent converting, encoding and writing."""
+        """CPU seconds the writer thread spent converting, encoding and writing."""
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
 
@@ -202,14 +202,14 @@ class Recorder:
             item = self._queue.get()
             if item is _STOP:
                 return
-            t0 = time.perf_counter()
+            t0 = time.thread_time()
             try:
                 self._write(item)
             except Exception:
                 self.errors += 1
                 if self.errors <= 5:
                     log.exception("recording a frame failed")
-            self.busy_s += time.perf_counter() - t0
+            self.busy_s += time.thread_time() - t0
 
     def _write(self, item: Any) -> None:
         if isinstance(item, _MapItem):
@@ -229,6 +229,9 @@ class Recorder:
             data = orjson.dumps(msg, option=orjson.OPT_SERIALIZE_NUMPY)
             for sink in self.sinks:
                 sink.write(topic, ns, data)
+            # Hand the interpreter over between messages: a control loop waking up now
+            # waits for one message's work, not for the 5 ms switch interval.
+            time.sleep(0)
 
 
 class _MapItem:
