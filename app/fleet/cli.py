@@ -63,6 +63,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     a.add_argument("--late-policy", choices=("drop", "escalate"))
     a.add_argument("--bidding", choices=("paper", "plus"))
     a.add_argument("--log-level", default="warning")
+    try:
+        from app.robot.rmp.factory import add_rmp_arguments
+    except ImportError:  # pragma: no cover - the RMP driver is optional
+        pass
+    else:
+        add_rmp_arguments(a)  # the same driver options as abbra serve
     a.set_defaults(func=agent_main)
 
     f = subparsers.add_parser(
@@ -88,15 +94,18 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 
 def agent_settings(args: argparse.Namespace) -> Any:
-    from app.settings import Settings
+    """Settings as ``abbra serve`` reads them (environment, then options), for one robot:
+    its own store, no scenario tasks (the fleet hands out tasks). ``ValueError`` if bad."""
+    from app.api.cli import check_settings, settings_from_args
 
-    values: dict[str, Any] = {"driver": args.driver, "host": "127.0.0.1"}
-    values["db"] = args.db or f"abbra-agent-{args.robot_id}.db"
-    for opt in ("speed", "scenario", "rate_hz", "seed", "late_policy", "bidding"):
-        if getattr(args, opt, None) is not None:
-            values[opt] = getattr(args, opt)
-    values["scenario_tasks"] = False
-    return Settings(**values)
+    settings = settings_from_args(args).model_copy(
+        update={"db": args.db or f"abbra-agent-{args.robot_id}.db", "scenario_tasks": False,
+                "host": "127.0.0.1", "port": 0}
+    )  # fmt: skip
+    problem = check_settings(settings)
+    if problem is not None:
+        raise ValueError(problem)
+    return settings
 
 
 def agent_main(args: argparse.Namespace) -> int:
@@ -127,7 +136,11 @@ def agent_main(args: argparse.Namespace) -> int:
         )
         await agent.run(stop)
 
-    asyncio.run(main())
+    try:
+        asyncio.run(main())
+    except (ValueError, OSError, ImportError) as exc:  # the robot could not be built
+        print(f"abbra agent: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -1,0 +1,50 @@
+"""``abbra agent`` and ``abbra serve --robots`` refuse bad options with exit status 2 and a
+message naming the option, before starting anything."""
+
+from __future__ import annotations
+
+import pytest
+
+from app.cli import main
+
+
+@pytest.mark.parametrize(
+    ("argv", "names"),
+    [
+        (["agent", "--nats", "nats://127.0.0.1:1", "--robot-id", "a.b"], "robot-id"),
+        (
+            [
+                "agent",
+                "--nats",
+                "nats://127.0.0.1:1",
+                "--robot-id",
+                "a",
+                "--driver",
+                "rmp-can",
+                "--speed",
+                "2",
+            ],
+            "--speed",
+        ),
+        (
+            [
+                "agent",
+                "--nats",
+                "nats://127.0.0.1:1",
+                "--robot-id",
+                "a",
+                "--db",
+                ":memory:",
+                "--scenario",
+                "no-such-scenario",
+            ],
+            "no-such-scenario",
+        ),
+        (["serve", "--robots", "1"], "--robots"),
+    ],
+)
+def test_bad_fleet_options_exit_2_naming_the_option(
+    argv: list[str], names: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(argv) == 2
+    assert names in capsys.readouterr().err
