@@ -89,6 +89,8 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     f.add_argument("--scenario", metavar="NAME_OR_PATH", help="the world shown at /api/v1/map")
     f.add_argument("--web-dir", metavar="DIR")
+    f.add_argument("--insecure", action="store_true",
+                   help="allow a non-loopback --host without ABBRA_API_TOKEN")  # fmt: skip
     f.add_argument("--log-level", default="info")
     f.set_defaults(func=fleet_main)
 
@@ -147,6 +149,7 @@ def agent_main(args: argparse.Namespace) -> int:
 def fleet_main(args: argparse.Namespace) -> int:
     import uvicorn
 
+    from app.api.cli import check_settings
     from app.fleet.api import create_fleet_app
     from app.fleet.service import FleetService
     from app.robot.world import default_world
@@ -154,8 +157,13 @@ def fleet_main(args: argparse.Namespace) -> int:
     from app.store import Store
 
     settings = Settings(
-        host=args.host, port=args.port, db=args.db, speed=args.speed, web_dir=args.web_dir
-    )
+        host=args.host, port=args.port, db=args.db, speed=args.speed, web_dir=args.web_dir,
+        insecure=args.insecure,
+    )  # fmt: skip
+    problem = check_settings(settings)
+    if problem is not None:
+        print(f"abbra fleet: {problem}", file=sys.stderr)
+        return 2
     world = default_world()
     if args.scenario:
         from app.runtime.factory import load_scenario_setup

@@ -41,6 +41,7 @@ from app.cli import main
             "no-such-scenario",
         ),
         (["serve", "--robots", "1"], "--robots"),
+        (["fleet", "--nats", "nats://127.0.0.1:1", "--host", "0.0.0.0"], "--host"),
     ],
 )
 def test_bad_fleet_options_exit_2_naming_the_option(
