@@ -160,7 +160,7 @@ def test_a_goto_around_the_robots_mapped_wall_completes(rig: Rig) -> None:
     assert shown["size"] == pytest.approx([12.0, 8.0])
     assert any(w == pytest.approx([5.0, 4.0, 5.1, 4.0]) for w in shown["walls"])  # its top
     r = rig.http.post("/api/v1/tasks", json={"kind": "goto", "target": {"x": 5.0, "y": 2.0}})
-    assert r.status_code == 422 and "inside a wall" in r.text
+    assert r.status_code == 422 and "occupied cell of the map" in r.text
     task = post_goto(rig, 2.5, 1.0)
     assert task["estimate"]["feasible"] is True
 

@@ -372,6 +372,7 @@ class Ros2Driver:
             self._maps,
             inflate_m=cfg.map_inflate_m,
             resolution_m=cfg.map_resolution_m,
+            source=f"ROS 2 {cfg.topic('map')}",
         )
 
     def _status(self) -> dict[str, Any]:

@@ -2,15 +2,14 @@
 
 An occupancy grid is ``width`` x ``height`` cells of ``resolution`` metres, row-major, cell
 (0, 0) at ``info.origin`` (the lower-left corner, y up), each cell -1 (unknown) or an
-occupancy probability 0..100. As ``map_server`` does for planning, cells at or above
-:data:`OCCUPIED_AT` are obstacles, below it free, -1 unknown (not plannable), and the
-origin's yaw is ignored.
+occupancy probability 0..100. Cells at or above :data:`OCCUPIED_AT` are obstacles (the
+``map_server`` threshold, so a SLAM map's "probably occupied" cells count), below it free,
+-1 unknown (not plannable); the origin's yaw is ignored, as ``map_server`` does.
 
-The grid keeps the map's own frame (``keep_origin``): a point read off RViz is the same
-point here. :func:`world_map_of` builds the :class:`~app.robot.map.GridMap` (through the
-same :func:`~app.robot.rosmap.grid_from_cells` as map files) and the :class:`World` whose
-walls are the obstacles' outlines, and warms the planner, so swapping it in costs the
-control loop nothing.
+From there it is a map file's path: an :class:`~app.robot.occupancy.OccupancyMap` in the
+map's own frame (a point read off RViz is the same point here), its planning grid (inflated
+at full resolution, merged into blocks when large) and ``World.from_map``. :func:`world_map_of`
+also warms the planner, so swapping the map in costs the control loop nothing.
 """
 
 from __future__ import annotations
@@ -19,8 +18,8 @@ import numpy as np
 
 from app.robot.driver import WorldMap
 from app.robot.map import GridMap
+from app.robot.occupancy import OccupancyMap
 from app.robot.ros2.messages import OccupancyGrid, seconds_of
-from app.robot.rosmap import grid_from_cells
 from app.robot.world import World
 
 OCCUPIED_AT = 65
@@ -33,6 +32,7 @@ def world_map_of(
     *,
     inflate_m: float = 0.4,
     resolution_m: float | None = None,
+    source: str = "ROS map",
 ) -> WorldMap:
     """The world map of one occupancy grid (``ValueError`` naming the field if malformed)."""
     info = msg.info
@@ -45,20 +45,13 @@ def world_map_of(
     if len(msg.data) != width * height:
         raise ValueError(f"map.data: {len(msg.data)} cells, expected {width} x {height}")
     cells = np.asarray(msg.data, dtype=np.int16).reshape(height, width)
-    occupied = cells >= OCCUPIED_AT
-    unknown = cells < 0
+    values = np.where(cells < 0, -1, np.where(cells >= OCCUPIED_AT, 100, 0)).astype(np.int8)
     origin = (float(info.origin.position.x), float(info.origin.position.y))
-    grid = grid_from_cells(
-        occupied,
-        unknown,
-        res,
-        origin,
-        inflate_m=inflate_m,
-        keep_origin=True,
-        resolution_m=resolution_m,
-    )
+    occupancy = OccupancyMap(values, res, origin, source=source)
+    factor = None if resolution_m is None else max(1, round(resolution_m / res))
+    grid = occupancy.planning_grid(inflate_m, factor=factor)
     grid.warm()
-    world = World.from_grid(grid, keep_origin=True)
+    world = World.from_map(occupancy)
     return WorldMap(world, grid, version, msg.header.frame_id, seconds_of(msg.header.stamp))
 
 
