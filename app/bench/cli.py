@@ -91,8 +91,9 @@ def register(subparsers: Any) -> None:
     rb.add_argument("--json", action="store_true")
     rb.set_defaults(func=cmd_recording)
 
-    r = sub.add_parser("report", help="Markdown table from bench tsptw --json files")
+    r = sub.add_parser("report", help="Markdown tables from bench tsptw / fleet --json files")
     r.add_argument("files", nargs="+", metavar="FILE")
+    r.add_argument("--plot", metavar="PNG", help="fleet files: missed %% and travel per class")
     r.set_defaults(func=cmd_report)
 
     for name in VERB_MODULES:
@@ -160,7 +161,7 @@ def human_summary(s: dict[str, Any]) -> str:
 def cmd_report(args: argparse.Namespace) -> int:
     from app.bench.report import main
 
-    return main(args.files)
+    return main(args.files, args.plot)
 
 
 def cmd_all(args: argparse.Namespace) -> int:

@@ -29,7 +29,8 @@ def make_policy(name: str, reading: str, pyvrp_seconds: float | None, seed: int)
     from app.bench import fleet_policies as fp
 
     if name == "abbra-fleet":
-        return fp.AbbraFleetPolicy()
+        its = fp.OFFLINE_ITERATIONS if reading == "offline" else fp.ONLINE_ITERATIONS
+        return fp.AbbraFleetPolicy(iterations=its)
     if name == "greedy-insertion":
         return fp.GreedyInsertionPolicy()
     if name == "nearest":
@@ -63,6 +64,7 @@ def summarise(results: Sequence[FleetResult], policy: str, reading: str) -> dict
     ratios = [x for r in results if (x := r.travel_ratio) is not None]
     ms = [x for r in results for x in r.award_ms]
     cpu = [x for r in results for x in r.award_cpu_ms]
+    imp = [x for r in results for x in r.improve_ms]
     groups: dict[str, dict[str, Any]] = {}
     for key, pick in (("by_class", lambda r: r.klass), ("by_size", lambda r: str(r.tasks))):
         out: dict[str, Any] = {}
@@ -99,6 +101,9 @@ def summarise(results: Sequence[FleetResult], policy: str, reading: str) -> dict
         "decision_ms_p99": round(_pct(ms, 99), 4),
         "decision_ms_max": round(max(ms, default=0.0), 3),
         "decision_cpu_ms_median": round(_median(cpu) or 0.0, 4),
+        "improve_ms_median": round(_median(imp) or 0.0, 3),
+        "improve_ms_p99": round(_pct(imp, 99), 3),
+        "improvements": len(imp),
         "awards": len(ms),
         **groups,
         "per_instance": [r.to_dict() for r in results],

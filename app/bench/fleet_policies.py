@@ -12,51 +12,97 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 
 from app.bench.fleet_sim import Fleet, travel_s
-from app.fleet.allocation import AwardRule, auction
+from app.fleet.allocation import AwardRule, auction, reauction_neighbourhood, rebalance
 from app.fleet.routes import EPS
 
 #: The award rule ``abbra-fleet`` runs (measured in RESULTS.md, fleet benchmark).
 FLEET_RULE = AwardRule()
+#: Neighbourhood re-auctions after each batch of requests, per reading (measured).
+OFFLINE_ITERATIONS = 300
+ONLINE_ITERATIONS = 30
 
 
 class AbbraFleetPolicy:
     name = "abbra-fleet"
 
     def __init__(
-        self, rule: AwardRule = FLEET_RULE, *, local: bool = True, deep: bool = True
+        self,
+        rule: AwardRule = FLEET_RULE,
+        *,
+        local: bool = True,
+        deep: bool = True,
+        exchange: bool = True,
+        iterations: int = OFFLINE_ITERATIONS,
     ) -> None:
         self.rule = rule
         self.local = local
         self.deep = deep
+        self.exchange = exchange
+        self.iterations = iterations
+        self.events = 0
 
     def decide(self, fleet: Fleet, new: list[str]) -> None:
         if not new and not fleet.pool:
             return
+        fresh = set(new)
         batch = sorted(fleet.pool, key=lambda t: (fleet.tasks[t].deadline, int(t)))
         tick = fleet.timer()
-        res = auction(
-            fleet.plans,
-            [fleet.tasks[t] for t in batch],
-            fleet.tasks,
-            fleet.now,
-            travel_s,
-            self.rule,
-            local=self.local,
-            deep=self.deep,
-            on_award=lambda _t, _r: tick(),
-        )
-        fleet.plans.update(res.plans)
-        fleet.pool[:] = [t for t in fleet.pool if t in set(res.unplaced)]
+
+        def run(tasks: list[str], deep: bool) -> list[str]:
+            res = auction(
+                fleet.plans,
+                [fleet.tasks[t] for t in tasks],
+                fleet.tasks,
+                fleet.now,
+                travel_s,
+                self.rule,
+                local=self.local,
+                deep=deep,
+                on_award=lambda _t, _r: tick(),
+            )
+            fleet.plans.update(res.plans)
+            return res.unplaced
+
+        left = run(batch, False)
+        if self.deep:  # new tasks nobody takes: make room, or let an arbiter reorder
+            left = [t for t in left if t not in fresh] + [
+                u for t in left if t in fresh for u in run([t], True)
+            ]
+        fleet.pool[:] = [t for t in fleet.pool if t in set(left)]
+        if not new or not (self.exchange or self.iterations):
+            return
+        t0 = time.perf_counter()
+        if self.exchange:
+            plans, _ = rebalance(fleet.plans, fleet.tasks, fleet.now, travel_s)
+            fleet.plans.update(plans)
+        if self.iterations:
+            self.events += 1
+            plans, still = reauction_neighbourhood(
+                fleet.plans,
+                fleet.tasks,
+                fleet.now,
+                travel_s,
+                unplaced=fleet.pool,
+                iterations=self.iterations,
+                seed=self.events,
+                tidy=False,
+            )
+            fleet.plans.update(plans)
+            fleet.pool[:] = still
+        fleet.improve_ms.append((time.perf_counter() - t0) * 1e3)
 
 
 class GreedyInsertionPolicy(AbbraFleetPolicy):
     name = "greedy-insertion"
 
     def __init__(self) -> None:
-        super().__init__(AwardRule(regret=False), local=False, deep=False)
+        super().__init__(
+            AwardRule(regret=False), local=False, deep=False, exchange=False, iterations=0
+        )
 
 
 class NearestPolicy:

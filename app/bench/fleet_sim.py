@@ -49,6 +49,9 @@ class Fleet:
     depot: Point
     award_ms: list[float] = field(default_factory=list)
     award_cpu_ms: list[float] = field(default_factory=list)
+    improve_ms: list[float] = field(default_factory=list)
+    """Wall time of each improvement (abbra-fleet: exchanges and neighbourhood
+    re-auctions after a batch of requests)."""
 
     def idle(self) -> list[str]:
         return [r for r, p in self.plans.items() if not p.stops and p.free_at <= self.now + EPS]
@@ -83,12 +86,15 @@ class FleetResult:
     tasks: int
     robots: int
     missed: int = 0
+    served: int = 0
+    """Tasks completed on time."""
     late: int = 0
     dropped: int = 0
     travel: float = 0.0
     best_known: float | None = None
     award_ms: list[float] = field(default_factory=list)
     award_cpu_ms: list[float] = field(default_factory=list)
+    improve_ms: list[float] = field(default_factory=list)
     robots_used: int = 0
     wall_s: float = 0.0
 
@@ -107,6 +113,7 @@ class FleetResult:
             "robots": self.robots,
             "robots_used": self.robots_used,
             "missed": self.missed,
+            "served": self.served,
             "late": self.late,
             "travel": round(self.travel, 4),
             "best_known": self.best_known,
@@ -148,6 +155,8 @@ def simulate(
                 used.add(rid)
                 if arrive > t.deadline + EPS:
                     res.late += 1
+                else:
+                    res.served += 1
                 del fleet.tasks[t.id]
                 p = replace(p, point=t.point, free_at=arrive + t.service, stops=p.stops[1:])
             fleet.plans[rid] = p
@@ -184,6 +193,7 @@ def simulate(
     res.missed = res.dropped + res.late
     res.award_ms = fleet.award_ms
     res.award_cpu_ms = fleet.award_cpu_ms
+    res.improve_ms = fleet.improve_ms
     res.robots_used = len(used)
     res.wall_s = time.perf_counter() - t_start
     return res

@@ -1,7 +1,9 @@
-"""Markdown tables from ``abbra bench tsptw --json`` outputs (for RESULTS.md / the README).
+"""Markdown tables from ``abbra bench tsptw --json`` and ``abbra bench fleet --json``
+outputs (for RESULTS.md / the README).
 
-``abbra bench report FILE...`` reads JSON summaries (one object per file) and prints one
-table: set, reading, policy, instances, missed %, travel ratio, decision times.
+``abbra bench report FILE... [--plot PNG]`` reads JSON summaries (one object per file):
+TSPTW ones give one table (set, reading, policy, instances, missed %, travel ratio,
+decision times), fleet ones the tables of :mod:`app.bench.fleet_report` and its plot.
 """
 
 from __future__ import annotations
@@ -65,6 +67,20 @@ def table(files: Sequence[Path]) -> str:
     return "\n".join(lines)
 
 
-def main(paths: Sequence[str]) -> int:
-    print(table([Path(p) for p in paths]))
+def main(paths: Sequence[str], plot: str | None = None) -> int:
+    """TSPTW files give the TSPTW table, ``bench fleet`` files the fleet tables (and the
+    per-class plot when ``plot`` names a PNG)."""
+    from app.bench import fleet_report
+
+    files = [Path(p) for p in paths]
+    loaded = [(f, json.loads(f.read_text())) for f in files]
+    fleet = [s for _, s in loaded if fleet_report.is_fleet(s)]
+    tsptw = [f for f, s in loaded if not fleet_report.is_fleet(s)]
+    if tsptw:
+        print(table(tsptw))
+    if fleet:
+        print(fleet_report.tables(fleet))
+        if plot:
+            fleet_report.plot(fleet, plot)
+            print(f"plot: {plot}")
     return 0

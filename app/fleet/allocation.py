@@ -32,17 +32,19 @@ import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
-from app.fleet.routes import (
-    EPS,
-    INF,
-    Point,
-    Travel,
-    Visit,
-    arrivals,
-    best_insertion,
-    euclidean,
-    improve,
-    route_travel,
+from app.fleet.exchange import eject, reauction_neighbourhood, rebalance
+from app.fleet.routes import INF, Travel, euclidean
+from app.fleet.schedule import (
+    Bid,
+    Prepared,
+    RobotPlan,
+    Schedule,
+    Stop,
+    Task,
+    assign,
+    bid,
+    predict,
+    prepare,
 )
 
 __all__ = [
@@ -62,180 +64,10 @@ __all__ = [
     "predict",
     "predicted_misses",
     "reauction",
+    "reauction_neighbourhood",
     "rebalance",
     "score",
 ]
-
-
-@dataclass(frozen=True, slots=True)
-class Task:
-    """A task to place: a visit to ``point`` reached by ``deadline`` (``inf``: none),
-    taking ``service`` seconds there."""
-
-    id: str
-    point: Point
-    deadline: float = INF
-    service: float = 0.0
-
-    @property
-    def visit(self) -> Visit:
-        return Visit(self.point, self.deadline, self.service)
-
-
-@dataclass(frozen=True, slots=True)
-class RobotPlan:
-    """What one robot intends: free at ``point`` at ``free_at`` (after the task it is doing
-    now, which is not in ``stops``), then ``stops`` in order; ``home`` closes the route for
-    the travel figure (``None``: an open route)."""
-
-    robot: str
-    point: Point
-    free_at: float
-    stops: tuple[str, ...] = ()
-    home: Point | None = None
-
-    def start(self, now: float) -> float:
-        """When the robot can leave ``point``: it cannot leave in the past."""
-        return max(self.free_at, now)
-
-
-@dataclass(frozen=True, slots=True)
-class Stop:
-    task: str
-    arrive: float
-    eta: float
-    """Predicted completion: arrival plus service."""
-    slack: float
-    """Deadline minus arrival (negative: predicted late)."""
-
-    @property
-    def late(self) -> bool:
-        return self.slack < -EPS
-
-
-@dataclass(frozen=True, slots=True)
-class Schedule:
-    robot: str
-    stops: tuple[Stop, ...]
-    travel: float
-    """From the robot's free point through every stop (and home)."""
-
-    def eta(self) -> dict[str, float]:
-        """``{task id: predicted completion}``: the live ETA of every open task."""
-        return {s.task: s.eta for s in self.stops}
-
-    @property
-    def late(self) -> tuple[str, ...]:
-        return tuple(s.task for s in self.stops if s.late)
-
-
-def _visits(plan: RobotPlan, tasks: Mapping[str, Task]) -> list[Visit]:
-    return [tasks[t].visit for t in plan.stops]
-
-
-def predict(
-    plan: RobotPlan, tasks: Mapping[str, Task], now: float, travel: Travel = math.dist
-) -> Schedule:
-    """The robot's predicted schedule: its stops served in plan order from its free point."""
-    seq = _visits(plan, tasks)
-    arr = arrivals(plan.point, plan.start(now), seq, travel)
-    stops = tuple(
-        Stop(t, a, a + v.service, v.deadline - a)
-        for t, a, v in zip(plan.stops, arr, seq, strict=True)
-    )
-    return Schedule(plan.robot, stops, route_travel(plan.point, seq, travel, plan.home))
-
-
-@dataclass(frozen=True, slots=True)
-class Bid:
-    robot: str
-    task: str
-    feasible: bool
-    eta: float = INF
-    """Predicted completion of the task if awarded (``inf`` when infeasible)."""
-    marginal_travel: float = INF
-    """Travel added to the robot's route by taking the task."""
-    min_slack: float = INF
-    """Smallest deadline slack left on the robot's on-time tasks if awarded."""
-    stops: tuple[str, ...] = ()
-    """The robot's stop order with the task in it (what :func:`assign` starts from)."""
-    busy: float = 0.0
-    """Seconds from ``now`` until the robot is free of everything it already has."""
-
-
-def bid(
-    plan: RobotPlan,
-    task: Task,
-    tasks: Mapping[str, Task],
-    now: float,
-    travel: Travel = math.dist,
-    *,
-    deep: bool = False,
-) -> Bid:
-    """The robot's bid for ``task`` given its plan (``tasks`` holds its open tasks)."""
-    seq = _visits(plan, tasks)
-    t0 = plan.start(now)
-    arr = arrivals(plan.point, t0, seq, travel)
-    busy = (arr[-1] + seq[-1].service if seq else t0) - now
-    ins = best_insertion(plan.point, t0, seq, task.visit, travel, plan.home, arrive=arr)
-    if ins is not None:
-        stops = (*plan.stops[: ins.position], task.id, *plan.stops[ins.position :])
-        return Bid(
-            plan.robot,
-            task.id,
-            True,
-            ins.arrive + task.service,
-            ins.marginal_travel,
-            ins.min_slack,
-            stops,
-            busy,
-        )
-    if deep and plan.stops:
-        got = _rollout_bid(plan, task, tasks, now, travel)
-        if got is not None:
-            return replace(got, busy=busy)
-    return Bid(plan.robot, task.id, False, busy=busy)
-
-
-def _rollout_bid(
-    plan: RobotPlan, task: Task, tasks: Mapping[str, Task], now: float, travel: Travel
-) -> Bid | None:
-    """ABBRA-plus's rollouts of the plan with ``task`` added: an order missing nothing."""
-    from app.fleet.rollout import rollout_orders
-
-    ids = (*plan.stops, task.id)
-    allt = {**tasks, task.id: task}
-    seq = [allt[t].visit for t in ids]
-    t0 = plan.start(now)
-    on_time = [
-        a <= v.deadline + EPS
-        for a, v in zip(arrivals(plan.point, t0, seq[:-1], travel), seq[:-1], strict=True)
-    ]
-    old = route_travel(plan.point, seq[:-1], travel, plan.home)
-    for order in rollout_orders(plan.point, t0, seq, travel):
-        cand = [seq[i] for i in order]
-        arr = arrivals(plan.point, t0, cand, travel)
-        ok = all(
-            a <= v.deadline + EPS or (i < len(on_time) and not on_time[i])
-            for i, a, v in zip(order, arr, cand, strict=True)
-        )
-        if ok and len(order) == len(seq):
-            k = order.index(len(seq) - 1)
-            slack = min(
-                (v.deadline - a for a, v in zip(arr, cand, strict=True) if a <= v.deadline + EPS),
-                default=INF,
-            )
-            marginal = route_travel(plan.point, cand, travel, plan.home) - old
-            return Bid(
-                plan.robot,
-                task.id,
-                True,
-                arr[k] + task.service,
-                marginal,
-                slack,
-                tuple(ids[i] for i in order),
-            )
-    return None
 
 
 @dataclass(frozen=True, slots=True)
@@ -277,26 +109,6 @@ def award(bids: Iterable[Bid], rule: AwardRule, now: float) -> Bid | None:
     return win
 
 
-def assign(
-    plan: RobotPlan,
-    won: Bid,
-    tasks: Mapping[str, Task],
-    now: float,
-    travel: Travel = math.dist,
-    *,
-    local: bool = True,
-) -> RobotPlan:
-    """The winner's new plan: the bid's order, improved locally (never making a task late)."""
-    if won.robot != plan.robot:
-        raise ValueError(f"bid of robot {won.robot!r} assigned to robot {plan.robot!r}")
-    stops = won.stops
-    if local and len(stops) > 1:
-        seq = [tasks[t].visit for t in stops]
-        order = improve(plan.point, plan.start(now), seq, travel, plan.home)
-        stops = tuple(stops[i] for i in order)
-    return replace(plan, stops=stops)
-
-
 @dataclass
 class AuctionResult:
     plans: dict[str, RobotPlan]
@@ -329,6 +141,7 @@ def auction(
     res = AuctionResult(out)
     left = list(new)
     cache: dict[tuple[str, str], Bid] = {}
+    prep: dict[str, Prepared] = {}
     while left:
         pick: tuple[float, int, Bid] | None = None
         for i, task in enumerate(left if rule.regret else left[:1]):
@@ -336,7 +149,10 @@ def auction(
             for rid, plan in out.items():
                 b = cache.get((rid, task.id))
                 if b is None:
-                    b = bid(plan, task, tasks, now, travel)
+                    pre = prep.get(rid)
+                    if pre is None:
+                        pre = prep[rid] = prepare(plan, tasks, now, travel)
+                    b = bid(plan, task, tasks, now, travel, prepared=pre)
                     cache[(rid, task.id)] = b
                 if b.feasible:
                     scores.append((score(b, rule, now), b))
@@ -347,8 +163,20 @@ def auction(
             if pick is None or regret > pick[0] + 1e-9:
                 pick = (regret, i, scores[0][1])
         if pick is None:
-            # nothing fits by insertion: deep bids (whole-plan rollouts), one task at a time
+            # nothing fits by insertion: make room (ejection), else deep bids (whole-plan
+            # ABBRA-plus rollouts), one task at a time
             task = left.pop(0)
+            room = eject(out, task, tasks, now, travel) if deep else None
+            if room is not None:
+                changed = [r for r in room if room[r] is not out[r]]
+                out.update(room)
+                holder = next(r for r in changed if task.id in room[r].stops)
+                _awarded(res, task.id, holder, on_award)
+                for key in [k for k in cache if k[0] in changed]:
+                    del cache[key]
+                for r in changed:
+                    prep.pop(r, None)
+                continue
             won = award(
                 (bid(p, task, tasks, now, travel, deep=deep) for p in out.values()), rule, now
             )
@@ -359,12 +187,19 @@ def auction(
             won = pick[2]
             task = left.pop(pick[1])
         out[won.robot] = assign(out[won.robot], won, tasks, now, travel, local=local)
-        res.awarded.append((task.id, won.robot))
-        if on_award is not None:
-            on_award(task.id, won.robot)
+        _awarded(res, task.id, won.robot, on_award)
         for key in [k for k in cache if k[0] == won.robot]:
             del cache[key]
+        prep.pop(won.robot, None)
     return res
+
+
+def _awarded(
+    res: AuctionResult, task: str, robot: str, on_award: Callable[[str, str], None] | None
+) -> None:
+    res.awarded.append((task, robot))
+    if on_award is not None:
+        on_award(task, robot)
 
 
 def predicted_misses(
@@ -414,49 +249,3 @@ def lost_robot(
     rest = {rid: p for rid, p in plans.items() if rid != lost}
     order = sorted(gone.stops, key=lambda t: tasks[t].deadline)
     return auction(rest, [tasks[t] for t in order], tasks, now, travel, rule)
-
-
-def rebalance(
-    plans: Mapping[str, RobotPlan],
-    tasks: Mapping[str, Task],
-    now: float,
-    travel: Travel = math.dist,
-    *,
-    max_moves: int = 1000,
-) -> tuple[dict[str, RobotPlan], int]:
-    """Move single tasks to another robot where that saves travel and keeps everything on
-    time (re-auctioning a task its holder would gladly give away); returns the new plans and
-    the number of moves."""
-    out = dict(plans)
-    moves = 0
-    changed = True
-    while changed and moves < max_moves:
-        changed = False
-        for rid in list(out):
-            plan = out[rid]
-            for t in plan.stops:
-                k = plan.stops.index(t)
-                without = replace(plan, stops=plan.stops[:k] + plan.stops[k + 1 :])
-                gain = _travel(plan, tasks, travel) - _travel(without, tasks, travel)
-                best: Bid | None = None
-                for oid, other in out.items():
-                    if oid == rid:
-                        continue
-                    b = bid(other, tasks[t], tasks, now, travel)
-                    if (
-                        b.feasible
-                        and b.marginal_travel < gain - 1e-6
-                        and (best is None or b.marginal_travel < best.marginal_travel)
-                    ):
-                        best = b
-                if best is not None:
-                    out[rid] = without
-                    out[best.robot] = assign(out[best.robot], best, tasks, now, travel)
-                    moves += 1
-                    changed = True
-                    break
-    return out, moves
-
-
-def _travel(plan: RobotPlan, tasks: Mapping[str, Task], travel: Travel) -> float:
-    return route_travel(plan.point, _visits(plan, tasks), travel, plan.home)

@@ -15,13 +15,13 @@ import numpy as np
 
 from app.arbiter.plus import PlusConfig
 from app.arbiter.plus_plan import PORTFOLIO, rollout
-from app.fleet.routes import Point, Travel, Visit
+from app.fleet.routes import Point, Travel, VisitLike
 
 
 def rollout_orders(
     start: Point,
     t0: float,
-    seq: Sequence[Visit],
+    seq: Sequence[VisitLike],
     travel: Travel,
     portfolio: Sequence[PlusConfig] = PORTFOLIO,
 ) -> Iterator[list[int]]:

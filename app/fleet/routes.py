@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 Point = tuple[float, float]
 #: Seconds from one point to another (travel time at the robot's speed).
@@ -39,6 +40,18 @@ def euclidean(speed: float = 1.0) -> Travel:
     return lambda a, b: math.dist(a, b) / speed
 
 
+class VisitLike(Protocol):
+    """Anything with a point, a deadline and a service time (a :class:`Visit`, a fleet
+    :class:`~app.fleet.schedule.Task`)."""
+
+    @property
+    def point(self) -> Point: ...
+    @property
+    def deadline(self) -> float: ...
+    @property
+    def service(self) -> float: ...
+
+
 @dataclass(frozen=True, slots=True)
 class Visit:
     """What a route needs of a task: where, by when it must be reached, how long it takes."""
@@ -48,7 +61,7 @@ class Visit:
     service: float = 0.0
 
 
-def arrivals(start: Point, t0: float, seq: Sequence[Visit], travel: Travel) -> list[float]:
+def arrivals(start: Point, t0: float, seq: Sequence[VisitLike], travel: Travel) -> list[float]:
     """Arrival time at every stop of ``seq`` leaving ``start`` at ``t0``."""
     out: list[float] = []
     t = t0
@@ -61,7 +74,9 @@ def arrivals(start: Point, t0: float, seq: Sequence[Visit], travel: Travel) -> l
     return out
 
 
-def route_travel(start: Point, seq: Sequence[Visit], travel: Travel, home: Point | None) -> float:
+def route_travel(
+    start: Point, seq: Sequence[VisitLike], travel: Travel, home: Point | None
+) -> float:
     """Distance (time at speed 1) from ``start`` through ``seq`` (and back ``home``)."""
     total = 0.0
     prev = start
@@ -73,7 +88,7 @@ def route_travel(start: Point, seq: Sequence[Visit], travel: Travel, home: Point
     return total
 
 
-def late_mask(arrive: Sequence[float], seq: Sequence[Visit]) -> list[bool]:
+def late_mask(arrive: Sequence[float], seq: Sequence[VisitLike]) -> list[bool]:
     return [a > v.deadline + EPS for a, v in zip(arrive, seq, strict=True)]
 
 
@@ -94,66 +109,64 @@ class Insertion:
 def best_insertion(
     start: Point,
     t0: float,
-    seq: Sequence[Visit],
-    x: Visit,
+    seq: Sequence[VisitLike],
+    x: VisitLike,
     travel: Travel,
     home: Point | None,
     *,
     arrive: Sequence[float] | None = None,
+    suffix: Sequence[float] | None = None,
 ) -> Insertion | None:
     """Cheapest place for ``x`` that keeps ``x`` and every on-time stop on time, or ``None``.
 
     Ties on travel go to the earlier place (an earlier completion for the newcomer).
     """
-    arr = list(arrive) if arrive is not None else arrivals(start, t0, seq, travel)
+    arr = arrive if arrive is not None else arrivals(start, t0, seq, travel)
     n = len(seq)
-    slack = [
-        (v.deadline - a) if a <= v.deadline + EPS else INF for a, v in zip(arr, seq, strict=True)
-    ]
-    suff = [INF] * (n + 1)
-    for i in range(n - 1, -1, -1):
-        suff[i] = min(slack[i], suff[i + 1])
+    suff = suffix if suffix is not None else slack_suffix(arr, seq)
     best: Insertion | None = None
     prefix = INF
     prev = start
     leave = t0
+    xp, xdl, xs = x.point, x.deadline + EPS, x.service
     for k in range(n + 1):
-        d_in = travel(prev, x.point)
+        if leave > xdl:
+            break  # every later place is later still
+        d_in = travel(prev, xp)
         at_x = leave + d_in
-        if at_x <= x.deadline + EPS:
+        if at_x <= xdl:
             if k < n:
-                nxt = seq[k].point
-                d_out = travel(x.point, nxt)
-                old = travel(prev, nxt)
-                delay = d_in + x.service + d_out - old
-                ok = delay <= suff[k] + EPS
+                d_out = travel(xp, seq[k].point)
+                old = arr[k] - leave  # the leg prev -> seq[k] as the plan has it
                 extra = d_in + d_out - old
+                delay = extra + xs
+                ok = delay <= suff[k] + EPS
                 after = suff[k] - delay
             else:
                 ok = True
-                if home is not None:
-                    extra = d_in + travel(x.point, home) - travel(prev, home)
-                else:
-                    extra = d_in
+                back = travel(xp, home) - travel(prev, home) if home is not None else 0.0
+                extra = d_in + back
                 after = INF
-            if ok:
+            if ok and (best is None or extra < best.marginal_travel - 1e-9):
                 mins = min(prefix, x.deadline - at_x, after)
-                if best is None or extra < best.marginal_travel - 1e-9:
-                    best = Insertion(k, at_x, extra, mins)
+                best = Insertion(k, at_x, extra, mins)
         if k < n:
-            prefix = min(prefix, slack[k])
-            prev = seq[k].point
-            leave = arr[k] + seq[k].service
+            v = seq[k]
+            a_k = arr[k]
+            if a_k <= v.deadline + EPS:
+                prefix = min(prefix, v.deadline - a_k)
+            prev = v.point
+            leave = a_k + v.service
     return best
 
 
-def min_slack(start: Point, t0: float, seq: Sequence[Visit], travel: Travel) -> float:
+def min_slack(start: Point, t0: float, seq: Sequence[VisitLike], travel: Travel) -> float:
     arr = arrivals(start, t0, seq, travel)
     return min((v.deadline - a for a, v in zip(arr, seq, strict=True)), default=INF)
 
 
 def _safe(
-    start: Point, t0: float, seq: Sequence[Visit], travel: Travel, protect: Sequence[bool]
+    start: Point, t0: float, seq: Sequence[VisitLike], travel: Travel, protect: Sequence[bool]
 ) -> bool:
     """Whether every stop flagged in ``protect`` (by position in ``seq``) is on time."""
     t = t0
@@ -170,7 +183,7 @@ def _safe(
 def improve(
     start: Point,
     t0: float,
-    seq: Sequence[Visit],
+    seq: Sequence[VisitLike],
     travel: Travel,
     home: Point | None,
     *,
@@ -249,3 +262,84 @@ def improve(
         if not improved:
             break
     return order
+
+
+def slack_suffix(arr: Sequence[float], seq: Sequence[VisitLike]) -> list[float]:
+    """Suffix minimum of the slack of the on-time stops (late ones do not constrain)."""
+    n = len(seq)
+    suff = [INF] * (n + 1)
+    for i in range(n - 1, -1, -1):
+        a, v = arr[i], seq[i]
+        s = v.deadline - a if a <= v.deadline + EPS else INF
+        suff[i] = min(s, suff[i + 1])
+    return suff
+
+
+@dataclass(frozen=True, slots=True)
+class Route:
+    """A robot's route for inter-route moves: start point and time, stops, home."""
+
+    start: Point
+    t0: float
+    seq: Sequence[VisitLike]
+    home: Point | None
+
+
+def best_tail_swap(a: Route, b: Route, travel: Travel) -> tuple[float, int, int] | None:
+    """2-opt*: the best exchange of tails ``a.seq[:i] + b.seq[j:]`` / ``b.seq[:j] +
+    a.seq[i:]`` that keeps every on-time stop on time, as ``(travel saved, i, j)``, or
+    ``None`` when none saves travel. ``O(len(a) * len(b))`` with ``O(1)`` checks (a tail
+    moved to another route only shifts in time, so its suffix slack decides)."""
+    arr_a = arrivals(a.start, a.t0, a.seq, travel)
+    arr_b = arrivals(b.start, b.t0, b.seq, travel)
+    sa, sb = slack_suffix(arr_a, a.seq), slack_suffix(arr_b, b.seq)
+    na, nb = len(a.seq), len(b.seq)
+    # per cut: the point and departure time before it, and the point after it
+    last_a = [a.start] + [v.point for v in a.seq]
+    dep_a = [a.t0] + [t + v.service for t, v in zip(arr_a, a.seq, strict=True)]
+    last_b = [b.start] + [v.point for v in b.seq]
+    dep_b = [b.t0] + [t + v.service for t, v in zip(arr_b, b.seq, strict=True)]
+
+    def leg(p: Point, q: Point | None) -> float:
+        return 0.0 if q is None else travel(p, q)
+
+    best: tuple[float, int, int] | None = None
+    for i in range(na + 1):
+        pa = last_a[i]
+        nxt_a = a.seq[i].point if i < na else None
+        old_a = leg(pa, nxt_a if i < na else a.home)
+        for j in range(nb + 1):
+            if (i == na and j == nb) or (i == 0 and j == 0):
+                continue
+            nxt_b = b.seq[j].point if j < nb else None
+            pb = last_b[j]
+            old = old_a + leg(pb, nxt_b if j < nb else b.home)
+            new = leg(pa, nxt_b if j < nb else a.home) + leg(pb, nxt_a if i < na else b.home)
+            if a.home != b.home:  # the tails' last legs change homes too
+                new += _home_shift(a, b, i, j, travel)
+            gain = old - new
+            if gain <= 1e-6 or (best is not None and gain <= best[0]):
+                continue
+            if j < nb and dep_a[i] + travel(pa, b.seq[j].point) - arr_b[j] > sb[j] + EPS:
+                continue
+            if i < na and dep_b[j] + travel(pb, a.seq[i].point) - arr_a[i] > sa[i] + EPS:
+                continue
+            best = (gain, i, j)
+    return best
+
+
+def _home_shift(a: Route, b: Route, i: int, j: int, travel: Travel) -> float:
+    """Extra travel when the tails swapped carry their last legs to the other home."""
+    na, nb = len(a.seq), len(b.seq)
+    extra = 0.0
+    if i < na:  # a's tail now ends at b's home
+        end = a.seq[-1].point
+        extra += (0.0 if b.home is None else travel(end, b.home)) - (
+            0.0 if a.home is None else travel(end, a.home)
+        )
+    if j < nb:
+        end = b.seq[-1].point
+        extra += (0.0 if a.home is None else travel(end, a.home)) - (
+            0.0 if b.home is None else travel(end, b.home)
+        )
+    return extra
