@@ -53,6 +53,8 @@ class Server:
     log: Path
     token: str | None = None
     process: subprocess.Popen[bytes] | None = None
+    extra: tuple[str, ...] = ()
+    """More ``abbra serve`` options (``--robots 3`` for a fleet)."""
 
     def client(self) -> httpx.Client:
         headers = {"Authorization": f"Bearer {self.token}"} if self.token else {}
@@ -64,7 +66,7 @@ class Server:
         if self.token:
             env["ABBRA_API_TOKEN"] = self.token
         cmd = [sys.executable, "-m", "app.cli", "serve", "--port", str(self.port)]  # abbra serve
-        cmd += ["--db", str(self.db), "--speed", "10", "--log-level", "warning"]
+        cmd += ["--db", str(self.db), "--speed", "10", "--log-level", "warning", *self.extra]
         with self.log.open("ab") as log:
             self.process = subprocess.Popen(cmd, stdout=log, stderr=log, env=env, cwd=REPO)
         deadline = time.monotonic() + 60
@@ -90,7 +92,7 @@ class Server:
             self.process.wait(timeout=5)
 
 
-def start_server(folder: Path, token: str | None = None) -> Server:
+def start_server(folder: Path, token: str | None = None, extra: tuple[str, ...] = ()) -> Server:
     folder.mkdir(parents=True, exist_ok=True)
     port = free_port()
     server = Server(
@@ -99,6 +101,7 @@ def start_server(folder: Path, token: str | None = None) -> Server:
         db=folder / "abbra.db",
         log=folder / "serve.log",
         token=token,
+        extra=extra,
     )
     server.start()
     return server

@@ -66,6 +66,23 @@ export async function loadWinners(store, t) {
   }
 }
 
+/** A fleet's messages carry no robot time: its clock is read now and then. */
+export async function refreshTime(store) {
+  let body;
+  try {
+    body = await api("api/v1/time");
+  } catch {
+    return;
+  }
+  try {
+    const time = parseTime(body);
+    store._setTime(time);
+    store._tick(time.t);
+  } catch (err) {
+    contractBroken("the time", err);
+  }
+}
+
 let paths = null;
 
 /** Whether the server's own OpenAPI description lists `path` (read once). */

@@ -6,7 +6,7 @@ import { BidsView } from "./bids.js";
 import { ContractError, parseFleetRobot, parseFleetStop, parseMessage, parseRobot, parseTask } from "./contract.js";
 import { esc, num, taskTitle } from "./format.js";
 import { TaskForm } from "./form.js";
-import { loadRest, loadWinners, refreshMap } from "./loading.js";
+import { loadRest, loadWinners, refreshMap, refreshTime } from "./loading.js";
 import { MapView } from "./mapview.js";
 import { contractBroken, contractErrors, toast } from "./notices.js";
 import { RobotsView } from "./robots.js";
@@ -270,6 +270,10 @@ function frame() {
   renderStatus();
   for (const p of ["map", "robot", "tasks", "metrics"]) dirty.delete(p);
 }
+// A fleet's stream carries no robot time: read its clock every few seconds.
+setInterval(() => {
+  if (store.fleet) refreshTime(store);
+}, 3000);
 // Clocks move between messages: countdowns and the chart's time axis.
 setInterval(() => {
   chart.draw();

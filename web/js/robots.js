@@ -94,7 +94,7 @@ export class RobotsView {
       const task = this.store.tasks.get(step.task);
       const title = task ? taskTitle(task) : step.task;
       if (step.eta == null || now == null) {
-        out.push(`<span class="slot slot-unknown" style="left:${pct(start, windowS)}" title="${esc(title)}: no estimate yet">${esc(title)} ?</span>`);
+        out.push(`<span class="slot slot-unknown" data-task-id="${esc(step.task)}" style="left:${pct(start, windowS)}" title="${esc(title)}: no estimate yet">${esc(title)} ?</span>`);
         continue;
       }
       const end = Math.max(start, step.eta - now);

@@ -12,6 +12,7 @@ export { isOpen };
 
 const MAX_SEGMENTS = 4000;
 const MAX_TRAIL = 400;
+const MAX_STEP_M = 2; // between two heartbeats (4 Hz), farther than any base drives
 const MAX_HISTORY_T = 3600;
 
 export class Store {
@@ -70,7 +71,9 @@ export class Store {
     const { x, y } = robot.pose;
     if (x == null || y == null) return trail;
     const last = trail[trail.length - 1];
-    if (!last || Math.hypot(last[0] - x, last[1] - y) > 0.05) trail.push([x, y]);
+    const step = last ? Math.hypot(last[0] - x, last[1] - y) : Infinity;
+    if (step > MAX_STEP_M) trail.length = 0; // a jump (a restart, a relocalisation): start afresh
+    if (step > 0.05) trail.push([x, y]);
     if (trail.length > MAX_TRAIL) trail.splice(0, trail.length - MAX_TRAIL);
     return trail;
   }
@@ -247,6 +250,12 @@ export class Store {
     }
   }
 
+  /** A fleet task's predicted completion in its robot's plan (the heartbeats bring it). */
+  plannedEta(task) {
+    if (task.robot == null) return null;
+    return this.robots.get(task.robot)?.plan?.find((p) => p.task === task.id)?.eta ?? null;
+  }
+
   /**
    * Winner changes from before the page opened (GET auctions?since=T), put in front of what the
    * stream brought: a stretch still running when the stream began joins its live bar.
@@ -295,7 +304,8 @@ export class Store {
    */
   liveEstimate(task) {
     const now = this.now();
-    if (task.eta != null && now != null) return Math.max(0, task.eta - now);
+    const eta = task.eta ?? this.plannedEta(task);
+    if (eta != null && now != null) return Math.max(0, eta - now);
     if (task.estimate.time_left_s == null) return null;
     let best = null;
     for (const a of Object.values(this.auctions)) {

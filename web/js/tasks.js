@@ -120,7 +120,7 @@ export class TasksView {
     const holds = resources.length
       ? `<span class="holds">${resourceOrder(resources).map((r) => `<span class="chip chip-res">${esc(r)}</span>`).join("")}</span>`
       : "";
-    const assignee = task.robot != null ? `<span class="chip chip-robot" style="border-color:${this.store.robotColor(task.robot)}" title="The robot doing this task"><i class="dot" style="background:${this.store.robotColor(task.robot)}"></i>${esc(task.robot)}</span>` : "";
+    const assignee = task.robot != null ? `<span class="chip chip-robot" data-robot="${esc(task.robot)}" style="border-color:${this.store.robotColor(task.robot)}" title="The robot doing this task"><i class="dot" style="background:${this.store.robotColor(task.robot)}"></i>${esc(task.robot)}</span>` : "";
     const error = task.error != null ? `<div class="task-error">${esc(task.error)}</div>` : "";
     const html = `
       <i class="task-color" style="background:${this.store.color(task.id)}"></i>

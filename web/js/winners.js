@@ -131,6 +131,7 @@ export class WinnersChart {
     this.scrub.max = String(Math.max(now, start + 1e-3));
     if (document.activeElement !== this.scrub || this.endT == null) this.scrub.value = String(this.endT ?? now);
     this.live.hidden = this.endT == null;
+    this.scrub.parentElement.hidden = this.store.fleet; // a fleet streams no auctions
     this.at.textContent = this.endT == null ? "live" : `at ${this.endT.toFixed(1)} s`;
   }
 
