@@ -45,7 +45,7 @@ class Settings(BaseSettings):
     late_policy: Literal["drop", "escalate"] = "drop"
     bidding: Literal["paper", "plus"] = "paper"
     """How tasks bid unless their request says: ``paper`` (eqs. 5-7 as published) or
-    ``plus`` (ABBRA-plus, :mod:`app.behaviors.bidding`)."""
+    ``plus`` (ABBRA-plus, :mod:`app.behaviors.plus_lookahead`)."""
     max_active_tasks: int = Field(default=1000, ge=1)
     rate_limit_per_s: float = Field(default=2000.0, gt=0.0)
     """Mutating requests per second per client (token bucket)."""

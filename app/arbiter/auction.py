@@ -126,23 +126,13 @@ def validate_bid(bid: Bid) -> None:
 def validate_bids(bids: Sequence[Bid]) -> None:
     """Raise ``ValueError`` naming the behavior for any malformed bid or duplicate id."""
     seen: set[str] = set()
-    isfinite = math.isfinite
     for bid in bids:
         if bid.behavior in seen:
             raise ValueError(
                 f"bid of behavior {bid.behavior!r}: duplicate behavior id in one auction"
             )
         seen.add(bid.behavior)
-        try:  # the quick check; the full one (for its message) only when this fails
-            ok = bool(bid.metrics) or bid.deadline is not None
-            for m in bid.metrics:
-                ok = ok and isfinite(m.value) and (m.better == "lower" or m.better == "higher")
-            for v in (bid.deadline, bid.time_left, bid.start):
-                ok = ok and (v is None or isfinite(v))
-        except TypeError:
-            ok = False
-        if not ok:
-            validate_bid(bid)
+        validate_bid(bid)
 
 
 # -- equation 7 ---------------------------------------------------------------------------

@@ -22,7 +22,6 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
 
-import numpy as np
 import numpy.typing as npt
 
 from app.arbiter.behavior import Behavior
@@ -93,16 +92,16 @@ def late(
     by_start: npt.ArrayLike,
     ever_won: npt.ArrayLike,
 ) -> Any:
-    """The late rule, for one task or for columns of them (numpy broadcasting).
+    """The late rule, for one task (plain numbers and bools) or for columns of them.
 
     A droppable task (critical, drop policy) is late under the "finish by" reading when
     ``now + estimate > deadline``, under "start by" once ``now > deadline`` before it ever
-    won a resource. A NaN deadline (none) is never late.
+    won a resource. A NaN deadline (none) is never late. Written with operators only
+    (``x ^ True`` is "not x"), so one task costs no numpy call.
     """
-    with np.errstate(invalid="ignore"):
-        finish = np.greater(np.add(now, estimate), deadline)
-        start = np.logical_and(np.logical_not(ever_won), np.greater(now, deadline))
-    return np.logical_and(droppable, np.where(by_start, start, finish))
+    finish = (by_start ^ True) & (now + estimate > deadline)  # type: ignore[operator]
+    start = by_start & (ever_won ^ True) & (now > deadline)  # type: ignore[operator]
+    return droppable & (finish | start)
 
 
 class GoalStatus(StrEnum):

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from app.arbiter.column_auction import FloatArray
+from app.arbiter.column_auction import BoolArray, FloatArray
 from app.arbiter.plus import (
     EPS,
     UNREACHABLE_S,
@@ -63,11 +63,14 @@ def rollout(
     config: PlusConfig,
     *,
     plus: bool = True,
+    droppable: BoolArray | None = None,
 ) -> Rollout:
     """Run the auction forward in imagination: serve the winner, drop what is late, bid
-    again from there, until nothing is left. ``plus``: the plus levels, else eqs. 5-7."""
+    again from there, until nothing is left. ``plus``: the plus levels, else eqs. 5-7;
+    ``droppable`` (default: all) marks the tasks the drop policy may end."""
     n = len(time_left)
     dl = np.where(np.isnan(deadline), np.inf, deadline)
+    drop_dl = dl if droppable is None else np.where(droppable, dl, np.inf)
     left = np.ones(n, dtype=bool)
     t = now
     times = time_left
@@ -76,7 +79,7 @@ def rollout(
     dropped: list[int] = []
     travel = 0.0
     while True:
-        late = left & (t + times > dl + EPS)
+        late = left & (t + times > drop_dl + EPS)
         dropped.extend(np.flatnonzero(late).tolist())
         left &= ~late
         idx = np.flatnonzero(left)
@@ -119,6 +122,7 @@ def predict_schedule(
     start: float | None = None,
     rule: str = "paper",
     config: PlusConfig | None = None,
+    droppable: npt.ArrayLike | None = None,
 ) -> Schedule:
     """Predict when one robot serves each of its open ``tasks`` by rolling out its own
     auction (pure).
@@ -127,9 +131,11 @@ def predict_schedule(
     deadline (NaN: none); ``between[i, j]``: seconds from goal ``i`` to goal ``j`` (inf:
     unreachable); ``start``: the earliest request time (eq. 7's ``EarliestST``; default
     ``now``); ``rule``: ``"paper"`` (eqs. 5-7) or ``"plus"`` (with the look-ahead
-    penalties, without the plan). Each imagined round bids the travel time as the
-    ``distance`` metric and as ``time_left``, drops tasks that can no longer make their
-    deadline and serves the winner; the next round bids from the winner's goal.
+    penalties, without the plan); ``droppable[i]`` (default: all) whether the drop policy
+    ends task ``i`` once it cannot make its deadline (critical, drop), else it stays and
+    finishes late. Each imagined round bids the travel time as the ``distance`` metric and
+    as ``time_left``, drops what can no longer make its deadline and serves the winner;
+    the next round bids from the winner's goal.
     """
     if rule not in ("paper", "plus"):
         raise ValueError(f"rule: {rule!r} is not 'paper' or 'plus'")
@@ -144,9 +150,10 @@ def predict_schedule(
         )
     tl = np.where(np.isfinite(tl), tl, UNREACHABLE_S)
     m = np.where(np.isfinite(m), m, UNREACHABLE_S)
+    drop = None if droppable is None else np.asarray(droppable, dtype=bool).reshape(n)
     r = rollout(
         now, tl, dl, m, now if start is None else start, config or PlusConfig(),
-        plus=rule == "plus",
+        plus=rule == "plus", droppable=drop,
     )  # fmt: skip
     ids = list(tasks)
     return Schedule(

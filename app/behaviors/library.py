@@ -17,7 +17,7 @@ What each task kind spawns is in :mod:`app.behaviors.task_goals`. The library ho
 each request's own late policy (``TaskSpec.late_policy``, the server's default filled in
 where requests are made); ``late_policy`` here is only that default's record.
 
-For ABBRA-plus bidding (``TaskSpec.bidding == "plus"``, :mod:`app.behaviors.bidding`) the
+For ABBRA-plus bidding (``TaskSpec.bidding == "plus"``, :mod:`app.behaviors.plus_lookahead`) the
 library also tells where each drive bidder is going (:meth:`Library.drive_goal`) and the
 travel seconds between places (:meth:`Library.travel_matrix`); ``lib.install_plus(arbiter)``
 puts the rule on the arbiter's drive mutex.
@@ -35,9 +35,9 @@ from app.arbiter import (
     Goal,
     LatePolicy,
 )
-from app.behaviors.bidding import TravelTimes, install_plus
 from app.behaviors.drive import ARRIVE_M, GotoBehavior, SafeAvoid
 from app.behaviors.navigation import DistanceOracle
+from app.behaviors.plus_lookahead import TravelTimes, install_plus
 from app.behaviors.seek import SeekDrive
 from app.behaviors.snapshot import Sighting, Snapshot, blob_position
 from app.behaviors.task_goals import task_goal

@@ -20,12 +20,21 @@ from typing import Any
 
 import numpy as np
 
-from app.arbiter import Arbiter, Behavior, EventKind, Goal, Metric, Offer, TimeConstraint
+from app.arbiter import (
+    Arbiter,
+    BatchOffer,
+    Behavior,
+    EventKind,
+    Goal,
+    Metric,
+    Offer,
+    TimeConstraint,
+)
 from app.arbiter.goal import Constraint, LatePolicy
 from app.arbiter.plus import PlusConfig
 from app.arbiter.plus_rule import install
 from app.bench.instances import FloatArray
-from app.bench.sim import Decision, View
+from app.bench.sim import Decision, IntArray, View
 
 
 class VisitNode(Behavior):
@@ -47,6 +56,30 @@ class VisitNode(Behavior):
     def done(self, snapshot: Any, now: float) -> bool:
         view: View = snapshot
         return bool(view.done[self.node])
+
+    # the same bids in columns: every pending customer is a goto-like task
+    @classmethod
+    def offer_batch(
+        cls, behaviors: Sequence[Behavior], snapshot: Any, now: float
+    ) -> BatchOffer | None:
+        nodes, speed = _nodes(behaviors)
+        d = snapshot.times[nodes]
+        return BatchOffer({"distance": d}, time_left=d / speed)
+
+    @classmethod
+    def done_batch(cls, behaviors: Sequence[Behavior], snapshot: Any, now: float) -> Any:
+        return snapshot.done[_nodes(behaviors)[0]]
+
+
+def _nodes(behaviors: Sequence[Behavior]) -> tuple[IntArray, FloatArray]:
+    """The node and speed columns of a group of visits (kept in the group's memo)."""
+    memo: dict[object, Any] = getattr(behaviors, "memo", {})
+    found = memo.get(VisitNode)
+    if found is None:
+        visits = [b for b in behaviors if isinstance(b, VisitNode)]
+        nodes = np.array([b.node for b in visits], dtype=np.int64)
+        found = memo[VisitNode] = (nodes, np.array([b.speed for b in visits]))
+    return found
 
 
 def visit_goal(node: int, deadline: float, requested: float) -> Goal:
@@ -89,9 +122,13 @@ class ArbiterPolicy:
 
     def _install_plus(self, view: View) -> None:
         matrix = view.matrix
+        node_of: dict[str, int] = {}
 
         def between(ids: Sequence[str]) -> FloatArray:
-            nodes = np.array([int(b.split(":", 1)[1]) for b in ids], dtype=np.int64)
+            for b in ids:
+                if b not in node_of:
+                    node_of[b] = int(b.split(":", 1)[1])
+            nodes = np.array([node_of[b] for b in ids], dtype=np.int64)
             return matrix[np.ix_(nodes, nodes)]
 
         install(

@@ -12,7 +12,7 @@ Beyond DESIGN.md's fields (all supported), a few optional extensions:
   behavior must start"); a task may override it with its own ``reading``;
 * top level ``control_period_s`` (default 0.1) and ``description``;
 * top level ``bidding = "paper" | "plus"`` (default ``paper``: eqs. 5-7 as published;
-  ``plus``: ABBRA-plus, :mod:`app.behaviors.bidding`), which a task may override with its own
+  ``plus``: ABBRA-plus, :mod:`app.behaviors.plus_lookahead`), which a task may override with its own
   ``bidding`` (and ``abbra scenario run --bidding`` overrides for every task);
 * ``[world] map = "FILE.yaml"`` instead of ``size``/``walls``: a ROS map file, in its own
   frame (:mod:`app.scenarios.world_spec`); then ``[robot] pose`` defaults to the free cell

@@ -15,7 +15,7 @@ The run stops at ``duration_s`` or as soon as no task is left or pending.
 
 Tasks bid as their ``bidding`` says (the task's, else the scenario's, unless ``run_scenario``
 is given one for all): when any bids ``plus`` the drive mutex gets the library's plus rule
-(:mod:`app.behaviors.bidding`) before the first cycle; otherwise nothing changes.
+(:mod:`app.behaviors.plus_lookahead`) before the first cycle; otherwise nothing changes.
 """
 
 from __future__ import annotations
