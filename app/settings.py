@@ -71,6 +71,12 @@ class Settings(BaseSettings):
     """Finished tasks kept in memory (older ones are read from the store)."""
     max_batch_tasks: int = Field(default=1000, ge=1)
     """Most task bodies in one ``POST /api/v1/tasks:batch``."""
+    loop_priority: int = Field(default=50, ge=0, le=99)
+    """Real-time (``SCHED_FIFO``) priority of the loop thread where the OS allows it, as
+    ros2_control's node does; 0, or no permission: ordinary scheduling."""
+    switch_interval_s: float = Field(default=0.001, gt=0.0, le=0.1)
+    """While the loop thread runs: how long another thread may keep the interpreter lock
+    once the loop thread asks for it (Python's default is 5 ms, more than a 2 ms budget)."""
     min_tick_s: float = Field(default=0.01, gt=0.0)
     """Shortest wall sleep between ticks; faster speeds run several cycles per tick."""
     seed: int = 1

@@ -26,7 +26,6 @@ is paused while a measurement runs.
 from __future__ import annotations
 
 import argparse
-import gc
 import json
 import statistics
 import time
@@ -124,23 +123,17 @@ def make_bids(n: int, seed: int = 0) -> list[Bid]:
 
 
 def _median_ms(fn: Callable[[int], object], repeat: int) -> tuple[float, float]:
-    """Median wall and CPU (this thread) milliseconds of ``fn(k)``, the collector paused.
+    """Median wall and CPU (this thread) milliseconds of ``fn(k)`` (the median keeps an
+    occasional garbage collection out of the figure).
 
     On a busy machine the wall time includes waiting for a core; the CPU time does not.
     """
     wall, cpu = [], []
-    gc.collect()
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
-        for k in range(repeat):
-            c0, t0 = time.thread_time(), time.perf_counter()
-            fn(k)
-            wall.append(time.perf_counter() - t0)
-            cpu.append(time.thread_time() - c0)
-    finally:
-        if was_enabled:
-            gc.enable()
+    for k in range(repeat):
+        c0, t0 = time.thread_time(), time.perf_counter()
+        fn(k)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
     return statistics.median(wall) * 1000.0, statistics.median(cpu) * 1000.0
 
 

@@ -11,21 +11,22 @@ phase reports only its own cycles:
 - ``load``: N task submissions (``POST /api/v1/tasks``) over C concurrent connections
   (default 16), as fast as the service answers (closed loop); the sustained rate is accepted
   tasks / wall time. Every 201 waits for its task's store commit (durability), so with few
-  connections the closed loop is bound by that latency rather than by the server's CPU: on
-  this 2-core machine 8 connections reach about 850/s with the server at 70 % of a core.
+  connections the closed loop is bound by that latency rather than by the server's CPU.
   ``--client raw`` (default) is a lean keep-alive generator in its own process
   (``--load-procs``); ``--client httpx`` uses the project's client, which costs more CPU per
   request than the server does and so caps the rate on a small machine.
   By default the oldest bench tasks are cancelled beyond 20 active (``--keep-active``), because
   every active task bids every cycle: with thousands accumulating, the phase would measure the
   arbiter's cost per task rather than the HTTP path (``--keep-active 0`` measures exactly that);
-- ``load+ws50``: the same load with the 50 stream clients attached.
+- ``load+ws50``: the same load with the 50 stream clients attached;
+- ``batch``: ``--batches`` requests of ``--batch-size`` tasks to ``POST /api/v1/tasks:batch``
+  over two connections (tasks/s = accepted tasks / wall time).
 
-Targets (issue 4): 1,000 submissions/s; loop jitter p99 under 5 ms at 20 Hz. Quantiles come
-from histogram buckets (linear inside a bucket, like Prometheus ``histogram_quantile``); the
-share of wake-ups later than 5 ms is exact (5 ms is a bucket bound), and is the direct test of
-the jitter target (p99 < 5 ms <=> under 1 % later than 5 ms). The load generator shares the
-machine with the server, so on a small machine it takes CPU from the loop it measures.
+Targets (:mod:`app.bench.service_report`): 400 single POSTs/s, 5,000 batched tasks/s, loop
+jitter p99 under 2 ms. Quantiles come from histogram buckets (linear inside a bucket, like
+Prometheus ``histogram_quantile``); the shares of wake-ups later than 2 and 5 ms are exact
+(bucket bounds). The load generator shares the machine with the server, so on a small
+machine it takes CPU from the loop it measures.
 """
 
 from __future__ import annotations
@@ -44,11 +45,21 @@ from pathlib import Path
 from typing import Any
 
 from app.bench.raw_http import submit_raw
-from app.bench.service_rig import LoadConfig, ServerProcess, Watchers, submit_all, task_bodies
-
-JITTER_TARGET_S = 0.005
-SUBMIT_TARGET_PER_S = 1000.0
-
+from app.bench.service_report import (  # summary: the suite's entry point
+    BATCH_TARGET_PER_S,
+    JITTER_TARGET_S,
+    SUBMIT_TARGET_PER_S,
+    render,
+)
+from app.bench.service_rig import (
+    LoadConfig,
+    ServerProcess,
+    Watchers,
+    batch_bodies,
+    submit_all,
+    submit_batches,
+    task_bodies,
+)
 
 # -- phases ----------------------------------------------------------------------------------
 
@@ -82,7 +93,11 @@ def _loop_figures(before: str, after: str, seconds: float) -> dict[str, Any]:
     def ms(value: float) -> float | None:
         return None if math.isnan(value) else round(value * 1000.0, 3)
 
-    late = jitter.share_above(JITTER_TARGET_S)
+    late = jitter.share_above(0.005)
+    try:
+        late2: float | None = jitter.share_above(JITTER_TARGET_S)
+    except ValueError:  # not a bucket bound of this histogram
+        late2 = None
     return {
         "seconds": round(seconds, 2),
         "cycles": int(cycle.total),
@@ -92,6 +107,9 @@ def _loop_figures(before: str, after: str, seconds: float) -> dict[str, Any]:
         "jitter_ms_p50": ms(jitter.quantile(0.50)),
         "jitter_ms_p99": ms(jitter.quantile(0.99)),
         "jitter_over_5ms_pct": None if math.isnan(late) else round(100.0 * late, 2),
+        "jitter_over_2ms_pct": None
+        if late2 is None or math.isnan(late2)
+        else round(100.0 * late2, 2),
         "overruns": int(
             new.value("abbra_loop_overruns_total") - old.value("abbra_loop_overruns_total")
         ),
@@ -135,6 +153,7 @@ async def measure(server: ServerProcess, config: LoadConfig) -> dict[str, Any]:
 
     phases: list[dict[str, Any]] = []
     submissions: list[dict[str, Any]] = []
+    batched: list[dict[str, Any]] = []
     async with AsyncAbbraClient(server.url, token=server.token, timeout_s=60.0) as client:
         world = await client.map()
         spare = iter(task_bodies(world, config, 2 * config.posts + 10))
@@ -176,11 +195,17 @@ async def measure(server: ServerProcess, config: LoadConfig) -> dict[str, Any]:
                 figures |= _watch_figures(watchers, figures["seconds"])
             elif name == "load":
                 figures = await load(name, None)
+            elif name == "batch":
+                batches = batch_bodies(world, config)
+                before = await mark(client, server)
+                result = await submit_batches(server.url, server.token, batches)
+                figures = between(before, await mark(client, server))
+                batched.append({"phase": name, **result})
             else:
                 async with Watchers(server.url, server.token, config.ws_clients) as watchers:
                     figures = await load(name, watchers)
             phases.append({"name": name, **figures})
-    return {"phases": phases, "submissions": submissions}
+    return {"phases": phases, "submissions": submissions, "batches": batched}
 
 
 def _watch_figures(watchers: Watchers, seconds: float) -> dict[str, Any]:
@@ -212,6 +237,7 @@ async def run(config: LoadConfig) -> dict[str, Any]:
         finally:
             server.stop()
     load_phase = next((s for s in result["submissions"] if s["phase"] == "load"), None)
+    batch_phase = next(iter(result["batches"]), None)
     jitter = {p["name"]: p["jitter_ms_p99"] for p in result["phases"]}
     return {
         "benchmark": "service",
@@ -221,72 +247,16 @@ async def run(config: LoadConfig) -> dict[str, Any]:
         **result,
         "targets": {
             "submissions_per_s": SUBMIT_TARGET_PER_S,
+            "batch_tasks_per_s": BATCH_TARGET_PER_S,
             "jitter_ms_p99": JITTER_TARGET_S * 1000.0,
             "submissions_ok": bool(load_phase and load_phase["per_s"] >= SUBMIT_TARGET_PER_S),
+            "batch_ok": None if batch_phase is None else batch_phase["per_s"] >= BATCH_TARGET_PER_S,
             "jitter_ok": {
                 name: (value is not None and value < JITTER_TARGET_S * 1000.0)
                 for name, value in jitter.items()
             },
         },
     }
-
-
-def _cell(value: Any) -> str:
-    if value is None:
-        return "-"
-    return f"{value:.2f}" if isinstance(value, float) else str(value)
-
-
-def render(result: dict[str, Any]) -> str:
-    """The human table."""
-    config, box = result["config"], result["machine"]
-    lines = [
-        f"ABBRA service benchmark: sim driver, {config['rate_hz']:g} Hz loop, "
-        f"{box['cpus']} CPUs, load avg {' '.join(map(str, box['load_avg']))}",
-        f"({result['note']})",
-        "",
-        "submissions (POST /api/v1/tasks, closed loop):",
-    ]
-    for sub in result["submissions"]:
-        target = f" (target {SUBMIT_TARGET_PER_S:.0f}/s)" if sub["phase"] == "load" else ""
-        lines.append(
-            f"  {sub['phase']:<10} {sub['accepted']}/{sub['posts']} accepted over {sub['clients']} "
-            f"{config['client']} connections in {sub['wall_s']:.2f} s = {sub['per_s']:.0f}/s"
-            f"{target}; latency p50 {_cell(sub['latency_ms_p50'])} ms, "
-            f"p99 {_cell(sub['latency_ms_p99'])} ms; {sub['cancels']} cancels; server CPU "
-            f"{_cell(sub['server_cpu_ms_per_request'])} ms per request (loop included); "
-            f"statuses {sub['statuses']}"
-        )
-    columns = [
-        ("phase", "name"),
-        ("s", "seconds"),
-        ("cycles", "cycles"),
-        ("cycle p50 ms", "cycle_ms_p50"),
-        ("cycle p99 ms", "cycle_ms_p99"),
-        ("jitter p50 ms", "jitter_ms_p50"),
-        ("jitter p99 ms", "jitter_ms_p99"),
-        ("late>5ms %", "jitter_over_5ms_pct"),
-        ("overruns", "overruns"),
-        ("active", "active_tasks"),
-        ("server cpu %", "server_cpu_pct"),
-        ("bench cpu %", "bench_cpu_pct"),
-        ("ws msg/s", "ws_msgs_per_client_s"),
-        ("dropped", "stream_dropped"),
-    ]
-    rows = [[title for title, _ in columns]]
-    rows += [[_cell(p.get(key)) for _, key in columns] for p in result["phases"]]
-    widths = [max(len(r[i]) for r in rows) for i in range(len(columns))]
-    lines += ["", "loop (from /metrics histograms, per phase):"]
-    lines += ["  " + "  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
-    ok = result["targets"]
-    verdicts = ", ".join(f"{k} {'ok' if v else 'MISSED'}" for k, v in ok["jitter_ok"].items())
-    lines += [
-        "",
-        f"targets: submissions >= {SUBMIT_TARGET_PER_S:.0f}/s "
-        f"{'ok' if ok['submissions_ok'] else 'MISSED'}; jitter p99 < 5 ms: {verdicts}",
-        "(quantiles interpolated in histogram buckets; late>5ms % is exact)",
-    ]
-    return "\n".join(lines)
 
 
 def register(bench_subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -325,7 +295,7 @@ def register(bench_subparsers: argparse._SubParsersAction[argparse.ArgumentParse
     p.add_argument(
         "--phases",
         default=",".join(defaults.phases),
-        help="comma-separated subset of idle,ws50,load,load+ws50",
+        help="comma-separated subset of idle,ws50,load,load+ws50,batch",
     )
     p.add_argument(
         "--load-max-s",
@@ -334,6 +304,8 @@ def register(bench_subparsers: argparse._SubParsersAction[argparse.ArgumentParse
         metavar="S",
         help="stop a load phase after S seconds even if posts are left",
     )
+    p.add_argument("--batches", type=int, default=defaults.batches, help="batch requests")
+    p.add_argument("--batch-size", type=int, default=defaults.batch_size, help="tasks per batch")
     p.add_argument("--seed", type=int, default=defaults.seed)
     p.add_argument(
         "--client",
@@ -358,9 +330,9 @@ def config_from(args: argparse.Namespace) -> LoadConfig:
     unknown = [name for name in phases if name not in LoadConfig().phases]
     if unknown or not phases:
         raise ValueError(
-            f"--phases: unknown {unknown or 'none given'}; use idle,ws50,load,load+ws50"
+            f"--phases: unknown {unknown or 'none given'}; use idle,ws50,load,load+ws50,batch"
         )
-    for name in ("posts", "clients", "ws_clients", "targets"):
+    for name in ("posts", "clients", "ws_clients", "targets", "batches", "batch_size"):
         if getattr(args, name) <= 0:
             raise ValueError(f"--{name.replace('_', '-')}: must be positive")
     if args.keep_active < 0:
@@ -383,6 +355,8 @@ def config_from(args: argparse.Namespace) -> LoadConfig:
         seed=args.seed,
         client=args.client,
         load_procs=args.load_procs,
+        batches=args.batches,
+        batch_size=args.batch_size,
         phases=phases,
     )
 
@@ -400,47 +374,3 @@ def _main(args: argparse.Namespace) -> int:
         return 1
     print(json.dumps(result, indent=2) if args.json else render(result))
     return 0
-
-
-_METRIC_NAMES = {
-    "cycle_ms_p50": "cycle p50",
-    "cycle_ms_p99": "cycle p99",
-    "jitter_ms_p99": "jitter p99",
-    "jitter_over_5ms_pct": "wake-ups > 5 ms late",
-}
-
-
-def summary(**overrides: Any) -> list[dict[str, Any]]:
-    """A short run (4,000 POSTs, 5 s windows) as rows ``{bench, metric, value, unit, target}``."""
-    config = LoadConfig(**{"posts": 4000, "window_s": 5.0, "load_max_s": 20.0, **overrides})
-    result = asyncio.run(run(config))
-    rows: list[dict[str, Any]] = []
-    for sub in result["submissions"]:
-        rows.append(
-            {
-                "bench": "service",
-                "metric": f"submissions/s ({sub['phase']}, {sub['clients']} clients)",
-                "value": sub["per_s"],
-                "unit": "1/s",
-                # the target is the HTTP path's; with 50 stream clients the phase measures
-                # the fan-out's cost (three task messages per submission to every client)
-                "target": f">= {SUBMIT_TARGET_PER_S:.0f}" if sub["phase"] == "load" else None,
-            }
-        )
-    for phase in result["phases"]:
-        for key, unit, target in (
-            ("cycle_ms_p50", "ms", None),
-            ("cycle_ms_p99", "ms", None),
-            ("jitter_ms_p99", "ms", "< 5"),
-            ("jitter_over_5ms_pct", "%", "< 1"),
-        ):
-            rows.append(
-                {
-                    "bench": "service",
-                    "metric": f"loop {_METRIC_NAMES[key]} ({phase['name']})",
-                    "value": phase[key],
-                    "unit": unit,
-                    "target": target,
-                }
-            )
-    return rows

@@ -49,7 +49,10 @@ class LoadConfig:
     """``raw``: the lean keep-alive generator (app.bench.raw_http); ``httpx``: the API client."""
     load_procs: int = 1
     """Processes the raw generator runs in (0: in the bench's own event loop)."""
-    phases: tuple[str, ...] = ("idle", "ws50", "load", "load+ws50")
+    batches: int = 20
+    """Requests of the ``batch`` phase, each ``batch_size`` task bodies."""
+    batch_size: int = 1000
+    phases: tuple[str, ...] = ("idle", "ws50", "load", "load+ws50", "batch")
 
 
 # -- the server under test ------------------------------------------------------------------
@@ -158,6 +161,63 @@ def task_bodies(world: dict[str, Any], config: LoadConfig, count: int) -> list[d
         body["requester"] = "bench"
         bodies.append(body)
     return bodies
+
+
+def batch_bodies(world: dict[str, Any], config: LoadConfig) -> list[list[dict[str, Any]]]:
+    """The ``batch`` phase's requests: gotos whose critical deadline cannot be met, so each
+    ends ``missed`` in its first cycle and the robot's table stays small (the arbiter's cost
+    per active task is ``abbra bench auction``'s; this phase measures the intake)."""
+    bodies = task_bodies(world, config, config.batches * config.batch_size)
+    for body in bodies:
+        body.update(deadline_s=0.01, constraint="critical")
+    size = config.batch_size
+    return [bodies[k : k + size] for k in range(0, len(bodies), size)]
+
+
+async def submit_batches(
+    url: str, token: str | None, batches: list[list[dict[str, Any]]], connections: int = 2
+) -> dict[str, Any]:
+    """POST every batch to ``/api/v1/tasks:batch`` over ``connections`` keep-alive clients."""
+    import httpx
+
+    headers = {"Authorization": f"Bearer {token}"} if token else {}
+    queue = iter(batches)
+    latencies_s: list[float] = []
+    statuses: Counter[int] = Counter()
+    accepted = 0
+
+    async def worker() -> None:
+        nonlocal accepted
+        async with httpx.AsyncClient(base_url=url, headers=headers, timeout=60.0) as http:
+            for batch in queue:
+                t0 = time.perf_counter()
+                r = await http.post("/api/v1/tasks:batch", json=batch)
+                latencies_s.append(time.perf_counter() - t0)
+                statuses[r.status_code] += 1
+                if r.status_code == 201:
+                    accepted += len(r.json())
+
+    t0 = time.perf_counter()
+    await asyncio.gather(*(worker() for _ in range(connections)))
+    wall_s = time.perf_counter() - t0
+    latencies_s.sort()
+    return {
+        "batches": len(batches),
+        "batch_size": len(batches[0]) if batches else 0,
+        "clients": connections,
+        "accepted": accepted,
+        "wall_s": round(wall_s, 3),
+        "per_s": round(accepted / wall_s, 1) if wall_s > 0 else 0.0,
+        "latency_ms_p50": _ms(latencies_s, 0.5),
+        "latency_ms_p99": _ms(latencies_s, 0.99),
+        "statuses": {str(k): v for k, v in sorted(statuses.items())},
+    }
+
+
+def _ms(sorted_s: list[float], q: float) -> float | None:
+    if not sorted_s:
+        return None
+    return round(1000.0 * sorted_s[min(len(sorted_s) - 1, int(q * len(sorted_s)))], 2)
 
 
 async def submit_all(

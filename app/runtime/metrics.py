@@ -65,13 +65,6 @@ class LoopMetrics:
         self.rejected = Counter(
             "abbra_requests_rejected", "Requests refused", ["reason"], registry=r
         )
-        self.gc_seconds = Histogram(
-            "abbra_gc_seconds",
-            "Garbage collections the loop ran right after a cycle, by generation",
-            ["generation"],
-            buckets=_CYCLE_BUCKETS_S,
-            registry=r,
-        )
         self.robot_time = Gauge("abbra_robot_time_seconds", "Robot clock", registry=r)
         self.estopped = Gauge("abbra_estop", "1 while the emergency stop is engaged", registry=r)
         self._cycle_ms: deque[float] = deque(maxlen=window)

@@ -10,7 +10,10 @@ cycles), and the answer, or the refusal, comes back to the caller's event loop. 
 :attr:`LoopThread.state`, the latest frozen :class:`~app.runtime.state.CycleState`.
 
 With ``speed`` > 1 a tick runs several cycles back to back (at most ``max_batch_cycles``),
-so a fast simulation does not sleep for less than ``min_tick_s``.
+so a fast simulation does not sleep for less than ``min_tick_s``. Like ros2_control's node,
+the thread asks for real-time scheduling (``SCHED_FIFO``, ``loop_priority``) and runs with
+ordinary scheduling when the OS refuses; and while it runs, another thread keeps the
+interpreter lock at most ``switch_interval_s`` once the loop thread wants it.
 
 The :class:`Watchdog` is a separate thread: when no cycle has completed within the limit it
 stops the driver (on the loop's event loop: a cycle stuck in a driver call still lets the
@@ -24,6 +27,8 @@ import asyncio
 import concurrent.futures
 import contextlib
 import logging
+import os
+import sys
 import threading
 from typing import Any
 
@@ -48,6 +53,7 @@ class LoopThread:
         self._stop: asyncio.Event | None = None
         self._error: BaseException | None = None
         self.watchdog: Watchdog | None = None
+        self._switch = sys.getswitchinterval()
 
     @property
     def state(self) -> CycleState:
@@ -56,6 +62,8 @@ class LoopThread:
     def start(self) -> None:
         """Start the thread; returns once the loop has started (store open, tasks restored)
         or raises what stopped it."""
+        self._switch = sys.getswitchinterval()
+        sys.setswitchinterval(self.control.settings.switch_interval_s)
         self._thread = threading.Thread(target=self._main, name="abbra-loop", daemon=True)
         self._thread.start()
         if not self._ready.wait(START_TIMEOUT_S):
@@ -73,6 +81,7 @@ class LoopThread:
                 loop.call_soon_threadsafe(stop.set)
         if self._thread is not None:
             self._thread.join(timeout_s)
+            sys.setswitchinterval(self._switch)
 
     async def call(self, cmd: Command) -> Any:
         """Hand ``cmd`` to the loop thread and wait for its answer (on the caller's loop).
@@ -88,6 +97,7 @@ class LoopThread:
 
     # -- the thread --------------------------------------------------------------------
     def _main(self) -> None:
+        realtime(self.control.settings.loop_priority)
         loop = asyncio.new_event_loop()
         self._loop = loop
         try:
@@ -110,6 +120,20 @@ class LoopThread:
             await pace(control, self._stop)
         finally:
             await control.shutdown()
+
+
+def realtime(priority: int) -> bool:
+    """Give the calling thread ``SCHED_FIFO`` at ``priority`` (Linux, with permission), so a
+    busy machine does not delay its wake-ups; ``False`` when not possible (or 0)."""
+    setter = getattr(os, "sched_setscheduler", None)
+    if priority <= 0 or setter is None:
+        return False
+    try:
+        setter(0, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError as exc:
+        log.info("loop thread: ordinary scheduling (SCHED_FIFO refused: %s)", exc)
+        return False
+    return True
 
 
 async def pace(control: ControlLoop, stop: asyncio.Event) -> None:

@@ -96,11 +96,14 @@ def test_a_tiny_run_against_a_real_server_reports_every_phase(
 ) -> None:
     args = _parsed(
         "--posts", "30", "--clients", "3", "--ws-clients", "3", "--window", "0.5",
-        "--keep-active", "5", "--json",
+        "--keep-active", "5", "--batches", "3", "--batch-size", "20", "--json",
     )  # fmt: skip
     assert args.func(args) == 0
     result = json.loads(capsys.readouterr().out)
-    assert [p["name"] for p in result["phases"]] == ["idle", "ws50", "load", "load+ws50"]
+    names = [p["name"] for p in result["phases"]]
+    assert names == ["idle", "ws50", "load", "load+ws50", "batch"]
+    [batch] = result["batches"]
+    assert batch["accepted"] == 60 and batch["statuses"] == {"201": 3} and batch["per_s"] > 0
     assert all(p["cycles"] > 0 for p in result["phases"])
     loads = result["submissions"]
     assert [s["accepted"] for s in loads] == [30, 30] and all(s["per_s"] > 0 for s in loads)
