@@ -31,7 +31,9 @@ def estimate_text(task: Json) -> str:
         return "-"
     left = estimate.get("time_left_s")
     feasible = estimate.get("feasible")
-    words = [f"~{_num(left, '.1f')} s" if left is not None else "~? s"]
+    if left is None:  # the place is unknown (an object not seen yet): no made-up number
+        return "unknown"
+    words = [f"~{_num(left, '.1f')} s"]
     if feasible is True:
         words.append("feasible")
     elif feasible is False:

@@ -36,7 +36,13 @@ def test_an_infeasible_late_failed_task_says_so() -> None:
 
 
 def test_a_task_with_missing_fields_still_renders() -> None:
-    assert task_line({"id": "x"}) == "x  -      -          -  est ~? s"
+    assert task_line({"id": "x"}) == "x  -      -          -  est unknown"
+
+
+def test_a_task_whose_place_is_unknown_has_no_made_up_estimate() -> None:
+    task = {"id": "f1", "kind": "find", "status": "queued", "object": "green-cup"}
+    line = task_line(task | {"estimate": {"time_left_s": None, "feasible": None}})
+    assert line.endswith("est unknown")
 
 
 def test_the_task_table_aligns_columns_under_a_header() -> None:
