@@ -131,7 +131,8 @@ export class WinnersChart {
     this.scrub.max = String(Math.max(now, start + 1e-3));
     if (document.activeElement !== this.scrub || this.endT == null) this.scrub.value = String(this.endT ?? now);
     this.live.hidden = this.endT == null;
-    this.scrub.parentElement.hidden = this.store.fleet; // a fleet streams no auctions
+    // Nothing to move through yet, or a fleet (it streams no auctions).
+    this.scrub.parentElement.hidden = this.store.fleet || this.store.historyStart == null || now - start < 1;
     this.at.textContent = this.endT == null ? "live" : `at ${this.endT.toFixed(1)} s`;
   }
 
