@@ -45,6 +45,8 @@ export class Store {
 
   /** The colour of a robot of a fleet everywhere on the page. */
   robotColor(robotId) {
+    const index = this.robots.get(robotId ?? "")?.colour; // a fleet's stable index, in join order
+    if (index != null) return ROBOT_PALETTE[index % ROBOT_PALETTE.length];
     return this.robotPalette.color(robotId ?? "");
   }
 
