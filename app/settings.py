@@ -58,6 +58,16 @@ class Settings(BaseSettings):
     watchdog_min_s: float = Field(default=0.25, gt=0.0)
     """... and at least this many wall seconds (a busy shared machine is not a stall)."""
     stream_queue: int = Field(default=256, ge=4)
+    record_dir: str | None = None
+    """``--record DIR``: record every cycle to rotating MCAP files there."""
+    record_max_mb: float = Field(default=256.0, gt=0.0)
+    """A recording file is closed and the next one started past this size..."""
+    record_max_s: float = Field(default=3600.0, gt=0.0)
+    """... or past this span of robot time."""
+    foxglove: bool = False
+    """``--foxglove``: serve the recording's channels live to the Foxglove app."""
+    foxglove_host: str = "127.0.0.1"
+    foxglove_port: int = Field(default=8765, ge=0, le=65535)
     """Messages buffered per WebSocket client before the oldest are dropped."""
     stream_hz: float = Field(default=10.0, gt=0.0)
     """At most this many auction and robot messages per wall second on the stream."""

@@ -23,6 +23,7 @@ from app import __version__
 from app.api.deps import LoopHandle, RateLimiter, Shell
 from app.api.errors import BodyLimit, install_handlers
 from app.api.routes import robot, stream, system, tasks, world
+from app.recording.service import Recording
 from app.runtime.control import ControlLoop
 from app.runtime.hub import Hub, StreamFeed
 from app.runtime.thread import LoopThread
@@ -75,6 +76,10 @@ def create_app(
             metrics=control.metrics,
         )
         control.add_listener(feed)
+        recording = Recording(control, settings)  # winners history; --record, --foxglove
+        control.add_listener(recording)
+        app.state.recording = recording
+        app.state.winners = recording.winners
         handle: LoopHandle
         thread: LoopThread | None = None
         if run_loop:
@@ -95,6 +100,8 @@ def create_app(
                 await asyncio.to_thread(thread.stop)
             else:
                 await control.shutdown()
+            control.remove_listener(recording)
+            await asyncio.to_thread(recording.close)
 
     app = FastAPI(
         title="ABBRA",

@@ -12,6 +12,9 @@ import argparse
 import sys
 from typing import Any
 
+from app.recording.options import add_recording_arguments
+from app.recording.options import overrides as recording_overrides
+from app.recording.options import refusal as recording_refusal
 from app.robot.ros2.options import ROS2_SETTINGS, add_ros2_arguments
 
 #: option name -> Settings field, for the options that override settings.
@@ -105,6 +108,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     else:
         add_rmp_arguments(p)
     add_ros2_arguments(p)
+    add_recording_arguments(p)
     p.set_defaults(func=serve)
 
 
@@ -125,6 +129,7 @@ def settings_from_args(args: argparse.Namespace) -> Any:
         overrides["scenario_tasks"] = False
     if getattr(args, "rmp_keep_power", False):
         overrides["rmp_keep_power"] = True
+    overrides.update(recording_overrides(args))
     try:
         return Settings(**overrides)
     except ValidationError as exc:
@@ -144,7 +149,7 @@ def check_settings(settings: Any) -> str | None:
         )
     if settings.driver in ("rmp-serial", "rmp-can", "ros2") and settings.speed != 1.0:
         return "--speed: a real robot runs in real time; --speed works with --driver sim only"
-    return None
+    return recording_refusal(settings)
 
 
 def serve(args: argparse.Namespace) -> int:

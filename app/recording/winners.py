@@ -40,10 +40,14 @@ class WinnerLog:
     def __init__(self, store: Jobs) -> None:
         self.store = store
         self._last: dict[str, str | None] = {}
-        self.store.submit(_create)
+        self._created = False
+        """The table is made by the first write (the store opens after the log is made)."""
 
     def observe(self, t: float, changes: list[Change]) -> None:
         if changes:
+            if not self._created:
+                self._created = True
+                self.store.submit(_create)
             rows = [(t, c["resource"], c["task"], c["behavior"], c["behavior_id"], c["task_id"])
                     for c in changes]  # fmt: skip
             self.store.submit(
@@ -85,6 +89,7 @@ class WinnerLog:
         args.append(limit)
 
         def job(c: sqlite3.Connection) -> list[Change]:
+            _create(c)
             return [
                 {
                     "t": t,

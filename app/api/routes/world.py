@@ -1,13 +1,16 @@
-"""``/api/v1/auctions/latest``, ``/api/v1/map`` and ``/api/v1/time``: read-only views."""
+"""``/api/v1/auctions/latest``, ``/api/v1/auctions`` (winners history), ``/api/v1/map`` and
+``/api/v1/time``: read-only views."""
 
 from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Request
+from fastapi.exceptions import RequestValidationError
 
 from app.api.deps import ShellDep
 from app.api.schemas import MapOut, TimeOut
+from app.recording.winners import LIMIT
 from app.runtime import views
 
 router = APIRouter(tags=["world"])
@@ -32,3 +35,24 @@ async def world_map(shell: ShellDep) -> dict[str, Any]:
 async def robot_time(shell: ShellDep) -> dict[str, Any]:
     """The robot's clock (seconds and ISO), the real wall clock and the speed factor."""
     return views.time_view(shell.state, shell.control.clock, shell.settings)
+
+
+@router.get("/auctions")
+async def auction_history(
+    shell: ShellDep,
+    request: Request,
+    since: Annotated[float | None, Query(description="robot seconds; changes at or after")] = None,
+    resource: Annotated[str | None, Query(description="one resource (default all)")] = None,
+    limit: Annotated[int, Query(ge=1, le=LIMIT)] = LIMIT,
+) -> list[dict[str, Any]]:
+    """Winner changes over time, oldest first: ``{t, resource, task, behavior}`` (the shape
+    of a scenario's ``timeline``; ``task`` the label, ``behavior`` the kind, both null when
+    nothing holds the resource), from the store, so they reach back before this page."""
+    if resource is not None and resource not in shell.control.resources:
+        raise RequestValidationError(
+            [{"type": "value_error", "loc": ("query", "resource"),
+              "msg": f"unknown resource {resource!r} (have {shell.control.resources})",
+              "input": resource}]
+        )  # fmt: skip
+    history: list[dict[str, Any]] = await request.app.state.winners.history(since, resource, limit)
+    return history
