@@ -32,6 +32,12 @@ class Settings(BaseSettings):
     """A bundled scenario name or a TOML path whose world (and robot) the sim starts in."""
     scenario_tasks: bool = True
     """With ``scenario``: also request its tasks on its timetable."""
+    map: str | None = None
+    """A ROS ``map_server`` YAML (or a bundled map's name) that becomes the world, in the
+    map's own frame (:mod:`app.robot.mapfile`)."""
+    start_pose: str | None = None
+    """``X,Y,HEADING`` where the simulated robot starts (default: on a map, the free cell
+    nearest (0, 0); else the default world's start)."""
     db: str = "abbra.db"
     """SQLite file; ``:memory:`` keeps nothing across restarts (tests)."""
     speed: float = Field(default=1.0, gt=0.0, le=1000.0)

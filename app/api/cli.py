@@ -23,6 +23,8 @@ _OVERRIDES = {
     "port": "port",
     "driver": "driver",
     "scenario": "scenario",
+    "map": "map",
+    "start_pose": "start_pose",
     "db": "db",
     "speed": "speed",
     "rate_hz": "rate_hz",
@@ -69,6 +71,17 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "--no-scenario-tasks",
         action="store_true",
         help="with --scenario: only its world and robot, not its tasks",
+    )
+    p.add_argument(
+        "--map",
+        metavar="FILE.yaml",
+        help="a ROS map_server map (YAML + PGM/PNG, as map_saver writes it) as the world, in "
+        "its own frame; or a bundled map's name (apartment)",
+    )
+    p.add_argument(
+        "--start-pose",
+        metavar="X,Y,HEADING",
+        help="where the simulated robot starts (default: on a --map, the free cell nearest (0, 0))",
     )
     p.add_argument("--db", metavar="PATH", help="SQLite file (default abbra.db)")
     p.add_argument(
@@ -174,8 +187,10 @@ def serve(args: argparse.Namespace) -> int:
     try:
         loop = build_loop(settings)
     except (ValueError, OSError, ImportError) as exc:
-        where = "--scenario" if settings.scenario else "--driver"
-        print(f"abbra serve: {where}: {exc}", file=sys.stderr)
+        text = str(exc)
+        if not text.startswith("--"):
+            text = f"{'--scenario' if settings.scenario else '--driver'}: {text}"
+        print(f"abbra serve: {text}", file=sys.stderr)
         return 2
     app = create_app(settings, loop=loop)
     print(

@@ -65,7 +65,9 @@ class TaskCreate(BaseModel):
 
 class Estimate(BaseModel):
     time_left_s: float | None = Field(description="estimated seconds to finish from now")
-    feasible: bool = Field(description="whether the estimate fits before the deadline")
+    feasible: bool | None = Field(
+        description="whether the estimate fits before the deadline; null without an estimate"
+    )
 
 
 class TaskOut(BaseModel):
@@ -142,6 +144,11 @@ class MapOut(BaseModel):
     size: list[float]
     walls: list[list[float]]
     objects: list[MapObject]
+    origin: list[float] = Field(description="lower-left corner [x0, y0] in the map frame")
+    resolution: float = Field(description="metres per cell of the map (or planning raster)")
+    grid: dict[str, Any] | None = Field(
+        default=None, description="a ROS map's picture: image URL, width, height, grey levels"
+    )
 
 
 class TimeOut(BaseModel):

@@ -332,6 +332,17 @@ class Library:
             d = snap.straight_to(target)
         return d / self.max_speed_mps
 
+    def unlocated(self) -> frozenset[str]:
+        """Ids of the tasks (find, and visit/pick of an object not known) whose object the
+        robot has not seen yet, as of the last snapshot: their estimate is unknown."""
+        snap = self._snap
+        return frozenset(
+            tid
+            for tid, e in self._entries.items()
+            if isinstance(e.drive, SeekDrive)
+            and (snap is None or self._target_of(e.spec, snap) is None)
+        )
+
     def _target_of(self, spec: TaskSpec, snap: Snapshot) -> Point | None:
         if spec.kind in (TaskKind.GOTO, TaskKind.DROP):
             return spec.target

@@ -281,10 +281,13 @@ class ControlLoop:
         self._stopped_sent = not running
         if result is not None:
             self.last_result = result
+            unlocated = self.library.unlocated()  # no estimate while a place is unknown
             self._estimates = {
                 g.id: est
                 for g in self.arbiter.unfinished()
-                if (est := g.last_estimate) is not None and math.isfinite(est)
+                if (est := g.last_estimate) is not None
+                and math.isfinite(est)
+                and g.id not in unlocated
             }
             self.table.apply(result, now, self._estimates)
             self._renew_standing(self.arbiter.remove_finished())

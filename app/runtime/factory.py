@@ -1,7 +1,8 @@
 """The factory: settings -> driver, world, behavior library, clock -> :class:`ControlLoop`.
 
-* ``sim``: :class:`~app.robot.sim.SimDriver` on ``default_world()`` or on the world (and
-  robot pose) of ``--scenario`` (a bundled name or a TOML path); a :class:`SimulatedClock`
+* ``sim``: :class:`~app.robot.sim.SimDriver` on ``default_world()``, on the world of a ROS
+  map file (``--map``, robot at ``--start-pose``) or on the world (and robot pose) of
+  ``--scenario`` (a bundled name or a TOML path); a :class:`SimulatedClock`
   that advances one period per cycle, paced ``speed`` times faster than real time.
 * ``rmp-serial`` / ``rmp-can``: the Segway RMP driver from ``app.robot.rmp.factory`` (built
   from the ``rmp_*`` settings); a :class:`RealClock`.
@@ -86,6 +87,16 @@ def make_robot(settings: Settings) -> RobotSetup:
     map_known: bool = settings.map_known
     late_policy: str = settings.late_policy
     scenario: Any = None
+    if settings.map is not None:
+        if settings.scenario:
+            raise ValueError("--map: give --map or --scenario (a scenario names its own map)")
+        from app.robot.mapfile import map_world
+
+        world, pose = map_world(settings.map, settings.start_pose)
+    elif settings.start_pose is not None:
+        from app.robot.mapfile import start_pose
+
+        pose = start_pose(world, settings.start_pose)
     if settings.scenario:
         scen = load_scenario_setup(settings.scenario)
         world, pose, holding = scen.world, scen.pose, scen.holding
@@ -115,7 +126,7 @@ def make_robot(settings: Settings) -> RobotSetup:
         driver = make_rmp_driver(
             kind,
             settings,
-            pose=pose if settings.scenario else None,  # else rmp_start_pose
+            pose=pose if settings.scenario or settings.map else None,  # else rmp_start_pose
         )
         return RobotSetup(
             driver, world, RealClock(speed=1.0), max_speed_mps, map_known, late_policy, scenario

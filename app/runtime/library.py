@@ -28,7 +28,13 @@ class BehaviorLibrary(Protocol):
         """The goal for ``spec``; ``validated``: :meth:`validate` already passed on it."""
         ...
 
-    def estimate(self, spec: TaskSpec, snap: Any) -> float | None: ...
+    def estimate(self, spec: TaskSpec, snap: Any) -> float | None:
+        """Seconds to finish, ``None`` while the place of the task's object is unknown."""
+        ...
+
+    def unlocated(self) -> frozenset[str]:
+        """Ids of the tasks whose object's place is unknown as of the last snapshot."""
+        ...
 
     def unplanned(
         self, kind: TaskKind, target: tuple[float, float] | None, name: str | None

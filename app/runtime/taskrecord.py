@@ -80,11 +80,12 @@ class TaskRecord:
         )
 
     # -- views ---------------------------------------------------------------------------
-    def feasible(self, now_s: float, estimate_s: float | None) -> bool:
+    def feasible(self, now_s: float, estimate_s: float | None) -> bool | None:
+        """Whether the estimate fits before the deadline; ``None`` without an estimate."""
+        if estimate_s is None:
+            return None
         deadline = self.spec.deadline_t
-        if deadline is None or estimate_s is None:
-            return True
-        return now_s + estimate_s <= deadline
+        return deadline is None or now_s + estimate_s <= deadline
 
     def public(self, now_s: float, estimate_s: float | None = None) -> dict[str, Any]:
         """The task as REST and the stream show it (``estimate_s``: the live estimate)."""

@@ -78,8 +78,38 @@ def robot(state: CycleState, resources: list[str]) -> dict[str, Any]:
     }
 
 
-def world_map(state: CycleState, world: World) -> dict[str, Any]:
-    """Size, walls, objects: ``position`` is where the robot believes it is, or null."""
+#: Metres per cell of the raster a world of walls is planned on (``GridMap.from_world``).
+WALL_WORLD_RESOLUTION_M = 0.1
+#: Where the dashboard fetches a map world's picture (``GET /api/v1/map/image``).
+MAP_IMAGE_PATH = "/api/v1/map/image"
+
+
+def map_frame(world: World) -> dict[str, Any]:
+    """The frame and grid of a world: ``origin`` (lower-left corner), ``resolution`` (the map
+    file's metres per cell; the planning raster's for a world of walls) and ``grid`` (how to
+    fetch and read the map's picture; null for a world of walls)."""
+    occ = world.occupancy
+    grid: dict[str, Any] | None = None
+    if occ is not None:
+        rows, cols = occ.shape
+        grid = {
+            "image": MAP_IMAGE_PATH,
+            "width": cols,
+            "height": rows,
+            "free": 254,
+            "occupied": 0,
+            "unknown": 205,
+        }
+    return {
+        "origin": [world.origin_m[0], world.origin_m[1]],
+        "resolution": WALL_WORLD_RESOLUTION_M if occ is None else occ.resolution_m,
+        "grid": grid,
+    }
+
+
+def world_map(state: CycleState, world: World, walls: bool = True) -> dict[str, Any]:
+    """Size, walls, objects: ``position`` is where the robot believes it is, or null; plus
+    :func:`map_frame`. ``walls=False`` leaves the walls out (a map world's are its picture)."""
     obs = state.obs
     holding = obs.holding if obs is not None else None
     objects = []
@@ -107,8 +137,9 @@ def world_map(state: CycleState, world: World) -> dict[str, Any]:
         )
     return {
         "size": [world.width_m, world.height_m],
-        "walls": [w.as_list() for w in world.walls],
+        "walls": [w.as_list() for w in world.walls] if walls else [],
         "objects": objects,
+        **map_frame(world),
     }
 
 
@@ -215,7 +246,7 @@ def snapshot_message(
         "t": _r(state.clock_t),
         "time": time_view(state, clock, settings),
         "robot": robot(state, resources),
-        "map": world_map(state, world),
+        "map": world_map(state, world, walls=world.occupancy is None),
         "tasks": recent_tasks(state, finished_limit),
         "auctions": auctions(state, resources, 100),
         "metrics": metrics_message(state, summary, clients, dropped),

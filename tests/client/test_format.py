@@ -91,3 +91,9 @@ def test_stream_messages_render_as_one_line_each() -> None:
         "running pose=(1.00, 2.00, 0.50) v=0.30 m/s camera=- drive=goto:t7"
     )
     assert message_line({"type": "hello", "n": 1}) == 't=       - hello    {"n":1}'
+
+
+def test_a_task_whose_place_is_unknown_says_so() -> None:
+    task = {"id": "f1", "kind": "find", "status": "queued", "object": "green"}
+    line = task_line({**task, "estimate": {"time_left_s": None, "feasible": None}})
+    assert line.endswith("est unknown")

@@ -3,15 +3,18 @@
 
 from __future__ import annotations
 
+import asyncio
+import hashlib
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Query, Request
+from fastapi import APIRouter, Query, Request, Response
 from fastapi.exceptions import RequestValidationError
 
 from app.api.deps import ShellDep
 from app.api.schemas import MapOut, TimeOut
 from app.recording.winners import LIMIT
 from app.runtime import views
+from app.runtime.errors import NotFound
 
 router = APIRouter(tags=["world"])
 
@@ -26,9 +29,38 @@ async def auctions_latest(
 
 
 @router.get("/map", response_model=MapOut)
-async def world_map(shell: ShellDep) -> dict[str, Any]:
-    """Size, walls and objects (``position`` is null while the robot does not know it)."""
-    return views.world_map(shell.state, shell.control.world)
+async def world_map(
+    shell: ShellDep,
+    walls: Annotated[bool, Query(description="false: leave the walls out")] = True,
+) -> dict[str, Any]:
+    """Size, walls and objects (``position`` is null while the robot does not know it), the
+    frame (``origin``, ``resolution``) and, for a ROS map, ``grid``: its picture's address."""
+    return views.world_map(shell.state, shell.control.world, walls=walls)
+
+
+@router.get(
+    "/map/image",
+    response_class=Response,
+    responses={200: {"content": {"image/png": {}}}, 404: {"description": "no grid map"}},
+)
+async def map_image(
+    shell: ShellDep,
+    request: Request,
+    max_px: Annotated[int, Query(ge=0, le=65536, description="longest side; 0: full")] = 0,
+) -> Response:
+    """A ROS map world's cells as a grey PNG, top row first (free 254, occupied 0, unknown
+    205), scaled down to ``max_px`` when given; drawn over the map's extent."""
+    occ = shell.control.world.occupancy
+    if occ is None:
+        raise NotFound(
+            "map: this world is made of walls, not a grid map (see GET /api/v1/map)", "map"
+        )
+    png = await asyncio.to_thread(occ.png, max_px)
+    etag = f'"{hashlib.sha1(png).hexdigest()[:16]}"'
+    headers = {"ETag": etag, "Cache-Control": "no-cache"}
+    if request.headers.get("if-none-match") == etag:
+        return Response(status_code=304, headers=headers)
+    return Response(png, media_type="image/png", headers=headers)
 
 
 @router.get("/time", response_model=TimeOut)
