@@ -14,13 +14,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from app.robot.mapfile import START_CLEARANCE_M
 from app.robot.occupancy import MapFormatError, OccupancyMap
 from app.scenarios.fields import ScenarioError, _numbers, _string, _unknown
 
 Wall = tuple[float, float, float, float]
-
-#: The robot's default pose on a map keeps this much room around its centre.
-START_CLEARANCE_M = 0.45
 
 
 @dataclass(frozen=True, slots=True)
