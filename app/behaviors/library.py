@@ -189,8 +189,12 @@ class Library:
         return point
 
     def plan_ahead(self, point: Point) -> None:
-        """Compute (and keep) the path field to ``point`` now, outside any control cycle."""
-        self.oracle.field_to(*point)
+        """Compute (and keep) the path field to ``point`` now, outside any control cycle,
+        reaching as far as the robot (a field's first sweep is bounded; see ``pathfield``)."""
+        field = self.oracle.field_to(*point)
+        snap = self._snap
+        if field is not None and snap is not None:
+            field.grid_distance_to(snap.pose.x_m, snap.pose.y_m)
 
     def _check_target(self, target: Point) -> None:
         """Raise ``ValueError("target: ...")`` for a point the robot cannot be sent to.
