@@ -226,7 +226,10 @@ class OccupancyMap:
             r2, c2 = -(-rows // step) * step, -(-cols // step) * step
             padded = np.full((r2, c2), FREE_GREY, dtype=np.uint8)
             padded[:rows, :cols] = grey
-            grey = padded.reshape(r2 // step, step, c2 // step, step).min(axis=(1, 3))
+            grey = padded[::step, ::step].copy()
+            for i in range(step):
+                for j in range(step):
+                    np.minimum(grey, padded[i::step, j::step], out=grey)
         out = io.BytesIO()
         Image.fromarray(np.ascontiguousarray(grey)).save(out, format="PNG")
         self._png[step] = out.getvalue()
