@@ -80,8 +80,9 @@ def robot(state: CycleState, resources: list[str]) -> dict[str, Any]:
 
 #: Metres per cell of the raster a world of walls is planned on (``GridMap.from_world``).
 WALL_WORLD_RESOLUTION_M = 0.1
-#: Where the dashboard fetches a map world's picture (``GET /api/v1/map/image``).
-MAP_IMAGE_PATH = "/api/v1/map/image"
+#: Where the dashboard fetches a map world's picture (``GET /api/v1/map/image.png``, also
+#: ``/api/v1/map/image``), relative to the page, as the dashboard asked.
+MAP_IMAGE_PATH = "api/v1/map/image.png"
 
 
 def map_frame(world: World) -> dict[str, Any]:

@@ -41,12 +41,12 @@ async def test_the_map_reads_back_in_its_own_frame_with_its_picture(tmp_path: Pa
         body = (await svc.client.get("/api/v1/map")).json()
         assert body["origin"] == [-6.0, -4.5] and body["resolution"] == 0.05
         assert body["size"] == pytest.approx([12.0, 9.0])
-        assert body["grid"]["image"] == "/api/v1/map/image"
+        assert body["grid"]["image"] == "api/v1/map/image.png"  # relative to the page
         assert (body["grid"]["width"], body["grid"]["height"]) == (240, 180)
         assert body["walls"]  # the outlines of the occupied cells ...
         lean = (await svc.client.get("/api/v1/map", params={"walls": "false"})).json()
         assert lean["walls"] == [] and lean["grid"] == body["grid"]  # ... or not
-        image = await svc.client.get("/api/v1/map/image")
+        image = await svc.client.get("/" + body["grid"]["image"])
         assert image.status_code == 200 and image.headers["content-type"] == "image/png"
         png = Image.open(io.BytesIO(image.content))
         assert png.size == (240, 180) and png.mode == "L"
@@ -54,7 +54,7 @@ async def test_the_map_reads_back_in_its_own_frame_with_its_picture(tmp_path: Pa
             "/api/v1/map/image", headers={"If-None-Match": image.headers["etag"]}
         )
         assert again.status_code == 304
-        small = await svc.client.get("/api/v1/map/image", params={"max_px": 100})
+        small = await svc.client.get("/api/v1/map/image", params={"max_px": 100})  # alias
         assert max(Image.open(io.BytesIO(small.content)).size) <= 100
 
 

@@ -39,6 +39,11 @@ async def world_map(
 
 
 @router.get(
+    "/map/image.png",
+    response_class=Response,
+    responses={200: {"content": {"image/png": {}}}, 404: {"description": "no grid map"}},
+)
+@router.get(
     "/map/image",
     response_class=Response,
     responses={200: {"content": {"image/png": {}}}, 404: {"description": "no grid map"}},
