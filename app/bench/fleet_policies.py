@@ -37,12 +37,14 @@ class AbbraFleetPolicy:
         deep: bool = True,
         exchange: bool = True,
         iterations: int = OFFLINE_ITERATIONS,
+        retry_iterations: int = 0,
     ) -> None:
         self.rule = rule
         self.local = local
         self.deep = deep
         self.exchange = exchange
         self.iterations = iterations
+        self.retry_iterations = retry_iterations
         self.events = 0
 
     def decide(self, fleet: Fleet, new: list[str]) -> None:
@@ -73,13 +75,14 @@ class AbbraFleetPolicy:
                 u for t in left if t in fresh for u in run([t], True)
             ]
         fleet.pool[:] = [t for t in fleet.pool if t in set(left)]
-        if not new or not (self.exchange or self.iterations):
+        its = self.iterations if new else self.retry_iterations if fleet.pool else 0
+        if not ((new and self.exchange) or its):
             return
         t0 = time.perf_counter()
-        if self.exchange:
+        if self.exchange and new:
             plans, _ = rebalance(fleet.plans, fleet.tasks, fleet.now, travel_s)
             fleet.plans.update(plans)
-        if self.iterations:
+        if its:
             self.events += 1
             plans, still = reauction_neighbourhood(
                 fleet.plans,
@@ -87,7 +90,7 @@ class AbbraFleetPolicy:
                 fleet.now,
                 travel_s,
                 unplaced=fleet.pool,
-                iterations=self.iterations,
+                iterations=its,
                 seed=self.events,
                 tidy=False,
             )

@@ -3,7 +3,8 @@
 :func:`tables` gives one table per reading: a row per instance size and policy with missed
 tasks, travel against the best-known cost and against PyVRP on the same instances (the
 median of per-instance ratios, when a ``pyvrp`` file of that reading and size is among the
-inputs), and decision time per award (median, p99) and per improvement.
+inputs; with the missed counts on the instances both ran), and decision time per award
+(median, p99) and per improvement.
 :func:`plot` draws missed % and travel / best-known per Solomon class (C1 ... RC2), one
 panel pair per reading, bars per policy (matplotlib, Agg backend: no display needed).
 """
@@ -34,20 +35,27 @@ def _key(s: dict[str, Any]) -> tuple[int, int, str]:
     return (int(_size(s).split("+")[0]), rank, pol)
 
 
-def _vs(s: dict[str, Any], ref: dict[str, Any] | None) -> str:
-    if ref is None or ref is s:
-        return "1" if ref is s else "n/a"
-    travel = {r["name"]: r["travel"] for r in ref["per_instance"]}
-    ratios = [r["travel"] / travel[r["name"]] for r in s["per_instance"] if r["name"] in travel]
-    if not ratios:
-        return "n/a"
-    return f"{statistics.median(ratios):.3f}"
+def _vs(s: dict[str, Any], ref: dict[str, Any] | None) -> tuple[str, str]:
+    """Against PyVRP on the instances both ran: (median travel ratio, "ours / PyVRP"
+    missed)."""
+    if ref is None:
+        return "n/a", ""
+    theirs = {r["name"]: r for r in ref["per_instance"]}
+    both = [r for r in s["per_instance"] if r["name"] in theirs]
+    if not both:
+        return "n/a", ""
+    ratios = [r["travel"] / theirs[r["name"]]["travel"] for r in both]
+    ours = sum(r["missed"] for r in both)
+    them = sum(theirs[r["name"]]["missed"] for r in both)
+    tasks = sum(r["tasks"] for r in both)
+    return f"{statistics.median(ratios):.3f}", f"{ours} / {them} of {tasks}"
 
 
 HEADER = (
     "| customers | policy | instances | missed | missed % | travel / best-known (median) | "
-    "travel / PyVRP (median) | decision ms per award, median | p99 | improvement ms, median |"
-    "\n|---|---|---|---|---|---|---|---|---|---|"
+    "travel / PyVRP (median) | missed, this / PyVRP (same instances) | "
+    "decision ms per award, median | p99 | improvement ms, median |"
+    "\n|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -78,7 +86,7 @@ def tables(summaries: Sequence[dict[str, Any]]) -> str:
                 f"{s['missed']} / {s['tasks']}",
                 f"{s['missed_pct']:.2f}",
                 "n/a" if ratio is None else f"{ratio:.3f}",
-                _vs(s, refs.get(_size(s))),
+                *_vs(s, refs.get(_size(s))),
                 f"{s['decision_ms_median']:.3f}",
                 f"{s['decision_ms_p99']:.2f}",
                 f"{imp:.1f}" if s.get("improvements") else "",
