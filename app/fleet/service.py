@@ -373,11 +373,11 @@ class FleetService:
         self._unsent[f"revoke:{task_id}:{attempt}:{int(mono)}"] = (robot, order)
 
     async def _enforce_stop(self, entry: RobotEntry) -> None:
-        want, has = entry.estop_wanted, entry.hb.mode == "estopped"
-        if want != has and self.nc is not None and (want or entry.hb.mode != "fault"):
-            stop = Stop(
-                action="estop" if want else "release", issued_at=self.now(), reason="fleet state"
-            )
+        """A robot the fleet e-stopped that reports otherwise (it missed the message, or it
+        restarted) is told again. Never the other way: a release is only ever sent by a
+        person's request, so a restarted service does not let stopped robots go."""
+        if entry.estop_wanted and entry.hb.mode != "estopped" and self.nc is not None:
+            stop = Stop(action="estop", issued_at=self.now(), reason="the fleet e-stopped it")
             with contextlib.suppress(Exception):
                 await self.nc.publish(subjects.stop(entry.id), stop.encode())
 

@@ -235,3 +235,19 @@ async def test_a_task_its_robot_predicts_to_miss_moves_to_one_that_can_make_it(
     assert moved[-1]["from"] == "far" and moved[-1]["to"] == "near"
     await until(lambda: late.status == "completed", what="'late' done in time")
     await until(lambda: late.id not in far.open, what="far got the revoke")
+
+
+@pytest.mark.slow
+async def test_a_restarted_fleet_service_does_not_release_stopped_robots(fleet: Fleet) -> None:
+    await three_robots(fleet)
+    await fleet.svc.stop("estop", None)
+    await until(lambda: all(r.estopped for r in fleet.robots.values()), what="all stopped")
+    await stop_service(fleet.svc, fleet.runner)
+    fleet.svc, fleet.runner = await start_service(fleet.url, fleet.db)
+    await until(lambda: len(fleet.svc.robots.alive()) == 3, what="the new service hears them")
+    first = {e.id: e.hb.seq for e in fleet.svc.robots.alive()}
+    await until(
+        lambda: all(e.hb.seq >= first[e.id] + 6 for e in fleet.svc.robots.alive()),
+        what="six more heartbeats from each",
+    )
+    assert all(r.estopped for r in fleet.robots.values())
