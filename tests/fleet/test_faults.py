@@ -127,3 +127,27 @@ def test_restart_nats_everyone_reconnects_and_tasks_flow_again(
     after = {t["id"] for t in submit(procs, 6, deadline_s=600.0)}
     done = poll(lambda: finished(procs, before | after), 120.0, "every task finished")
     assert all(t["status"] == "completed" and t["robot"] in POSES for t in done)
+
+
+def test_an_agent_killed_and_restarted_gets_its_unfinished_tasks_back(procs: Procs) -> None:
+    start_fleet(procs, {"r1": POSES["r1"], "r2": POSES["r2"]})
+    pinned = []
+    for x, y in ((16.0, 4.0), (10.0, 10.0), (3.0, 11.0)):
+        body = {"kind": "goto", "target": {"x": x, "y": y}, "robot": "r1"}
+        r = procs.post("/api/v1/tasks", body)
+        assert r.status_code == 201 and r.json()["robot"] == "r1"
+        pinned.append(r.json()["id"])
+
+    def received() -> bool:
+        return all(
+            any(e["kind"] == "received" for e in procs.get(f"/api/v1/tasks/{i}/events"))
+            for i in pinned
+        )
+
+    poll(received, 30.0, "r1 has its pinned tasks")
+    procs.kill("r1")
+    procs.agent("r1", POSES["r1"])  # the same --db: its store has the tasks
+    done = poll(lambda: finished(procs, set(pinned)), 120.0, "the pinned tasks finished")
+    assert all(t["status"] == "completed" and t["robot"] == "r1" for t in done)
+    kinds = [e["kind"] for e in procs.get(f"/api/v1/tasks/{pinned[-1]}/events")]
+    assert "restored" in kinds
