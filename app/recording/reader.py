@@ -1,18 +1,21 @@
 """Reading recordings back: decoded JSON messages, one file or a directory of rotated ones.
 
-Uses ``mcap.reader.make_reader`` (the summary's indexes when the file has them, a plain
-scan otherwise), messages in log-time order.
+Uses ``mcap.reader.make_reader`` (the summary's indexes), messages in log-time order. A
+file without a summary (still being written, or cut short by a crash) is read as a stream
+up to its last whole chunk.
 """
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import orjson
-from mcap.reader import make_reader
+from mcap.exceptions import McapError
+from mcap.reader import NonSeekingReader, make_reader
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,16 +46,42 @@ def read_messages(
     wanted = list(topics) if topics is not None else None
     for f in recording_files(path):
         with open(f, "rb") as stream:
-            reader = make_reader(stream)
-            for schema, channel, msg in reader.iter_messages(
-                topics=wanted, start_time=start_ns, end_time=end_ns, log_time_order=True
-            ):
+            try:
+                complete = make_reader(stream).get_summary() is not None
+            except (McapError, ValueError, EOFError, struct.error):
+                complete = False
+            stream.seek(0)
+            if complete:
+                found = make_reader(stream).iter_messages(
+                    topics=wanted, start_time=start_ns, end_time=end_ns, log_time_order=True
+                )
+            else:
+                found = _whole_chunks(stream, wanted, start_ns, end_ns)
+            for schema, channel, msg in found:
                 yield Recorded(
                     topic=channel.topic,
                     schema=schema.name if schema is not None else "",
                     log_time_ns=msg.log_time,
                     message=orjson.loads(msg.data),
                 )
+
+
+def _whole_chunks(
+    stream: Any, topics: list[str] | None, start_ns: int | None, end_ns: int | None
+) -> Iterator[Any]:
+    """A summary-less file as a stream, stopping quietly where it was cut."""
+    reader = NonSeekingReader(stream, validate_crcs=False)
+    it = reader.iter_messages(
+        topics=topics, start_time=start_ns, end_time=end_ns, log_time_order=False
+    )
+    while True:
+        try:
+            item = next(it)
+        except StopIteration:
+            return
+        except (McapError, ValueError, EOFError, struct.error):
+            return  # the cut: everything before it was whole
+        yield item
 
 
 def channel_schemas(path: str | Path) -> dict[str, tuple[str, str, str]]:

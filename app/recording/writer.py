@@ -31,6 +31,10 @@ log = logging.getLogger("abbra.recording")
 
 PROFILE = "abbra"
 
+LIVE_CHUNK_BYTES = 256 << 10
+"""A server's files close a chunk every few seconds of cycles: a crash loses at most that
+(a file without its summary still reads up to its last whole chunk)."""
+
 
 class Sink(Protocol):
     """Where encoded messages go (a file, a rotating directory, a live server)."""
@@ -45,11 +49,11 @@ class Sink(Protocol):
 class McapFile:
     """One MCAP file with every ABBRA channel registered."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, chunk_size: int = 1 << 20) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._stream: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 (closed in close())
-        self._writer = Writer(self._stream)
+        self._writer = Writer(self._stream, chunk_size=chunk_size)
         self._writer.start(profile=PROFILE, library="abbra")
         self._channels: dict[str, int] = {}
         for topic, (name, _) in CHANNELS.items():
@@ -106,7 +110,7 @@ class RotatingMcap:
 
     def _open(self, log_time_ns: int) -> McapFile:
         path = self.directory / f"abbra-{self.stamp}-{len(self.files):04d}.mcap"
-        f = McapFile(path)
+        f = McapFile(path, chunk_size=LIVE_CHUNK_BYTES)
         self.files.append(path)
         if self._map is not None:
             f.set_map(self._map, log_time_ns)

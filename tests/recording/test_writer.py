@@ -86,3 +86,18 @@ def test_log_times_stay_monotonic_when_robot_time_steps_back(tmp_path: Path) -> 
     rec.close()
     times = [r.log_time_ns for r in read_messages(tmp_path / "m.mcap", ["/robot/pose"])]
     assert times == sorted(times) and len(times) == 4
+
+
+def test_a_file_cut_short_reads_up_to_its_last_whole_chunk(tmp_path: Path) -> None:
+    path = tmp_path / "whole.mcap"
+    rec = Recorder([McapFile(path, chunk_size=4096)], lossless=True)
+    for i in range(500):
+        rec.record(frame(i))
+    rec.close()
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    poses = [r.message["cycle"] for r in read_messages(cut, ["/robot/pose"])]
+    assert 0 < len(poses) < 500 and poses == list(range(len(poses)))
+    report = replay(cut)
+    assert report.cycles > 0 and report.differences == 0
