@@ -89,6 +89,9 @@ def register(subparsers: Any) -> None:
     rb.add_argument("--scenario", default="paper-3.3", help="a bundled name or a .toml file")
     rb.add_argument("--repeat", type=int, default=3)
     rb.add_argument("--json", action="store_true")
+    rb.add_argument("--paced", action="store_true", help="the loop on its thread, as serve runs it")
+    rb.add_argument("--seconds", type=float, default=20.0, help="--paced: wall seconds per mode")
+    rb.add_argument("--speed", type=float, default=5.0, help="--paced: robot time per real second")
     rb.set_defaults(func=cmd_recording)
 
     r = sub.add_parser("report", help="Markdown tables from bench tsptw / fleet --json files")
@@ -171,8 +174,17 @@ def cmd_all(args: argparse.Namespace) -> int:
 
 
 def cmd_recording(args: argparse.Namespace) -> int:
-    from app.recording.bench import bench_recording
+    from app.recording.bench import bench_paced, bench_recording
 
+    if args.paced:
+        paced = bench_paced(args.scenario, args.seconds, args.speed)
+        if args.json:
+            print(json.dumps(paced))
+        else:
+            print(f"{paced['scenario']} paced at speed {paced['speed']:g}, {paced['seconds']:g} s:")
+            for mode in ("off", "on", "on+foxglove"):
+                print(f"  {mode:<11} " + ", ".join(f"{k} {v}" for k, v in paced[mode].items()))
+        return 0
     out = bench_recording(args.scenario, args.repeat)
     if args.json:
         print(json.dumps(out))

@@ -1,11 +1,15 @@
 """``abbra bench recording``: what recording costs the control loop.
 
-Runs a scenario headless twice per repeat, once bare and once recording every cycle to an
-MCAP file, and times every cycle on the loop's side (the interval between successive
-cycle ends, which includes the recorder's ``record`` call and whatever the writer thread
-takes from the loop's core). The recorder's queue holds the whole run, so nothing is
-dropped and the writer competes for the interpreter the whole time: the worst case for the
-loop. Also reported: the writer's own cost per frame and the bytes per cycle.
+``--paced`` (:func:`bench_paced`) runs the loop as ``abbra serve`` does (its own thread,
+paced at 20 Hz of robot time, ``speed`` times real time) for a while: bare, with
+``--record``, and with ``--record --foxglove``; it reports the loop's own cycle and wake-up
+figures (``LoopMetrics``) and the writer's CPU per frame.
+
+Headless (:func:`bench_recording`) runs a scenario back to back in simulated time, bare and
+recording, and times every cycle on the loop's side (the interval between cycle ends, which
+includes the recorder's ``record`` call and whatever the writer thread takes from the loop).
+The queue holds the whole run, so the writer is busy throughout and competes with the loop
+for the interpreter: the worst case.
 """
 
 from __future__ import annotations
@@ -87,3 +91,37 @@ def bench_recording(name: str = "paper-3.3", repeat: int = 3) -> dict[str, Any]:
         "on": {k: med("on", k) for k in (*keys, "writer_cpu_ms_per_frame", "bytes_per_cycle")},
         "runs": runs,
     }
+
+
+def bench_paced(
+    name: str = "paper-3.3", seconds: float = 20.0, speed: float = 5.0
+) -> dict[str, Any]:
+    """The paced loop (its own thread, as ``abbra serve`` runs it) without and with
+    recording: cycle time and wake-up lateness over its last cycles (``LoopMetrics``)."""
+    from app.recording.service import Recording
+    from app.runtime.factory import build_loop
+    from app.runtime.thread import LoopThread
+    from app.settings import Settings
+
+    out: dict[str, Any] = {"scenario": name, "seconds": seconds, "speed": speed}
+    with tempfile.TemporaryDirectory() as tmp:
+        for mode in ("off", "on", "on+foxglove"):
+            record_dir = str(Path(tmp) / mode) if mode != "off" else None
+            settings = Settings(scenario=name, db=":memory:", speed=speed, record_dir=record_dir,
+                                foxglove=mode == "on+foxglove", foxglove_port=0)  # fmt: skip
+            control = build_loop(settings)
+            recording = Recording(control, settings)
+            control.add_listener(recording)
+            thread = LoopThread(control)
+            thread.start()
+            time.sleep(seconds)  # a benchmark of a paced loop: it runs for this long
+            thread.stop()
+            recording.close()
+            summary = control.metrics.summary()
+            if recording.recorder is not None:
+                summary["writer_cpu_ms_per_frame"] = round(
+                    recording.recorder.busy_s / max(1, recording.recorder.frames) * 1e3, 4
+                )
+                summary["dropped"] = recording.recorder.dropped
+            out[mode] = summary
+    return out
