@@ -25,7 +25,7 @@ from app.arbiter import (
 from app.arbiter.bid_table import table_of_bids
 from app.bench.abbra_policy import ArbiterPolicy
 from app.bench.sim import simulate
-from tests.arbiter.test_columns import bid_sets, times
+from tests.arbiter.test_column_auction import bid_sets, times
 from tests.bench.helpers import random_instance
 
 
