@@ -120,6 +120,8 @@ def _block(
                     raise _Broken(f"metric {kind!r} is {value!r}, not a number") from None
                 col = column_name(kind, named)
                 named[col] = None
+                while col in values and kind_of.get(col, col) != kind:
+                    col += "@"  # a kind literally named like another's repeat ("d#2")
                 if col not in values:
                     values[col] = [np.nan] * n
                     present[col] = [False] * n

@@ -11,7 +11,9 @@ equations 5-7 for every row at once with exactly the guards of the scalar form
 A column is named like the contribution it yields (the metric kind; ``"time:metric"`` for
 a metric called ``"time"``; ``"kind#2"`` for a kind a bid carries twice), and
 ``kind_of`` maps a column to its metric kind: ``M_k`` is taken over every column of the
-kind, so a bid may repeat a kind as the scalar form allows.
+kind, so a bid may repeat a kind as the scalar form allows. (Only when a kind is literally
+named like another kind's repeat, ``"d#2"`` beside two ``"d"``, does the repeat's column get
+an ``"@"`` appended: same levels, that one contribution key differs from the scalar form's.)
 
 :func:`row_problems` is the one bid validation of the production path: it names each
 malformed row's behavior (non-finite values, no metrics and no deadline).
