@@ -77,6 +77,7 @@ class Arbiter(Lifecycle):
         self._general: dict[str, Goal] = {}
         self._groups: dict[tuple[type[Behavior], str], BidderGroup] = {}
         self._group_of: dict[str, BidderGroup] = {}
+        self._ended: list[str] = []
         self._seq: dict[str, int] = {}
         self._next_seq = 0
 
@@ -116,7 +117,9 @@ class Arbiter(Lifecycle):
 
     def remove_finished(self) -> list[str]:
         """Forget finished tasks (the runtime keeps their record); returns their ids."""
-        gone = [tid for tid, t in self.tasks.items() if t.status.finished]
+        tasks = self.tasks
+        gone = [t for t in dict.fromkeys(self._ended) if t in tasks and tasks[t].status.finished]
+        self._ended.clear()
         for tid in gone:
             task = self.tasks.pop(tid)
             self._seq.pop(tid, None)
@@ -129,7 +132,24 @@ class Arbiter(Lifecycle):
         return list(self.mutexes)
 
     def unfinished(self) -> list[Goal]:
+        if not self._ended:  # tasks end only through _finish: none since remove_finished
+            return list(self.tasks.values())
         return [t for t in self.tasks.values() if not t.status.finished]
+
+    def estimates(self) -> dict[str, float]:
+        """Task id -> the latest estimated seconds to finish, for every unfinished task with
+        a finite one (cheap for thousands: bidder groups answer from their columns)."""
+        out: dict[str, float] = {}
+        for group in self._groups.values():
+            out.update(group.estimates())
+        for task in self.unfinished():
+            if task.id not in out:
+                est = task.last_estimate
+                if est is not None and math.isfinite(est):
+                    out[task.id] = est
+            elif not math.isfinite(out[task.id]):
+                del out[task.id]
+        return out
 
     # -- the cycle ------------------------------------------------------------------------
     def step(self, snapshot: Any, now: float) -> StepResult:

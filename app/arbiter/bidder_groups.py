@@ -70,7 +70,9 @@ class BidderGroup:
         self.owners: list[Owner] = []
         self.behaviors = Members([])
         self.index: dict[str, int] = {}
-        self.estimate: FloatArray | None = None
+        self.estimate: list[float] | None = None
+        """Each member's estimate from the latest collect (row order)."""
+        self.task_ids: list[str] = []
 
     def add(self, task: Goal, key: int) -> None:
         self.members[task.id] = (task, key)
@@ -93,10 +95,16 @@ class BidderGroup:
         i = self.index.get(task_id)
         if i is None or self.estimate is None:
             return None
-        return float(self.estimate[i])
+        return self.estimate[i]
+
+    def estimates(self) -> dict[str, float]:
+        """Task id -> estimate of the latest collect, for every member."""
+        if self.estimate is None or self._dirty:
+            return {}
+        return dict(zip(self.task_ids, self.estimate, strict=True))
 
     def _rebuild(self) -> None:
-        old = self.estimate.tolist() if self.estimate is not None else None
+        old = self.estimate
         for i, o in enumerate(self.owners):  # estimates so far become plain values
             if old is not None:
                 o.task._last_estimate = old[i]
@@ -113,6 +121,7 @@ class BidderGroup:
             behaviors.append(b)
         self.behaviors = Members(behaviors)
         self.index = {t.id: i for i, (t, _) in enumerate(tasks)}
+        self.task_ids = [t.id for t, _ in tasks]
         self.id_list = [b.id for b in self.behaviors]
         self.ids = np.array(self.id_list, dtype=object)
         self.estimate = None
@@ -166,7 +175,7 @@ class BidderGroup:
             out.fallback = True
             return out
 
-        self.estimate = estimate
+        self.estimate = estimate.tolist()
         dropped = late(
             now,
             estimate,

@@ -40,6 +40,8 @@ class Lifecycle:
     _holders: dict[str, tuple[Goal, Behavior] | None]
     _general: dict[str, Goal]
     _group_of: dict[str, BidderGroup]
+    _ended: list[str]
+    """Tasks finished since the last ``remove_finished``."""
 
     def _expand(
         self,
@@ -147,6 +149,7 @@ class Lifecycle:
                 sub.status = status
                 sub.finished_at = now
         if goal is root:
+            self._ended.append(goal.id)
             self._general.pop(goal.id, None)
             group = self._group_of.pop(goal.id, None)
             if group is not None:

@@ -22,7 +22,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import math
 import time
 from collections.abc import Callable
 from typing import Any
@@ -283,11 +282,7 @@ class ControlLoop:
             self.last_result = result
             unlocated = self.library.unlocated()  # no estimate while a place is unknown
             self._estimates = {
-                g.id: est
-                for g in self.arbiter.unfinished()
-                if (est := g.last_estimate) is not None
-                and math.isfinite(est)
-                and g.id not in unlocated
+                tid: est for tid, est in self.arbiter.estimates().items() if tid not in unlocated
             }
             self.table.apply(result, now, self._estimates)
             self._renew_standing(self.arbiter.remove_finished())

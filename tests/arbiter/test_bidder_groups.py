@@ -180,3 +180,17 @@ def test_step_records_match_auction_over_the_same_bids(n: int, batched: bool) ->
             assert r.level == pytest.approx(ref.levels[r.behavior], rel=1e-12, abs=1e-12)
             assert r.contributions == pytest.approx(ref.contributions[r.behavior], rel=1e-12)
         holder = rec.winner
+
+
+def test_estimates_of_every_unfinished_task_come_from_groups_and_tasks() -> None:
+    arb = _world(BatchProbe, 6)
+    for k, s in enumerate(_script(6, 4, seed=9)):
+        arb.step(s, float(k))
+        arb.remove_finished()
+        want = {
+            t.id: t.last_estimate
+            for t in arb.unfinished()
+            if t.last_estimate is not None and math.isfinite(t.last_estimate)
+        }
+        assert arb.estimates() == want
+        assert arb.unfinished() == [t for t in arb.tasks.values() if not t.status.finished]
