@@ -57,7 +57,8 @@ class SimulatedClock:
         return self._t_s
 
     def tick(self, period_s: float) -> None:
-        self._t_s += period_s
+        # rounded to the nanosecond: n ticks of 0.05 s are exactly 0.05 n, not a float sum
+        self._t_s = round(self._t_s + period_s, 9)
 
     def advance(self, dt_s: float) -> None:
         if dt_s < 0:
@@ -113,25 +114,15 @@ def wall_now() -> datetime:
     return datetime.now(UTC)
 
 
-class Pacing(Protocol):
-    @property
-    def period_s(self) -> float: ...
-    @property
-    def speed(self) -> float: ...
-    @property
-    def min_tick_s(self) -> float: ...
-    @property
-    def max_batch_cycles(self) -> int: ...
-
-
-def pacing(settings: Pacing) -> tuple[int, float]:
+def pacing(
+    period_s: float, speed: float, min_tick_s: float, max_batch_cycles: int
+) -> tuple[int, float]:
     """(cycles per tick, wall seconds per tick): with ``speed`` > 1 a tick runs several
     cycles (at most ``max_batch_cycles``) so that ticks stay ``min_tick_s`` apart."""
-    wall_period_s = settings.period_s / settings.speed
+    wall_period_s = period_s / speed
     per_tick = 1
-    if wall_period_s < settings.min_tick_s:
-        need = math.ceil(settings.min_tick_s / wall_period_s)
-        per_tick = min(settings.max_batch_cycles, need)
+    if wall_period_s < min_tick_s:
+        per_tick = min(max_batch_cycles, math.ceil(min_tick_s / wall_period_s))
     return per_tick, per_tick * wall_period_s
 
 

@@ -62,6 +62,7 @@ class ControlLoop:
         store: Store,
         late_policy: LatePolicy | None = None,
         schedule: Schedule | None = None,
+        period_s: float | None = None,
         metrics: LoopMetrics | None = None,
         monotonic: Callable[[], float] = time.monotonic,
     ) -> None:
@@ -84,8 +85,11 @@ class ControlLoop:
             settings=settings,
             late_policy=LatePolicy(late_policy or settings.late_policy),
         )
-        self.period_s = settings.period_s
-        self.tick_s = pacing(settings)[1]
+        self.period_s = period_s or settings.period_s
+        """Robot seconds per cycle (a scenario's own period, else ``settings.rate_hz``)."""
+        self.per_tick, self.tick_s = pacing(
+            self.period_s, settings.speed, settings.min_tick_s, settings.max_batch_cycles
+        )
         """Wall seconds between the pacer's wake-ups (see ``LoopThread``)."""
         self.estopped = False
         self.fault: str | None = None
@@ -129,18 +133,13 @@ class ControlLoop:
             self._listeners.remove(fn)
 
     async def start(self) -> None:
-        """Open the store, start the driver, take a first reading, restore unfinished tasks."""
+        """Open the store, start the driver, restore unfinished tasks."""
         await asyncio.to_thread(self.store.open)
         await self.driver.start()
         for goal in self.library.standing_goals():
             self.standing[goal.id] = goal
             self.arbiter.add(goal)
-        now = self.now
-        try:
-            self.last_obs = await self.driver.read(now)
-            self.last_snap = self.library.snapshot(self.last_obs, now)
-        except Exception as exc:
-            self.fault = f"start: {type(exc).__name__}: {exc}"
+        now = self.now  # the first reading is the first cycle's (a read here would be extra)
         live, recent, top = await asyncio.to_thread(self.store.load_live, self.table.recent_limit)
         for goal in self.table.restore(live, recent, top, now):
             self._add_goal(goal, now)

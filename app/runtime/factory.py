@@ -42,6 +42,8 @@ class RobotSetup:
     late_policy: str = "drop"
     scenario: Any = None
     """The loaded scenario (``app.scenarios.loader.Scenario``) with ``--scenario``."""
+    period_s: float | None = None
+    """Robot seconds per cycle when not ``settings.rate_hz``'s (a scenario's own period)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,9 +109,16 @@ def make_robot(settings: Settings) -> RobotSetup:
         from app.robot.sim import SimConfig, SimDriver
 
         config = SimConfig(seed=seed, max_speed_mps=max_speed_mps)
+        period_s = None
+        if scenario is not None:  # exactly as ``abbra scenario run`` simulates it
+            from app.scenarios.runner import sim_config
+
+            config, period_s = sim_config(scenario), scenario.control_period_s
         driver: RobotDriver = SimDriver(world, pose=pose, config=config, holding=holding)
         clock = SimulatedClock(speed=settings.speed)
-        return RobotSetup(driver, world, clock, max_speed_mps, map_known, late_policy, scenario)
+        return RobotSetup(
+            driver, world, clock, max_speed_mps, map_known, late_policy, scenario, period_s
+        )
     if kind == "fake":
         return RobotSetup(
             FakeDriver(pose=pose),
@@ -182,5 +191,6 @@ def build_loop(
         store=store or Store(Path(settings.db) if settings.db != ":memory:" else ":memory:"),
         late_policy=LatePolicy(setup.late_policy),
         schedule=schedule,
+        period_s=setup.period_s,
         monotonic=monotonic,
     )

@@ -33,6 +33,8 @@ class ScheduledTask:
     request: TaskRequest
     at_s: float = 0.0
     after: str | None = None
+    task_id: str | None = None
+    """A fixed task id (headless runs: ``t<index in the file>``); ``None``: a fresh one."""
 
 
 class Schedule:
@@ -101,7 +103,8 @@ def feed(schedule: Schedule, table: TaskTable, now: float, snap: Any) -> list[Go
     goals: list[Goal] = []
     for item, due in schedule.due(now, completed):
         try:
-            record, goal = table.accept_now(item.request, due, snap, schedule.key(item.label))
+            key = schedule.key(item.label)
+            record, goal = table.accept_now(item.request, due, snap, key, item.task_id)
         except RequestError as exc:
             log.warning("scenario task %r refused: %s", item.label, exc.message)
             continue
@@ -110,10 +113,11 @@ def feed(schedule: Schedule, table: TaskTable, now: float, snap: Any) -> list[Go
     return goals
 
 
-def schedule_of(scenario: Any) -> Schedule:
-    """A schedule from a loaded scenario (``app.scenarios.loader.Scenario``)."""
+def schedule_of(scenario: Any, bidding: str | None = None, fixed_ids: bool = False) -> Schedule:
+    """A schedule from a loaded scenario (``app.scenarios.loader.Scenario``); ``bidding``,
+    when given, is how every task bids; ``fixed_ids``: task ``i`` of the file is ``t<i>``."""
     items = []
-    for t in scenario.tasks:
+    for i, t in enumerate(scenario.tasks):
         request = TaskRequest(
             kind=TaskKind(t.kind),
             target=None if t.target is None else (float(t.target[0]), float(t.target[1])),
@@ -123,9 +127,10 @@ def schedule_of(scenario: Any) -> Schedule:
             reading=DeadlineReading(t.reading),
             label=t.label,
             requester=f"scenario:{scenario.name}",
-            bidding=_bidding(t, scenario),
+            bidding=bidding or _bidding(t, scenario),
         )
-        items.append(ScheduledTask(t.label, request, float(t.at_s), t.after))
+        task_id = f"t{i}" if fixed_ids else None
+        items.append(ScheduledTask(t.label, request, float(t.at_s), t.after, task_id))
     return Schedule(items, str(scenario.name))
 
 

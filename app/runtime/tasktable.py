@@ -199,10 +199,10 @@ class TaskTable:
         return result
 
     def accept_now(
-        self, req: TaskRequest, now: float, snap: Any, key: str | None
+        self, req: TaskRequest, now: float, snap: Any, key: str | None, task_id: str | None
     ) -> tuple[TaskRecord, Goal]:
         """Accept one request without waiting for its commit (a scenario's own tasks)."""
-        record, goal = self._build(req, now, snap, key, None)
+        record, goal = self._build(req, now, snap, key, None, task_id)
         self.note(record)
         self.metrics.tasks_submitted.inc()
         self.metrics.tasks_active.set(self.active_count)
@@ -219,12 +219,18 @@ class TaskTable:
             fut.exception()  # retrieved: the waiting retries raise their own
 
     def _build(
-        self, req: TaskRequest, now: float, snap: Any, key: str | None, digest: str | None
+        self,
+        req: TaskRequest,
+        now: float,
+        snap: Any,
+        key: str | None,
+        digest: str | None,
+        task_id: str | None = None,
     ) -> tuple[TaskRecord, Goal]:
         ord_ = self.next_ord
         spec = make_spec(
             req,
-            task_id=uuid.uuid4().hex[:12],
+            task_id=task_id or uuid.uuid4().hex[:12],
             label=req.label or f"{req.kind.value}-{ord_}",
             now_s=now,
             clock=self.clock,

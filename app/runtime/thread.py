@@ -32,7 +32,7 @@ import sys
 import threading
 from typing import Any
 
-from app.runtime.clock import Pacer, pacing
+from app.runtime.clock import Pacer
 from app.runtime.commands import Command
 from app.runtime.control import ControlLoop
 from app.runtime.state import CycleState
@@ -140,8 +140,7 @@ async def pace(control: ControlLoop, stop: asyncio.Event) -> None:
     """Run ``control``'s cycles on this event loop at its period until ``stop`` is set:
     read -> update -> write, then sleep to the next absolute deadline (commands are
     answered while it sleeps). :class:`LoopThread` runs this on its own thread."""
-    per_tick, tick_s = pacing(control.settings)
-    pacer = Pacer(tick_s)
+    per_tick, pacer = control.per_tick, Pacer(control.tick_s)
     mono = control.monotonic
     control.running = True
     pacer.start(mono())

@@ -1,38 +1,40 @@
 """Run a scenario headless, in simulated time, as fast as the machine allows.
 
-The loop is the one every ABBRA host runs (see :mod:`app.behaviors.library`)::
+It is the service's own control loop (:class:`~app.runtime.control.ControlLoop`) with a
+:class:`~app.robot.sim.SimDriver`, the :class:`~app.behaviors.Library`, an in-memory store
+and a :class:`~app.runtime.clock.SimulatedClock`, stepped back to back with no thread and
+no pacing. The scenario's tasks come from the loop's one scheduler
+(:mod:`app.runtime.schedule`): requested at ``at_s`` or the moment the task they wait
+``after`` completed, joining the auction in the first cycle at or after that instant. So
+``abbra serve --scenario FILE`` (the same loop, paced) gives the same completion order.
+Nothing here knows which scenario it runs: the order comes out of the auctions alone.
 
-    obs = driver.advance(now); snap = lib.snapshot(obs, now)
-    res = arbiter.step(snap, now); driver.apply(res.commands)
-
-with a :class:`~app.robot.sim.SimDriver`, the :class:`~app.behaviors.Library` and the
-:class:`~app.arbiter.Arbiter`. Tasks are requested when the clock reaches their ``at_s``
-or the moment the task they wait ``after`` completes; a request made during one cycle joins
-the auction on the next one (paper eq. 2). Nothing here knows which scenario it runs: the
-completion order comes out of the auctions alone.
-
-The run stops at ``duration_s`` or as soon as no task is left or pending.
-
-Tasks bid as their ``bidding`` says (the task's, else the scenario's, unless ``run_scenario``
-is given one for all): when any bids ``plus`` the drive mutex gets the library's plus rule
-(:mod:`app.behaviors.plus_lookahead`) before the first cycle; otherwise nothing changes.
+The run stops at ``duration_s`` or as soon as no task is left or can still come. A
+:class:`Tracker` listens to each cycle's state for the result: the winners timeline, the
+trajectory, the final events.
 """
 
 from __future__ import annotations
 
-import math
+import asyncio
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from app.arbiter import Arbiter, Constraint, DeadlineReading, EventKind, LatePolicy
+from app.arbiter import Constraint, DeadlineReading, LatePolicy
 from app.behaviors import Library
 from app.recording.capture import Capture
 from app.robot.driver import Pose
 from app.robot.sim import SimConfig, SimDriver
 from app.robot.world import World, WorldObject
+from app.runtime.clock import SimulatedClock
+from app.runtime.control import ControlLoop
+from app.runtime.schedule import Schedule, schedule_of
 from app.scenarios.loader import Scenario, ScenarioError, TaskDef
+from app.scenarios.tracking import Tracker
+from app.settings import Settings
+from app.store import Store
 from app.tasks import TaskSpec
 
 #: Physics step of scenario runs (the sim's largest allowed step keeps long runs fast).
@@ -42,7 +44,7 @@ TRAIL_EVERY_S = 0.25
 
 
 @dataclass(slots=True)
-class TaskRecord:
+class TaskRow:
     label: str
     kind: str
     id: str
@@ -97,7 +99,7 @@ class RunResult:
     sim_time_s: float
     wall_time_s: float
     cycles: int
-    tasks: list[TaskRecord]
+    tasks: list[TaskRow]
     timeline: list[dict[str, Any]]
     trail: list[tuple[float, float, float]]
     """(t, x, y) samples of the robot's position."""
@@ -175,35 +177,23 @@ def build_world(s: Scenario) -> World:
     return World.build(s.size_m, [list(w) for w in s.walls], objects)
 
 
-def bidding_of(task: TaskDef, s: Scenario, override: str | None = None) -> str:
-    """How ``task`` bids: ``override``, else its own ``bidding``, else the scenario's."""
-    return override or task.bidding or s.bidding
-
-
-def make_spec(
-    task: TaskDef, index: int, now: float, s: Scenario, bidding: str | None = None
-) -> TaskSpec:
-    deadline_t = None if task.deadline_s is None else now + task.deadline_s
-    return TaskSpec(
-        id=f"t{index}",
-        kind=task.kind,
-        label=task.label,
-        requested_t=now,
-        target=task.target,
-        object=task.object,
-        deadline_t=deadline_t,
-        constraint=Constraint(task.constraint),
-        late_policy=LatePolicy(s.late_policy),
-        reading=DeadlineReading(task.reading),
-        bidding=bidding_of(task, s, bidding),
-    )
+def sim_config(s: Scenario) -> SimConfig:
+    """The simulation of a scenario run (``serve --scenario`` simulates it the same way)."""
+    return SimConfig(seed=s.seed, max_speed_mps=s.max_speed_mps, physics_dt_s=PHYSICS_DT_S,
+                     range_beams=48)  # fmt: skip
 
 
 def check(s: Scenario, lib: Library) -> None:
     """The checks that need the world: targets in free space, objects present, resources."""
     for i, task in enumerate(s.tasks):
+        deadline_t = None if task.deadline_s is None else task.deadline_s
+        spec = TaskSpec(
+            id=f"t{i}", kind=task.kind, label=task.label, requested_t=0.0, target=task.target,
+            object=task.object, deadline_t=deadline_t, constraint=Constraint(task.constraint),
+            late_policy=LatePolicy(s.late_policy), reading=DeadlineReading(task.reading),
+        )  # fmt: skip
         try:
-            lib.validate(make_spec(task, i, 0.0, s))
+            lib.validate(spec)
         except ValueError as exc:
             raise ScenarioError(f"tasks[{i}].{exc}") from exc
 
@@ -214,167 +204,90 @@ def run_scenario(
     """Run ``s`` to ``duration_s`` or until no task is left; deterministic for a seed.
 
     ``bidding`` (``paper`` or ``plus``), when given, is how every task bids; ``on_cycle``
-    (the recorder) gets a :class:`~app.recording.capture.Capture` after every cycle."""
+    gets each cycle's :class:`Capture` (the recorder)."""
     if bidding not in (None, "paper", "plus"):
         raise ScenarioError(f"bidding: must be 'paper' or 'plus', got {bidding!r}")
     wall0 = time.perf_counter()
     world = build_world(s)
-    config = SimConfig(seed=s.seed, max_speed_mps=s.max_speed_mps, physics_dt_s=PHYSICS_DT_S,
-                       range_beams=48)  # fmt: skip
     lib = Library(world, map_known=s.map_known, max_speed_mps=s.max_speed_mps,
                   late_policy=s.late_policy)  # fmt: skip
     check(s, lib)
     try:
-        driver = SimDriver(world, Pose(*s.pose), config=config, holding=s.holding)
+        driver = SimDriver(world, Pose(*s.pose), config=sim_config(s), holding=s.holding)
     except ValueError as exc:
         raise ScenarioError(f"robot.{exc}") from exc
-    arbiter = Arbiter(resources=sorted(driver.resources))
+    settings = Settings(
+        db=":memory:", late_policy=s.late_policy,  # type: ignore[arg-type]
+        max_active_tasks=len(s.tasks) + 1, recent_tasks=len(s.tasks) + 1,
+    )  # fmt: skip
+    schedule = schedule_of(s, bidding, fixed_ids=True)
+    loop = ControlLoop(
+        driver=driver, library=lib, world=world, settings=settings, clock=SimulatedClock(),
+        store=Store(":memory:"), late_policy=LatePolicy(s.late_policy), schedule=schedule,
+        period_s=s.control_period_s,
+    )  # fmt: skip
+    tracker = Tracker(loop, on_cycle)
+    loop.add_listener(tracker)
+    now = asyncio.run(_drive(loop, schedule, s.duration_s, driver))
     modes = {bidding_of(t, s, bidding) for t in s.tasks}
-    if "plus" in modes:
-        lib.install_plus(arbiter)
-    standing = lib.standing_goals()
-    for g in standing:
-        arbiter.add(g)
-    labels = {g.id: g.label for g in standing}
-    kinds: dict[str, str] = {}
-
-    records = [
-        TaskRecord(t.label, t.kind.value, f"t{i}", t.deadline_s, target=t.target,
-                   object=t.object, reading=t.reading)
-        for i, t in enumerate(s.tasks)
-    ]  # fmt: skip
-    by_id = {r.id: r for r in records}
-    pending = list(range(len(s.tasks)))
-    completed_at: dict[str, float] = {}
-    finished_labels: set[str] = set()
-
-    timeline: list[dict[str, Any]] = []
-    winners: dict[str, list[tuple[float, str | None]]] = {r: [] for r in arbiter.resources}
-    holders: dict[str, tuple[str, str] | None] = dict.fromkeys(arbiter.resources)
-    trail: list[tuple[float, float, float]] = []
-    events: list[dict[str, Any]] = []
-    distance = 0.0
-    last_xy: tuple[float, float] | None = None
-    next_trail = 0.0
-
-    dt = s.control_period_s
-    cycle = 0
-    now = 0.0
-    while True:
-        now = round(cycle * dt, 9)
-        if now > s.duration_s + 1e-9:
-            break
-        # requests due now join before this cycle's step (they were made since the last one)
-        for i in list(pending):
-            task = s.tasks[i]
-            if task.after is not None:
-                if task.after not in completed_at:
-                    continue
-                due = max(task.at_s, completed_at[task.after])
-            else:
-                due = task.at_s
-            if due <= now + 1e-9:
-                spec = make_spec(task, i, due, s, bidding)
-                goal = lib.build_goal(spec)
-                arbiter.add(goal)
-                new = by_id[spec.id]
-                new.requested_t = due
-                new.deadline_t = spec.deadline_t
-                new.status = "active"
-                labels[spec.id] = task.label
-                pending.remove(i)
-        obs = driver.advance(now)
-        snap = lib.snapshot(obs, now)
-        res = arbiter.step(snap, now)
-        driver.apply(res.commands)
-        if on_cycle is not None:
-            on_cycle(Capture(now, cycle, obs, res, labels))
-        cycle += 1
-
-        for ev in res.events:
-            rec = by_id.get(ev.task)
-            if ev.kind is EventKind.WON and rec is not None and rec.first_won_t is None:
-                rec.first_won_t = now
-            if ev.kind is EventKind.ACTIVE and rec is not None and rec.first_bid_t is None:
-                rec.first_bid_t = now
-            if rec is None or ev.goal not in (None, ev.task):
-                continue
-            if ev.kind in (EventKind.COMPLETED, EventKind.MISSED, EventKind.FAILED,
-                           EventKind.CANCELLED):  # fmt: skip
-                rec.status = ev.kind.value
-                rec.finished_t = now
-                rec.detail = ev.detail
-                finished_labels.add(rec.label)
-                if ev.kind is EventKind.COMPLETED:
-                    rec.completed_t = now
-                    completed_at[rec.label] = now
-                events.append({"t": _r(now), "task": rec.label, "kind": ev.kind.value,
-                               "detail": ev.detail})  # fmt: skip
-        for resource in arbiter.resources:
-            held = res.holders.get(resource)
-            if held != holders[resource]:
-                holders[resource] = held
-                task_label = labels.get(held[0]) if held else None
-                kind = None
-                if held is not None:
-                    kind = kinds.get(held[1])
-                    if kind is None:
-                        kind = _behavior_kind(arbiter, held[1])
-                        kinds[held[1]] = kind
-                timeline.append(
-                    {
-                        "t": _r(now),
-                        "resource": resource,
-                        "task": task_label,
-                        "behavior": kind,
-                        "behavior_id": held[1] if held else None,
-                    }
-                )
-                winners[resource].append((now, None if held is None else f"{kind} {task_label}"))
-
-        p = obs.pose
-        if last_xy is not None:
-            distance += math.hypot(p.x_m - last_xy[0], p.y_m - last_xy[1])
-        last_xy = (p.x_m, p.y_m)
-        if now >= next_trail:
-            trail.append((now, p.x_m, p.y_m))
-            next_trail = now + TRAIL_EVERY_S
-
-        live = [t for t in arbiter.unfinished() if t.id in by_id]  # standing goals never end
-        # a pending task can still come unless it waits for one that ended without completing
-        waiting = [
-            i for i in pending
-            if s.tasks[i].after is None or s.tasks[i].after not in finished_labels
-            or s.tasks[i].after in completed_at
-        ]  # fmt: skip
-        if not live and not waiting:
-            break
-
-    final = driver.advance(now)
-    trail.append((now, final.pose.x_m, final.pose.y_m))
-    for rec in records:
-        if rec.status == "active":
-            left = arbiter.tasks.get(rec.id)
-            rec.status = left.status.value if left is not None else "queued"
     return RunResult(
         scenario=s,
         sim_time_s=now,
         wall_time_s=time.perf_counter() - wall0,
-        cycles=cycle,
-        tasks=records,
-        timeline=timeline,
-        trail=trail,
-        winners=winners,
-        distance_m=distance,
-        events=events,
+        cycles=loop.cycles,
+        tasks=[_row(s, i, loop, schedule, tracker) for i in range(len(s.tasks))],
+        timeline=tracker.timeline,
+        trail=tracker.trail,
+        winners=tracker.winners,
+        distance_m=tracker.distance_m,
+        events=tracker.events,
         seen=lib.sightings(),
         bidding=modes.pop() if len(modes) == 1 else ("mixed" if modes else "paper"),
     )
 
 
-def _behavior_kind(arbiter: Arbiter, behavior_id: str) -> str:
-    for task in arbiter.tasks.values():
-        for _, b in task.leaves():
-            if b.id == behavior_id:
-                return b.kind
-    return behavior_id
+def bidding_of(task: TaskDef, s: Scenario, override: str | None = None) -> str:
+    """How ``task`` bids: ``override``, else its own ``bidding``, else the scenario's."""
+    return override or task.bidding or s.bidding
+
+
+async def _drive(loop: ControlLoop, schedule: Schedule, duration_s: float, driver: Any) -> float:
+    """Cycles until ``duration_s`` or until nothing is left to do; the final robot time."""
+    await loop.start()
+    try:
+        while True:
+            now = loop.now
+            if now > duration_s + 1e-9:
+                break
+            await loop.step()
+            ended = {
+                label: r.status
+                for label, tid in schedule.ids.items()
+                if (r := loop.table.get(tid)) is not None and r.finished
+            }
+            if not loop.state.tasks and not schedule.can_come(ended):
+                break
+        await driver.read(now)  # the physics up to the end, for the last trail point
+        return now
+    finally:
+        await loop.shutdown()
+
+
+def _row(s: Scenario, i: int, loop: ControlLoop, schedule: Schedule, tr: Tracker) -> TaskRow:
+    task = s.tasks[i]
+    row = TaskRow(task.label, task.kind.value, f"t{i}", task.deadline_s, target=task.target,
+                  object=task.object, reading=task.reading)  # fmt: skip
+    record = loop.table.get(row.id) if task.label in schedule.ids else None
+    if record is None:
+        return row
+    spec = record.spec
+    row.requested_t, row.deadline_t = spec.requested_t, spec.deadline_t
+    row.first_won_t, row.first_bid_t = tr.first_won.get(row.id), tr.first_bid.get(row.id)
+    if record.finished:
+        row.status, row.finished_t = record.status, record.finished_t
+        row.detail = tr.detail.get(row.id)
+        if record.status == "completed":
+            row.completed_t = record.finished_t
+    else:
+        row.status = "active" if record.status == "active" else "queued"
+    return row
