@@ -29,8 +29,9 @@ def make_policy(name: str, reading: str, pyvrp_seconds: float | None, seed: int)
     from app.bench import fleet_policies as fp
 
     if name == "abbra-fleet":
-        its = fp.OFFLINE_ITERATIONS if reading == "offline" else fp.ONLINE_ITERATIONS
-        return fp.AbbraFleetPolicy(iterations=its)
+        if reading == "offline":
+            return fp.AbbraFleetPolicy(iterations=0, per_task=fp.OFFLINE_ITERATIONS_PER_TASK)
+        return fp.AbbraFleetPolicy(iterations=fp.ONLINE_ITERATIONS)
     if name == "greedy-insertion":
         return fp.GreedyInsertionPolicy()
     if name == "nearest":

@@ -21,8 +21,9 @@ from app.fleet.routes import EPS
 
 #: The award rule ``abbra-fleet`` runs (measured in RESULTS.md, fleet benchmark).
 FLEET_RULE = AwardRule()
-#: Neighbourhood re-auctions after each batch of requests, per reading (measured).
-OFFLINE_ITERATIONS = 300
+#: Neighbourhood re-auctions after each batch of requests: offline, per task of the batch
+#: (300 for Solomon 100); online, per batch (measured, RESULTS.md).
+OFFLINE_ITERATIONS_PER_TASK = 3
 ONLINE_ITERATIONS = 30
 
 
@@ -36,7 +37,8 @@ class AbbraFleetPolicy:
         local: bool = True,
         deep: bool = True,
         exchange: bool = True,
-        iterations: int = OFFLINE_ITERATIONS,
+        iterations: int = ONLINE_ITERATIONS,
+        per_task: int = 0,
         retry_iterations: int = 0,
     ) -> None:
         self.rule = rule
@@ -44,6 +46,7 @@ class AbbraFleetPolicy:
         self.deep = deep
         self.exchange = exchange
         self.iterations = iterations
+        self.per_task = per_task
         self.retry_iterations = retry_iterations
         self.events = 0
 
@@ -75,7 +78,10 @@ class AbbraFleetPolicy:
                 u for t in left if t in fresh for u in run([t], True)
             ]
         fleet.pool[:] = [t for t in fleet.pool if t in set(left)]
-        its = self.iterations if new else self.retry_iterations if fleet.pool else 0
+        if new:
+            its = self.iterations + self.per_task * len(new)
+        else:
+            its = self.retry_iterations if fleet.pool else 0
         if not ((new and self.exchange) or its):
             return
         t0 = time.perf_counter()

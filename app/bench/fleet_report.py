@@ -44,11 +44,15 @@ def _vs(s: dict[str, Any], ref: dict[str, Any] | None) -> tuple[str, str]:
     both = [r for r in s["per_instance"] if r["name"] in theirs]
     if not both:
         return "n/a", ""
-    ratios = [r["travel"] / theirs[r["name"]]["travel"] for r in both]
+    # an instance where PyVRP drives nowhere (nothing reachable in time) has no ratio
+    ratios = [
+        r["travel"] / theirs[r["name"]]["travel"] for r in both if theirs[r["name"]]["travel"] > 0
+    ]
     ours = sum(r["missed"] for r in both)
     them = sum(theirs[r["name"]]["missed"] for r in both)
     tasks = sum(r["tasks"] for r in both)
-    return f"{statistics.median(ratios):.3f}", f"{ours} / {them} of {tasks}"
+    ratio = f"{statistics.median(ratios):.3f}" if ratios else "n/a"
+    return ratio, f"{ours} / {them} of {tasks}"
 
 
 HEADER = (

@@ -164,9 +164,8 @@ def simulate(
     while True:
         next_req = req[future[fi]] if fi < len(future) else math.inf
         nxt = next_req
-        if fleet.pool:
-            frees = [p.free_at for p in fleet.plans.values() if p.free_at > fleet.now + EPS]
-            nxt = min([nxt, *frees])
+        if fleet.pool:  # the next instant a robot is free again (after its next stop)
+            nxt = min([nxt, *(_next_free(p, fleet) for p in fleet.plans.values())])
         if math.isinf(nxt):
             break
         advance(nxt)
@@ -197,6 +196,17 @@ def simulate(
     res.robots_used = len(used)
     res.wall_s = time.perf_counter() - t_start
     return res
+
+
+def _next_free(p: RobotPlan, fleet: Fleet) -> float:
+    """When robot ``p`` is next free: after the stop it is on, else after its first stop
+    (``inf`` when it stands idle)."""
+    if p.free_at > fleet.now + EPS:
+        return p.free_at
+    if not p.stops:
+        return math.inf
+    t = fleet.tasks[p.stops[0]]
+    return p.start(fleet.now) + travel_s(p.point, t.point) + t.service
 
 
 def _drop_unreachable(fleet: Fleet, res: FleetResult) -> None:

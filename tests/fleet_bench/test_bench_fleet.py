@@ -125,3 +125,17 @@ def test_report_tables_and_plot(capsys: pytest.CaptureFixture[str], tmp_path: Pa
     assert "**offline**" in text and "**online**" in text
     assert text.count("| 25 | abbra-fleet |") == 2 and text.count("| 25 | nearest |") == 2
     assert png.stat().st_size > 10_000
+
+
+def test_a_waiting_task_is_served_when_a_robot_comes_free() -> None:
+    from app.bench.fleet_policies import NearestPolicy
+    from app.bench.fleet_sim import simulate
+    from app.bench.vrptw import VrptwInstance
+
+    # one robot, two tasks at 0 with loose deadlines: the second waits for the robot
+    inst = VrptwInstance(
+        name="T.2.1", robots=1, depot=(0.0, 0.0), points=((3.0, 4.0), (6.0, 8.0)),
+        ready=(0.0, 0.0), due=(100.0, 100.0), service=(1.0, 1.0), horizon=1000.0, scale=1.0,
+    )  # fmt: skip
+    r = simulate(inst, NearestPolicy(), "offline")
+    assert (r.served, r.missed) == (2, 0) and r.travel == 20.0
