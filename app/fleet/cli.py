@@ -1,6 +1,6 @@
 """``abbra agent`` (one robot on the fleet) and ``abbra fleet`` (the fleet service).
 
-``abbra agent --nats URL --robot-id ID [--driver sim|rmp-can|rmp-serial|fake] [--speed F]``
+``abbra agent --nats URL --robot-id ID [--driver sim|rmp-can|rmp-serial|ros2|fake] [--speed F]``
 runs one robot with its own control loop and store (``--db``, default
 ``abbra-agent-<ID>.db``) and its side of the protocol; it starts and keeps working with NATS
 away. ``abbra fleet --nats URL [--host --port --db]`` runs the fleet service: the REST and
@@ -53,7 +53,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     a.add_argument("--nats", required=True, metavar="URL", help="e.g. nats://127.0.0.1:4222")
     a.add_argument("--robot-id", required=True, metavar="ID")
-    a.add_argument("--driver", choices=("sim", "rmp-can", "rmp-serial", "fake"), default="sim")
+    a.add_argument(
+        "--driver", choices=("sim", "rmp-can", "rmp-serial", "ros2", "fake"), default="sim"
+    )
     a.add_argument("--speed", type=float, help="simulated time per real second (sim only)")
     a.add_argument("--db", metavar="PATH", help="the robot's own SQLite file")
     a.add_argument("--scenario", metavar="NAME_OR_PATH", help="start in a scenario's world")
@@ -69,6 +71,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         pass
     else:
         add_rmp_arguments(a)  # the same driver options as abbra serve
+    from app.robot.ros2.options import add_ros2_arguments
+
+    add_ros2_arguments(a)
     a.set_defaults(func=agent_main)
 
     f = subparsers.add_parser(
