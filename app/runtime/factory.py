@@ -145,10 +145,11 @@ def make_robot(settings: Settings) -> RobotSetup:
 
         return RobotSetup(
             make_ros2_driver(settings),
-            world if settings.scenario else OPEN_WORLD,
+            world if settings.scenario or settings.map else OPEN_WORLD,
             RealClock(speed=1.0),
             settings.ros_max_speed,
-            map_known if settings.scenario else False,  # until the robot publishes a map
+            # without --map/--scenario: no map until the robot publishes one on `map`
+            map_known if settings.scenario or settings.map else False,
             late_policy,
             scenario,
         )

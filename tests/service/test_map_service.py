@@ -140,3 +140,9 @@ async def test_a_search_has_no_estimate_until_the_object_is_seen(tmp_path: Path)
         assert seen["estimate"]["time_left_s"] is not None
         assert seen["estimate"]["feasible"] is True
         assert "est ~" in task_line(seen)
+
+
+def test_a_ros2_robot_plans_on_the_map_file_until_its_own_map_arrives(tmp_path: Path) -> None:
+    setup = make_robot(make_settings(tmp_path, map="apartment", driver="ros2"))
+    assert setup.world.occupancy is not None and setup.world.origin_m == (-6.0, -4.5)
+    assert setup.map_known  # the map file plans; a map on the `map` topic replaces it
