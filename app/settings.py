@@ -127,6 +127,14 @@ class Settings(BaseSettings):
     ros_max_accel: float = Field(default=1.0, gt=0.0)
     ros_max_turn_rate: float = Field(default=1.5, gt=0.0)
 
+    @field_validator("start_pose", mode="before")
+    @classmethod
+    def _pose_as_text(cls, v: object) -> object:
+        """A parsed ``(x, y, heading)`` (``abbra agent --start-pose``) reads as its text."""
+        if isinstance(v, tuple | list) and len(v) == 3:
+            return ",".join(str(float(x)) for x in v)
+        return v
+
     @field_validator("api_token", mode="before")
     @classmethod
     def _empty_token_is_none(cls, v: object) -> object:

@@ -146,3 +146,8 @@ def test_a_ros2_robot_plans_on_the_map_file_until_its_own_map_arrives(tmp_path: 
     setup = make_robot(make_settings(tmp_path, map="apartment", driver="ros2"))
     assert setup.world.occupancy is not None and setup.world.origin_m == (-6.0, -4.5)
     assert setup.map_known  # the map file plans; a map on the `map` topic replaces it
+
+
+def test_a_parsed_start_pose_reads_as_its_text(tmp_path: Path) -> None:
+    # abbra agent parses --start-pose into a tuple before the settings see it
+    assert make_settings(tmp_path, start_pose=(1.0, 2.0, 0.5)).start_pose == "1.0,2.0,0.5"
