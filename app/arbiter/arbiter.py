@@ -140,15 +140,17 @@ class Arbiter(Lifecycle):
         """Task id -> the latest estimated seconds to finish, for every unfinished task with
         a finite one (cheap for thousands: bidder groups answer from their columns)."""
         out: dict[str, float] = {}
+        rest: list[Goal] = list(self._general.values())
         for group in self._groups.values():
-            out.update(group.estimates())
-        for task in self.unfinished():
-            if task.id not in out:
-                est = task.last_estimate
-                if est is not None and math.isfinite(est):
-                    out[task.id] = est
-            elif not math.isfinite(out[task.id]):
-                del out[task.id]
+            got = group.estimates()
+            if got is None:  # membership changed since its last collect: ask each task
+                rest.extend(t for t, _ in group.members.values())
+            else:
+                out.update(got)
+        for task in rest:
+            est = task.last_estimate
+            if est is not None and math.isfinite(est) and not task.status.finished:
+                out[task.id] = est
         return out
 
     # -- the cycle ------------------------------------------------------------------------

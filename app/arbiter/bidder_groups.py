@@ -17,6 +17,7 @@ falls back to asking each behavior, so the per-behavior API stays the reference.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -73,6 +74,7 @@ class BidderGroup:
         self.estimate: list[float] | None = None
         """Each member's estimate from the latest collect (row order)."""
         self.task_ids: list[str] = []
+        self._finite = True
 
     def add(self, task: Goal, key: int) -> None:
         self.members[task.id] = (task, key)
@@ -97,11 +99,14 @@ class BidderGroup:
             return None
         return self.estimate[i]
 
-    def estimates(self) -> dict[str, float]:
-        """Task id -> estimate of the latest collect, for every member."""
+    def estimates(self) -> dict[str, float] | None:
+        """Task id -> finite estimate of the latest collect, for every member; ``None`` when
+        the membership changed since (then each task's ``last_estimate`` tells)."""
         if self.estimate is None or self._dirty:
-            return {}
-        return dict(zip(self.task_ids, self.estimate, strict=True))
+            return None
+        if self._finite:
+            return dict(zip(self.task_ids, self.estimate, strict=True))
+        return {t: e for t, e in zip(self.task_ids, self.estimate, strict=True) if math.isfinite(e)}
 
     def _rebuild(self) -> None:
         old = self.estimate
@@ -176,6 +181,7 @@ class BidderGroup:
             return out
 
         self.estimate = estimate.tolist()
+        self._finite = bool(np.isfinite(estimate).all())
         dropped = late(
             now,
             estimate,

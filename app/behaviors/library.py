@@ -114,6 +114,8 @@ class Library:
         if grid is not None and map_known:
             grid.warm()
         self._entries: dict[str, _Entry] = {}
+        self._seeking: dict[str, _Entry] = {}
+        """The entries whose drive is a search (:meth:`unlocated` looks only at these)."""
         self._sightings: dict[str, Sighting] = {}
         self._drive_task: dict[str, str] = {}
         """Drive behavior id -> its task id (what plus bidding looks up)."""
@@ -246,7 +248,9 @@ class Library:
         if not validated:
             self.validate(spec)
         goal, drive = task_goal(spec, self.world)
-        self._entries[spec.id] = _Entry(spec, weakref.ref(goal), drive)
+        entry = self._entries[spec.id] = _Entry(spec, weakref.ref(goal), drive)
+        if isinstance(drive, SeekDrive):
+            self._seeking[spec.id] = entry
         if drive is not None:
             self._drive_task[drive.id] = spec.id
         return goal
@@ -268,6 +272,7 @@ class Library:
         if self._cycles % _FORGET_EVERY == 0:  # finished goals: no longer asked about
             gone = [t for t, e in self._entries.items() if not e.live]
             for tid in gone:
+                self._seeking.pop(tid, None)
                 drive = self._entries.pop(tid).drive
                 if drive is not None:
                     self._drive_task.pop(drive.id, None)
@@ -342,9 +347,8 @@ class Library:
         snap = self._snap
         return frozenset(
             tid
-            for tid, e in self._entries.items()
-            if isinstance(e.drive, SeekDrive)
-            and (snap is None or self._target_of(e.spec, snap) is None)
+            for tid, e in self._seeking.items()
+            if e.live and (snap is None or self._target_of(e.spec, snap) is None)
         )
 
     def _target_of(self, spec: TaskSpec, snap: Snapshot) -> Point | None:
