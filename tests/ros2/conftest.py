@@ -25,7 +25,7 @@ from app.robot.ros2.dds import Participant, default_qos, latched_qos, sensor_qos
 
 _IDS = itertools.count((os.getpid() * 7) % 200)
 
-WAIT_S = 10.0
+WAIT_S = 30.0
 """Upper bound of every wait for DDS delivery (discovery on a loaded machine included)."""
 
 

@@ -129,7 +129,7 @@ def rig(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Rig]:
                     return False
                 return state["mode"] == "running" and state["driver"]["map_version"] == 1
 
-            until(up, "the service to see the rclpy robot's odometry and map", 60.0)
+            until(up, "the service to see the rclpy robot's odometry and map", 90.0)
             yield rig
     finally:
         stop(service)

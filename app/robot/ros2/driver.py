@@ -7,7 +7,8 @@ ABBRA joins the robot's ROS graph as a plain Cyclone DDS participant (no ROS ins
   and acceleration limits; zero whenever the mode is not ``running``;
 * every ``read()`` takes what arrived since the last cycle: the newest ``odom`` (pose and
   body velocity), ``scan`` (the range fan), ``tf`` (the ``map`` -> ``odom`` correction a
-  localizer publishes) and ``map`` (an occupancy grid, converted off the loop into a
+  localizer publishes) and ``map`` (an occupancy grid, converted off the loop, in a
+  spawned process, into a
   :class:`~app.robot.ros2.mapmsg.WorldMap` that :meth:`Ros2Driver.world_map` hands out).
   Samples without data (a writer that left, a disposed instance) are counted and skipped.
 
@@ -22,10 +23,11 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import multiprocessing
 import time
 from collections import deque
 from collections.abc import Callable, Mapping
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 from typing import Any
 
 from cyclonedds.internal import InvalidSample
@@ -89,6 +91,8 @@ class Ros2Driver:
         self._map_at_s: float | None = None
         self._maps = 0
         self._pool: ThreadPoolExecutor | None = None
+        self._builder: ProcessPoolExecutor | None = None
+        """Builds planning grids in a spawned process (``mapmsg.world_map_of``)."""
         # what was sent
         self._out = STOP
         self._out_at_s: float | None = None
@@ -228,6 +232,9 @@ class Ros2Driver:
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = None
+        if self._builder is not None:
+            self._builder.shutdown(wait=False, cancel_futures=True)
+            self._builder = None
         self._mode = DriverMode.STOPPED
 
     def info(self) -> dict[str, Any]:
@@ -352,9 +359,9 @@ class Ros2Driver:
         self.send_times.append(self.clock())
 
     def _next_map(self, now: float) -> None:
-        """Convert the newest map received on a worker thread (tens of ms for a big grid),
-        one at a time and at most one per ``map_interval_s``: a SLAM node republishes its
-        map every few seconds, and each version is a new planning grid."""
+        """Convert the newest map received (a worker thread waiting on a spawned builder
+        process), one at a time and at most one per ``map_interval_s``: a SLAM node
+        republishes its map every few seconds, and each version is a new planning grid."""
         grid = self._map_pending
         if grid is None or (self._map_job is not None and not self._map_job.done()):
             return
@@ -365,6 +372,8 @@ class Ros2Driver:
         self._map_pending, self._map_at_s = None, now
         if self._pool is None:
             self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ros2-map")
+            spawn = multiprocessing.get_context("spawn")  # no fork of a threaded service
+            self._builder = ProcessPoolExecutor(max_workers=1, mp_context=spawn)
         self._maps += 1
         self._map_job = self._pool.submit(
             world_map_of,
@@ -373,6 +382,7 @@ class Ros2Driver:
             inflate_m=cfg.map_inflate_m,
             resolution_m=cfg.map_resolution_m,
             source=f"ROS 2 {cfg.topic('map')}",
+            builder=self._builder,
         )
 
     def _status(self) -> dict[str, Any]:

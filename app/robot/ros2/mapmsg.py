@@ -14,7 +14,10 @@ also warms the planner, so swapping the map in costs the control loop nothing.
 
 from __future__ import annotations
 
+from concurrent.futures import Executor
+
 import numpy as np
+from numpy.typing import NDArray
 
 from app.robot.driver import WorldMap
 from app.robot.map import GridMap
@@ -33,8 +36,14 @@ def world_map_of(
     inflate_m: float = 0.4,
     resolution_m: float | None = None,
     source: str = "ROS map",
+    builder: Executor | None = None,
 ) -> WorldMap:
-    """The world map of one occupancy grid (``ValueError`` naming the field if malformed)."""
+    """The world map of one occupancy grid (``ValueError`` naming the field if malformed).
+
+    ``builder`` (a process pool) builds the grid and the world away from this interpreter:
+    the planning graph of a 384 x 384 map is half a second of numpy that holds the lock
+    the control loop needs; only the last warm-up (big grids' sweep process) runs here.
+    """
     info = msg.info
     # float32 on the wire: 0.05 arrives as 0.0500000007; seven digits give 0.05 back
     width, height, res = int(info.width), int(info.height), float(f"{info.resolution:.7g}")
@@ -44,15 +53,33 @@ def world_map_of(
         raise ValueError(f"map.info.resolution: {res} must be > 0")
     if len(msg.data) != width * height:
         raise ValueError(f"map.data: {len(msg.data)} cells, expected {width} x {height}")
-    cells = np.asarray(msg.data, dtype=np.int16).reshape(height, width)
-    values = np.where(cells < 0, -1, np.where(cells >= OCCUPIED_AT, 100, 0)).astype(np.int8)
+    cells = np.asarray(msg.data, dtype=np.int8).reshape(height, width)
     origin = (float(info.origin.position.x), float(info.origin.position.y))
-    occupancy = OccupancyMap(values, res, origin, source=source)
     factor = None if resolution_m is None else max(1, round(resolution_m / res))
-    grid = occupancy.planning_grid(inflate_m, factor=factor)
-    grid.warm()
-    world = World.from_map(occupancy)
+    args = (cells, res, origin, inflate_m, factor, source)
+    if builder is None:
+        world, grid = build_world(*args)
+    else:
+        world, grid = builder.submit(build_world, *args).result()
+    grid.warm()  # a no-op for what the builder warmed
     return WorldMap(world, grid, version, msg.header.frame_id, seconds_of(msg.header.stamp))
+
+
+def build_world(
+    cells: NDArray[np.int8],
+    resolution_m: float,
+    origin_m: tuple[float, float],
+    inflate_m: float,
+    factor: int | None,
+    source: str,
+) -> tuple[World, GridMap]:
+    """The world and warmed planning grid of occupancy values (picklable in and out)."""
+    values = np.where(cells < 0, -1, np.where(cells >= OCCUPIED_AT, 100, 0)).astype(np.int8)
+    occupancy = OccupancyMap(values, resolution_m, origin_m, source=source)
+    grid = occupancy.planning_grid(inflate_m, factor=factor)
+    if int(np.count_nonzero(grid.free)) < grid.worker_nodes:
+        grid.warm()  # big grids start their sweep process where they are used
+    return World.from_map(occupancy), grid
 
 
 def occupancy_of(grid: GridMap, frame_id: str = "map") -> OccupancyGrid:
