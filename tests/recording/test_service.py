@@ -67,3 +67,17 @@ async def test_serve_foxglove_advertises_the_channels(tmp_path: Path) -> None:
             assert channels["/robot/pose"]["schemaName"] == "foxglove.PoseInFrame"
             schema = json.loads(channels["/auctions"]["schema"])
             assert schema["title"] == "abbra.Auction"
+
+
+def test_foxglove_leaves_loopback_only_behind_the_token(tmp_path: Path) -> None:
+    from app.api.cli import check_settings
+    from app.settings import Settings
+
+    def problem(**kw: object) -> str | None:
+        return check_settings(Settings(db=str(tmp_path / "x.db"), foxglove=True, **kw))
+
+    assert problem() is None
+    refused = problem(foxglove_host="0.0.0.0")
+    assert refused is not None and refused.startswith("--foxglove-host")
+    assert problem(foxglove_host="0.0.0.0", api_token="t0ken") is None
+    assert problem(foxglove_host="0.0.0.0", insecure=True) is None
