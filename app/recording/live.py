@@ -71,6 +71,10 @@ class FoxgloveLive:
         self.host = host
 
     @property
+    def idle(self) -> bool:
+        return not any(ch.has_sinks() for ch in self.channels.values())
+
+    @property
     def port(self) -> int:
         """The port clients connect to."""
         return self.gate.port if self.gate is not None else self.server.port

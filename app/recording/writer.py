@@ -39,6 +39,11 @@ LIVE_CHUNK_BYTES = 256 << 10
 class Sink(Protocol):
     """Where encoded messages go (a file, a rotating directory, a live server)."""
 
+    @property
+    def idle(self) -> bool:
+        """Nobody would read a message now (a live server with no subscriber)."""
+        ...
+
     def write(self, topic: str, log_time_ns: int, data: bytes) -> None: ...
 
     def set_map(self, data: bytes, log_time_ns: int) -> None: ...
@@ -64,6 +69,8 @@ class McapFile:
         self.first_ns: int | None = None
         self.messages = 0
         self.closed = False
+
+    idle = False
 
     @property
     def size_bytes(self) -> int:
@@ -107,6 +114,8 @@ class RotatingMcap:
         self.files: list[Path] = []
         self._map: bytes | None = None
         self._current: McapFile | None = None
+
+    idle = False
 
     def _open(self, log_time_ns: int) -> McapFile:
         path = self.directory / f"abbra-{self.stamp}-{len(self.files):04d}.mcap"
@@ -222,6 +231,8 @@ class Recorder:
             for sink in self.sinks:
                 sink.set_map(data, ns)
             return
+        if all(sink.idle for sink in self.sinks):
+            return  # a live server nobody watches: no frame, no JSON
         frame = self.convert(item)
         if frame is None:
             return

@@ -117,3 +117,21 @@ async def test_with_a_token_the_gate_refuses_strangers_and_relays_the_rest() -> 
             assert set(await _advertised(ws)) == set(CHANNELS)
     finally:
         rec.close()
+
+
+def test_with_nobody_subscribed_the_writer_builds_no_frames() -> None:
+    server = FoxgloveLive(port=0)
+    built: list[int] = []
+
+    def convert(item: Frame) -> Frame:
+        built.append(item.cycle)
+        return item
+
+    rec = Recorder([server], convert=convert, lossless=True)
+    try:
+        assert server.idle
+        for i in range(20):
+            rec.record(frame(i))
+    finally:
+        rec.close()
+    assert built == []
