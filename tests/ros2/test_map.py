@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 import pytest
@@ -131,3 +132,34 @@ async def test_maps_republished_quickly_are_taken_at_most_once_per_interval(
     newest = driver.world_map()
     assert newest is not None and newest.grid.is_occupied(0.75, 1.0)  # column 7, the last
     await driver.close()
+
+
+async def test_a_volatile_map_publisher_is_heard_and_a_latched_map_counts_once(
+    ros_config: Ros2Config, peer: Peer
+) -> None:
+    from cyclonedds.pub import DataWriter
+    from cyclonedds.topic import Topic
+
+    from app.robot.ros2.dds import default_qos
+
+    config = Ros2Config(domain_id=ros_config.domain_id, connect_timeout_s=0.05, map_interval_s=0)
+    driver = Ros2Driver(config)
+    await driver.start()
+    peer.map_w.write(grid_msg(40, 30, (0.0, 0.0), wall_col=20))  # latched: both readers
+    assert await apoll(lambda: _map_version(driver, 1))
+    assert peer.map_w.wait_for_acks(duration(seconds=10))
+    await driver.read(0.0)
+    assert driver.info()["map"] == 1
+    dp = peer.dds.participant
+    volatile = DataWriter(dp, Topic(dp, config.topic("map"), msg.OccupancyGrid), default_qos())
+    assert await apoll(lambda: _matched(volatile))
+    volatile.write(grid_msg(40, 30, (0.0, 0.0), wall_col=3))  # rclpy's default QoS
+    assert await apoll(lambda: _map_version(driver, 2))
+    newest = driver.world_map()
+    assert newest is not None and newest.grid.is_occupied(0.35, 1.0)
+    assert driver.info()["map"] == 2
+    await driver.close()
+
+
+async def _matched(writer: Any) -> bool:
+    return bool(writer.get_matched_subscriptions())

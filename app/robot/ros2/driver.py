@@ -23,11 +23,9 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import multiprocessing
 import time
 from collections import deque
 from collections.abc import Callable, Mapping
-from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 from typing import Any
 
 from cyclonedds.internal import InvalidSample
@@ -58,7 +56,7 @@ from app.robot.ros2.convert import (
     twist_of,
 )
 from app.robot.ros2.dds import Participant, default_qos, latched_qos, sensor_qos
-from app.robot.ros2.mapmsg import world_map_of
+from app.robot.ros2.mapintake import MapIntake
 
 log = logging.getLogger(__name__)
 
@@ -85,14 +83,10 @@ class Ros2Driver:
         self._odom_at_s: float | None = None
         self._scan: RangeScan | None = None
         self._map_to_odom: tuple[float, float, float] = (0.0, 0.0, 0.0)
-        self._world_map: WorldMap | None = None
-        self._map_job: Future[WorldMap] | None = None
-        self._map_pending: msg.OccupancyGrid | None = None
-        self._map_at_s: float | None = None
-        self._maps = 0
-        self._pool: ThreadPoolExecutor | None = None
-        self._builder: ProcessPoolExecutor | None = None
-        """Builds planning grids in a spawned process (``mapmsg.world_map_of``)."""
+        cfg = self.config
+        self.maps = MapIntake(
+            cfg.map_interval_s, cfg.map_inflate_m, cfg.map_resolution_m, f"ROS 2 {cfg.topic('map')}"
+        )
         # what was sent
         self._out = STOP
         self._out_at_s: float | None = None
@@ -101,12 +95,10 @@ class Ros2Driver:
             "odom": 0,
             "scan": 0,
             "tf": 0,
-            "map": 0,
             "invalid_samples": 0,
             "cmd_vel": 0,
             "faults": 0,
             "stops": 0,
-            "map_errors": 0,
         }
         self.send_times: deque[float] = deque(maxlen=512)
         self.odom_to_command_s: deque[float] = deque(maxlen=512)
@@ -229,12 +221,7 @@ class Ros2Driver:
         if self._dds is not None:
             self._dds.close()
             self._dds = None
-        if self._pool is not None:
-            self._pool.shutdown(wait=False, cancel_futures=True)
-            self._pool = None
-        if self._builder is not None:
-            self._builder.shutdown(wait=False, cancel_futures=True)
-            self._builder = None
+        self.maps.close()
         self._mode = DriverMode.STOPPED
 
     def info(self) -> dict[str, Any]:
@@ -252,24 +239,18 @@ class Ros2Driver:
             "max_accel_mps2": cfg.limits.max_accel_mps2,
             "send_period_ms": summary_ms(periods),
             "odom_to_command_ms": summary_ms(list(self.odom_to_command_s)),
-            "map_version": self._world_map.version if self._world_map else None,
+            "map_version": wm.version if (wm := self.maps.current()) else None,
             "last_error": self.last_error,
             **self.counts,
+            "map": self.maps.received,
+            "map_errors": self.maps.errors,
+            "map_error": self.maps.last_error,
         }
 
     # --- the map, for the runtime -------------------------------------------------------
     def world_map(self) -> WorldMap | None:
         """The newest map received on ``map`` (``None`` until one arrived and was converted)."""
-        job = self._map_job
-        if job is not None and job.done():
-            self._map_job = None
-            try:
-                self._world_map = job.result()
-            except Exception as exc:  # a malformed grid: keep the map we had
-                self.counts["map_errors"] += 1
-                self.last_error = f"map: {exc}"
-                log.warning("ROS 2 driver: map ignored: %s", exc)
-        return self._world_map
+        return self.maps.current()
 
     # --- internals ----------------------------------------------------------------------
     @property
@@ -292,12 +273,12 @@ class Ros2Driver:
             "odom": DataReader(dp, Topic(dp, cfg.topic("odom"), msg.Odometry), qos=sensor_qos()),
             "scan": DataReader(dp, Topic(dp, cfg.topic("scan"), msg.LaserScan), qos=sensor_qos()),
             "tf": DataReader(dp, Topic(dp, cfg.topic("tf"), msg.TFMessage), qos=sensor_qos(100)),
-            "map": DataReader(
-                dp, Topic(dp, cfg.topic("map"), msg.OccupancyGrid), qos=latched_qos()
-            ),
         }
+        maps = Topic(dp, cfg.topic("map"), msg.OccupancyGrid)
+        self._readers["map"] = DataReader(dp, maps, qos=latched_qos())  # latched maps, late
+        self._readers["map_live"] = DataReader(dp, maps, qos=default_qos(1))  # and volatile
 
-    def _take(self, name: str) -> list[Any]:
+    def _take(self, name: str, count: bool = True) -> list[Any]:
         """The valid samples waiting on one reader, oldest first (invalid ones counted)."""
         reader = self._readers.get(name)
         if reader is None:
@@ -308,7 +289,8 @@ class Ros2Driver:
                 self.counts["invalid_samples"] += 1
             else:
                 out.append(sample)
-        self.counts[name] += len(out)
+        if count:
+            self.counts[name] += len(out)
         return out
 
     def poll(self) -> None:
@@ -328,10 +310,8 @@ class Ros2Driver:
             for tfm in self._take("tf"):
                 found = transform_of(tfm, self.config.map_frame, self.config.odom_frame)
                 self._map_to_odom = found or self._map_to_odom
-            maps = self._take("map")
-            if maps:
-                self._map_pending = maps[-1]
-            self._next_map(now)
+            self.maps.offer(self._take("map", False) + self._take("map_live", False))
+            self.maps.step(now)
         except Exception as exc:  # never let a bad sample stop the loop
             self.last_error = f"read: {exc!r}"
             log.exception("ROS 2 driver: read failed")
@@ -358,38 +338,11 @@ class Ros2Driver:
         self.counts["cmd_vel"] += 1
         self.send_times.append(self.clock())
 
-    def _next_map(self, now: float) -> None:
-        """Convert the newest map received (a worker thread waiting on a spawned builder
-        process), one at a time and at most one per ``map_interval_s``: a SLAM node
-        republishes its map every few seconds, and each version is a new planning grid."""
-        grid = self._map_pending
-        if grid is None or (self._map_job is not None and not self._map_job.done()):
-            return
-        cfg = self.config
-        if self._map_at_s is not None and now - self._map_at_s < cfg.map_interval_s:
-            return
-        self.world_map()  # collect the finished job first
-        self._map_pending, self._map_at_s = None, now
-        if self._pool is None:
-            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ros2-map")
-            spawn = multiprocessing.get_context("spawn")  # no fork of a threaded service
-            self._builder = ProcessPoolExecutor(max_workers=1, mp_context=spawn)
-        self._maps += 1
-        self._map_job = self._pool.submit(
-            world_map_of,
-            grid,
-            self._maps,
-            inflate_m=cfg.map_inflate_m,
-            resolution_m=cfg.map_resolution_m,
-            source=f"ROS 2 {cfg.topic('map')}",
-            builder=self._builder,
-        )
-
     def _status(self) -> dict[str, Any]:
         age = (
             None if self._odom_at_s is None else round(max(0.0, self.clock() - self._odom_at_s), 3)
         )
         return {
             "odom_age_s": age,
-            "map_version": self._world_map.version if self._world_map else None,
+            "map_version": wm.version if (wm := self.maps.current()) else None,
         }
