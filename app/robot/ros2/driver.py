@@ -7,9 +7,9 @@ ABBRA joins the robot's ROS graph as a plain Cyclone DDS participant (no ROS ins
   and acceleration limits; zero whenever the mode is not ``running``;
 * every ``read()`` takes what arrived since the last cycle: the newest ``odom`` (pose and
   body velocity), ``scan`` (the range fan), ``tf`` (the ``map`` -> ``odom`` correction a
-  localizer publishes) and ``map`` (an occupancy grid, converted off the loop, in a
-  spawned process, into a
-  :class:`~app.robot.ros2.mapmsg.WorldMap` that :meth:`Ros2Driver.world_map` hands out).
+  localizer publishes) and ``map`` (occupancy grids, handed to a
+  :class:`~app.robot.ros2.mapintake.MapIntake` that converts them off the loop into the
+  :class:`~app.robot.driver.WorldMap` :meth:`Ros2Driver.world_map` hands out).
   Samples without data (a writer that left, a disposed instance) are counted and skipped.
 
 Its own watchdog: no odometry for ``odom_timeout_s`` (0.5 s) is mode ``fault``, zero
