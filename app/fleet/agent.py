@@ -22,6 +22,7 @@ import logging
 import secrets
 from collections import deque
 from datetime import UTC, datetime
+from typing import Literal
 
 from nats.aio.client import Client
 from nats.aio.msg import Msg
@@ -231,7 +232,8 @@ class Agent:
                     )
                 )
         elif order.op in ("revoke", "cancel"):
-            await self.robot.drop(order.task_id, "cancel" if order.op == "cancel" else "revoke")
+            why: Literal["cancel", "revoke"] = "cancel" if order.op == "cancel" else "revoke"
+            await self.robot.drop(order.task_id, order.attempt, why)
         self.orders_handled += 1
         with contextlib.suppress(Exception):
             await msg.ack()

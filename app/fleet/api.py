@@ -23,6 +23,7 @@ from app.api.app import PLACEHOLDER, find_web_dir
 from app.api.deps import Authorized, websocket_token_ok
 from app.api.errors import BodyLimit, install_handlers
 from app.api.schemas import Name, TaskCreate
+from app.fleet.records import FleetTask
 from app.fleet.schemas import Point, TaskOrder
 from app.fleet.service import FleetService
 from app.jsonio import dumps
@@ -100,11 +101,11 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     api = APIRouter(prefix="/api/v1")
 
-    def task_view(task_id: str) -> dict[str, Any]:
-        task = svc.tasks.get(task_id)
+    async def find(task_id: str) -> FleetTask:
+        task = await svc.ledger.get(task_id)
         if task is None:
             raise NotFound(f"id: no task {task_id!r}", "id")
-        return task.public(svc.clock, wall_now())
+        return task
 
     @api.post("/tasks", status_code=201, dependencies=Authorized)
     async def create_task(
@@ -147,31 +148,33 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
         limit: Annotated[int, Query(ge=1, le=10000)] = 100,
         offset: Annotated[int, Query(ge=0)] = 0,
     ) -> Response:
-        """Tasks in submission order (``?status=a,b``, ``?robot=``); ``X-Total-Count``."""
+        """Tasks in submission order (``?status=a,b``); ``X-Total-Count``. With ``?robot=``:
+        that robot's tasks among the unfinished and recently finished ones."""
         wanted = None
         if status:
-            wanted = {s.strip() for s in status.split(",") if s.strip()}
+            wanted = frozenset(s.strip() for s in status.split(",") if s.strip())
             unknown = sorted(wanted - set(STATUSES))
             if unknown:
                 raise Rejected(f"status: unknown status {', '.join(unknown)}", "status")
-        found = [
-            t
-            for t in svc.tasks.values()
-            if (wanted is None or t.status in wanted) and (robot is None or t.robot == robot)
-        ]
+        if robot is None:
+            found, total = await svc.ledger.page(wanted, limit, offset)
+        else:
+            mine = [
+                t for t in svc.tasks.values()
+                if t.robot == robot and (wanted is None or t.status in wanted)
+            ]  # fmt: skip
+            found, total = mine[offset : offset + limit], len(mine)
         now = wall_now()
-        page = [t.public(svc.clock, now) for t in found[offset : offset + limit]]
-        return _json(page, headers={"X-Total-Count": str(len(found))})
+        page = [t.public(svc.clock, now) for t in found]
+        return _json(page, headers={"X-Total-Count": str(total)})
 
     @api.get("/tasks/{task_id}")
     async def get_task(task_id: str) -> Response:
-        return _json(task_view(task_id))
+        return _json((await find(task_id)).public(svc.clock, wall_now()))
 
     @api.get("/tasks/{task_id}/events")
     async def task_events(task_id: str, after: Annotated[int, Query(ge=0)] = 0) -> Response:
-        task = svc.tasks.get(task_id)
-        if task is None:
-            raise NotFound(f"id: no task {task_id!r}", "id")
+        task = await find(task_id)
         return _json([e for e in task.events if e["seq"] > after])
 
     @api.delete("/tasks/{task_id}", dependencies=Authorized)

@@ -36,14 +36,6 @@ def start_pose_for(index: int) -> tuple[float, float, float]:
     return (x + shift, y, h)
 
 
-def parse_pose(text: str) -> tuple[float, float, float]:
-    try:
-        x, y, h = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected X,Y,HEADING, got {text!r}") from None
-    return (x, y, h)
-
-
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     a = subparsers.add_parser(
         "agent",
@@ -59,7 +51,8 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     a.add_argument("--speed", type=float, help="simulated time per real second (sim only)")
     a.add_argument("--db", metavar="PATH", help="the robot's own SQLite file")
     a.add_argument("--scenario", metavar="NAME_OR_PATH", help="start in a scenario's world")
-    a.add_argument("--start-pose", type=parse_pose, metavar="X,Y,HEADING")
+    a.add_argument("--map", metavar="FILE.yaml", help="a ROS map file as the world")
+    a.add_argument("--start-pose", metavar="X,Y,HEADING", help="where the simulated robot starts")
     a.add_argument("--rate-hz", type=float)
     a.add_argument("--seed", type=int)
     a.add_argument("--late-policy", choices=("drop", "escalate"))
@@ -127,7 +120,7 @@ def agent_main(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"abbra agent: {exc}", file=sys.stderr)
         return 2
-    robot = LocalRobot(settings, args, start_pose=args.start_pose)
+    robot = LocalRobot(settings)
     agent = Agent(robot, url=args.nats, robot_id=args.robot_id)
 
     async def main() -> None:

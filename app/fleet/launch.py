@@ -27,24 +27,12 @@ def robot_ids(n: int) -> list[str]:
 def agent_command(
     url: str, robot_id: str, index: int, db: Path, args: argparse.Namespace
 ) -> list[str]:
-    x, y, h = start_pose_for(index)
-    cmd = [
-        sys.executable,
-        "-m",
-        "app.cli",
-        "agent",
-        "--nats",
-        url,
-        "--robot-id",
-        robot_id,
-        "--db",
-        str(db),
-        "--start-pose",
-        f"{x},{y},{h}",
-        "--driver",
-        "sim",
-    ]
-    for opt in ("speed", "rate_hz", "seed", "late_policy", "bidding", "scenario"):
+    cmd = [sys.executable, "-m", "app.cli", "agent", "--nats", url, "--robot-id", robot_id,
+           "--db", str(db), "--driver", "sim"]  # fmt: skip
+    if not (getattr(args, "scenario", None) or getattr(args, "map", None)):
+        x, y, h = start_pose_for(index)  # spread over the default world
+        cmd += ["--start-pose", f"{x},{y},{h}"]
+    for opt in ("speed", "rate_hz", "seed", "late_policy", "bidding", "scenario", "map"):
         value = getattr(args, opt, None)
         if value is not None:
             cmd += [f"--{opt.replace('_', '-')}", str(value)]

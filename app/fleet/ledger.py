@@ -1,10 +1,12 @@
 """The fleet service's task table: every task's record, persisted, and published.
 
-:class:`Ledger` holds the :class:`~app.fleet.records.FleetTask` of every task the service
-accepted, writes them through the single-writer :class:`~app.store.Store` (a new task is
-committed before :meth:`Ledger.commit` returns, so before any 201), and puts each change on
-the stream hub. :meth:`Ledger.apply` is where an agent's report moves a task: only reports
-for the task's current attempt on its current robot count, and nothing moves a finished task.
+:class:`Ledger` holds the :class:`~app.fleet.records.FleetTask` of every unfinished task and
+of the ``RECENT`` latest finished ones (older ones are read back from the store, so memory
+stays bounded however long the service runs), writes them through the single-writer
+:class:`~app.store.Store` (a new task is committed before :meth:`Ledger.commit` returns, so
+before any 201), and puts each change on the stream hub. :meth:`Ledger.apply` is where an
+agent's report moves a task: only reports for the task's current attempt on its current
+robot count, and nothing moves a finished task.
 """
 
 from __future__ import annotations
@@ -18,7 +20,10 @@ from app.fleet.schemas import TaskEvent, TaskOrder
 from app.runtime.clock import Clock
 from app.runtime.errors import Unavailable
 from app.runtime.hub import Hub
-from app.store import Store
+from app.store import Store, StoredTask
+
+RECENT = 1000
+"""Finished tasks kept in memory (the stream's snapshot and quick lookups); the rest: the store."""
 
 
 class Ledger:
@@ -27,20 +32,25 @@ class Ledger:
         self.clock = clock
         self.hub = hub
         self.tasks: dict[str, FleetTask] = {}
+        """The unfinished tasks and the recently finished ones, in submission order."""
+        self.recent: dict[str, None] = {}
+        """Ids of the finished tasks in ``tasks``, oldest first."""
         self.unfinished: dict[str, FleetTask] = {}
         """The unfinished ones (what the service's loops walk)."""
         self.by_key: dict[str, str] = {}
         self.last_ord = 0
 
     async def open(self) -> list[FleetTask]:
-        """Open the store and load every task (the unfinished ones are returned)."""
+        """Open the store, load the unfinished and the recent tasks; returns the unfinished."""
         await asyncio.to_thread(self.store.open)
-        for row in await asyncio.to_thread(self.store.load):
+        live, done, self.last_ord = await asyncio.to_thread(self.store.load_live, RECENT)
+        for row in sorted([*live, *done], key=lambda r: int(r.data["ord"])):
             task = FleetTask.from_stored(row.data, row.events)
             self.tasks[task.id] = task
-            if not task.finished:
+            if task.finished:
+                self.recent[task.id] = None
+            else:
                 self.unfinished[task.id] = task
-            self.last_ord = max(self.last_ord, task.ord)
             if task.idempotency_key:
                 self.by_key[task.idempotency_key] = task.id
         return list(self.unfinished.values())
@@ -48,8 +58,46 @@ class Ledger:
     async def close(self) -> None:
         await asyncio.to_thread(self.store.close)
 
-    def by_idempotency(self, key: str | None) -> FleetTask | None:
-        return None if key is None or key not in self.by_key else self.tasks[self.by_key[key]]
+    async def by_idempotency(self, key: str | None) -> FleetTask | None:
+        if key is None:
+            return None
+        found = self.tasks.get(self.by_key.get(key, ""))
+        if found is not None:
+            return found
+        return self._from_store(await self.store.find_key(key))
+
+    async def get(self, task_id: str) -> FleetTask | None:
+        """A task in memory, or (finished long ago) as the store has it."""
+        found = self.tasks.get(task_id)
+        if found is not None:
+            return found
+        return self._from_store(await self.store.get_task(task_id))
+
+    async def page(
+        self, statuses: frozenset[str] | None, limit: int, offset: int
+    ) -> tuple[list[FleetTask], int]:
+        """Tasks in submission order from the store (live ones as memory has them)."""
+        rows, total = await self.store.page(statuses, limit, offset)
+        out = []
+        for data in rows:
+            task = self.tasks.get(data["id"])
+            out.append(task if task is not None else FleetTask.from_stored(data, []))
+        return out, total
+
+    @staticmethod
+    def _from_store(row: StoredTask | None) -> FleetTask | None:
+        return None if row is None else FleetTask.from_stored(row.data, row.events)
+
+    def _finished(self, task: FleetTask) -> None:
+        if self.unfinished.pop(task.id, None) is None:
+            return
+        self.recent[task.id] = None
+        while len(self.recent) > RECENT:
+            old = next(iter(self.recent))
+            del self.recent[old]
+            gone = self.tasks.pop(old, None)
+            if gone is not None and gone.idempotency_key is not None:
+                self.by_key.pop(gone.idempotency_key, None)
 
     def new(self, order: TaskOrder, key: str | None = None, detail: str | None = None) -> FleetTask:
         self.last_ord += 1
@@ -77,14 +125,14 @@ class Ledger:
     def record(self, task: FleetTask, event: dict[str, Any] | None) -> None:
         """Queue the task's new state (and event) for the store and the stream."""
         if task.finished:
-            self.unfinished.pop(task.id, None)
+            self._finished(task)
         self.store.save_task_nowait(task.stored(), event)
         if event is not None:
             self.publish(task, event)
 
     async def record_now(self, task: FleetTask, event: dict[str, Any]) -> None:
         if task.finished:
-            self.unfinished.pop(task.id, None)
+            self._finished(task)
         await self.store.save_task(task.stored(), event)
         self.publish(task, event)
 

@@ -16,7 +16,6 @@ map).
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import contextlib
 import math
@@ -73,16 +72,9 @@ def request_of(order: TaskOrder) -> TaskRequest:
 
 
 class LocalRobot:
-    def __init__(
-        self,
-        settings: Settings,
-        args: argparse.Namespace | None = None,
-        *,
-        start_pose: tuple[float, float, float] | None = None,
-    ) -> None:
+    def __init__(self, settings: Settings) -> None:
+        """``settings`` as ``abbra serve`` reads them (driver, ``start_pose``, map, store)."""
         self.settings = settings
-        self.args = args
-        self.start_pose = start_pose
         self.rt: ControlLoop | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
@@ -122,7 +114,7 @@ class LocalRobot:
         self._loop = asyncio.get_running_loop()
         self._stop = asyncio.Event()
         try:
-            rt = self.rt = build_loop(self.settings, setup=self._setup())
+            rt = self.rt = build_loop(self.settings)
             rt.add_listener(self._pump)
             await rt.start()
             self._anchor()
@@ -155,20 +147,6 @@ class LocalRobot:
         if self._thread is not None:
             await asyncio.to_thread(self._thread.join, 10.0)
 
-    def _setup(self) -> Any:
-        from app.robot.driver import FakeDriver, Pose
-        from app.runtime.factory import make_robot
-
-        setup = make_robot(self.settings)
-        if self.start_pose is not None and self.settings.driver == "sim":
-            from app.robot.sim import SimConfig, SimDriver
-
-            config = SimConfig(seed=self.settings.seed, max_speed_mps=setup.max_speed_mps)
-            setup.driver = SimDriver(setup.world, pose=Pose(*self.start_pose), config=config)
-        elif self.start_pose is not None and self.settings.driver == "fake":
-            setup.driver = FakeDriver(pose=Pose(*self.start_pose))
-        return setup
-
     # -- RobotPort (each body runs on the robot thread) --------------------------------
     async def quote(self, task: TaskOrder) -> Bid | Refusal:
         async def q() -> Bid | Refusal:
@@ -200,13 +178,13 @@ class LocalRobot:
 
         return await self._call(a)
 
-    async def drop(self, task_id: str, why: Literal["cancel", "revoke"]) -> bool:
+    async def drop(self, task_id: str, attempt: int, why: Literal["cancel", "revoke"]) -> bool:
         async def d() -> bool:
             rt = self._rt()
             found = False
             for record in list(rt.state.tasks.values()):
                 parsed = parse_key(record.idempotency_key)
-                if parsed is not None and parsed[0] == task_id:
+                if parsed is not None and parsed[0] == task_id and parsed[1] <= attempt:
                     with contextlib.suppress(RequestError):
                         await rt.call(Cancel(record.id))
                         found = True

@@ -116,10 +116,11 @@ class MemoryRobot:
         self._emit(rec, "accepted", "queued")
         return None
 
-    async def drop(self, task_id: str, why: Literal["cancel", "revoke"]) -> bool:
-        rec = self.open.pop(task_id, None)
-        if rec is None:
+    async def drop(self, task_id: str, attempt: int, why: Literal["cancel", "revoke"]) -> bool:
+        rec = self.open.get(task_id)
+        if rec is None or rec.attempt > attempt:
             return False
+        del self.open[task_id]
         self.plan.remove(task_id)
         self._emit(rec, "cancelled" if why == "cancel" else "revoked", "cancelled")
         return True

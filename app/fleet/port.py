@@ -81,8 +81,9 @@ class RobotPort(Protocol):
         """Take the task (idempotent for the same id and attempt); ``None`` once committed."""
         ...
 
-    async def drop(self, task_id: str, why: Literal["cancel", "revoke"]) -> bool:
-        """End the task here (a person cancelled it, or it went to another robot)."""
+    async def drop(self, task_id: str, attempt: int, why: Literal["cancel", "revoke"]) -> bool:
+        """End the task's attempts up to ``attempt`` here (a person cancelled it, or it went
+        to another robot); a later attempt the robot already has is left alone."""
         ...
 
     async def estop(self) -> None: ...

@@ -156,14 +156,14 @@ class FleetService:
         self, order: TaskOrder, *, robot: str | None, key: str | None
     ) -> tuple[FleetTask, bool]:
         """Award (or pin) and commit one task; returns (task, replayed)."""
-        known = self.ledger.by_idempotency(key)
+        known = await self.ledger.by_idempotency(key)
         if known is not None:
             return known, True
         if robot is not None and self.robots.get(robot) is None:
             names = ", ".join(sorted(self.robots.robots)) or "none yet"
             raise Rejected(f"robot: no robot {robot!r} in this fleet (known: {names})", "robot")
         async with self._awarding:
-            known = self.ledger.by_idempotency(key)  # a retry that raced the first request
+            known = await self.ledger.by_idempotency(key)  # a retry that raced the first request
             if known is not None:
                 return known, True
             best = await self._choose(order, only=robot)
@@ -183,7 +183,7 @@ class FleetService:
         return tasks
 
     async def cancel(self, task_id: str) -> FleetTask:
-        task = self.tasks.get(task_id)
+        task = await self.ledger.get(task_id)
         if task is None:
             raise NotFound(f"id: no task {task_id!r}", "id")
         if task.finished:
@@ -293,8 +293,8 @@ class FleetService:
             if only_if_feasible and (best is None or not best.feasible):
                 return  # nobody else can make it either: it stays
             robot = None if best is None else best.robot_id
-            if robot is None and old is not None and old not in exclude:
-                return  # nobody else: it stays
+            if robot is None and (old is None or old not in exclude):
+                return  # nobody (else) answered: it stays where it is, or waits unassigned
             log.info("fleet: task %s %s -> %s (%s)", task.id, old, robot, why)
             self._assign(task, robot, old)
             if robot is not None:

@@ -36,6 +36,7 @@ async def client(nats_server: NatsServer, tmp_path: Path) -> AsyncIterator[httpx
               for rid, r in robots.items()]  # fmt: skip
     app = create_fleet_app(Settings(db=":memory:"), svc, default_world())
     app.state.robots = robots
+    app.state.svc = svc
     transport = httpx.ASGITransport(app=app)
     try:
         await until(lambda: len(svc.robots.alive()) == 2, what="two robots")
@@ -126,3 +127,28 @@ async def test_estop_one_robot_then_all_then_release(client: httpx.AsyncClient) 
     await client.post("/api/v1/robot/release")
     await until(lambda: not any(x.estopped for x in robots.values()), what="released")
     assert (await client.post("/api/v1/robots/zed/estop")).status_code == 404
+
+
+async def test_finished_tasks_past_the_memory_bound_are_read_back_from_the_store(
+    client: httpx.AsyncClient, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from app.fleet import ledger
+
+    monkeypatch.setattr(ledger, "RECENT", 2)
+    ids = []
+    for k in range(5):
+        r = await client.post("/api/v1/tasks", json={"kind": "goto", "target": {"x": 2 + k, "y": 3},
+                                                     "label": f"k{k}"})  # fmt: skip
+        ids.append(r.json()["id"])
+        await client.delete(f"/api/v1/tasks/{r.json()['id']}")
+    app = client._transport.app  # type: ignore[attr-defined]
+    svc = app.state.svc
+    assert sum(1 for i in ids if i in svc.tasks) == 2  # the two latest
+    listed = await client.get("/api/v1/tasks?status=cancelled")
+    assert [t["id"] for t in listed.json()] == ids and listed.headers["x-total-count"] == "5"
+    old = await client.get(f"/api/v1/tasks/{ids[0]}")
+    assert old.status_code == 200 and old.json()["label"] == "k0"
+    kinds = [e["kind"] for e in (await client.get(f"/api/v1/tasks/{ids[0]}/events")).json()]
+    assert kinds[0] == "accepted" and kinds[-1] == "cancelled"
+    again = await client.delete(f"/api/v1/tasks/{ids[0]}")
+    assert again.status_code == 409

@@ -126,7 +126,11 @@ def test_restart_nats_everyone_reconnects_and_tasks_flow_again(
     poll(lambda: procs.alive() == set(POSES), 30.0, "every robot back")
     after = {t["id"] for t in submit(procs, 6, deadline_s=600.0)}
     done = poll(lambda: finished(procs, before | after), 120.0, "every task finished")
-    assert all(t["status"] == "completed" and t["robot"] in POSES for t in done)
+    for t in done:
+        assert t["status"] == "completed" and t["robot"] in POSES, (
+            t,
+            procs.get(f"/api/v1/tasks/{t['id']}/events"),
+        )
 
 
 def test_an_agent_killed_and_restarted_gets_its_unfinished_tasks_back(procs: Procs) -> None:
