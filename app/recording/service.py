@@ -9,7 +9,9 @@ else (frames, JSON, MCAP, WebSocket) happens on the recorder's thread and the SD
 from __future__ import annotations
 
 import logging
+import sys
 import time
+from pathlib import Path
 from typing import Any
 
 from app.recording.cycles import StateFrames
@@ -18,6 +20,9 @@ from app.recording.winners import WinnerLog
 from app.recording.writer import Recorder, RotatingMcap, Sink
 
 log = logging.getLogger("abbra.recording")
+
+LAYOUT = Path(__file__).with_name("foxglove-layout.json")
+"""The Foxglove app layout to import (3D map/pose/scan, levels, winners, latest auction)."""
 
 QUEUE_CYCLES = 256
 """States the writer may fall behind by (12.8 s at 20 Hz) before it drops cycles."""
@@ -51,7 +56,12 @@ class Recording:
 
             self.live = FoxgloveLive(settings.foxglove_host, settings.foxglove_port, settings.token)
             sinks.append(self.live)
-            log.warning("foxglove: ws://%s:%d", settings.foxglove_host, self.live.port)
+            print(
+                f"abbra: Foxglove on ws://{settings.foxglove_host}:{self.live.port} "
+                f"(layout: {LAYOUT})" + (" (?token= or a bearer header)" if settings.token else ""),
+                file=sys.stderr,
+                flush=True,
+            )
         self.recorder: Recorder | None = None
         if sinks:
             # A queued state keeps its bid tables alive: a short queue bounds the memory.
