@@ -22,7 +22,8 @@ from websockets.datastructures import Headers
 from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 
-SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+SUBPROTOCOLS = ["foxglove.sdk.v1"]
+"""What the SDK's server speaks (it refuses the older foxglove.websocket.v1)."""
 MAX_FRAME = 64 << 20
 
 

@@ -135,3 +135,14 @@ def test_with_nobody_subscribed_the_writer_builds_no_frames() -> None:
     finally:
         rec.close()
     assert built == []
+
+
+async def test_the_gate_speaks_only_the_sdk_subprotocol() -> None:
+    server = FoxgloveLive(port=0, token="s3cret")
+    try:
+        url = f"ws://127.0.0.1:{server.port}/?token=s3cret"
+        with pytest.raises(InvalidStatus):
+            async with connect(url, subprotocols=["foxglove.websocket.v1"]):  # type: ignore[list-item]
+                pass
+    finally:
+        server.close()
