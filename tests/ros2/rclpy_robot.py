@@ -6,7 +6,8 @@ it integrates ``cmd_vel`` (unicycle, 50 Hz, zero after 0.5 s without a command) 
 wall, origin (-1, -1)), and writes one JSON line per received ``cmd_vel`` to ``--out``
 (``{"n": seq, "v": linear.x, "w": angular.z}``). Lines on stdin steer it: ``mute`` stops
 publishing odometry, ``unmute`` resumes it, ``quit`` ends it. It prints ``ready`` once its
-publishers exist and exits by itself after ``--max-s`` seconds.
+publishers exist and exits by itself after ``--max-s`` seconds. ``--namespace NS`` puts it
+under a namespace; ``--sensor-odom`` publishes odometry best effort (sensor-data QoS).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import time
 import rclpy
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 RES_M = 0.1
 WIDTH, HEIGHT = 120, 80
@@ -53,10 +54,13 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", required=True)
     ap.add_argument("--max-s", type=float, default=120.0)
+    ap.add_argument("--namespace", default="")
+    ap.add_argument("--sensor-odom", action="store_true", help="odom best effort (sensor QoS)")
     args = ap.parse_args()
     rclpy.init()
-    node = rclpy.create_node("abbra_test_robot")
-    odom_pub = node.create_publisher(Odometry, "odom", 10)
+    node = rclpy.create_node("abbra_test_robot", namespace=args.namespace)
+    odom_qos = qos_profile_sensor_data if args.sensor_odom else 10
+    odom_pub = node.create_publisher(Odometry, "odom", odom_qos)
     latched = QoSProfile(
         depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
     )
