@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import threading
 from pathlib import Path
 
+import pytest
 from mcap.reader import make_reader
 
 from app.recording import Frame, McapFile, Recorder, RotatingMcap, Scan, read_messages
@@ -101,3 +103,14 @@ def test_a_file_cut_short_reads_up_to_its_last_whole_chunk(tmp_path: Path) -> No
     assert 0 < len(poses) < 500 and poses == list(range(len(poses)))
     report = replay(cut)
     assert report.cycles > 0 and report.differences == 0
+
+
+def test_bench_recording_reports_both_modes(capsys: pytest.CaptureFixture[str]) -> None:
+    from app.cli import main
+
+    args = ["bench", "recording", "--scenario", "paper-1.1", "--repeat", "1", "--json"]
+    assert main(args) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["cycles"] == 243
+    assert set(out["off"]) == {"cycle_ms_mean", "cycle_ms_median", "cycle_ms_p99"}
+    assert out["on"]["bytes_per_cycle"] > 0 and out["runs"]["on"][0]["dropped"] == 0
