@@ -109,7 +109,7 @@ class ControlLoop:
         self._estimates: dict[str, float] = {}
         self._listeners: list[Listener] = []
         self._static: dict[str, Any] = {}
-        self.state = CycleState(t=clock.now(), cycle=0, clock_t=clock.now())
+        self.state = CycleState(t=clock.now(), cycle=0, clock_t=clock.now(), period_s=self.period_s)
         if settings.bidding == "plus":
             self.use_plus()
 
@@ -375,6 +375,7 @@ class ControlLoop:
             t=self.state.t if t is None else t,
             cycle=self.cycles,
             clock_t=self.now,
+            period_s=self.period_s,
             mode=self.mode,
             estop=self.estopped,
             fault=self.fault,

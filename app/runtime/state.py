@@ -39,6 +39,8 @@ class CycleState:
     """Cycles run so far."""
     clock_t: float
     """The robot clock when this state was published (after the cycle's tick)."""
+    period_s: float = 0.05
+    """Robot seconds per cycle (a scenario may set its own)."""
     mode: str = "running"
     """``running`` | ``estopped`` | ``fault``."""
     estop: bool = False

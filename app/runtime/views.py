@@ -202,8 +202,8 @@ def time_view(state: CycleState, clock: Clock, settings: Settings) -> dict[str, 
         "epoch": iso(clock.epoch),
         "wall": iso(wall_now()),
         "speed": settings.speed,
-        "rate_hz": settings.rate_hz,
-        "period_s": settings.period_s,
+        "rate_hz": round(1.0 / state.period_s, 6),
+        "period_s": state.period_s,
         "cycles": state.cycle,
     }
 

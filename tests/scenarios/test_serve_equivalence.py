@@ -63,6 +63,8 @@ async def served_order(name_or_path: str, tmp_path: Path) -> list[tuple[str, flo
                 await loop.step()
             await loop.store.flush()
             tasks = (await client.get("/api/v1/tasks")).json()
+            clock = (await client.get("/api/v1/time")).json()
+    assert clock["period_s"] == load_scenario(name_or_path).control_period_s  # the file's
     done = sorted((t for t in tasks if t["status"] == "completed"), key=lambda t: t["completed_t"])
     return [(t["label"], t["completed_t"]) for t in done]
 
