@@ -24,6 +24,7 @@ READ_EVERYTHING = """async () => {
   await read("api/v1/time", C.parseTime);
   await read("api/v1/tasks", C.parseTasks);
   await read("api/v1/auctions/latest", C.parseAuctions);
+  await read("api/v1/auctions?since=0", C.parseWinnerHistory);
   const seen = new Set();
   await new Promise((resolve, reject) => {
     const ws = new WebSocket(new URL("api/v1/stream", location.href).href.replace("http", "ws"));

@@ -105,12 +105,19 @@ export class MapView {
     const map = this.store.map;
     this.floor.draw(ctx, v, map);
     const fleet = this.store.robots.size > 1;
+    const { x0, y0, w, h } = v.bounds;
+    const [cx, cy] = this.toPx(x0, y0 + h);
+    ctx.save();
+    ctx.beginPath();
+    ctx.rect(cx, cy, w * v.s, h * v.s); // what moves stays on the map; labels may overhang
+    ctx.clip();
     for (const robot of this.store.robots.values()) {
       drawTrail(this, ctx, robot);
       drawPath(this, ctx, robot, fleet);
     }
     this.drawObjects(ctx, v, map, this.store.robot);
     for (const robot of this.store.robots.values()) drawRobot(this, ctx, v, robot, fleet);
+    ctx.restore();
     this.drawGoals(ctx, v, map, fleet);
     this.drawPending(ctx, v);
   }
