@@ -1,11 +1,13 @@
 """The winners chart starts from history (GET api/v1/auctions?since=T) and scrubs back in time.
 
-The history answer is scripted in the recording helper's shape (rows of winner changes with
-`task_id` and `behavior_id`), on a real server whose stream brings the live part.
+First with the history answer scripted in the recording helper's shape (rows of winner changes
+with `task_id` and `behavior_id`) on a real server whose stream brings the live part, to scrub
+through it; then with the server's own history of a task that ran before the page opened.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -87,3 +89,33 @@ def test_the_winners_chart_starts_with_history_and_scrubs_back_to_it(
     assert page.evaluate("() => window.abbra.chart.endT") is None
     assert page.evaluate("() => window.abbra.contractErrors") == []
     w.assert_no_errors()
+
+
+def test_a_page_opened_after_a_task_ran_shows_its_win_from_the_server_history(
+    browser: Browser, server: Server
+) -> None:
+    with server.client() as http:
+        task = http.post("api/v1/tasks", json={"kind": "goto", "target": {"x": 2.5, "y": 3.0},
+                                               "label": "before-page"})  # fmt: skip
+        task.raise_for_status()
+        task_id = task.json()["id"]
+        deadline = time.monotonic() + 60
+        while http.get(f"api/v1/tasks/{task_id}").json()["status"] != "completed":
+            assert time.monotonic() < deadline, "the task did not complete in 60 s"
+            time.sleep(0.2)  # poll interval while the robot drives
+    w = open_page(browser, server.url, DESKTOP)
+    try:
+        page = w.page
+        wait_live(page)
+        choose(page, "window-group", "0")  # all of it
+        page.wait_for_function(
+            "() => (window.abbra.chart.drawn?.drive || []).includes('before-page')"
+        )
+        seg = page.evaluate(
+            "id => window.abbra.store.history.drive.find(s => s.task === id)", task_id
+        )
+        assert seg["t1"] is not None and seg["label"] == "before-page"  # closed, before the page
+        assert page.evaluate("() => window.abbra.contractErrors") == []
+        w.assert_no_errors()
+    finally:
+        w.context.close()
