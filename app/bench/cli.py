@@ -25,6 +25,7 @@ VERB_MODULES = (
     "app.bench.map_speed",
     "app.bench.fleet_service",
     "app.robot.ros2.bench",
+    "app.bench.soak",
 )
 
 
