@@ -1,0 +1,67 @@
+"""How uvicorn serves the app: limits a public service needs that uvicorn leaves open.
+
+* Every HTTP request must arrive whole within ``header_timeout_s`` of its first byte (and a
+  new connection must start one within that time): a half-sent request is closed, so slow
+  or stalled clients cannot hold connections open forever. uvicorn's own keep-alive timeout
+  covers the idle time between requests.
+* WebSocket frames are capped (``ws_max_bytes``): the stream only takes small control
+  messages, and a bigger frame closes that connection with 1009.
+* Proxy headers (``X-Forwarded-For``) are trusted only with ``--trust-proxy``: otherwise
+  any local client could pick its own address and walk around the rate limit.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from typing import Any
+
+from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
+
+
+class DeadlineHttp(HttpToolsProtocol):
+    """uvicorn's httptools protocol with a deadline on each request's arrival."""
+
+    request_timeout_s: float = 10.0
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._deadline: asyncio.TimerHandle | None = None
+
+    def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
+        super().connection_made(transport)
+        self._arm()
+
+    def on_message_begin(self) -> None:
+        super().on_message_begin()
+        self._arm()
+
+    def on_message_complete(self) -> None:
+        self._disarm()
+        super().on_message_complete()
+
+    def handle_websocket_upgrade(self) -> None:
+        self._disarm()  # the WebSocket protocol takes the connection over
+        super().handle_websocket_upgrade()
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        self._disarm()
+        super().connection_lost(exc)
+
+    def _arm(self) -> None:
+        if self._deadline is None:
+            self._deadline = self.loop.call_later(self.request_timeout_s, self._expire)
+
+    def _disarm(self) -> None:
+        if self._deadline is not None:
+            self._deadline.cancel()
+            self._deadline = None
+
+    def _expire(self) -> None:
+        self._deadline = None
+        if not self.transport.is_closing():
+            self.transport.close()
+
+
+def protocol_with_deadline(timeout_s: float) -> type[DeadlineHttp]:
+    """A :class:`DeadlineHttp` whose requests must arrive within ``timeout_s``."""
+    return type("DeadlineHttp", (DeadlineHttp,), {"request_timeout_s": timeout_s})
