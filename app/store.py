@@ -36,6 +36,11 @@ from app.store_rows import (
     write_rows,
 )
 
+_SET_META = (
+    "INSERT INTO meta (key, value) VALUES (?, ?) "
+    "ON CONFLICT(key) DO UPDATE SET value = excluded.value"
+)
+
 __all__ = ["Rows", "Store", "StoredTask"]
 
 SCHEMA = """
@@ -162,13 +167,11 @@ class Store:
             self._jobs.put((job, None))
 
     def set_meta_nowait(self, key: str, value: str) -> None:
-        self._nowait(
-            lambda c: c.execute(
-                "INSERT INTO meta (key, value) VALUES (?, ?) "
-                "ON CONFLICT(key) DO UPDATE SET value = excluded.value",
-                (key, value),
-            )
-        )
+        self._nowait(lambda c: c.execute(_SET_META, (key, value)))
+
+    async def set_meta(self, key: str, value: str) -> None:
+        """Set ``key`` and wait for the commit."""
+        await self.run(lambda c: c.execute(_SET_META, (key, value)))
 
     async def flush(self) -> None:
         """Wait until every job queued so far is committed."""

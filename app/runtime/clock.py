@@ -40,6 +40,11 @@ class Clock(Protocol):
         """One control period has been run (a simulated clock advances; a real one ignores)."""
         ...
 
+    def resume(self, t_s: float) -> None:
+        """Go on from robot time ``t_s`` (a restart), now: the epoch moves so that ``t_s``
+        is the wall clock's present instant, and ISO times keep meaning real instants."""
+        ...
+
 
 class SimulatedClock:
     """Robot time that only moves when told to."""
@@ -59,6 +64,11 @@ class SimulatedClock:
     def tick(self, period_s: float) -> None:
         # rounded to the nanosecond: n ticks of 0.05 s are exactly 0.05 n, not a float sum
         self._t_s = round(self._t_s + period_s, 9)
+
+    def resume(self, t_s: float) -> None:
+        if t_s > self._t_s:
+            self._t_s = t_s
+            self.epoch = wall_now() - timedelta(seconds=t_s / self.speed)
 
     def advance(self, dt_s: float) -> None:
         if dt_s < 0:
@@ -85,6 +95,11 @@ class RealClock:
 
     def tick(self, period_s: float) -> None:
         return None
+
+    def resume(self, t_s: float) -> None:
+        if t_s > self.now():
+            self._m0 = self._monotonic() - t_s / self.speed
+            self.epoch = wall_now() - timedelta(seconds=t_s / self.speed)
 
 
 def to_wall(clock: Clock, t_s: float) -> datetime:

@@ -30,6 +30,7 @@ from app.arbiter import Arbiter, StepResult
 from app.arbiter.goal import Goal, LatePolicy
 from app.robot.driver import DRIVE, STOP, DriverMode, MapSource, Observation, RobotDriver
 from app.robot.world import World
+from app.runtime import latches
 from app.runtime.clock import Clock, iso, pacing, to_wall
 from app.runtime.commands import Cancel, Command, EStop, Release, Submit, Submitted
 from app.runtime.errors import Conflict, NotFound, Unavailable
@@ -135,6 +136,7 @@ class ControlLoop:
     async def start(self) -> None:
         """Open the store, start the driver, restore unfinished tasks."""
         await asyncio.to_thread(self.store.open)
+        self.estopped = await latches.restore(self.store, self.clock)
         await self.driver.start()
         for goal in self.library.standing_goals():
             self.standing[goal.id] = goal
@@ -162,6 +164,7 @@ class ControlLoop:
             if self.started:
                 self.table.flush()
                 self.store.set_meta_nowait("stopped_at", iso(to_wall(self.clock, now)))
+                latches.keep_time(self.store, now)
                 await asyncio.to_thread(self.store.close)
             self.started = False
 
@@ -176,16 +179,12 @@ class ControlLoop:
             return await self._submit(cmd)
         if isinstance(cmd, Cancel):
             return await self._cancel(cmd.task_id)
-        if isinstance(cmd, EStop):
-            self.estopped = True
-            self.metrics.estopped.set(1)
-            await self._safe_stop()
+        if isinstance(cmd, EStop | Release):
+            self.estopped = engage = isinstance(cmd, EStop)
+            if engage:
+                await self._safe_stop()
             self._publish(cycle_done=False)
-            return None
-        if isinstance(cmd, Release):
-            self.estopped = False
-            self.metrics.estopped.set(0)
-            self._publish(cycle_done=False)
+            await latches.save_estop(self.store, engage)  # the stop holds even if this fails
             return None
         raise TypeError(f"not a command: {cmd!r}")
 
@@ -287,6 +286,8 @@ class ControlLoop:
             self._renew_standing(self.arbiter.remove_finished())
         self.table.flush()
         self.cycles += 1
+        if self.cycles % max(1, round(self.settings.rate_hz)) == 0:  # about a robot second
+            latches.keep_time(self.store, now)
         self.metrics.cycle(time.perf_counter() - t0)
         self.metrics.robot_time.set(now)
         self.last_cycle_mono = self.monotonic()
@@ -369,6 +370,7 @@ class ControlLoop:
             self._static = self.observed.parts(
                 self.driver, self.library, self.last_snap, task, self.standing
             )
+        self.metrics.estopped.set(int(self.estopped))
         tasks, recent = self.table.views()
         result = self.last_result
         self.state = CycleState(

@@ -22,6 +22,10 @@ from app.tasks import NEEDS_OBJECT, NEEDS_TARGET, TaskSpec
 #: The bidding modes a task may ask for (``TaskSpec.bidding``).
 BIDDINGS = ("paper", "plus")
 
+#: The furthest a deadline may lie ahead, in robot seconds (about 115 days): beyond it a
+#: date is a typo, and far enough beyond it cannot even be written back as a date.
+MAX_AHEAD_S = 1e7
+
 
 def make_spec(
     req: TaskRequest,
@@ -58,6 +62,12 @@ def make_spec(
         deadline_t = now_s + req.deadline_s
     elif req.deadline_at is not None:
         deadline_t = from_wall(clock, req.deadline_at)
+        if deadline_t > now_s + MAX_AHEAD_S:
+            raise Rejected(
+                f"deadline_at: {req.deadline_at.isoformat()} is more than {MAX_AHEAD_S:g} s "
+                "ahead of the robot's time",
+                "deadline_at",
+            )
         if deadline_t <= now_s:
             raise Rejected(
                 f"deadline_at: {iso(req.deadline_at)} is in the past "
