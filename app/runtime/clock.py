@@ -41,8 +41,9 @@ class Clock(Protocol):
         ...
 
     def resume(self, t_s: float) -> None:
-        """Go on from robot time ``t_s`` (a restart), now: the epoch moves so that ``t_s``
-        is the wall clock's present instant, and ISO times keep meaning real instants."""
+        """Go on from robot time ``t_s`` (a restart): the clock reads ``t_s`` now, and the
+        epoch moves so that the present wall instant stays where it was (ISO times keep
+        meaning the same real instants). Never backwards: an earlier ``t_s`` is ignored."""
         ...
 
 
@@ -67,8 +68,9 @@ class SimulatedClock:
 
     def resume(self, t_s: float) -> None:
         if t_s > self._t_s:
+            wall = to_wall(self, self._t_s)
             self._t_s = t_s
-            self.epoch = wall_now() - timedelta(seconds=t_s / self.speed)
+            self.epoch = wall - timedelta(seconds=t_s / self.speed)
 
     def advance(self, dt_s: float) -> None:
         if dt_s < 0:
@@ -98,8 +100,9 @@ class RealClock:
 
     def resume(self, t_s: float) -> None:
         if t_s > self.now():
+            wall = to_wall(self, self.now())
             self._m0 = self._monotonic() - t_s / self.speed
-            self.epoch = wall_now() - timedelta(seconds=t_s / self.speed)
+            self.epoch = wall - timedelta(seconds=t_s / self.speed)
 
 
 def to_wall(clock: Clock, t_s: float) -> datetime:

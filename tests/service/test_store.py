@@ -42,6 +42,8 @@ async def test_restart_restores_unfinished_tasks_and_keeps_finished_ones(tmp_pat
         assert after[done["id"]]["status"] == "completed"
         assert after[cancelled["id"]]["status"] == "cancelled"
         restored = after[pending["id"]]
+        t_stop = a.loop.clock.now()
+        assert b.loop.clock.now() == t_stop  # the robot clock goes on from where it stopped
         assert restored["status"] == "active"
         assert restored["deadline_at"] == pending["deadline_at"]
         events = (await b.client.get(f"/api/v1/tasks/{pending['id']}/events")).json()
@@ -51,7 +53,7 @@ async def test_restart_restores_unfinished_tasks_and_keeps_finished_ones(tmp_pat
         auctions = (await b.client.get("/api/v1/auctions/latest")).json()
         assert auctions["drive"]["winner_task"] == pending["id"]
         # A minute later on the wall: the deadline kept its instant, so 60 s less are left.
-        assert restored["deadline_t"] == before[pending["id"]]["deadline_t"] - 60.0
+        assert restored["deadline_t"] - t_stop == before[pending["id"]]["deadline_t"] - 60.0
         assert b.loop.table.next_ord > 3
 
 
