@@ -183,6 +183,7 @@ class ControlLoop:
             self.estopped = engage = isinstance(cmd, EStop)
             if engage:
                 await self._safe_stop()
+                self._stopped_sent = True  # cycles until the release write zero velocity
             self._publish(cycle_done=False)
             await latches.save_estop(self.store, engage)  # the stop holds even if this fails
             return None
