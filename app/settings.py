@@ -11,6 +11,7 @@ robot seconds pass per wall second (simulation only).
 from __future__ import annotations
 
 import ipaddress
+import math
 from functools import lru_cache
 from typing import Literal
 
@@ -55,7 +56,19 @@ class Settings(BaseSettings):
     max_active_tasks: int = Field(default=1000, ge=1)
     rate_limit_per_s: float = Field(default=2000.0, gt=0.0)
     """Mutating requests per second per client (token bucket)."""
-    rate_burst: int = Field(default=4000, ge=1)
+    rate_burst: int | None = Field(default=None, ge=1)
+    """Requests a client may send at once before the rate applies; default: one second's
+    worth (``rate_limit_per_s``)."""
+    trust_proxy: bool = False
+    """Read the client's address from ``X-Forwarded-For`` (only behind a proxy you run)."""
+    allow_origins: list[str] = Field(default_factory=list)
+    """Browser origins besides the service's own that may change things (``--allow-origin``)."""
+    header_timeout_s: float = Field(default=10.0, gt=0.0, le=300.0)
+    """A request must arrive whole within this long of its first byte."""
+    ws_max_bytes: int = Field(default=64 * 1024, ge=1024)
+    """Largest WebSocket frame the stream takes (it only takes small control messages)."""
+    max_streams_per_client: int = Field(default=64, ge=1)
+    """Open stream connections per client address."""
     max_body_bytes: int = Field(default=64 * 1024, ge=256)
     max_batch_bytes: int = Field(default=4 * 1024 * 1024, ge=256)
     """Body limit of ``POST /api/v1/tasks:batch``."""
@@ -138,7 +151,13 @@ class Settings(BaseSettings):
     @field_validator("api_token", mode="before")
     @classmethod
     def _empty_token_is_none(cls, v: object) -> object:
+        if isinstance(v, str) and v and not v.strip():
+            raise ValueError("ABBRA_API_TOKEN: a token of only whitespace is no secret")
         return None if v in ("", None) else v
+
+    @property
+    def burst(self) -> int:
+        return self.rate_burst or max(1, math.ceil(self.rate_limit_per_s))
 
     @property
     def period_s(self) -> float:

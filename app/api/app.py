@@ -10,6 +10,7 @@ driver's last command. Tests pass ``run_loop=False`` and step the loop themselve
 from __future__ import annotations
 
 import asyncio
+import collections
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -18,10 +19,12 @@ from pathlib import Path
 from fastapi import APIRouter, FastAPI, Request, Response
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
+from starlette.routing import Match
 
 from app import __version__
 from app.api.deps import LoopHandle, RateLimiter, Shell
 from app.api.errors import BodyLimit, install_handlers
+from app.api.gate import Gate
 from app.api.routes import robot, stream, system, tasks, world
 from app.recording.service import Recording
 from app.runtime.control import ControlLoop
@@ -111,13 +114,15 @@ def create_app(
     )
     app.state.settings = settings
     app.state.stream_tasks = set()
-    app.state.rate_limiter = RateLimiter(settings.rate_limit_per_s, settings.rate_burst)
+    app.state.streams_per_client = collections.Counter()
+    app.state.rate_limiter = RateLimiter(settings.rate_limit_per_s, settings.burst)
     install_handlers(app)
     app.add_middleware(
         BodyLimit,
         max_bytes=settings.max_body_bytes,
         large=("/api/v1/tasks:batch", settings.max_batch_bytes),
     )
+    app.add_middleware(Gate, allow_origins=settings.allow_origins)  # outermost: runs first
 
     api = APIRouter(prefix="/api/v1")
     for module in (tasks, robot, world, stream):
@@ -133,6 +138,18 @@ def create_app(
         if rest.endswith("/") and rest.strip("/"):
             url = request.url.replace(path="/api/" + rest.rstrip("/"))
             return RedirectResponse(str(url), status_code=307)
+        allowed = [
+            method
+            for method in ("GET", "POST", "PUT", "PATCH", "DELETE")
+            if any(
+                route.matches({**request.scope, "method": method})[0] is Match.FULL
+                for route in app.router.routes
+                if getattr(route, "endpoint", None) is not no_such_endpoint
+            )
+        ]
+        if allowed:
+            detail = f"method: {request.method} is not served here; use {', '.join(allowed)}"
+            return JSONResponse({"detail": detail}, 405, headers={"Allow": ", ".join(allowed)})
         return JSONResponse({"detail": f"path: no endpoint /api/{rest} (see /docs)"}, 404)
 
     web = find_web_dir(settings)

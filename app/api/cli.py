@@ -12,6 +12,7 @@ import argparse
 import sys
 from typing import Any
 
+from app.api import server
 from app.recording.options import add_recording_arguments
 from app.recording.options import overrides as recording_overrides
 from app.recording.options import refusal as recording_refusal
@@ -122,6 +123,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         add_rmp_arguments(p)
     add_ros2_arguments(p)
     add_recording_arguments(p)
+    server.add_arguments(p)
     p.set_defaults(func=serve)
 
 
@@ -143,6 +145,7 @@ def settings_from_args(args: argparse.Namespace) -> Any:
     if getattr(args, "rmp_keep_power", False):
         overrides["rmp_keep_power"] = True
     overrides.update(recording_overrides(args))
+    overrides.update(server.overrides(args))
     try:
         return Settings(**overrides)
     except ValidationError as exc:
@@ -179,8 +182,6 @@ def serve(args: argparse.Namespace) -> int:
     if problem is not None:
         print(f"abbra serve: {problem}", file=sys.stderr)
         return 2
-    import uvicorn
-
     from app.api.app import create_app
     from app.runtime.factory import build_loop
 
@@ -199,15 +200,5 @@ def serve(args: argparse.Namespace) -> int:
         file=sys.stderr,
         flush=True,
     )
-    uvicorn.run(
-        app,
-        host=settings.host,
-        port=settings.port,
-        log_level=args.log_level,
-        access_log=False,
-        lifespan="on",
-        # Stream frames go uncompressed: per-message deflate costs CPU per client per frame
-        # (its context is per connection), which under load was most of the fan-out's cost.
-        ws_per_message_deflate=False,
-    )
+    server.run(app, settings, args.log_level)
     return 0

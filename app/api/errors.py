@@ -38,9 +38,12 @@ STATUS: dict[type[RequestError], int] = {
 
 
 def _json_safe(value: Any) -> Any:
-    """Non-finite floats (which JSON cannot carry) become strings such as ``"NaN"``."""
+    """Non-finite floats (which JSON cannot carry) become strings such as ``"NaN"``, and
+    strings that are not valid Unicode are escaped."""
     if isinstance(value, float) and not math.isfinite(value):
         return repr(value).replace("nan", "NaN").replace("inf", "Infinity")
+    if isinstance(value, str):  # a lone surrogate (``"\ud800"`` in the JSON) cannot be encoded
+        return value.encode("utf-8", "backslashreplace").decode("utf-8")
     if isinstance(value, dict):
         return {str(k): _json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
@@ -65,7 +68,10 @@ def install_handlers(app: FastAPI) -> None:
 
 def _place(loc: Any) -> str | None:
     """``("body", 3, "target", "x")`` -> ``"[3].target.x"``; ``("body",)`` -> ``"body"``."""
-    parts = list(loc)[1:] if list(loc)[:1] == ["body"] and len(loc) > 1 else list(loc)
+    where = list(loc)[:1]
+    parts = list(loc)[1:] if where in (["body"], ["query"], ["path"], ["header"]) else list(loc)
+    if not parts:
+        return str(where[0]) if where else None
     out = ""
     for p in parts:
         out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
@@ -131,7 +137,12 @@ class BodyLimit:
 async def refuse_too_large(send: Send, size: int, max_bytes: int) -> None:
     """The 413 for a body of ``size`` bytes over the limit."""
     detail = f"body: {size} bytes is more than the limit of {max_bytes} bytes"
-    body = json.dumps({"detail": detail, "field": "body"}).encode()
+    await send_error(send, 413, detail, "body")
+
+
+async def send_error(send: Send, status: int, detail: str, field: str | None) -> None:
+    """A JSON error answer written straight to ASGI (for middleware, before any route)."""
+    body = json.dumps({"detail": detail, "field": field}).encode()
     headers = [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]
-    await send({"type": "http.response.start", "status": 413, "headers": headers})
+    await send({"type": "http.response.start", "status": status, "headers": headers})
     await send({"type": "http.response.body", "body": body})

@@ -15,15 +15,22 @@ from pydantic import BaseModel, ConfigDict, Field
 from app.arbiter.goal import Constraint, LatePolicy
 from app.tasks import TaskKind
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-Name = Annotated[str, Field(min_length=1, max_length=100)]
+MAX_COORD_M = 1e6
+"""Coordinates beyond a thousand kilometres are typos (and near 1e308 they overflow)."""
+
+Coordinate = Annotated[
+    float, Field(strict=True, allow_inf_nan=False, ge=-MAX_COORD_M, le=MAX_COORD_M)
+]
+"""A number of metres: a JSON number, not ``true`` or ``"3"`` (strict), and finite."""
+Name = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[^\x00-\x1f\x7f-\x9f]+$")]
+"""Printable text: no control characters (NUL, terminal escapes) and valid Unicode."""
 
 
 class Point(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    x: Finite = Field(description="metres from the left edge of the map")
-    y: Finite = Field(description="metres from the bottom edge of the map")
+    x: Coordinate = Field(description="metres from the left edge of the map")
+    y: Coordinate = Field(description="metres from the bottom edge of the map")
 
 
 class TaskCreate(BaseModel):
@@ -51,7 +58,9 @@ class TaskCreate(BaseModel):
     kind: TaskKind
     target: Point | None = None
     object: Name | None = None
-    deadline_s: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e7)] | None = None
+    deadline_s: Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=1e7)] | None = (
+        None
+    )
     deadline_at: datetime | None = None
     constraint: Constraint | None = None
     late_policy: LatePolicy | None = None

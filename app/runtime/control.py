@@ -150,6 +150,7 @@ class ControlLoop:
         if self.schedule is not None:
             await adopt(self.schedule, self.store, now)
         self.started = True
+        self.last_cycle_mono = self.monotonic()  # the watchdog counts from here, not from __init__
         self._publish(cycle_done=False)
 
     async def shutdown(self) -> None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections import deque
 from typing import Any
 
-from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram
+from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram, ProcessCollector
 
 _CYCLE_BUCKETS_S = (0.0002, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.25, 1.0)
 _JITTER_BUCKETS_S = (0.0001, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1)
@@ -31,6 +31,8 @@ class LoopMetrics:
     def __init__(self, registry: CollectorRegistry | None = None, window: int = 1200) -> None:
         self.registry = registry or CollectorRegistry()
         r = self.registry
+        if registry is None:  # this process's memory and CPU (process_resident_memory_bytes, ...)
+            ProcessCollector(registry=r)
         self.cycle_seconds = Histogram(
             "abbra_cycle_seconds",
             "Duration of one control cycle",

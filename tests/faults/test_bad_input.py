@@ -82,7 +82,12 @@ def test_a_body_that_is_not_declared_json_is_a_415(
 
 def test_an_empty_idempotency_key_is_refused(server: Server) -> None:
     assert_names(post_raw(server, GOOD, {"Idempotency-Key": ""}), 422, "Idempotency-Key")
-    assert_names(post_raw(server, GOOD, {"Idempotency-Key": "   "}), 422, "Idempotency-Key")
+    head = (
+        "POST /api/v1/tasks HTTP/1.1\r\nhost: 127.0.0.1\r\ncontent-type: application/json\r\n"
+        f"idempotency-key:    \r\ncontent-length: {len(GOOD)}\r\nconnection: close\r\n\r\n"
+    ).encode()
+    answer = raw_request(server, head + GOOD)
+    assert status_of(answer) == 422 and b"Idempotency-Key" in answer, answer[:300]
 
 
 @pytest.mark.parametrize(

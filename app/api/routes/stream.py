@@ -11,6 +11,7 @@ handshake needs the token (``?token=`` or a bearer header) and is refused with H
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
 from typing import Any
 
@@ -28,15 +29,32 @@ router = APIRouter(tags=["stream"])
 async def stream(websocket: WebSocket) -> None:
     shell: Shell = websocket.app.state.shell
     if not websocket_token_ok(websocket):
-        denial = JSONResponse(
-            {"detail": "authorization: the stream needs ?token= or a bearer token"},
-            status_code=401,
-        )
-        if "websocket.http.response" in websocket.scope.get("extensions", {}):
-            await websocket.send_denial_response(denial)
-        else:
-            await websocket.close(code=4401, reason="unauthorized")
+        await _deny(websocket, 401, "authorization: the stream needs ?token= or a bearer token")
         return
+    per_client: collections.Counter[str] = websocket.app.state.streams_per_client
+    client = websocket.client.host if websocket.client is not None else "unknown"
+    if per_client[client] >= shell.settings.max_streams_per_client:
+        limit = shell.settings.max_streams_per_client
+        await _deny(websocket, 429, f"stream: {client} already has {limit} streams open")
+        return
+    per_client[client] += 1
+    try:
+        await _serve(websocket, shell)
+    finally:
+        per_client[client] -= 1
+        if per_client[client] <= 0:
+            del per_client[client]
+
+
+async def _deny(websocket: WebSocket, status: int, detail: str) -> None:
+    """Refuse the handshake with an HTTP answer (or a close code where the server has none)."""
+    if "websocket.http.response" in websocket.scope.get("extensions", {}):
+        await websocket.send_denial_response(JSONResponse({"detail": detail}, status_code=status))
+    else:
+        await websocket.close(code=4000 + status, reason=detail[:120])
+
+
+async def _serve(websocket: WebSocket, shell: Shell) -> None:
     await websocket.accept()
     hub, control = shell.hub, shell.control
     sub = hub.subscribe(first=snapshot_of(shell))

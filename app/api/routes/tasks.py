@@ -35,7 +35,17 @@ ERRORS: dict[int | str, dict[str, Any]] = {
     422: {"model": ErrorOut, "description": "invalid request; the body names the field"},
     429: {"model": ErrorOut, "description": "too many active tasks or requests"},
 }
-KeyHeader = Annotated[str | None, Header(max_length=200)]
+KeyHeader = Annotated[
+    str | None,
+    Header(
+        alias="Idempotency-Key",
+        min_length=1,
+        max_length=200,
+        pattern=r"^[!-~]([ -~]*[!-~])?$",
+        description="printable ASCII, 1-200 characters: retries with the same key and body "
+        "return the same task(s)",
+    ),
+]
 
 _planning = asyncio.Lock()
 

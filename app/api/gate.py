@@ -1,0 +1,90 @@
+"""What every request must be before it reaches a route (ASGI middleware).
+
+* **One Authorization header.** Two are ambiguous (which one did the token check read?):
+  400, on every route and the stream alike.
+* **Same origin for changes.** A browser page on another site can send requests to
+  127.0.0.1 (and open WebSockets) with the operator's network position; browsers say where
+  a request comes from in ``Origin``. Requests that change something, and the stream, are
+  refused (403) when they carry an ``Origin`` that is neither the service's own
+  (``scheme://Host``) nor in ``--allow-origin``. Scripts send no ``Origin`` and are not
+  affected; reads stay open.
+* **JSON bodies are declared JSON.** A body on a mutating request must say
+  ``Content-Type: application/json`` (or ``+json``): 415 otherwise, so an HTML form or a
+  ``text/plain`` "simple request" from another site is never parsed as a task.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+from starlette.types import ASGIApp, Receive, Scope, Send
+
+from app.api.errors import send_error
+
+MUTATING = frozenset({"POST", "PUT", "PATCH", "DELETE"})
+
+
+class Gate:
+    def __init__(self, app: ASGIApp, allow_origins: Iterable[str] = ()) -> None:
+        self.app = app
+        self.allow_origins = {o.rstrip("/").lower() for o in allow_origins}
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        kind = scope["type"]
+        if kind not in ("http", "websocket"):
+            await self.app(scope, receive, send)
+            return
+        problem = self.problem(scope)
+        if problem is None:
+            await self.app(scope, receive, send)
+        elif kind == "websocket":  # before accept: the server answers the handshake 403
+            await send({"type": "websocket.close", "code": 1008, "reason": problem[1][:120]})
+        else:
+            await send_error(send, *problem)
+
+    def problem(self, scope: Scope) -> tuple[int, str, str] | None:
+        """(status, detail, field) of the first rule the request breaks, else ``None``."""
+        headers: list[tuple[bytes, bytes]] = scope.get("headers") or []
+        if sum(1 for k, _ in headers if k == b"authorization") > 1:
+            return 400, "authorization: send one Authorization header, not several", "Authorization"
+        method = scope.get("method", "GET")
+        changes = scope["type"] == "websocket" or method in MUTATING
+        origin = next((v for k, v in headers if k == b"origin"), None)
+        if changes and origin is not None and not self.origin_ok(origin, scope, headers):
+            shown = origin.decode("latin-1")[:100]
+            return (
+                403,
+                f"origin: requests from {shown} may not change this robot (same origin only; "
+                "the operator can allow it with --allow-origin)",
+                "Origin",
+            )
+        if scope["type"] == "http" and method in MUTATING and has_body(headers):
+            ctype = next((v for k, v in headers if k == b"content-type"), b"")
+            media = ctype.split(b";", 1)[0].strip().lower()
+            if media != b"application/json" and not media.endswith(b"+json"):
+                got = media.decode("latin-1")[:60] or "none"
+                return (
+                    415,
+                    f"content-type: send the body as application/json (got {got})",
+                    "content-type",
+                )
+        return None
+
+    def origin_ok(self, origin: bytes, scope: Scope, headers: list[tuple[bytes, bytes]]) -> bool:
+        text = origin.decode("latin-1").rstrip("/").lower()
+        if text in self.allow_origins:
+            return True
+        host = next((v for k, v in headers if k == b"host"), None)
+        if host is None:
+            return False
+        secure = scope.get("scheme") in ("https", "wss")
+        return text == f"{'https' if secure else 'http'}://{host.decode('latin-1').lower()}"
+
+
+def has_body(headers: list[tuple[bytes, bytes]]) -> bool:
+    for k, v in headers:
+        if k == b"content-length":
+            return v.strip() not in (b"", b"0")
+        if k == b"transfer-encoding":
+            return True
+    return False
