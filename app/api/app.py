@@ -19,13 +19,14 @@ from pathlib import Path
 from fastapi import APIRouter, FastAPI, Request, Response
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
-from starlette.routing import Match
+from starlette.routing import Match, Mount
 
 from app import __version__
 from app.api.deps import LoopHandle, RateLimiter, Shell
 from app.api.errors import BodyLimit, install_handlers
 from app.api.gate import Gate
 from app.api.routes import robot, stream, system, tasks, world
+from app.api.schemas import ERRORS
 from app.recording.service import Recording
 from app.runtime.control import ControlLoop
 from app.runtime.hub import Hub, StreamFeed
@@ -124,14 +125,14 @@ def create_app(
     )
     app.add_middleware(Gate, allow_origins=settings.allow_origins)  # outermost: runs first
 
-    api = APIRouter(prefix="/api/v1")
+    api = APIRouter(prefix="/api/v1", responses=ERRORS)
     for module in (tasks, robot, world, stream):
         api.include_router(module.router)
     app.include_router(api)
     app.include_router(system.router)
 
     @app.api_route(
-        "/api/{rest:path}", methods=["GET", "POST", "PUT", "PATCH", "DELETE"],
+        "/api/{rest:path}", methods=["GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS"],
         include_in_schema=False,
     )  # fmt: skip
     async def no_such_endpoint(rest: str, request: Request) -> Response:
@@ -145,6 +146,7 @@ def create_app(
                 route.matches({**request.scope, "method": method})[0] is Match.FULL
                 for route in app.router.routes
                 if getattr(route, "endpoint", None) is not no_such_endpoint
+                and not isinstance(route, Mount)  # the dashboard's files take any path
             )
         ]
         if allowed:

@@ -167,3 +167,25 @@ class TimeOut(BaseModel):
     now: str = Field(description="the robot's clock as ISO 8601 UTC (deadline_at reads on it)")
     wall: str = Field(description="the real wall clock, ISO 8601 UTC")
     speed: float
+
+
+ERRORS: dict[int | str, dict[str, Any]] = {
+    400: {
+        "model": ErrorOut,
+        "description": "an ambiguous request (e.g. two Authorization headers)",
+    },
+    401: {"model": ErrorOut, "description": "missing or wrong bearer token"},
+    403: {"model": ErrorOut, "description": "a cross-site request (its Origin is not allowed)"},
+    404: {"model": ErrorOut, "description": "no such resource"},
+    405: {"model": ErrorOut, "description": "a method this path does not serve"},
+    409: {"model": ErrorOut, "description": "conflict (a finished task, a reused key)"},
+    413: {"model": ErrorOut, "description": "body too large"},
+    415: {"model": ErrorOut, "description": "a body that is not declared application/json"},
+    422: {"model": ErrorOut, "description": "invalid request; the body names the field"},
+    429: {"model": ErrorOut, "description": "too many active tasks, requests or streams"},
+    503: {
+        "model": ErrorOut,
+        "description": "the store cannot save right now; nothing was accepted",
+    },
+}
+"""Every refusal the API can answer, declared once for all ``/api/v1`` operations."""

@@ -22,6 +22,7 @@ from pydantic import ValidationError
 from app.api.app import PLACEHOLDER, find_web_dir
 from app.api.deps import Authorized, websocket_token_ok
 from app.api.errors import BodyLimit, install_handlers
+from app.api.gate import Gate
 from app.api.schemas import Name, TaskCreate
 from app.fleet.records import FleetTask
 from app.fleet.schemas import Point, TaskOrder
@@ -99,6 +100,7 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
     app.state.stream_tasks = set()
     install_handlers(app)
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(Gate, allow_origins=settings.allow_origins)  # outermost: runs first
     api = APIRouter(prefix="/api/v1")
 
     async def find(task_id: str) -> FleetTask:
@@ -146,7 +148,7 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
         status: str | None = None,
         robot: str | None = None,
         limit: Annotated[int, Query(ge=1, le=10000)] = 100,
-        offset: Annotated[int, Query(ge=0)] = 0,
+        offset: Annotated[int, Query(ge=0, le=2**53)] = 0,
     ) -> Response:
         """Tasks in submission order (``?status=a,b``); ``X-Total-Count``. With ``?robot=``:
         that robot's tasks among the unfinished and recently finished ones."""

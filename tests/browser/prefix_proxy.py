@@ -36,7 +36,13 @@ def create_proxy(upstream: str, prefix: str) -> Starlette:
                 "/" + path,
                 params=request.query_params,
                 content=await request.body(),
-                headers={k: v for k, v in request.headers.items() if k.lower() not in HOP_HEADERS},
+                # Host passes through, as nginx's ``proxy_set_header Host $host`` does: the
+                # service checks a browser's Origin against it.
+                headers={
+                    k: v
+                    for k, v in request.headers.items()
+                    if k.lower() not in HOP_HEADERS - {"host"}
+                },
             )
         headers = {k: v for k, v in r.headers.items() if k.lower() not in HOP_HEADERS}
         headers.pop("content-encoding", None)

@@ -19,7 +19,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Body, Header, Query, Response
 
 from app.api.deps import Mutating, Shell, ShellDep
-from app.api.schemas import ErrorOut, EventOut, TaskCreate, TaskOut
+from app.api.schemas import EventOut, TaskCreate, TaskOut
 from app.jsonio import dumps
 from app.runtime.commands import Cancel, Submit, Submitted, TaskRequest
 from app.runtime.errors import NotFound, Rejected
@@ -27,14 +27,6 @@ from app.runtime.taskrecord import STATUSES, TaskRecord
 
 router = APIRouter(prefix="/tasks", tags=["tasks"])
 
-ERRORS: dict[int | str, dict[str, Any]] = {
-    401: {"model": ErrorOut, "description": "missing or wrong bearer token"},
-    404: {"model": ErrorOut, "description": "no such task"},
-    409: {"model": ErrorOut, "description": "conflict"},
-    413: {"model": ErrorOut, "description": "body too large"},
-    422: {"model": ErrorOut, "description": "invalid request; the body names the field"},
-    429: {"model": ErrorOut, "description": "too many active tasks or requests"},
-}
 KeyHeader = Annotated[
     str | None,
     Header(
@@ -101,7 +93,7 @@ def _public(shell: Shell, record: TaskRecord) -> dict[str, Any]:
     return shell.state.public(record)
 
 
-@router.post("", status_code=201, response_model=TaskOut, dependencies=Mutating, responses=ERRORS)
+@router.post("", status_code=201, response_model=TaskOut, dependencies=Mutating)
 async def create_task(
     body: TaskCreate, shell: ShellDep, idempotency_key: KeyHeader = None
 ) -> Response:
@@ -119,7 +111,6 @@ async def create_task(
     status_code=201,
     response_model=list[TaskOut],
     dependencies=Mutating,
-    responses=ERRORS,
 )
 async def create_tasks(
     shell: ShellDep,
@@ -140,10 +131,14 @@ async def create_tasks(
 async def list_tasks(
     shell: ShellDep,
     status: Annotated[
-        str | None, Query(description="comma-separated: " + ", ".join(STATUSES))
+        str | None,
+        Query(
+            description="comma-separated: " + ", ".join(STATUSES),
+            pattern=rf"^({'|'.join(STATUSES)})(,({'|'.join(STATUSES)}))*$",
+        ),
     ] = None,
     limit: Annotated[int, Query(ge=1, le=10000)] = 100,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[int, Query(ge=0, le=2**53)] = 0,
 ) -> Response:
     """Tasks in submission order; ``X-Total-Count`` gives the number matching the filter."""
     statuses = None
@@ -176,12 +171,12 @@ async def _find(shell: Shell, task_id: str) -> TaskRecord:
     return TaskRecord.from_stored(stored.data, stored.events, shell.control.clock)
 
 
-@router.get("/{task_id}", response_model=TaskOut, responses=ERRORS)
+@router.get("/{task_id}", response_model=TaskOut)
 async def get_task(task_id: str, shell: ShellDep) -> Response:
     return _json(_public(shell, await _find(shell, task_id)))
 
 
-@router.get("/{task_id}/events", response_model=list[EventOut], responses=ERRORS)
+@router.get("/{task_id}/events", response_model=list[EventOut])
 async def task_events(
     task_id: str,
     shell: ShellDep,
@@ -192,7 +187,7 @@ async def task_events(
     return _json([e for e in record.events if e["seq"] > after])
 
 
-@router.delete("/{task_id}", response_model=TaskOut, dependencies=Mutating, responses=ERRORS)
+@router.delete("/{task_id}", response_model=TaskOut, dependencies=Mutating)
 async def cancel_task(task_id: str, shell: ShellDep) -> Response:
     """Cancel: the task ends ``cancelled`` and leaves the auctions on the next cycle."""
     record: TaskRecord = await shell.loop.call(Cancel(task_id))
