@@ -132,10 +132,7 @@ async def list_tasks(
     shell: ShellDep,
     status: Annotated[
         str | None,
-        Query(
-            description="comma-separated: " + ", ".join(STATUSES),
-            pattern=rf"^({'|'.join(STATUSES)})(,({'|'.join(STATUSES)}))*$",
-        ),
+        Query(description="comma-separated: " + ", ".join(STATUSES)),
     ] = None,
     limit: Annotated[int, Query(ge=1, le=10000)] = 100,
     offset: Annotated[int, Query(ge=0, le=2**53)] = 0,
