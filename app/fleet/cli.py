@@ -17,6 +17,8 @@ import signal
 import sys
 from typing import Any
 
+from app.api.server import add_arguments as add_server_arguments
+
 START_POSES = [
     (2.0, 2.0, 0.0),
     (18.0, 2.0, 3.1416),
@@ -90,6 +92,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     f.add_argument("--insecure", action="store_true",
                    help="allow a non-loopback --host without ABBRA_API_TOKEN")  # fmt: skip
     f.add_argument("--log-level", default="info")
+    add_server_arguments(f)
     f.set_defaults(func=fleet_main)
 
 
@@ -145,8 +148,7 @@ def agent_main(args: argparse.Namespace) -> int:
 
 
 def fleet_main(args: argparse.Namespace) -> int:
-    import uvicorn
-
+    from app.api import server
     from app.api.cli import check_settings
     from app.fleet.api import create_fleet_app
     from app.fleet.service import FleetService
@@ -156,7 +158,7 @@ def fleet_main(args: argparse.Namespace) -> int:
 
     settings = Settings(
         host=args.host, port=args.port, db=args.db, speed=args.speed, web_dir=args.web_dir,
-        insecure=args.insecure,
+        insecure=args.insecure, **server.overrides(args),
     )  # fmt: skip
     problem = check_settings(settings)
     if problem is not None:
@@ -178,12 +180,5 @@ def fleet_main(args: argparse.Namespace) -> int:
         file=sys.stderr,
         flush=True,
     )
-    uvicorn.run(
-        app,
-        host=args.host,
-        port=args.port,
-        log_level=args.log_level,
-        access_log=False,
-        lifespan="on",
-    )
+    server.run(app, settings, args.log_level)
     return 0

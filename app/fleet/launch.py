@@ -40,8 +40,7 @@ def agent_command(
 
 
 def serve_fleet(args: argparse.Namespace) -> int:
-    import uvicorn
-
+    from app.api import server as server_api
     from app.fleet.api import create_fleet_app
     from app.fleet.service import FleetService
     from app.robot.world import default_world
@@ -74,6 +73,7 @@ def serve_fleet(args: argparse.Namespace) -> int:
             db=str(db),
             speed=speed,
             web_dir=args.web_dir,
+            **server_api.overrides(args),
         )
         world = default_world()
         if args.scenario:
@@ -88,14 +88,7 @@ def serve_fleet(args: argparse.Namespace) -> int:
             file=sys.stderr,
             flush=True,
         )
-        uvicorn.run(
-            app,
-            host=settings.host,
-            port=settings.port,
-            log_level=args.log_level,
-            access_log=False,
-            lifespan="on",
-        )
+        server_api.run(app, settings, args.log_level)
     finally:
         for proc in agents:
             proc.terminate()

@@ -9,26 +9,14 @@ from __future__ import annotations
 
 import re
 import socket
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import httpx
-import pytest
 
-from tests.service.test_server import Server, free_port, start
+from tests.service.test_server import Server, free_port, servers, start
 
-__all__ = ["Server", "free_port", "metric", "raw_request", "start"]
-
-
-@pytest.fixture
-def servers() -> Iterator[list[Server]]:
-    started: list[Server] = []
-    yield started
-    for s in started:
-        if s.proc.poll() is None:
-            s.proc.kill()
-            s.proc.wait(timeout=30)
+__all__ = ["Server", "free_port", "metric", "raw_request", "servers", "start"]
 
 
 def metric(server: Server, name: str, labels: str = "") -> float:

@@ -1,6 +1,7 @@
 """The OpenAPI document describes what the server really answers: schemathesis runs every
 check it has (``--checks all``; ``schemathesis.toml`` beside this file says why 422 answers
-schema-valid data and why ``use_after_free`` is off) against a real server on loopback, and finds nothing (issue 16, marked slow)."""
+schema-valid data and why ``use_after_free`` is off) against a real server on loopback, and
+finds nothing (issue 16, marked slow)."""
 
 from __future__ import annotations
 
