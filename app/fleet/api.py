@@ -17,24 +17,24 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Body, FastAPI, Header, Query, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
-from pydantic import ValidationError
 
 from app.api.app import PLACEHOLDER, find_web_dir
 from app.api.deps import Authorized, websocket_token_ok
 from app.api.errors import BodyLimit, install_handlers
 from app.api.gate import Gate
+from app.api.routes.tasks import request_of
 from app.api.schemas import Name, TaskCreate
+from app.behaviors.library import Library
 from app.fleet.records import FleetTask
 from app.fleet.schemas import Point, TaskOrder
 from app.fleet.service import FleetService
 from app.jsonio import dumps
 from app.robot.world import World
-from app.runtime.clock import from_wall, iso, wall_now
+from app.runtime.clock import from_wall, iso, to_wall, wall_now
 from app.runtime.errors import NotFound, Rejected
 from app.runtime.taskrecord import STATUSES
+from app.runtime.validate import indexed, make_spec
 from app.settings import Settings
-
-BATCH_LIMIT = 1000
 
 
 class FleetTaskCreate(TaskCreate):
@@ -47,16 +47,23 @@ def _json(content: Any, status: int = 200, headers: dict[str, str] | None = None
     return Response(dumps(content), status, headers, media_type="application/json")
 
 
-def order_of(svc: FleetService, body: FleetTaskCreate, ord_hint: int) -> TaskOrder:
-    deadline = svc.deadline_of(body.deadline_s, body.deadline_at)
-    if deadline is not None and deadline <= svc.now():
-        raise Rejected(
-            f"deadline_at: {iso(deadline)} is in the past (see GET /api/v1/time)", "deadline_at"
-        )
+def order_of(
+    svc: FleetService, library: Library, body: FleetTaskCreate, ord_hint: int
+) -> TaskOrder:
+    """The order for one body, checked by the single robot's validator (:func:`make_spec`:
+    what the kind needs, the deadline ahead, the place on the map, the object in the world)."""
+    task_id = svc.new_id()
+    label = body.label or f"{body.kind.value}-{ord_hint}"
+    now_s = from_wall(svc.clock, wall_now())
+    spec = make_spec(
+        request_of(body), task_id=task_id, label=label, now_s=now_s, clock=svc.clock,
+        library=library, late_policy=library.late_policy,
+    )  # fmt: skip
+    deadline = None if spec.deadline_t is None else to_wall(svc.clock, spec.deadline_t)
     return TaskOrder(
-        id=svc.new_id(),
+        id=task_id,
         kind=body.kind.value,
-        label=body.label or f"{body.kind.value}-{ord_hint}",
+        label=label,
         target=None if body.target is None else Point(x=body.target.x, y=body.target.y),
         object=body.object,
         deadline_at=deadline,
@@ -99,6 +106,7 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
     app.state.settings = settings
     app.state.stream_tasks = set()
     install_handlers(app)
+    library = Library(world, late_policy=settings.late_policy)  # validation only: the map
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     app.add_middleware(Gate, allow_origins=settings.allow_origins)  # outermost: runs first
     api = APIRouter(prefix="/api/v1")
@@ -115,7 +123,7 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
         idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
     ) -> Response:
         """Auction the task across the live robots (or pin it with ``robot``); 201 once saved."""
-        order = order_of(svc, body, svc.ledger.last_ord + 1)
+        order = order_of(svc, library, body, svc.ledger.last_ord + 1)
         task, replayed = await svc.submit(order, robot=body.robot, key=idempotency_key)
         headers = {"Location": f"/api/v1/tasks/{task.id}"}
         if replayed:
@@ -123,22 +131,27 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
         return _json(task.public(svc.clock, wall_now()), 201, headers)
 
     @api.post("/tasks:batch", status_code=201, dependencies=Authorized)
-    async def create_batch(bodies: Annotated[list[dict[str, Any]], Body()]) -> Response:
-        """All or nothing: committed together, then auctioned one by one (``robot`` null)."""
-        if len(bodies) > BATCH_LIMIT:
-            raise Rejected(f"body: at most {BATCH_LIMIT} tasks per batch", "body")
+    async def create_batch(
+        bodies: Annotated[list[FleetTaskCreate], Body(min_length=1)],
+    ) -> Response:
+        """All or nothing, as for one robot: every body is checked first (422 naming its
+        index, ``[3].target``, and no task created), then all are committed together.
+
+        ``robot`` is null in the 201: the batch is committed before any bid round (a round
+        per task would hold the answer for seconds on 1,000 tasks); the dispatcher auctions
+        them within ``TICK_S`` (0.2 s), and ``GET /api/v1/tasks/{id}`` or the stream's
+        ``task`` messages then carry the winner."""
+        limit = settings.max_batch_tasks
+        if len(bodies) > limit:
+            raise Rejected(f"body: {len(bodies)} tasks is more than the limit of {limit}", "body")
         orders = []
-        for i, raw in enumerate(bodies):
+        for i, body in enumerate(bodies):
             try:
-                body = FleetTaskCreate.model_validate(raw)
                 if body.robot is not None:
                     raise Rejected("robot: pin tasks one by one (POST /api/v1/tasks)", "robot")
-                orders.append(order_of(svc, body, svc.ledger.last_ord + 1 + i))
-            except ValidationError as exc:
-                loc = ".".join(str(p) for p in exc.errors()[0]["loc"])
-                raise Rejected(f"[{i}]: {exc.errors()[0]['msg']}", f"[{i}].{loc}") from exc
+                orders.append(order_of(svc, library, body, svc.ledger.last_ord + 1 + i))
             except Rejected as exc:
-                raise Rejected(f"[{i}]: {exc.message}", f"[{i}].{exc.field}") from exc
+                raise indexed(exc, i) from exc
         tasks = await svc.submit_batch(orders)
         now = wall_now()
         return _json([t.public(svc.clock, now) for t in tasks], 201)

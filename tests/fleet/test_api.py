@@ -99,6 +99,32 @@ async def test_bad_bodies_are_422_naming_the_field(client: httpx.AsyncClient) ->
     assert (await client.get("/api/v1/tasks")).json() == []
 
 
+async def test_a_batch_is_all_or_nothing_with_the_single_robot_checks(
+    client: httpx.AsyncClient,
+) -> None:
+    ok = {"kind": "goto", "target": {"x": 3, "y": 4}}
+    cases = {
+        "[3].target": {"kind": "goto", "target": {"x": 8, "y": 3}},  # inside a wall
+        "[2].target": {"kind": "goto", "target": {"x": 500, "y": 3}},  # off the map
+        "[1].object": {"kind": "pick", "object": "no-such-thing"},
+        "[0].deadline_s": {"kind": "goto", "target": {"x": 3, "y": 4}, "deadline_s": -1},
+    }
+    for field, bad in cases.items():
+        index = int(field[1])
+        batch = [ok] * index + [bad] + [ok]
+        r = await client.post("/api/v1/tasks:batch", json=batch)
+        assert r.status_code == 422, (field, r.text)
+        assert r.json()["field"] == field, r.text
+    r = await client.post("/api/v1/tasks", json=cases["[3].target"])
+    assert r.status_code == 422 and r.json()["field"] == "target"
+    r = await client.post("/api/v1/tasks:batch", json=[ok] * 1001)
+    assert r.status_code == 422 and r.json()["field"] == "body"
+    r = await client.post("/api/v1/tasks:batch", json=[])
+    assert r.status_code == 422
+    listed = await client.get("/api/v1/tasks")
+    assert listed.json() == [] and listed.headers["x-total-count"] == "0"
+
+
 async def test_a_pinned_task_and_a_batch(client: httpx.AsyncClient) -> None:
     r = await client.post("/api/v1/tasks", json={"kind": "goto", "target": {"x": 3, "y": 3},
                                                  "robot": "b"})  # fmt: skip
