@@ -221,12 +221,13 @@ class ControlLoop:
         estimate = self._estimates.get(task_id)
         record = self.table.finish(record, "cancelled", self.now, "cancelled by request", estimate)
         self.arbiter.cancel(task_id)
-        self.table.flush()
+        commit = self.table.flush()
         self._publish(cycle_done=False)
         try:
-            await self.store.flush()
+            await (commit or self.store.flush())
         except Exception as exc:
-            raise Unavailable(f"store: the cancellation could not be saved ({exc})") from exc
+            msg = f"store: cancelled, not saved yet ({exc}); saved when the store works again"
+            raise Unavailable(msg) from exc
         return record
 
     def _add_goal(self, goal: Goal, now: float) -> None:

@@ -27,6 +27,7 @@ from app.runtime.library import BehaviorLibrary
 from app.runtime.metrics import LoopMetrics
 from app.runtime.state import TaskEvent
 from app.runtime.taskrecord import Event, TaskRecord
+from app.runtime.unsaved import Unsaved
 from app.runtime.validate import field_of, indexed, make_spec
 from app.settings import Settings
 from app.store import Rows, Store, StoredTask
@@ -82,6 +83,7 @@ class TaskTable:
         self.events: list[TaskEvent] = []
         """Task events since the loop last published a cycle's state."""
         self._rows: list[RowItem] = []
+        self.unsaved = Unsaved()
         self._views: tuple[Mapping[str, TaskRecord], Mapping[str, TaskRecord]] | None = None
 
     # -- reading ---------------------------------------------------------------------------
@@ -333,11 +335,24 @@ class TaskTable:
             stream = self.settings.stream_all_events or ev.kind not in _HOLDING
             self.note(record, stream=stream, row=ev.kind is EventKind.ACTIVE)
 
-    def flush(self) -> None:
-        """Hand the rows queued since the last flush to the store (no waiting)."""
-        if self._rows:
-            rows, self._rows = self._rows, []
-            self.store.write_nowait(Rows.many(rows))
+    def flush(self) -> asyncio.Future[Any] | None:
+        """Hand the rows queued since the last flush (and any a failed write left unsaved)
+        to the store; the loop does not wait, the future tells who wants to know."""
+        if not self._rows and not self.unsaved:
+            return None
+        items, self._rows = self._rows, []
+        rows = self.unsaved.with_retry(Rows.many(items), self._current)
+        commit = self.store.write(rows)
+        commit.add_done_callback(lambda f: self._committed(f, rows))
+        return commit
+
+    def _committed(self, commit: asyncio.Future[Any], rows: Rows) -> None:
+        if not commit.cancelled() and commit.exception() is not None:
+            self.unsaved.failed(rows)
+
+    def _current(self, task_id: str) -> dict[str, Any] | None:
+        record = self.get(task_id)
+        return None if record is None else record.stored()
 
     # -- start-up --------------------------------------------------------------------------
     def restore(

@@ -136,3 +136,24 @@ async def test_a_read_only_database_refuses_with_503_and_recovers(tmp_path: Path
             await svc.cycles(3)
             assert moving(svc.driver.writes[-1]["drive"])  # the accepted task still runs
         await recovered(svc, acked, refused)
+
+
+async def test_changes_made_during_an_outage_reach_the_store_after_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A task that completes, and one cancelled, while the store fails: the loop's own rows
+    are written once it works again, so a restart would not bring either back to life."""
+    async with open_service(tmp_path) as svc:
+        near = (await svc.post({**GOTO, "target": {"x": 3.0, "y": 2.0}, "label": "near"})).json()
+        later = (await svc.post({**GOTO, "label": "later"})).json()
+        await svc.cycles(2)
+        with failing_writer(monkeypatch, "disk I/O error"):
+            r = await svc.client.delete(f"/api/v1/tasks/{later['id']}")
+            assert r.status_code == 503 and r.json()["detail"].startswith("store:")
+            await svc.run_until(lambda: svc.task(near["id"]).status == "completed")
+        await svc.cycles(2)
+        saved = {t.data["id"]: t for t in svc.loop.store.load()}
+        assert saved[near["id"]].data["status"] == "completed"
+        assert saved[later["id"]].data["status"] == "cancelled"
+        kinds = [e["kind"] for e in saved[near["id"]].events]
+        assert kinds[-1] == "completed" and len(kinds) == len(svc.task(near["id"]).events)
