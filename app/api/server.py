@@ -72,6 +72,7 @@ def protocol_with_deadline(timeout_s: float) -> type[DeadlineHttp]:
 
 #: ``abbra serve`` / ``abbra fleet`` options -> settings fields (see :func:`add_arguments`).
 SERVER_OPTIONS = {
+    "rate_limit": "rate_limit_per_s",
     "allow_origin": "allow_origins",
     "rate_burst": "rate_burst",
     "header_timeout": "header_timeout_s",

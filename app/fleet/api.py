@@ -5,7 +5,9 @@ The same paths and shapes as ``abbra serve`` (``/api/v1/tasks``, ``tasks:batch``
 ``/metrics``), plus the fleet's: ``GET /api/v1/robots``, ``/robots/{id}``,
 ``POST /robots/{id}/estop|release``; a task body may pin ``"robot"``, every task carries
 ``robot`` and a live ``eta``. ``POST /api/v1/robot/estop`` stops every robot. The request
-models, error answers and auth are the single-robot API's own (:mod:`app.api`).
+models, the task validator (:func:`~app.runtime.validate.make_spec`), error answers, auth and
+the rate limit of mutating routes (``--rate-limit``; e-stops are never limited) are the
+single-robot API's own (:mod:`app.api`).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from fastapi.responses import HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 
 from app.api.app import PLACEHOLDER, find_web_dir
-from app.api.deps import Authorized, websocket_token_ok
+from app.api.deps import Authorized, Mutating, RateLimiter, websocket_token_ok
 from app.api.errors import BodyLimit, install_handlers
 from app.api.gate import Gate
 from app.api.routes.tasks import request_of
@@ -105,6 +107,8 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
     app = FastAPI(title="ABBRA fleet", summary="Many robots, one service", lifespan=lifespan)
     app.state.settings = settings
     app.state.stream_tasks = set()
+    app.state.rate_limiter = RateLimiter(settings.rate_limit_per_s, settings.burst)
+    app.state.rate_limited = 0
     install_handlers(app)
     library = Library(world, late_policy=settings.late_policy)  # validation only: the map
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
@@ -117,7 +121,7 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
             raise NotFound(f"id: no task {task_id!r}", "id")
         return task
 
-    @api.post("/tasks", status_code=201, dependencies=Authorized)
+    @api.post("/tasks", status_code=201, dependencies=Mutating)
     async def create_task(
         body: FleetTaskCreate,
         idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
@@ -130,7 +134,7 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
             headers["Idempotent-Replayed"] = "true"
         return _json(task.public(svc.clock, wall_now()), 201, headers)
 
-    @api.post("/tasks:batch", status_code=201, dependencies=Authorized)
+    @api.post("/tasks:batch", status_code=201, dependencies=Mutating)
     async def create_batch(
         bodies: Annotated[list[FleetTaskCreate], Body(min_length=1)],
     ) -> Response:
@@ -192,7 +196,7 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
         task = await find(task_id)
         return _json([e for e in task.events if e["seq"] > after])
 
-    @api.delete("/tasks/{task_id}", dependencies=Authorized)
+    @api.delete("/tasks/{task_id}", dependencies=Mutating)
     async def cancel_task(task_id: str) -> Response:
         task = await svc.cancel(task_id)
         return _json(task.public(svc.clock, wall_now()))
@@ -209,12 +213,12 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
             raise NotFound(f"id: no robot {robot_id!r}", "id")
         return _json(entry.public(svc.clock))
 
-    @api.post("/robots/{robot_id}/estop", dependencies=Authorized)
+    @api.post("/robots/{robot_id}/estop", dependencies=Authorized)  # never rate-limited
     async def robot_estop(robot_id: str) -> Response:
         await svc.stop("estop", robot_id)
         return _json(svc.robots.robots[robot_id].public(svc.clock))
 
-    @api.post("/robots/{robot_id}/release", dependencies=Authorized)
+    @api.post("/robots/{robot_id}/release", dependencies=Mutating)
     async def robot_release(robot_id: str) -> Response:
         await svc.stop("release", robot_id)
         return _json(svc.robots.robots[robot_id].public(svc.clock))
@@ -227,13 +231,13 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
         mode = "estopped" if modes == {"estopped"} else ("fault" if "fault" in modes else "running")
         return _json({"mode": mode, "estop": svc.estop_all, "robots": entries})
 
-    @api.post("/robot/estop", dependencies=Authorized)
+    @api.post("/robot/estop", dependencies=Authorized)  # never rate-limited
     async def estop_all() -> Response:
         """E-stop every robot (and any that joins until ``/robot/release``)."""
         ids = await svc.stop("estop", None)
         return _json({"mode": "estopped", "estop": True, "robots": ids})
 
-    @api.post("/robot/release", dependencies=Authorized)
+    @api.post("/robot/release", dependencies=Mutating)
     async def release_all() -> Response:
         ids = await svc.stop("release", None)
         return _json({"mode": "running", "estop": False, "robots": ids})
@@ -290,6 +294,7 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
             f"abbra_fleet_awards_total {svc.awards}",
             f"abbra_fleet_reassignments_total {svc.reassignments}",
             f"abbra_fleet_tasks_open {len(svc.ledger.unfinished)}",
+            f'abbra_fleet_rejected_total{{reason="rate_limit"}} {app.state.rate_limited}',
         ]
         return Response("\n".join(lines) + "\n", media_type="text/plain; version=0.0.4")
 

@@ -92,6 +92,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     f.add_argument("--insecure", action="store_true",
                    help="allow a non-loopback --host without ABBRA_API_TOKEN")  # fmt: skip
     f.add_argument("--log-level", default="info")
+    f.add_argument("--rate-limit", type=float, metavar="PER_S", help="mutating requests/s/client")
     add_server_arguments(f)
     f.set_defaults(func=fleet_main)
 

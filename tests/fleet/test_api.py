@@ -25,7 +25,15 @@ ROBOT_FIELDS = {"id", "pose", "velocity", "mode", "driver", "tasks", "alive", "l
 
 
 @pytest.fixture
-async def client(nats_server: NatsServer, tmp_path: Path) -> AsyncIterator[httpx.AsyncClient]:
+def fleet_settings() -> Settings:
+    """The service's settings (a test may parametrize this name to change them)."""
+    return Settings(db=":memory:")
+
+
+@pytest.fixture
+async def client(
+    nats_server: NatsServer, tmp_path: Path, fleet_settings: Settings
+) -> AsyncIterator[httpx.AsyncClient]:
     svc = FleetService(url=nats_server.url, store=Store(tmp_path / "fleet.db"), speed=10.0)
     await svc.start()
     runner = asyncio.create_task(svc.run())
@@ -34,7 +42,7 @@ async def client(nats_server: NatsServer, tmp_path: Path) -> AsyncIterator[httpx
               for rid, pose in (("a", (2.0, 2.0)), ("b", (18.0, 2.0)))}  # fmt: skip
     agents = [asyncio.create_task(Agent(r, url=nats_server.url, robot_id=rid).run(stop))
               for rid, r in robots.items()]  # fmt: skip
-    app = create_fleet_app(Settings(db=":memory:"), svc, default_world())
+    app = create_fleet_app(fleet_settings, svc, default_world())
     app.state.robots = robots
     app.state.svc = svc
     transport = httpx.ASGITransport(app=app)
@@ -123,6 +131,31 @@ async def test_a_batch_is_all_or_nothing_with_the_single_robot_checks(
     assert r.status_code == 422
     listed = await client.get("/api/v1/tasks")
     assert listed.json() == [] and listed.headers["x-total-count"] == "0"
+
+
+@pytest.mark.parametrize(
+    "fleet_settings", [Settings(db=":memory:", rate_limit_per_s=0.001, rate_burst=3)]
+)
+async def test_mutating_routes_share_the_single_robots_rate_limit(
+    client: httpx.AsyncClient,
+) -> None:
+    body = {"kind": "goto", "target": {"x": 3, "y": 4}}
+    assert (await client.post("/api/v1/tasks", json=body)).status_code == 201
+    assert (await client.post("/api/v1/tasks:batch", json=[body])).status_code == 201
+    assert (await client.delete("/api/v1/tasks/nope")).status_code == 404
+    for method, path in (("POST", "/api/v1/tasks"), ("POST", "/api/v1/robot/release"),
+                         ("DELETE", "/api/v1/tasks/nope")):  # fmt: skip
+        r = await client.request(method, path, json=body)
+        assert r.status_code == 429, (path, r.text)
+        assert r.json()["detail"].startswith("rate:") and int(r.headers["retry-after"]) >= 1
+    for _ in range(2):  # as for one robot, an e-stop always gets through
+        assert (await client.post("/api/v1/robots/a/estop")).status_code == 200
+        assert (await client.post("/api/v1/robot/estop")).status_code == 200
+    reads = [await client.get("/api/v1/tasks") for _ in range(5)]
+    assert all(r.status_code == 200 for r in reads)  # reads are not limited
+    assert len(reads[-1].json()) == 2
+    metrics = (await client.get("/metrics")).text
+    assert 'abbra_fleet_rejected_total{reason="rate_limit"} 3' in metrics
 
 
 async def test_a_pinned_task_and_a_batch(client: httpx.AsyncClient) -> None:

@@ -49,3 +49,18 @@ def test_bad_fleet_options_exit_2_naming_the_option(
 ) -> None:
     assert main(argv) == 2
     assert names in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["fleet", "--nats", "nats://127.0.0.1:1", "--rate-limit", "5", "--rate-burst", "7"],
+        ["serve", "--robots", "2", "--rate-limit", "5", "--rate-burst", "7"],
+    ],
+)
+def test_rate_limit_options_reach_the_fleet_services_settings(argv: list[str]) -> None:
+    from app.api import server
+    from app.cli import build_parser
+
+    got = server.overrides(build_parser().parse_args(argv))
+    assert got["rate_limit_per_s"] == 5.0 and got["rate_burst"] == 7
