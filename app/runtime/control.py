@@ -158,16 +158,16 @@ class ControlLoop:
         now = self.now
         with contextlib.suppress(Exception):
             await self.driver.write(self._zero_commands(), now)
-        try:
+        with contextlib.suppress(Exception):  # a lost link must not leave the store open
             await self.driver.stop()
-        finally:
+        with contextlib.suppress(Exception):
             await self.driver.close()
-            if self.started:
-                self.table.flush()
-                self.store.set_meta_nowait("stopped_at", iso(to_wall(self.clock, now)))
-                latches.keep_time(self.store, now)
-                await asyncio.to_thread(self.store.close)
-            self.started = False
+        if self.started:
+            self.table.flush()
+            self.store.set_meta_nowait("stopped_at", iso(to_wall(self.clock, now)))
+            latches.keep_time(self.store, now)
+            await asyncio.to_thread(self.store.close)
+        self.started = False
 
     # -- commands -------------------------------------------------------------------------
     async def call(self, cmd: Command) -> Any:
@@ -274,7 +274,7 @@ class ControlLoop:
         try:
             await self.driver.write(commands or self._zero_commands(), now)
         except Exception as exc:
-            self.fault = f"driver write: {type(exc).__name__}: {exc}"
+            self.fault = fault or f"driver write: {type(exc).__name__}: {exc}"  # the cause first
             running = False
         if not running and not self._stopped_sent:
             await self._safe_stop()
