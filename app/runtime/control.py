@@ -318,9 +318,10 @@ class ControlLoop:
         return max(self.settings.watchdog_periods * self.tick_s, self.settings.watchdog_min_s)
 
     def watchdog_check(self) -> bool:
-        """Whether the loop has stalled past the limit (and not yet been stopped for it)."""
+        """Whether the loop has stalled past the limit (and not yet been stopped for it);
+        before its first cycle it has commanded nothing, so there is nothing to stop."""
         stalled_s = self.monotonic() - self.last_cycle_mono
-        return stalled_s > self.watchdog_limit_s() and not self.watchdog_tripped
+        return stalled_s > self.watchdog_limit_s() and not self.watchdog_tripped and self.cycles > 0
 
     async def trip_watchdog(self) -> None:
         self.watchdog_tripped = True

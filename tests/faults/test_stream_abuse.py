@@ -14,6 +14,7 @@ import httpx
 import pytest
 from websockets.asyncio.client import connect
 
+from app.bench.soak import TARGETS
 from tests.faults.conftest import Server, metric, start
 
 pytestmark = pytest.mark.slow
@@ -59,7 +60,8 @@ async def test_clients_that_never_read_cost_bounded_memory(
         reader = await stack.enter_async_context(connect(ws_url(server)))
         async with httpx.AsyncClient(base_url=server.url, timeout=30) as http:
             for n in range(400):
-                body = {"kind": "goto", "target": {"x": 3 + n % 10, "y": 2}, "label": f"t{n}"}
+                x, y = TARGETS[n % len(TARGETS)]
+                body = {"kind": "goto", "target": {"x": x, "y": y}, "label": f"t{n}"}
                 assert (await http.post("/api/v1/tasks", json=body)).status_code == 201
                 if n % 50 == 0:
                     await http.delete(
