@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+from datetime import datetime
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, FastAPI, Header, Query, Request, WebSocket, WebSocketDisconnect
@@ -25,6 +26,7 @@ from app.api.deps import Authorized, Mutating, RateLimiter, websocket_token_ok
 from app.api.errors import BodyLimit, install_handlers
 from app.api.gate import Gate
 from app.api.routes.tasks import request_of
+from app.api.routes.world import map_png
 from app.api.schemas import Name, TaskCreate
 from app.behaviors.library import Library
 from app.fleet.records import FleetTask
@@ -32,8 +34,10 @@ from app.fleet.schemas import Point, TaskOrder
 from app.fleet.service import FleetService
 from app.jsonio import dumps
 from app.robot.world import World
+from app.runtime import views
 from app.runtime.clock import from_wall, iso, to_wall, wall_now
 from app.runtime.errors import NotFound, Rejected
+from app.runtime.state import CycleState
 from app.runtime.taskrecord import STATUSES
 from app.runtime.validate import indexed, make_spec
 from app.settings import Settings
@@ -76,14 +80,23 @@ def order_of(
     )
 
 
-def world_view(world: World) -> dict[str, Any]:
+NO_BELIEFS = CycleState(t=0.0, cycle=0, clock_t=0.0)
+"""The fleet service holds no robot's sightings: objects show where the world says they are."""
+
+
+def world_view(world: World, walls: bool = True) -> dict[str, Any]:
+    """The single robot's map view (:func:`app.runtime.views.world_map`: size, walls,
+    objects, ``origin``, ``resolution``, ``grid``) of the fleet's world."""
+    return views.world_map(NO_BELIEFS, world, walls=walls)
+
+
+def time_view(svc: FleetService, now: datetime) -> dict[str, Any]:
+    """The fleet clock: ``t`` (robot seconds), ``now`` (ISO), ``wall``, ``speed``."""
     return {
-        "size": list(world.size_m),
-        "walls": [w.as_list() for w in world.walls],
-        "objects": [
-            {"name": o.name, "color": o.color, "position": list(o.position) if o.known else None}
-            for o in world.objects
-        ],
+        "t": round(from_wall(svc.clock, now), 4),
+        "now": iso(now),
+        "wall": iso(now),
+        "speed": svc.clock.speed,
     }
 
 
@@ -243,20 +256,20 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
         return _json({"mode": "running", "estop": False, "robots": ids})
 
     @api.get("/map")
-    async def map_view() -> Response:
-        return _json(world_view(world))
+    async def map_view(walls: bool = True) -> Response:
+        return _json(world_view(world, walls))
+
+    @api.get("/map/image.png", response_class=Response)
+    @api.get("/map/image", response_class=Response)
+    async def map_image(
+        request: Request, max_px: Annotated[int, Query(ge=0, le=65536)] = 0
+    ) -> Response:
+        """A ROS map world's cells as a grey PNG, as ``abbra serve`` serves it."""
+        return await map_png(world, request, max_px)
 
     @api.get("/time")
-    async def time_view() -> Response:
-        now = wall_now()
-        return _json(
-            {
-                "t": round(from_wall(svc.clock, now), 4),
-                "now": iso(now),
-                "wall": iso(now),
-                "speed": svc.clock.speed,
-            }
-        )
+    async def fleet_time() -> Response:
+        return _json(time_view(svc, wall_now()))
 
     @api.websocket("/stream")
     async def stream(websocket: WebSocket) -> None:
@@ -325,5 +338,5 @@ def snapshot(svc: FleetService, world: World) -> dict[str, Any]:
         "robots": [e.public(svc.clock) for e in svc.robots.robots.values()],
         "tasks": [t.public(svc.clock, now) for t in open_tasks + finished],
         "map": world_view(world),
-        "time": {"now": iso(now), "speed": svc.clock.speed},
+        "time": time_view(svc, now),
     }

@@ -15,9 +15,12 @@ import asyncio
 import logging
 import signal
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from app.api.server import add_arguments as add_server_arguments
+
+if TYPE_CHECKING:
+    from app.robot.world import World
 
 START_POSES = [
     (2.0, 2.0, 0.0),
@@ -88,6 +91,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="robot seconds per wall second: how deadline_s is read (default 1)",
     )
     f.add_argument("--scenario", metavar="NAME_OR_PATH", help="the world shown at /api/v1/map")
+    f.add_argument("--map", metavar="FILE.yaml",
+                   help="a ROS map file (or a bundled map's name) as the world: shown at "
+                   "/api/v1/map, and where task targets are checked")  # fmt: skip
     f.add_argument("--web-dir", metavar="DIR")
     f.add_argument("--insecure", action="store_true",
                    help="allow a non-loopback --host without ABBRA_API_TOKEN")  # fmt: skip
@@ -148,12 +154,28 @@ def agent_main(args: argparse.Namespace) -> int:
     return 0
 
 
+def fleet_world(args: argparse.Namespace) -> World:
+    """The fleet service's world (shown at ``/api/v1/map``, where targets are checked): the
+    ``--map`` file's, the ``--scenario``'s, or the default one, as the robots'."""
+    from app.robot.mapfile import map_world
+    from app.robot.world import default_world
+    from app.runtime.factory import load_scenario_setup
+
+    if getattr(args, "map", None):
+        return map_world(args.map)[0]
+    if getattr(args, "scenario", None):
+        try:
+            return load_scenario_setup(args.scenario).world
+        except (ValueError, OSError) as exc:
+            raise ValueError(f"--scenario: {exc}") from exc
+    return default_world()
+
+
 def fleet_main(args: argparse.Namespace) -> int:
     from app.api import server
     from app.api.cli import check_settings
     from app.fleet.api import create_fleet_app
     from app.fleet.service import FleetService
-    from app.robot.world import default_world
     from app.settings import Settings
     from app.store import Store
 
@@ -165,15 +187,11 @@ def fleet_main(args: argparse.Namespace) -> int:
     if problem is not None:
         print(f"abbra fleet: {problem}", file=sys.stderr)
         return 2
-    world = default_world()
-    if args.scenario:
-        from app.runtime.factory import load_scenario_setup
-
-        try:
-            world = load_scenario_setup(args.scenario).world
-        except (ValueError, OSError) as exc:
-            print(f"abbra fleet: --scenario: {exc}", file=sys.stderr)
-            return 2
+    try:
+        world = fleet_world(args)
+    except (ValueError, OSError) as exc:
+        print(f"abbra fleet: {exc}", file=sys.stderr)
+        return 2
     svc = FleetService(url=args.nats, store=Store(args.db), speed=args.speed)
     app = create_fleet_app(settings, svc, world)
     print(

@@ -42,8 +42,8 @@ def agent_command(
 def serve_fleet(args: argparse.Namespace) -> int:
     from app.api import server as server_api
     from app.fleet.api import create_fleet_app
+    from app.fleet.cli import fleet_world
     from app.fleet.service import FleetService
-    from app.robot.world import default_world
     from app.settings import Settings
     from app.store import Store
 
@@ -53,6 +53,11 @@ def serve_fleet(args: argparse.Namespace) -> int:
             "abbra serve: --robots: a fleet has at least 2 robots (leave it out for one)",
             file=sys.stderr,
         )
+        return 2
+    try:
+        world = fleet_world(args)  # the robots' own (--map, --scenario or the default)
+    except (ValueError, OSError) as exc:
+        print(f"abbra serve: {exc}", file=sys.stderr)
         return 2
     db = Path(args.db or "abbra.db")
     speed = float(args.speed or 1.0)
@@ -75,11 +80,6 @@ def serve_fleet(args: argparse.Namespace) -> int:
             web_dir=args.web_dir,
             **server_api.overrides(args),
         )
-        world = default_world()
-        if args.scenario:
-            from app.runtime.factory import load_scenario_setup
-
-            world = load_scenario_setup(args.scenario).world
         svc = FleetService(url=server.url, store=Store(db), speed=speed)
         app = create_fleet_app(settings, svc, world)
         print(

@@ -79,6 +79,16 @@ class FleetTask:
             late = eta > deadline
         else:
             late = False
+        if deadline is None or (self.finished and not completed):
+            slack = None  # as for one robot: no deadline, or ended without completing
+        elif completed:
+            end = self.finished_at
+            slack = None if end is None else (deadline - end).total_seconds() * clock.speed
+        else:
+            slack = (deadline - now).total_seconds() * clock.speed - (time_left or 0.0)
+        finished_t = (
+            None if self.finished_at is None else round(from_wall(clock, self.finished_at), 4)
+        )
         return {
             "id": o.id,
             "kind": o.kind,
@@ -107,6 +117,9 @@ class FleetTask:
             "error": self.error,
             "requested_t": round(from_wall(clock, self.requested_at), 4),
             "deadline_t": None if deadline is None else round(from_wall(clock, deadline), 4),
+            "slack_s": None if slack is None else round(slack, 3),
+            "completed_t": finished_t if completed else None,
+            "finished_t": finished_t,
         }
 
     def stored(self) -> dict[str, Any]:

@@ -3,6 +3,7 @@ single-robot task surface plus robots, pinning, per-robot and fleet-wide e-stop.
 
 from __future__ import annotations
 
+import argparse
 import asyncio
 import contextlib
 from collections.abc import AsyncIterator
@@ -211,3 +212,57 @@ async def test_finished_tasks_past_the_memory_bound_are_read_back_from_the_store
     assert kinds[0] == "accepted" and kinds[-1] == "cancelled"
     again = await client.delete(f"/api/v1/tasks/{ids[0]}")
     assert again.status_code == 409
+
+
+async def test_the_dashboards_fields_time_slack_finished_and_the_map_frame(
+    client: httpx.AsyncClient,
+) -> None:
+    from app.fleet.api import snapshot
+
+    svc = client._transport.app.state.svc  # type: ignore[attr-defined]
+    body = {"kind": "goto", "target": {"x": 3, "y": 4}, "deadline_s": 300}
+    task = (await client.post("/api/v1/tasks", json=body)).json()
+    assert task["finished_t"] is None and task["completed_t"] is None
+    assert 0 < task["slack_s"] <= 300  # robot seconds: deadline - now - estimate
+    plain = await client.post("/api/v1/tasks", json={"kind": "goto", "target": body["target"]})
+    assert plain.json()["slack_s"] is None
+    done = (await client.delete(f"/api/v1/tasks/{task['id']}")).json()
+    assert done["slack_s"] is None and done["finished_t"] >= task["requested_t"]
+    snap = snapshot(svc, default_world())
+    clock_t = (await client.get("/api/v1/time")).json()["t"]
+    assert set(snap["time"]) >= {"t", "now", "speed"} and 0 <= clock_t - snap["time"]["t"] < 60
+    assert {t["id"]: t["finished_t"] for t in snap["tasks"]}[task["id"]] == done["finished_t"]
+    view = (await client.get("/api/v1/map")).json()
+    assert view["origin"] == [0.0, 0.0] and view["resolution"] > 0 and view["grid"] is None
+    assert view["walls"] and snap["map"] == view
+    for o in view["objects"]:
+        assert {"known", "portable", "held", "true_position"} <= set(o)
+        assert o["known"] is (o["position"] is not None) and o["held"] is False
+    assert (await client.get("/api/v1/map?walls=false")).json()["walls"] == []
+    image = await client.get("/api/v1/map/image.png")
+    assert image.status_code == 404 and image.json()["field"] == "map"
+
+
+async def test_on_a_map_file_the_fleet_serves_its_frame_and_picture_and_checks_its_cells(
+    tmp_path: Path,
+) -> None:
+    from app.fleet.cli import fleet_world
+    from app.robot.mapfile import map_world
+
+    world = map_world("apartment")[0]
+    assert fleet_world(argparse.Namespace(map="apartment", scenario=None)).size_m == world.size_m
+    svc = FleetService(url="nats://127.0.0.1:1", store=Store(tmp_path / "fleet.db"))
+    app = create_fleet_app(Settings(db=":memory:"), svc, world)  # no lifespan: nothing is sent
+    async with httpx.AsyncClient(
+        transport=httpx.ASGITransport(app=app), base_url="http://fleet"
+    ) as c:
+        view = (await c.get("/api/v1/map")).json()
+        assert view["origin"] == list(world.origin_m) and view["grid"]["image"].endswith(".png")
+        assert (view["grid"]["width"], view["grid"]["height"]) == world.occupancy.shape[::-1]  # type: ignore[union-attr]
+        image = await c.get("/api/v1/map/image.png?max_px=64")
+        assert image.status_code == 200 and image.content.startswith(b"\x89PNG")
+        sofa = {"kind": "goto", "target": {"x": 3.5, "y": 3.0}}  # an occupied cell
+        r = await c.post("/api/v1/tasks:batch", json=[{"kind": "goto", "target": {"x": -3.0,
+                                                       "y": -3.5}}, sofa])  # fmt: skip
+        assert r.status_code == 422 and r.json()["field"] == "[1].target"
+        assert "occupied cell" in r.json()["detail"]

@@ -13,6 +13,7 @@ from fastapi.exceptions import RequestValidationError
 from app.api.deps import ShellDep
 from app.api.schemas import MapOut, TimeOut
 from app.recording.winners import LIMIT
+from app.robot.world import World
 from app.runtime import views
 from app.runtime.errors import NotFound
 
@@ -55,7 +56,12 @@ async def map_image(
 ) -> Response:
     """A ROS map world's cells as a grey PNG, top row first (free 254, occupied 0, unknown
     205), scaled down to ``max_px`` when given; drawn over the map's extent."""
-    occ = shell.control.world.occupancy
+    return await map_png(shell.control.world, request, max_px)
+
+
+async def map_png(world: World, request: Request, max_px: int) -> Response:
+    """``world``'s grid as a PNG answer (ETag, 304 when unchanged), or 404 for walls."""
+    occ = world.occupancy
     if occ is None:
         raise NotFound(
             "map: this world is made of walls, not a grid map (see GET /api/v1/map)", "map"
