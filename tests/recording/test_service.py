@@ -35,7 +35,9 @@ async def test_the_winners_history_reaches_back_and_filters(tmp_path: Path) -> N
         only = (await svc.client.get("/api/v1/auctions", params={"resource": "drive"})).json()
         assert only == drive
         bad = await svc.client.get("/api/v1/auctions", params={"resource": "jetpack"})
-        assert bad.status_code == 422 and bad.json()["field"] == "query.resource"
+        assert (
+            bad.status_code == 422 and bad.json()["field"] == "resource"
+        )  # query fields are named like body fields
         assert (await svc.client.get("/api/v1/auctions?since=soon")).status_code == 422
 
 
