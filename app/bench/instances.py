@@ -114,21 +114,19 @@ def load_instance(path: Path | str) -> Instance:
     return parse_instance(text, path)
 
 
-def instance_files(paths: Iterable[Path | str]) -> list[Path]:
-    """Instance files named by ``paths`` (files, or folders of ``*.txt``), sorted per folder.
-
-    ``best_known_*.txt`` and ``README*`` files in a folder are skipped.
-    """
+def instance_files(paths: Iterable[Path | str], suffix: str = ".txt") -> list[Path]:
+    """Instance files named by ``paths`` (files, or folders of ``*{suffix}``), sorted per
+    folder. ``best_known_*`` and ``README*`` files in a folder are skipped."""
     out: list[Path] = []
     for p in map(Path, paths):
         if p.is_dir():
             found = sorted(
                 f
-                for f in p.glob("*.txt")
+                for f in p.glob(f"*{suffix}")
                 if not f.name.startswith("best_known") and not f.name.upper().startswith("README")
             )
             if not found:
-                raise InstanceError(f"{p}: folder has no instance files (*.txt)")
+                raise InstanceError(f"{p}: folder has no instance files (*{suffix})")
             out.extend(found)
         elif p.is_file():
             out.append(p)

@@ -19,7 +19,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from app.bench.instances import InstanceError
+from app.bench.instances import InstanceError, instance_files
 
 SECTIONS = ("NODE_COORD_SECTION", "DEMAND_SECTION", "TIME_WINDOW_SECTION", "DEPOT_SECTION")
 
@@ -179,15 +179,4 @@ def load_vrptw(path: Path | str) -> VrptwInstance:
 
 def vrptw_files(paths: Iterable[Path | str]) -> list[Path]:
     """Instance files named by ``paths`` (files, or folders of ``*.vrptw``), sorted per folder."""
-    out: list[Path] = []
-    for p in map(Path, paths):
-        if p.is_dir():
-            found = sorted(p.glob("*.vrptw"))
-            if not found:
-                raise InstanceError(f"{p}: folder has no instance files (*.vrptw)")
-            out.extend(found)
-        elif p.is_file():
-            out.append(p)
-        else:
-            raise InstanceError(f"{p}: no such file or folder")
-    return out
+    return instance_files(paths, ".vrptw")
