@@ -5,7 +5,8 @@ commands to frames, frames to typed status, the USB framing), :mod:`odometry` an
 :mod:`shaping` (pure state machines), :mod:`transport` (python-can / pyserial I/O only),
 :mod:`config` and :mod:`driver` (the :class:`~app.robot.driver.RobotDriver` for the
 runtime), :mod:`emulator_core` and :mod:`emulator` (the other end of the wire) and
-:mod:`factory` (CLI options). :mod:`messages` holds the decoded status types. The
+:mod:`factory` (CLI options). :mod:`messages` holds the decoded status types, :mod:`report`
+the fault list and status summary the driver reads from them. The
 emulator is not imported here, so ``python -m app.robot.rmp.emulator`` runs it cleanly.
 """
 

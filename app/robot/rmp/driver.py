@@ -44,14 +44,13 @@ from app.robot.driver import (
     Observation,
     Pose,
 )
-from app.robot.rmp import codec
+from app.robot.rmp import codec, report
 from app.robot.rmp.config import RmpConfig
 from app.robot.rmp.constants import (
     MAX_TURN_COUNTS,
     MAX_VELOCITY_COUNTS,
     MIN_COMMAND_PERIOD_S,
     ConfigCommand,
-    OperationalMode,
     model_constants,
 )
 from app.robot.rmp.odometry import Odometer
@@ -241,32 +240,8 @@ class RmpDriver:
 
     # --- internals ----------------------------------------------------------------------
     def _status_summary(self) -> dict[str, Any]:
-        out: dict[str, Any] = {}
-        power = self.status.get(codec.PowerStatus)
-        if isinstance(power, codec.PowerStatus):
-            out["operational_mode"] = power.mode_name
-            out["gain_schedule"] = power.gain_schedule
-            out["ui_battery_v"] = round(power.ui_battery_v, 3)
-            out["base_battery_v"] = round(power.base_battery_v, 2)
-        cu = self.status.get(codec.CuStatus)
-        if isinstance(cu, codec.CuStatus):
-            out["motors_enabled"] = cu.motors_enabled
-            out["faults"] = list(cu.faults)
-            out["warnings"] = list(cu.warnings)
-            out["status_words"] = [cu.word1, cu.word2]
-        att = self.status.get(codec.Attitude)
-        if isinstance(att, codec.Attitude):
-            out["pitch_rad"] = round(att.pitch_rad, 4)
-            out["roll_rad"] = round(att.roll_rad, 4)
-        rates = self.status.get(codec.WheelRates)
-        if isinstance(rates, codec.WheelRates):
-            out["servo_frames"] = rates.servo_frames
-        echo = self.status.get(codec.CommandEcho)
-        if isinstance(echo, codec.CommandEcho):
-            out["command_echo_counts"] = [echo.velocity_counts, echo.turn_counts]
-        if self._last_status_s is not None:
-            out["status_age_s"] = round(max(0.0, self.clock() - self._last_status_s), 3)
-        return out
+        last = self._last_status_s
+        return report.summary(self.status, None if last is None else self.clock() - last)
 
     async def _send(self, frame: CanFrame) -> None:
         """Send one frame, never sooner than 10 ms after the previous one (the RMP's rule)."""
@@ -339,19 +314,7 @@ class RmpDriver:
         if isinstance(status, codec.BodyDisplacement):
             self.odometer.update(status, integrate=now_s >= self._settle_until_s)
         elif isinstance(status, codec.CuStatus | codec.PowerStatus):
-            self._faults = self._fault_list()
-
-    def _fault_list(self) -> tuple[str, ...]:
-        faults: list[str] = []
-        cu = self.status.get(codec.CuStatus)
-        if isinstance(cu, codec.CuStatus):
-            faults += cu.faults
-            if self.config.stop_on_motors_disabled and not cu.motors_enabled:
-                faults.append("motors_disabled")
-        power = self.status.get(codec.PowerStatus)
-        if isinstance(power, codec.PowerStatus) and power.mode == OperationalMode.DISABLED:
-            faults.append("operational_mode_disabled")
-        return tuple(faults)
+            self._faults = report.faults(self.status, self.config.stop_on_motors_disabled)
 
     async def _receive_loop(self) -> None:
         cfg = self.config
