@@ -158,8 +158,8 @@ def fleet_world(args: argparse.Namespace) -> World:
     """The fleet service's world (shown at ``/api/v1/map``, where targets are checked): the
     ``--map`` file's, the ``--scenario``'s, or the default one, as the robots'."""
     from app.robot.mapfile import map_world
+    from app.robot.setup import load_scenario_setup
     from app.robot.world import default_world
-    from app.runtime.factory import load_scenario_setup
 
     if getattr(args, "map", None):
         return map_world(args.map)[0]

@@ -23,10 +23,11 @@ from typing import Any
 
 from app.behaviors import Library
 from app.robot.driver import STOP, Command, FakeDriver, Observation, Pose
+from app.robot.setup import RobotSetup
 from app.robot.world import default_world
 from app.runtime.clock import RealClock
 from app.runtime.commands import Submit
-from app.runtime.factory import RobotSetup, build_loop
+from app.runtime.factory import build_loop
 from app.runtime.thread import LoopThread
 from tests.service.conftest import Service, make_settings, open_service, shared_grid
 from tests.service.test_loop_thread import GOTO as GOTO_REQUEST

@@ -18,11 +18,12 @@ import pytest
 
 from app.behaviors import Library
 from app.robot.driver import STOP, DriveCommand, FakeDriver, Observation, Pose
+from app.robot.setup import RobotSetup
 from app.robot.world import default_world
 from app.runtime.clock import RealClock
 from app.runtime.commands import EStop, Release, Submit, TaskRequest
 from app.runtime.errors import Rejected
-from app.runtime.factory import RobotSetup, build_loop
+from app.runtime.factory import build_loop
 from app.runtime.state import CycleState
 from app.runtime.thread import LoopThread
 from app.tasks import TaskKind

@@ -16,7 +16,8 @@ from PIL import Image
 
 from app.api.app import create_app
 from app.client.format import task_line
-from app.runtime.factory import build_loop, make_robot
+from app.robot.setup import make_robot
+from app.runtime.factory import build_loop
 from tests.service.conftest import ManualMonotonic, Service, make_settings
 
 

@@ -7,8 +7,9 @@ from pathlib import Path
 import httpx
 
 from app.api.app import create_app
+from app.robot.setup import make_robot
 from app.runtime.commands import TaskRequest
-from app.runtime.factory import build_loop, make_robot
+from app.runtime.factory import build_loop
 from app.runtime.schedule import Schedule, ScheduledTask
 from app.tasks import TaskKind
 from tests.service.conftest import ManualMonotonic, Service, make_settings

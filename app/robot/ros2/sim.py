@@ -187,7 +187,7 @@ def run_sim(args: argparse.Namespace) -> int:
 
     world, start = default_world(), Pose(2.0, 2.0, 0.0)
     if args.scenario:
-        from app.runtime.factory import load_scenario_setup
+        from app.robot.setup import load_scenario_setup
 
         scen = load_scenario_setup(args.scenario)
         world, start = scen.world, scen.pose
