@@ -98,6 +98,9 @@ class Settings(BaseSettings):
     """With ``speed`` > 1, at most this many cycles run back to back per wall tick."""
     recent_tasks: int = Field(default=1000, ge=1)
     """Finished tasks kept in memory (older ones are read from the store)."""
+    store_unsaved_limit: int = Field(default=10_000, ge=1)
+    """Tasks whose latest state the store could not commit yet, kept to be written again
+    (one entry per task); past it the oldest are dropped (logged, counted in /metrics)."""
     max_batch_tasks: int = Field(default=1000, ge=1)
     """Most task bodies in one ``POST /api/v1/tasks:batch``."""
     loop_priority: int = Field(default=50, ge=0, le=99)

@@ -27,7 +27,9 @@ from typing import Any
 
 from app.store_rows import (
     FINISHED_SQL,
+    SET_META,
     EventRow,
+    MetaRow,
     Rows,
     StoredTask,
     TaskRow,
@@ -35,11 +37,7 @@ from app.store_rows import (
     stored,
     write_rows,
 )
-
-_SET_META = (
-    "INSERT INTO meta (key, value) VALUES (?, ?) "
-    "ON CONFLICT(key) DO UPDATE SET value = excluded.value"
-)
+from app.store_unsaved import LIMIT, Unsaved
 
 __all__ = ["Rows", "Store", "StoredTask"]
 
@@ -67,10 +65,14 @@ _MAX_BATCH = 1000
 
 
 class Store:
-    """SQLite behind a writer thread. Create, :meth:`open`, use, then :meth:`close`."""
+    """SQLite behind a writer thread. Create, :meth:`open`, use, then :meth:`close`.
 
-    def __init__(self, path: str | Path) -> None:
+    ``unsaved`` holds what failed to commit, for its writers to send again (at most
+    ``unsaved_limit`` tasks): the loop's task rows and the e-stop latch."""
+
+    def __init__(self, path: str | Path, *, unsaved_limit: int = LIMIT) -> None:
         self.path = str(path)
+        self.unsaved = Unsaved(unsaved_limit)
         self._jobs: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self._thread: threading.Thread | None = None
         self._conn: sqlite3.Connection | None = None
@@ -167,11 +169,11 @@ class Store:
             self._jobs.put((job, None))
 
     def set_meta_nowait(self, key: str, value: str) -> None:
-        self._nowait(lambda c: c.execute(_SET_META, (key, value)))
+        self._nowait(lambda c: c.execute(SET_META, (key, value)))
 
     async def set_meta(self, key: str, value: str) -> None:
         """Set ``key`` and wait for the commit."""
-        await self.run(lambda c: c.execute(_SET_META, (key, value)))
+        await self.run(lambda c: c.execute(SET_META, (key, value)))
 
     async def flush(self) -> None:
         """Wait until every job queued so far is committed."""
@@ -274,7 +276,11 @@ class Store:
             except _JobFailed:
                 # Some job raised: replay the batch with a savepoint around each job, so
                 # only that one fails and the others still commit.
-                done = self._commit(conn, jobs, isolate=True)
+                try:
+                    done = self._commit(conn, jobs, isolate=True)
+                except sqlite3.Error as exc:  # the disk refuses even that: all fail, go on
+                    _rollback(conn)
+                    done = [(fut, None, exc) for _, fut in jobs]
             self.batches += 1
             self.writes += len(done)
             _resolve(done)
@@ -290,19 +296,21 @@ class Store:
         done: _Done = []
         tasks: list[TaskRow] = []
         events: list[EventRow] = []
+        meta: list[MetaRow] = []
         try:
             for job, fut in jobs:
                 if isinstance(job, Rows):
                     tasks.extend(job.task_rows)
                     events.extend(job.event_rows)
+                    meta.extend(job.meta_rows)
                     done.append((fut, None, None))
                     continue
-                write_rows(conn, tasks, events)  # what came before this job, first
-                tasks, events = [], []
+                write_rows(conn, tasks, events, meta)  # what came before this job, first
+                tasks, events, meta = [], [], []
                 done.append((fut, job(conn), None))
-            write_rows(conn, tasks, events)
+            write_rows(conn, tasks, events, meta)
         except Exception as exc:
-            conn.execute("ROLLBACK")
+            _rollback(conn)
             raise _JobFailed from exc
         return self._finish_commit(conn, done)
 
@@ -312,16 +320,20 @@ class Store:
             try:
                 conn.execute("SAVEPOINT job")
                 if isinstance(job, Rows):
-                    write_rows(conn, job.tasks(), job.events())
+                    write_rows(conn, job.tasks(), job.events(), job.meta_rows)
                     result = None
                 else:
                     result = job(conn)
                 conn.execute("RELEASE job")
                 done.append((fut, result, None))
             except Exception as exc:  # a bad job must not take the others down
-                conn.execute("ROLLBACK TO job")
-                conn.execute("RELEASE job")
                 self.errors.append(f"{type(exc).__name__}: {exc}")
+                if conn.in_transaction:
+                    conn.execute("ROLLBACK TO job")
+                    conn.execute("RELEASE job")
+                else:  # sqlite rolled it all back (disk full, I/O error): the jobs before too
+                    done = [(f, None, e or exc) for f, _, e in done]
+                    conn.execute("BEGIN")
                 done.append((fut, None, exc))
         return self._finish_commit(conn, done)
 
@@ -329,10 +341,18 @@ class Store:
     def _finish_commit(conn: sqlite3.Connection, done: _Done) -> _Done:
         try:
             conn.execute("COMMIT")
-        except sqlite3.Error as exc:  # pragma: no cover - disk full and the like
-            conn.execute("ROLLBACK")
+        except sqlite3.Error as exc:  # disk full and the like
+            _rollback(conn)
             done = [(f, None, exc) for f, _, _ in done]
         return done
+
+
+def _rollback(conn: sqlite3.Connection) -> None:
+    """End the failed transaction (sqlite may have rolled it back itself: disk full, I/O
+    error), so the writer thread goes on."""
+    if conn.in_transaction:
+        with contextlib.suppress(sqlite3.Error):
+            conn.execute("ROLLBACK")
 
 
 class _JobFailed(Exception):

@@ -1,7 +1,8 @@
 """The rows the store writes and reads: task and event rows, encoded on the caller's thread.
 
-A :class:`Rows` job carries task rows and event rows that commit (or fail) together; runs of
-them are written as multi-row statements (:func:`write_rows`). :func:`stored` reads tasks
+A :class:`Rows` job carries task rows, event rows and meta values (such as the e-stop
+latch) that commit (or fail) together; runs of them are written as multi-row statements
+(:func:`write_rows`). :func:`stored` reads tasks
 with their event logs back as :class:`StoredTask`.
 """
 
@@ -48,6 +49,13 @@ TaskRow = tuple[str, int, str, str | None, str]
 """A ``tasks`` row: id, ord, status, idempotency key, the record as JSON."""
 EventRow = tuple[str, int, str]
 """An ``events`` row: task id, seq, the event as JSON."""
+MetaRow = tuple[str, str]
+"""A ``meta`` row: key, value."""
+
+SET_META = (
+    "INSERT INTO meta (key, value) VALUES (?, ?) "
+    "ON CONFLICT(key) DO UPDATE SET value = excluded.value"
+)
 
 _ROWS_PER_STATEMENT = 400
 """Rows per multi-row statement (well under SQLite's limit of host parameters)."""
@@ -55,11 +63,20 @@ _ROWS_PER_STATEMENT = 400
 
 @dataclass(frozen=True, slots=True)
 class Rows:
-    """A write of task rows and event rows, encoded on the caller's thread; one job, so
-    it commits (or fails) as a unit."""
+    """A write of task rows, event rows and meta values, encoded on the caller's thread;
+    one job, so it commits (or fails) as a unit."""
 
     task_rows: tuple[TaskRow, ...] = ()
     event_rows: tuple[EventRow, ...] = ()
+    meta_rows: tuple[MetaRow, ...] = ()
+
+    def __add__(self, other: Rows) -> Rows:
+        """Both writes as one (``other``'s rows after, so they win)."""
+        return Rows(
+            self.task_rows + other.task_rows,
+            self.event_rows + other.event_rows,
+            self.meta_rows + other.meta_rows,
+        )
 
     def tasks(self) -> list[TaskRow]:
         return list(self.task_rows)
@@ -81,19 +98,28 @@ class Rows:
         for data, event, task_id in items:
             if data is not None:
                 task_id = data["id"]
-                key = data.get("idempotency_key")
-                tasks.append((task_id, data["ord"], data["status"], key, dumps_text(data)))
+                tasks.append(task_row(data))
             if event is not None:
                 events.append(event_row(task_id, event))
         return cls(tuple(tasks), tuple(events))
+
+
+def task_row(data: dict[str, Any]) -> TaskRow:
+    return (data["id"], data["ord"], data["status"], data.get("idempotency_key"), dumps_text(data))
 
 
 def event_row(task_id: str, event: dict[str, Any]) -> EventRow:
     return (task_id, event["seq"], dumps_text(event))
 
 
-def write_rows(c: sqlite3.Connection, tasks: list[TaskRow], events: list[EventRow]) -> None:
-    """Upsert task rows (in order: a later row for the same id wins) and insert events."""
+def write_rows(
+    c: sqlite3.Connection,
+    tasks: list[TaskRow],
+    events: list[EventRow],
+    meta: list[MetaRow] | tuple[MetaRow, ...] = (),
+) -> None:
+    """Upsert task rows and meta values (in order: a later row for the same id or key
+    wins) and insert events."""
     for k in range(0, len(tasks), _ROWS_PER_STATEMENT):
         chunk = tasks[k : k + _ROWS_PER_STATEMENT]
         c.execute(
@@ -109,3 +135,5 @@ def write_rows(c: sqlite3.Connection, tasks: list[TaskRow], events: list[EventRo
             + ",".join(["(?, ?, ?)"] * len(chunk_e)),
             [v for row in chunk_e for v in row],
         )
+    if meta:
+        c.executemany(SET_META, meta)

@@ -49,7 +49,11 @@ def build_loop(
         world=setup.world,
         settings=settings,
         clock=setup.clock,
-        store=store or Store(Path(settings.db) if settings.db != ":memory:" else ":memory:"),
+        store=store
+        or Store(
+            Path(settings.db) if settings.db != ":memory:" else ":memory:",
+            unsaved_limit=settings.store_unsaved_limit,
+        ),
         late_policy=LatePolicy(setup.late_policy),
         schedule=schedule,
         period_s=setup.period_s,

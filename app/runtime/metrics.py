@@ -12,6 +12,9 @@ from typing import Any
 
 from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram, ProcessCollector
 
+from app.runtime.latches import ESTOP_KEY
+from app.store_unsaved import Unsaved
+
 _CYCLE_BUCKETS_S = (0.0002, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.25, 1.0)
 _JITTER_BUCKETS_S = (0.0001, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1)
 
@@ -69,10 +72,30 @@ class LoopMetrics:
         )
         self.robot_time = Gauge("abbra_robot_time_seconds", "Robot clock", registry=r)
         self.estopped = Gauge("abbra_estop", "1 while the emergency stop is engaged", registry=r)
+        self.store_unsaved = Gauge(
+            "abbra_store_unsaved",
+            "Tasks and meta values the store could not commit yet (written again until it can)",
+            registry=r,
+        )
+        self.store_unsaved_dropped = Counter(
+            "abbra_store_unsaved_dropped",
+            "Unsaved tasks dropped at the limit (their latest state is lost to a restart)",
+            registry=r,
+        )
+        self.estop_unsaved = Gauge(
+            "abbra_estop_unsaved",
+            "1 while the store does not hold the latest e-stop engage or release",
+            registry=r,
+        )
         self._cycle_ms: deque[float] = deque(maxlen=window)
         self._jitter_ms: deque[float] = deque(maxlen=window)
         self.cycles = 0
         self.overruns = 0
+
+    def watch_store(self, unsaved: Unsaved) -> None:
+        """Read the store's unsaved writes at every scrape."""
+        self.store_unsaved.set_function(lambda: len(unsaved))
+        self.estop_unsaved.set_function(lambda: int(unsaved.meta(ESTOP_KEY) is not None))
 
     def cycle(self, duration_s: float) -> None:
         self.cycles += 1

@@ -27,10 +27,10 @@ from app.runtime.library import BehaviorLibrary
 from app.runtime.metrics import LoopMetrics
 from app.runtime.state import TaskEvent
 from app.runtime.taskrecord import Event, TaskRecord
-from app.runtime.unsaved import Unsaved
 from app.runtime.validate import field_of, indexed, make_spec
 from app.settings import Settings
 from app.store import Rows, Store, StoredTask
+from app.store_unsaved import Retry
 
 _FINAL = {
     EventKind.COMPLETED: "completed",
@@ -83,7 +83,8 @@ class TaskTable:
         self.events: list[TaskEvent] = []
         """Task events since the loop last published a cycle's state."""
         self._rows: list[RowItem] = []
-        self.unsaved = Unsaved()
+        self.unsaved = store.unsaved
+        metrics.watch_store(store.unsaved)
         self._views: tuple[Mapping[str, TaskRecord], Mapping[str, TaskRecord]] | None = None
 
     # -- reading ---------------------------------------------------------------------------
@@ -280,6 +281,7 @@ class TaskTable:
         self._recent.move_to_end(record.id)
         while len(self._recent) > self.recent_limit:
             _, old = self._recent.popitem(last=False)
+            self.unsaved.evicted(old)
             if old.idempotency_key is not None:
                 self._by_key.pop(old.idempotency_key, None)
 
@@ -287,6 +289,7 @@ class TaskTable:
         """Drop a task that was never committed."""
         self._views = None
         record = self._unfinished.pop(task_id, None) or self._recent.pop(task_id, None)
+        self.unsaved.forget(task_id)
         if record is not None and record.idempotency_key is not None:
             self._by_key.pop(record.idempotency_key, None)
 
@@ -336,23 +339,26 @@ class TaskTable:
             self.note(record, stream=stream, row=ev.kind is EventKind.ACTIVE)
 
     def flush(self) -> asyncio.Future[Any] | None:
-        """Hand the rows queued since the last flush (and any a failed write left unsaved)
-        to the store; the loop does not wait, the future tells who wants to know."""
-        if not self._rows and not self.unsaved:
+        """Hand the rows queued since the last flush (and, unless one is in flight, a retry
+        of what failed before: :mod:`app.store_unsaved`) to the store; the loop does not
+        wait, the future tells who wants to know."""
+        retry = self.unsaved.retry(self.get)
+        if not self._rows and retry is None:
             return None
         items, self._rows = self._rows, []
-        rows = self.unsaved.with_retry(Rows.many(items), self._current)
+        rows = Rows.many(items)
+        if retry is not None:
+            rows = rows + retry.rows  # the current records last, so they win
         commit = self.store.write(rows)
-        commit.add_done_callback(lambda f: self._committed(f, rows))
+        commit.add_done_callback(lambda f: self._committed(f, rows, retry))
         return commit
 
-    def _committed(self, commit: asyncio.Future[Any], rows: Rows) -> None:
-        if not commit.cancelled() and commit.exception() is not None:
-            self.unsaved.failed(rows)
-
-    def _current(self, task_id: str) -> dict[str, Any] | None:
-        record = self.get(task_id)
-        return None if record is None else record.stored()
+    def _committed(self, commit: asyncio.Future[Any], rows: Rows, retry: Retry | None) -> None:
+        ok = not commit.cancelled() and commit.exception() is None
+        if not ok:
+            self.metrics.store_unsaved_dropped.inc(self.unsaved.failed(rows))
+        if retry is not None:
+            self.unsaved.settled(retry, ok)
 
     # -- start-up --------------------------------------------------------------------------
     def restore(

@@ -34,10 +34,10 @@ def failing_writer(monkeypatch: pytest.MonkeyPatch, message: str) -> Iterator[No
     """Every row the writer thread writes raises ``sqlite3.OperationalError(message)``."""
     real = store_module.write_rows
 
-    def broken(conn: sqlite3.Connection, tasks: Any, events: Any) -> None:
-        if tasks or events:
+    def broken(conn: sqlite3.Connection, tasks: Any, events: Any, meta: Any = ()) -> None:
+        if tasks or events or meta:
             raise sqlite3.OperationalError(message)
-        real(conn, tasks, events)
+        real(conn, tasks, events, meta)
 
     monkeypatch.setattr(store_module, "write_rows", broken)
     try:

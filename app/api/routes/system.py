@@ -9,19 +9,25 @@ from fastapi.responses import JSONResponse
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 
 from app.api.deps import ShellDep
+from app.runtime import latches
 
 router = APIRouter(tags=["system"])
 
 
 @router.get("/healthz")
 async def healthz(shell: ShellDep) -> Any:
-    """200 while the loop runs and cycles; 503 when it stopped or stalled."""
+    """200 while the loop runs and cycles; 503 when it stopped or stalled. ``store`` tells
+    what the store could not commit yet (written again until it can): ``unsaved`` entries
+    (tasks and meta values), ``estop_saved`` (false while the latest e-stop engage or
+    release is not stored: a restart then comes back as last stored), ``dropped`` (tasks
+    dropped at the limit)."""
     state = shell.state
     control = shell.control
     age_s = control.monotonic() - state.mono
     tripped = (state.fault or "").startswith("watchdog")
     stalled = tripped or (state.running and age_s > 5.0)
     ok = control.started and not stalled
+    unsaved = control.store.unsaved
     body = {
         "status": "ok" if ok else "unhealthy",
         "loop": state.running,
@@ -32,6 +38,12 @@ async def healthz(shell: ShellDep) -> Any:
         "driver": control.driver.name,
         "active_tasks": len(state.tasks),
         "store_errors": len(control.store.errors),
+        "store": {
+            "unsaved": len(unsaved),
+            "unsaved_tasks": unsaved.tasks,
+            "estop_saved": latches.saved(control.store),
+            "dropped": unsaved.dropped,
+        },
     }
     return JSONResponse(body, status_code=200 if ok else 503)
 
