@@ -26,6 +26,7 @@ VERB_MODULES = (
     "app.bench.fleet_service",
     "app.robot.ros2.bench",
     "app.bench.soak",
+    "app.bench.period",
 )
 
 

@@ -68,7 +68,7 @@ def free_port() -> int:
 class ServerProcess:
     """``abbra serve`` in a subprocess, ready when ``/healthz`` answers; stopped with SIGTERM."""
 
-    def __init__(self, folder: Path, rate_hz: float, token: str | None) -> None:
+    def __init__(self, folder: Path, rate_hz: float, token: str | None, speed: float = 1.0) -> None:
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.token = token
@@ -87,7 +87,7 @@ class ServerProcess:
         argv = [sys.executable, "-m", "app.api", "serve", "--port", str(self.port)]
         argv += ["--db", str(folder / "bench.db"), "--driver", "sim", "--rate-hz", str(rate_hz)]
         argv += ["--max-active-tasks", "1000000", "--rate-limit", "1000000"]
-        argv += ["--log-level", "warning"]
+        argv += ["--log-level", "warning", "--speed", f"{speed:g}"]
         self._log = self.log_path.open("wb")
         self.process = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT, env=env)
 
