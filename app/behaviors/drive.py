@@ -20,9 +20,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
+import numpy.typing as npt
 
 from app.arbiter import BatchOffer, Behavior, Metric, Offer
 from app.behaviors.goal_distances import goal_distances, straight_distances
@@ -97,6 +98,9 @@ class GotoBehavior(Behavior):
     is lost). Urgency latches: the bid does not flip back.
     """
 
+    urgent_marks: ClassVar[int] = 0
+    """How many gotos turned urgent in :meth:`offer` (column tables then re-read)."""
+
     def __init__(
         self,
         id: str,
@@ -125,6 +129,7 @@ class GotoBehavior(Behavior):
         if self.must_finish_by is not None and not self.urgent:
             plain = d / snapshot.max_speed_mps
             self.urgent = self.must_finish_by - now - plain < URGENT_SLACK * plain
+            GotoBehavior.urgent_marks += self.urgent  # column tables re-read the flags
         if self.urgent:
             return Offer([], time_left=time_left)
         return Offer([Metric("distance", d, "lower")], time_left=time_left)
@@ -170,12 +175,12 @@ class GotoBehavior(Behavior):
         with np.errstate(invalid="ignore"):
             time_left = np.where(finite, (1.0 + TIME_RESERVE) * d / speed, 0.0)
             plain = d / speed
-            urgent = np.array([b.urgent for b in behaviors], dtype=np.bool_)  # type: ignore[attr-defined]
+            urgent = table.urgent_flags(behaviors)
             newly = bidding & table.finish_by & ~urgent
             newly &= table.must_finish_by - now - plain < URGENT_SLACK * plain
         for i in np.flatnonzero(newly).tolist():
             behaviors[i].urgent = True  # type: ignore[attr-defined]
-        urgent |= newly
+        urgent = table.urgent = urgent | newly
         straight = straight_distances(snap.pose, table.xs, table.ys, table.memo)[table.inverse]
         return BatchOffer(
             {"distance": np.where(urgent, np.nan, d)},
@@ -215,8 +220,17 @@ class _GotoColumns:
         )
         self.finish_by = ~np.isnan(self.must_finish_by)
         self.gated = [i for i, b in enumerate(behaviors) if b.when is not None]
+        self.urgent = np.zeros(len(behaviors), dtype=np.bool_)
+        self.marks = -1
         self.memo: dict[str, Any] = {}
         """Per-cycle and per-cell distances (:func:`goal_distances`)."""
+
+    def urgent_flags(self, behaviors: Sequence[Behavior]) -> npt.NDArray[np.bool_]:
+        """Each goto's ``urgent`` (read again only when one turned urgent on its own)."""
+        if self.marks != GotoBehavior.urgent_marks:
+            self.marks = GotoBehavior.urgent_marks
+            self.urgent = np.array([b.urgent for b in behaviors], dtype=np.bool_)  # type: ignore[attr-defined]
+        return self.urgent
 
     @classmethod
     def of(cls, behaviors: Sequence[Behavior]) -> _GotoColumns | None:
