@@ -24,7 +24,7 @@ from app.arbiter.behavior import (
     Retirement,
 )
 from app.arbiter.column_auction import BidArrays, auction_levels, auction_vectorised, pick_index
-from app.arbiter.decision import PaperRule, RoundInput, RoundOutcome, Rule, redecide
+from app.arbiter.decision import Mutex, PaperRule, RoundInput, RoundOutcome, Rule, redecide
 from app.arbiter.events import Event, EventKind
 from app.arbiter.goal import (
     Constraint,
@@ -35,7 +35,6 @@ from app.arbiter.goal import (
     ParallelBehavior,
     TimeConstraint,
 )
-from app.arbiter.mutex import Mutex
 from app.arbiter.plus_plan import Schedule, predict_schedule
 from app.arbiter.plus_rule import PlusRule
 from app.arbiter.round_record import AuctionRecord, BidRecord

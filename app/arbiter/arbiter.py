@@ -36,11 +36,10 @@ from typing import Any
 from app.arbiter.behavior import Behavior
 from app.arbiter.bid_table import BidTable, Block, Entry, Owner, merge, offers_block
 from app.arbiter.bidder_groups import BidderGroup, batchable
-from app.arbiter.decision import RoundInput, RoundOutcome
+from app.arbiter.decision import Mutex, RoundInput, RoundOutcome
 from app.arbiter.events import Event, EventKind
 from app.arbiter.goal import DeadlineReading, Goal, GoalStatus
 from app.arbiter.lifecycle import Lifecycle, all_goals, all_leaves, describe
-from app.arbiter.mutex import Mutex
 from app.arbiter.round_record import AuctionRecord, LazyBids
 
 #: Order keys: task sequence number times this, plus the leaf's index within the task.

@@ -37,19 +37,17 @@ from typing import Any, Literal
 
 Better = Literal["lower", "higher"]
 
-#: Levels closer than this are a tie.
+#: Levels closer than this are a tie; above a level of 1,000 ties are relative (the last-bit
+#: noise of ``exp`` on huge temporal terms must not decide an auction).
 TIE_EPSILON = 1e-9
-#: Above a level of 1/TIE_RELATIVE * TIE_EPSILON (1,000) ties are relative, so that the
-#: last-bit noise of ``exp`` on huge temporal terms cannot decide an auction.
 TIE_RELATIVE = 1e-12
 #: Key of the temporal contribution in :attr:`AuctionResult.contributions`.
 TIME_KEY = "time"
 #: Key under which a *metric* named ``"time"`` is reported (the temporal term owns "time").
 TIME_METRIC_KEY = "time:metric"
-#: Exponents of equation 7 are clamped to this range so every level stays finite.
+#: Eq. 7's exponents are clamped to this range; ``D <= 0`` is replaced by MIN_HORIZON_S.
 MAX_EXPONENT = 700.0
 MIN_EXPONENT = -745.0
-#: Stand-in for ``D`` when ``max(deadline) - min(start) <= 0``.
 MIN_HORIZON_S = 1e-9
 
 
@@ -64,11 +62,7 @@ class Metric:
 
 @dataclass(frozen=True, slots=True)
 class Bid:
-    """A behavior's bid for one resource in one auction round.
-
-    ``deadline``, ``time_left`` and ``start`` are seconds on the same clock as ``now``.
-    ``time_left`` defaults to 0 and ``start`` to ``now``.
-    """
+    """A behavior's bid for one resource in one round (seconds on the clock of ``now``)."""
 
     behavior: str
     metrics: Sequence[Metric] = ()
@@ -90,62 +84,10 @@ class AuctionResult:
         return sorted(self.levels, key=lambda b: -self.levels[b])
 
 
-# -- validation ---------------------------------------------------------------------------
-
-
-def _finite(value: Any, what: str, behavior: str, *, optional: bool = True) -> None:
-    if value is None and optional:
-        return
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"bid of behavior {behavior!r}: {what} is {value!r}, not a number"
-        ) from None
-    if not math.isfinite(number):
-        raise ValueError(f"bid of behavior {behavior!r}: {what} is {value!r}, not a finite number")
-
-
-def validate_bid(bid: Bid) -> None:
-    """Raise ``ValueError`` naming the behavior when ``bid`` is malformed."""
-    name = bid.behavior
-    if not bid.metrics and bid.deadline is None:
-        raise ValueError(f"bid of behavior {name!r}: has neither metrics nor a deadline")
-    for m in bid.metrics:
-        if m.better not in ("lower", "higher"):
-            raise ValueError(
-                f"bid of behavior {name!r}: metric {m.kind!r} has better={m.better!r}, "
-                "expected 'lower' or 'higher'"
-            )
-        _finite(m.value, f"metric {m.kind!r}", name, optional=False)
-    _finite(bid.deadline, "deadline", name)
-    _finite(bid.time_left, "time_left", name)
-    _finite(bid.start, "start", name)
-
-
-def validate_bids(bids: Sequence[Bid]) -> None:
-    """Raise ``ValueError`` naming the behavior for any malformed bid or duplicate id."""
-    seen: set[str] = set()
-    for bid in bids:
-        if bid.behavior in seen:
-            raise ValueError(
-                f"bid of behavior {bid.behavior!r}: duplicate behavior id in one auction"
-            )
-        seen.add(bid.behavior)
-        validate_bid(bid)
-
-
-# -- equation 7 ---------------------------------------------------------------------------
-
-
 def temporal_exponent(
     deadline: float, now: float, time_left: float, latest: float, earliest: float
 ) -> float:
-    """The exponent of eq. 7, ``-(deadline - now - time_left) / (latest - earliest)``.
-
-    Guarded: a non-positive horizon becomes :data:`MIN_HORIZON_S`, an overflowing
-    difference is recomputed at a quarter scale, and the result is clamped.
-    """
+    """The exponent of eq. 7, ``-(deadline - now - time_left) / (latest - earliest)``, guarded."""
     slack = deadline - now - time_left
     horizon = latest - earliest
     if not (math.isfinite(slack) and math.isfinite(horizon)):
@@ -161,26 +103,6 @@ def temporal_exponent(
 def temporal_contribution(deadline: float, now: float, time_left: float, horizon_s: float) -> float:
     """Equation 7 for one bid given ``D`` (always finite, never NaN)."""
     return math.exp(temporal_exponent(deadline, now, time_left, horizon_s, 0.0))
-
-
-def temporal_span(bids: Sequence[Bid], now: float) -> tuple[float, float] | None:
-    """``(max(deadline), min(start))`` over the bids that have a deadline, or ``None``."""
-    latest = -math.inf
-    earliest = math.inf
-    for b in bids:
-        if b.deadline is not None:
-            latest = max(latest, b.deadline)
-            earliest = min(earliest, now if b.start is None else b.start)
-    return None if latest == -math.inf else (latest, earliest)
-
-
-def temporal_horizon(bids: Sequence[Bid], now: float) -> float:
-    """``D = max(deadline) - min(start)`` over the bids that have a deadline (0 if none)."""
-    span = temporal_span(bids, now)
-    return 0.0 if span is None else span[0] - span[1]
-
-
-# -- the tie rule -------------------------------------------------------------------------
 
 
 def tie_tolerance(best: float) -> float:
@@ -202,7 +124,15 @@ def pick_winner(
     return tied[0]
 
 
-# -- equations 5 and 6, the round ----------------------------------------------------------
+def column_name(kind: str, taken: Mapping[str, Any]) -> str:
+    """The contribution key of a metric: its kind; ``"time:metric"`` for a metric called
+    ``"time"``; ``"kind#2"``, ``"kind#3"`` ... for a kind the bid already carries."""
+    key = kind if kind != TIME_KEY else TIME_METRIC_KEY
+    n = 2
+    while key in taken:
+        key = f"{kind}#{n}"
+        n += 1
+    return key
 
 
 def metric_contribution(value: float, top: float, better: str) -> float:
@@ -213,17 +143,22 @@ def metric_contribution(value: float, top: float, better: str) -> float:
 
 
 def auction(bids: Sequence[Bid], now: float, incumbent: str | None = None) -> AuctionResult:
-    """Run one auction round over ``bids`` at time ``now`` (paper eqs. 5-7)."""
-    _finite(now, "now", "auction", optional=False)
-    validate_bids(bids)
+    """Run one auction round over ``bids`` at time ``now`` (paper eqs. 5-7); a malformed
+    bid raises ``ValueError`` naming its behavior."""
+    from app.arbiter.bid_table import table_of_bids  # the one bid validation
+
+    if not math.isfinite(now):
+        raise ValueError(f"auction: now is {now!r}, not a finite number")
+    table_of_bids(bids)
     if not bids:
         return AuctionResult(winner=None)
-
     maxima: dict[str, float] = {}
     for bid in bids:
         for m in bid.metrics:
             maxima[m.kind] = max(maxima.get(m.kind, 0.0), abs(float(m.value)))
-    span = temporal_span(bids, now)
+    timed = [b for b in bids if b.deadline is not None]
+    latest = max((float(b.deadline) for b in timed), default=0.0)  # type: ignore[arg-type]
+    earliest = min((now if b.start is None else float(b.start) for b in timed), default=0.0)
 
     levels: dict[str, float] = {}
     contributions: dict[str, dict[str, float]] = {}
@@ -233,15 +168,10 @@ def auction(bids: Sequence[Bid], now: float, incumbent: str | None = None) -> Au
         for m in bid.metrics:
             c = metric_contribution(float(m.value), maxima[m.kind], m.better)
             parts.append(c)
-            key = m.kind if m.kind != TIME_KEY else TIME_METRIC_KEY
-            n = 2
-            while key in named:
-                key = f"{m.kind}#{n}"
-                n += 1
-            named[key] = c
-        if bid.deadline is not None and span is not None:
+            named[column_name(m.kind, named)] = c
+        if bid.deadline is not None:
             time_left = 0.0 if bid.time_left is None else float(bid.time_left)
-            t = math.exp(temporal_exponent(float(bid.deadline), now, time_left, *span))
+            t = math.exp(temporal_exponent(float(bid.deadline), now, time_left, latest, earliest))
             parts.append(t)
             named[TIME_KEY] = t
         levels[bid.behavior] = math.fsum(parts) / len(parts)

@@ -1,15 +1,15 @@
 """The bid table: one round's bids on one resource as columns, rows in task order.
 
 Every round is decided from a :class:`BidTable`, however its bids were made. Bids come in
-*blocks*: :func:`offers_block` turns the offers behaviors made one by one into columns,
-:mod:`app.arbiter.bidder_groups` makes one block per group of behaviors that bid in
-columns, and :func:`table_of_bids` takes plain :class:`~app.arbiter.auction.Bid` objects
-(the specification's input, a recorded round). :func:`merge` concatenates the blocks in
-task order, the "input order" of the tie rule.
+*blocks*: :func:`offers_block` turns offers made one by one into columns,
+:mod:`app.arbiter.bidder_groups` makes one block per group of behaviors that bid in columns,
+and :func:`table_of_bids` takes plain :class:`~app.arbiter.auction.Bid` objects (the
+specification's input, a recorded round). :func:`merge` concatenates the blocks in task
+order, the tie rule's input order.
 
-Validation happens here, once, on the columns (:func:`~app.arbiter.column_auction.row_problems`):
-a malformed row is taken out of the round and reported to ``fail`` with a message naming
-its behavior (the arbiter fails that task; :func:`table_of_bids` raises ``ValueError``).
+Validation happens here, once (with :func:`~app.arbiter.column_auction.row_problems`): a
+malformed row leaves the round and goes to ``fail`` with a message naming its behavior (the
+arbiter fails that task; :func:`table_of_bids` raises ``ValueError``).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from app.arbiter.auction import TIME_KEY, TIME_METRIC_KEY, Bid, Metric
+from app.arbiter.auction import Bid, column_name
 from app.arbiter.column_auction import BidArrays, BoolArray, FloatArray, row_problems
 
 if TYPE_CHECKING:
@@ -54,7 +54,8 @@ class Entry:
 
 @dataclass(slots=True)
 class Block:
-    """Rows of bids from one source. ``local[r]`` indexes ``owners`` for row ``r``."""
+    """Rows of bids from one source; ``owners[local[r]]`` made row ``r``, ``keys`` are the
+    task order, ``time_left`` is as bid (0 under "start by"), ``offered`` as offered."""
 
     owners: Sequence[Owner | None]
     local: IntArray
@@ -63,97 +64,73 @@ class Block:
     higher: dict[str, bool | BoolArray]
     deadline: FloatArray
     time_left: FloatArray
-    """As bid (0 under the "start by" reading)."""
     offered: FloatArray
-    """As offered (what the records show)."""
     start: FloatArray
     keys: IntArray
-    """Task order; rows are sorted by it across blocks."""
     kind_of: dict[str, str]
 
 
-def column_name(kind: str, taken: dict[str, Any]) -> str:
-    """The column (= contribution key) of a metric, as the scalar ``auction`` names it."""
-    key = kind if kind != TIME_KEY else TIME_METRIC_KEY
-    n = 2
-    while key in taken:
-        key = f"{kind}#{n}"
-        n += 1
-    return key
+class _Broken(Exception):
+    """A row that cannot become columns (the message says why)."""
+
+
+def _number(raw: Any, what: str) -> float:
+    try:
+        return float(raw)
+    except (TypeError, ValueError):
+        raise _Broken(f"{what} is {raw!r}, not a number") from None
 
 
 def _block(
     ids: Sequence[str],
     metrics: Sequence[Any],
-    deadline: Sequence[float | None],
-    time_left: Sequence[Any],
-    offered: Sequence[Any],
-    start: Sequence[float | None],
+    scalars: Sequence[Sequence[Any]],
     keys: Sequence[int],
     owners: Sequence[Owner | None],
     fail: Callable[[int, str], None],
 ) -> Block | None:
-    """Columns of rows given one by one; a malformed row goes to ``fail(row, message)``."""
+    """Columns of rows given one by one (``scalars``: time_left as bid, as offered, deadline,
+    start per row); a malformed row goes to ``fail(row, message)``."""
     n = len(ids)
-    values: dict[str, list[float]] = {}
-    present: dict[str, list[bool]] = {}
-    highs: dict[str, list[bool]] = {}
+    values: dict[str, FloatArray] = {}
+    present: dict[str, BoolArray] = {}
+    highs: dict[str, BoolArray] = {}
     kind_of: dict[str, str] = {}
     broken: dict[int, str] = {}
-    tl = np.full(n, np.nan)
-    off = np.full(n, np.nan)
-    dl = np.full(n, np.nan)
-    st = np.full(n, np.nan)
+    nums = np.full((4, n), np.nan)
     for i in range(n):
-        name = ids[i]
         try:
             named: dict[str, None] = {}
             for m in metrics[i]:
-                kind, value, better = m.kind, m.value, m.better
-                if better != "lower" and better != "higher":
+                kind = m.kind
+                if m.better != "lower" and m.better != "higher":
                     raise _Broken(
-                        f"metric {kind!r} has better={better!r}, expected 'lower' or 'higher'"
+                        f"metric {kind!r} has better={m.better!r}, expected 'lower' or 'higher'"
                     )
-                try:
-                    v = float(value)
-                except (TypeError, ValueError):
-                    raise _Broken(f"metric {kind!r} is {value!r}, not a number") from None
+                v = _number(m.value, f"metric {kind!r}")
                 col = column_name(kind, named)
                 named[col] = None
                 while col in values and kind_of.get(col, col) != kind:
                     col += "@"  # a kind literally named like another's repeat ("d#2")
                 if col not in values:
-                    values[col] = [np.nan] * n
-                    present[col] = [False] * n
-                    highs[col] = [False] * n
+                    values[col], present[col] = np.full(n, np.nan), np.zeros(n, dtype=bool)
+                    highs[col] = np.zeros(n, dtype=bool)
                     if col != kind:
                         kind_of[col] = kind
-                values[col][i] = v
-                present[col][i] = True
-                highs[col][i] = better == "higher"
-            for raw, out in ((time_left[i], tl), (offered[i], off)):
-                try:
-                    out[i] = float(raw)
-                except (TypeError, ValueError):
-                    raise _Broken(f"time_left is {raw!r}, not a number") from None
-            for what, raw, out in (("deadline", deadline[i], dl), ("start", start[i], st)):
-                if raw is None:
-                    continue
-                try:
-                    out[i] = float(raw)
-                except (TypeError, ValueError):
-                    raise _Broken(f"{what} is {raw!r}, not a number") from None
-                if out[i] != out[i]:
-                    raise _Broken(f"{what} is {raw!r}, not a finite number")
+                values[col][i], present[col][i] = v, True
+                highs[col][i] = m.better == "higher"
+            for j, what in enumerate(("time_left", "time_left", "deadline", "start")):
+                raw = scalars[i][j]
+                if raw is not None or j < 2:
+                    nums[j, i] = x = _number(raw, what)
+                    if j >= 2 and x != x:
+                        raise _Broken(f"{what} is {raw!r}, not a finite number")
         except _Broken as exc:
-            broken[i] = f"bid of behavior {name!r}: {exc}"
+            broken[i] = f"bid of behavior {ids[i]!r}: {exc}"
         except Exception as exc:  # not even shaped like an offer of metrics
-            broken[i] = f"bid of behavior {name!r}: malformed offer ({exc!r})"
-    cols = {c: np.array(v, dtype=float) for c, v in values.items()}
-    has = {c: np.array(v, dtype=bool) for c, v in present.items()}
-    for i, message in row_problems(
-        ids, cols, has, dl, np.where(np.isnan(off), 0.0, off), st
-    ).items():
+            broken[i] = f"bid of behavior {ids[i]!r}: malformed offer ({exc!r})"
+    tl, off, dl, st = nums
+    for i, message in row_problems(ids, values, present, dl, off, st).items():
         broken.setdefault(i, message)
     rows = np.arange(n, dtype=np.int64)
     if broken:
@@ -162,42 +139,37 @@ def _block(
         rows = np.array([i for i in range(n) if i not in broken], dtype=np.int64)
         if len(rows) == 0:
             return None
-        cols = {c: v[rows] for c, v in cols.items() if bool(has[c][rows].any())}
+        values = {c: v[rows] for c, v in values.items() if bool(present[c][rows].any())}
     return Block(
         owners=owners,
         local=rows,
         ids=[ids[i] for i in rows.tolist()] if broken else list(ids),
-        values=cols,
-        higher={c: np.array(highs[c], dtype=bool)[rows] for c in cols},
+        values=values,
+        higher={c: highs[c][rows] for c in values},
         deadline=dl[rows],
         time_left=tl[rows],
         offered=off[rows],
         start=st[rows],
         keys=np.asarray(keys, dtype=np.int64)[rows],
-        kind_of={c: k for c, k in kind_of.items() if c in cols},
+        kind_of={c: k for c, k in kind_of.items() if c in values},
     )
-
-
-class _Broken(Exception):
-    """A row that cannot become columns (the message says why)."""
 
 
 def offers_block(entries: Sequence[Entry], fail: Callable[[Owner, str], None]) -> Block | None:
     """A block from offers made one by one; an invalid offer fails its task (via ``fail``)."""
     if not entries:
         return None
-    offers = [e.offer for e in entries]
-    offered = [getattr(o, "time_left", None) for o in offers]
+    scalars = []
+    for e in entries:
+        offered = getattr(e.offer, "time_left", None)
+        scalars.append((0.0 if e.by_start else offered, offered, e.deadline, e.start))
     return _block(
-        ids=[e.owner.behavior.id for e in entries],
-        metrics=[o.metrics for o in offers],
-        deadline=[e.deadline for e in entries],
-        time_left=[0.0 if e.by_start else t for e, t in zip(entries, offered, strict=True)],
-        offered=offered,
-        start=[e.start for e in entries],
-        keys=[e.key for e in entries],
-        owners=[e.owner for e in entries],
-        fail=lambda i, message: fail(entries[i].owner, message),
+        [e.owner.behavior.id for e in entries],
+        [e.offer.metrics for e in entries],
+        scalars,
+        [e.key for e in entries],
+        [e.owner for e in entries],
+        lambda i, message: fail(entries[i].owner, message),
     )
 
 
@@ -218,38 +190,9 @@ class BidTable:
     def __len__(self) -> int:
         return len(self.arrays)
 
-    def deadline_at(self, row: int) -> float | None:
-        dl = float(self.arrays.deadline[row])
-        return None if dl != dl else dl
-
-    def start_at(self, row: int) -> float | None:
-        st = float(self.arrays.start[row])
-        return None if st != st else st
-
     def owner(self, row: int) -> Owner | None:
         b = self.blocks[int(self.block_of[row])]
         return b.owners[int(b.local[int(self.row_in_block[row])])]
-
-    def metrics(self, row: int) -> tuple[Metric, ...]:
-        """The row's metrics, one per column it carries (column order)."""
-        a = self.arrays
-        out = []
-        for column, col in a.values.items():
-            v = float(col[row])
-            if v == v:
-                rows = a.higher_rows.get(column)
-                high = bool(rows[row]) if rows is not None else a.higher[column]
-                out.append(Metric(a.kind(column), v, "higher" if high else "lower"))
-        return tuple(out)
-
-    def bids(self) -> list[Bid]:
-        """The rows as :class:`Bid` objects (the specification's input)."""
-        a = self.arrays
-        tl = a.time_left.tolist()
-        return [
-            Bid(a.behaviors[i], self.metrics(i), self.deadline_at(i), tl[i], self.start_at(i))
-            for i in range(len(a))
-        ]
 
 
 def table_of_bids(bids: Sequence[Bid]) -> BidTable:
@@ -262,17 +205,17 @@ def table_of_bids(bids: Sequence[Bid]) -> BidTable:
             )
         seen.add(b.behavior)
     problems: list[str] = []
-    tl = [0.0 if b.time_left is None else b.time_left for b in bids]
+    scalars = []
+    for b in bids:
+        tl = 0.0 if b.time_left is None else b.time_left
+        scalars.append((tl, tl, b.deadline, b.start))
     block = _block(
-        ids=[b.behavior for b in bids],
-        metrics=[b.metrics for b in bids],
-        deadline=[b.deadline for b in bids],
-        time_left=tl,
-        offered=tl,
-        start=[b.start for b in bids],
-        keys=list(range(len(bids))),
-        owners=[None] * len(bids),
-        fail=lambda i, message: problems.append(message),
+        [b.behavior for b in bids],
+        [b.metrics for b in bids],
+        scalars,
+        list(range(len(bids))),
+        [None] * len(bids),
+        lambda i, message: problems.append(message),
     )
     if problems:
         raise ValueError(problems[0])
@@ -290,8 +233,7 @@ def merge(blocks: Sequence[Block]) -> BidTable:
         block_of = np.zeros(n, dtype=np.int64)
         row_in_block = np.arange(n, dtype=np.int64)
     elif blocks:
-        keys = np.concatenate([b.keys for b in blocks])
-        perm = np.argsort(keys, kind="stable")
+        perm = np.argsort(np.concatenate([b.keys for b in blocks]), kind="stable")
         block_of = np.concatenate(
             [np.full(len(b.ids), i, dtype=np.int64) for i, b in enumerate(blocks)]
         )
@@ -318,25 +260,18 @@ def merge(blocks: Sequence[Block]) -> BidTable:
             [b.values[c] if c in b.values else np.full(len(b.ids), np.nan) for b in blocks]
         )
         flags = cat(
-            [
-                np.broadcast_to(np.asarray(b.higher.get(c, False), dtype=bool), len(b.ids))
-                for b in blocks
-            ]
+            [np.broadcast_to(np.asarray(b.higher.get(c, False)), len(b.ids)) for b in blocks]
         )
-        present = ~np.isnan(values[c])
-        first = bool(flags[present][0]) if present.any() else False
-        higher[c] = first
-        if bool(np.any(flags[present] != first)):
+        present = flags[~np.isnan(values[c])]
+        higher[c] = bool(present[0]) if len(present) else False
+        if bool(np.any(present != higher[c])):
             higher_rows[c] = flags
-    ids: list[str]
-    if len(blocks) == 1 and perm is None:
-        ids = blocks[0].ids  # never mutated once built: no copy
-    else:
-        ids = [i for b in blocks for i in b.ids]
-        if perm is not None:
-            ids = [ids[i] for i in perm.tolist()]
+    ids = blocks[0].ids if len(blocks) == 1 else [i for b in blocks for i in b.ids]
+    if perm is not None:
+        ids = [ids[i] for i in perm.tolist()]
+        block_of, row_in_block = block_of[perm], row_in_block[perm]
     arrays = BidArrays(
-        behaviors=ids,
+        behaviors=ids,  # never mutated once built: no copy
         values=values,
         higher=higher,
         deadline=cat([b.deadline for b in blocks]),
@@ -345,6 +280,4 @@ def merge(blocks: Sequence[Block]) -> BidTable:
         higher_rows=higher_rows,
         kind_of=kind_of,
     )
-    if perm is not None:
-        block_of, row_in_block = block_of[perm], row_in_block[perm]
     return BidTable(blocks, arrays, block_of, row_in_block, cat([b.offered for b in blocks]))

@@ -33,6 +33,7 @@ from app.arbiter.auction import (
     MIN_EXPONENT,
     MIN_HORIZON_S,
     TIME_KEY,
+    Better,
     tie_tolerance,
 )
 
@@ -63,30 +64,13 @@ class BidArrays:
     def __len__(self) -> int:
         return len(self.behaviors)
 
-    @classmethod
-    def from_bids(cls, bids: Sequence[object]) -> BidArrays:
-        """Columns of :class:`~app.arbiter.auction.Bid` objects; ``ValueError`` (naming the
-        behavior) for a malformed one. See :func:`app.arbiter.bid_table.table_of_bids`."""
-        from app.arbiter.bid_table import table_of_bids
-
-        return table_of_bids(bids).arrays  # type: ignore[arg-type]
-
     def kind(self, column: str) -> str:
         return self.kind_of.get(column, column)
 
-    def problems(self) -> list[tuple[int, str]]:
-        """``(row, message)`` for every malformed row; messages name the behavior."""
-        present = {c: ~np.isnan(v) for c, v in self.values.items()}
-        found = row_problems(
-            self.behaviors, self.values, present, self.deadline, self.time_left, self.start
-        )
-        return sorted(found.items())
-
-    def validate(self) -> None:
-        """Raise ``ValueError`` naming the first malformed row's behavior."""
-        bad = self.problems()
-        if bad:
-            raise ValueError(bad[0][1])
+    def better(self, column: str, row: int) -> Better:
+        rows = self.higher_rows.get(column)
+        high = bool(rows[row]) if rows is not None else self.higher[column]
+        return "higher" if high else "lower"
 
 
 def row_problems(
@@ -100,8 +84,7 @@ def row_problems(
     """The bid validation: ``{row: message}`` for rows the auction cannot take.
 
     A carried metric must be finite, ``time_left`` finite, ``deadline`` and ``start``
-    finite or absent (NaN), and a row needs a metric or a deadline. Messages name the
-    behavior, as :func:`app.arbiter.auction.validate_bid` words them.
+    finite or absent (NaN), and a row needs a metric or a deadline.
     """
     n = len(ids)
     found: dict[int, str] = {}

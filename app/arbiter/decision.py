@@ -1,4 +1,4 @@
-"""How a round is decided: a bid table, the mutex's rule, the column auction. One path.
+"""How a mutex decides a round: a bid table, the mutex's rule, the column auction. One path.
 
 Every round of every mutex goes the same way::
 
@@ -8,17 +8,17 @@ Every round of every mutex goes the same way::
     rule.commit(outcome.state)                  # a rule that keeps state (a plan) moves on
 
 :func:`redecide` is a pure function of the :class:`RoundInput`, so a recorded round (its
-:meth:`RoundInput.to_dict`, plain JSON values) gives the identical winner when decided
-again: the recorder writes inputs as ``/arbiter/input`` and ``abbra replay`` calls it.
+:meth:`RoundInput.to_dict`, plain JSON) gives the identical winner when decided again
+(``abbra replay``). A rule is a name and a level function in :data:`RULES`: ``"paper"`` is
+eqs. 5-7, ``"plus"`` is ABBRA-plus (:func:`app.arbiter.plus_rule.plus_round`).
 
-A rule is a name and a pure level function in :data:`RULES`: ``"paper"`` is eqs. 5-7
-(:func:`~app.arbiter.column_auction.auction_levels`), ``"plus"`` is ABBRA-plus
-(:func:`app.arbiter.plus.plus_round`). The live rule object only prepares the round's
-parameters (travel times, its plan) and keeps state between rounds.
+A :class:`Mutex` is the auction house of one resource: it keeps the incumbent that ties go
+to, so a resource does not flip between equal bidders, and its rule.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -44,22 +44,17 @@ def paper_round(
     return levels, parts, None
 
 
-#: The bidding rules by name.
 RULES: dict[str, LevelFunction] = {"paper": paper_round, "plus": plus_round}
 
 
 class Rule(Protocol):
-    """A mutex's bidding rule as the arbiter sees it (:class:`PaperRule`, ``PlusRule``)."""
+    """A mutex's bidding rule: prepares a round's parameters, keeps state between rounds."""
 
     name: str
 
-    def prepare(self, arrays: BidArrays, now: float) -> dict[str, Any]:
-        """The round's parameters besides the bids (plain values or numpy arrays)."""
-        ...
+    def prepare(self, arrays: BidArrays, now: float) -> dict[str, Any]: ...
 
-    def commit(self, state: Any) -> None:
-        """Take the state the round ended in (``RoundOutcome.state``)."""
-        ...
+    def commit(self, state: Any) -> None: ...
 
 
 class PaperRule:
@@ -89,40 +84,30 @@ class RoundInput:
     def __len__(self) -> int:
         return len(self.arrays)
 
-    def bids(self) -> list[dict[str, Any]]:
-        a = self.arrays
-        dl, tl, st = a.deadline.tolist(), a.time_left.tolist(), a.start.tolist()
-        cols = [(c, a.kind(c), v.tolist(), a.higher_rows.get(c)) for c, v in a.values.items()]
-        out = []
-        for i, behavior in enumerate(a.behaviors):
-            metrics = []
-            for c, kind, vals, rows in cols:
-                v = vals[i]
-                if v == v:
-                    high = bool(rows[i]) if rows is not None else a.higher[c]
-                    metrics.append({"kind": kind, "value": v, "better": _better(high)})
-            out.append(
-                {
-                    "behavior": behavior,
-                    "task": self.tasks[i],
-                    "metrics": metrics,
-                    "deadline": None if dl[i] != dl[i] else dl[i],
-                    "time_left": tl[i],
-                    "start": None if st[i] != st[i] else st[i],
-                }
-            )
-        return out
-
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON values (finite floats, strings, lists, dicts, ``None``)."""
+        a = self.arrays
+        bids = [
+            {
+                "behavior": b.behavior,
+                "task": task,
+                "metrics": [
+                    {"kind": m.kind, "value": m.value, "better": m.better} for m in b.metrics
+                ],
+                "deadline": b.deadline,
+                "time_left": b.time_left,
+                "start": b.start,
+            }
+            for b, task in zip(bids_of(a), self.tasks, strict=True)
+        ]
         return {
             "now": self.now,
             "resource": self.resource,
             "incumbent": self.incumbent,
             "rule": self.rule,
             "params": plain(self.params),
-            "columns": [[c, self.arrays.kind(c)] for c in self.arrays.values],
-            "bids": self.bids(),
+            "columns": [[c, a.kind(c)] for c in a.values],
+            "bids": bids,
         }
 
     @classmethod
@@ -142,16 +127,8 @@ class RoundInput:
         arrays = table_of_bids(bids).arrays
         order = [c for c, _ in data.get("columns", [])]
         if set(order) == set(arrays.values):  # the recorded column order: same sums
-            arrays = BidArrays(
-                behaviors=arrays.behaviors,
-                values={c: arrays.values[c] for c in order},
-                higher={c: arrays.higher[c] for c in order},
-                deadline=arrays.deadline,
-                time_left=arrays.time_left,
-                start=arrays.start,
-                higher_rows=dict(arrays.higher_rows),
-                kind_of=dict(arrays.kind_of),
-            )
+            values = {c: arrays.values[c] for c in order}
+            arrays = dataclasses.replace(arrays, values=values)
         return cls(
             now=float(data["now"]),
             resource=str(data["resource"]),
@@ -163,13 +140,29 @@ class RoundInput:
         )
 
 
+def bids_of(a: BidArrays) -> list[Bid]:
+    """The rows of ``a`` as :class:`Bid` objects, metrics in column order."""
+    cols = [(c, a.kind(c), v.tolist()) for c, v in a.values.items()]
+    dl, tl, st = a.deadline.tolist(), a.time_left.tolist(), a.start.tolist()
+    return [
+        Bid(
+            name,
+            tuple(Metric(k, v[i], a.better(c, i)) for c, k, v in cols if v[i] == v[i]),
+            None if dl[i] != dl[i] else dl[i],
+            tl[i],
+            None if st[i] != st[i] else st[i],
+        )
+        for i, name in enumerate(a.behaviors)
+    ]
+
+
 @dataclass(frozen=True, slots=True)
 class RoundOutcome:
     """What a round decided: every row's level and contributions, and the winner."""
 
     winner: str | None
     index: int | None
-    """Row of the winner in the input, ``None`` when nobody bid."""
+    """Row of the winner, ``None`` when nobody bid."""
     levels: FloatArray
     parts: Mapping[str, FloatArray]
     """Contribution columns (``"time"``: eq. 7; ``"plus:..."``: ABBRA-plus), NaN: absent."""
@@ -187,14 +180,6 @@ class RoundOutcome:
             "contributions": [self.contributions(i) for i in range(len(self.levels))],
         }
 
-    def to_result(self, behaviors: Sequence[str]) -> AuctionResult:
-        """As the scalar ``auction`` reports it (dicts by behavior id)."""
-        return AuctionResult(
-            winner=self.winner,
-            levels=dict(zip(behaviors, self.levels.tolist(), strict=True)),
-            contributions={b: self.contributions(i) for i, b in enumerate(behaviors)},
-        )
-
 
 def redecide(round_input: RoundInput) -> RoundOutcome:
     """Decide a round from its input alone (pure): the live path calls this too."""
@@ -208,20 +193,6 @@ def redecide(round_input: RoundInput) -> RoundOutcome:
     index = pick_index(levels, arrays.behaviors, round_input.incumbent)
     winner = None if index is None else arrays.behaviors[index]
     return RoundOutcome(winner, index, levels, parts, state)
-
-
-def decide(
-    rule: Rule, table: BidTable, now: float, resource: str, incumbent: str | None
-) -> tuple[RoundInput, RoundOutcome]:
-    """Decide one live round: prepare the rule's parameters, :func:`redecide`, commit."""
-    params = rule.prepare(table.arrays, now) if len(table) else {}
-    round_input = RoundInput(
-        now, resource, incumbent, rule.name, params, table.arrays, TaskIds(table)
-    )
-    outcome = redecide(round_input)
-    if len(table):
-        rule.commit(outcome.state)
-    return round_input, outcome
 
 
 class TaskIds(Sequence[str | None]):
@@ -243,8 +214,39 @@ class TaskIds(Sequence[str | None]):
         return (self[i] for i in range(len(self)))
 
 
-def _better(high: bool) -> str:
-    return "higher" if high else "lower"
+class Mutex:
+    """Auction house for ``resource``: its rule (eqs. 5-7 unless ABBRA-plus is installed)
+    and the incumbent between rounds."""
+
+    def __init__(self, resource: str, rule: Rule | None = None) -> None:
+        self.resource = resource
+        self.holder: str | None = None
+        self.rule: Rule = rule or PaperRule()
+
+    def decide(self, table: BidTable, now: float) -> tuple[RoundInput, RoundOutcome]:
+        """Decide the round over ``table`` (prepare, :func:`redecide`, commit); the winner
+        becomes the holder."""
+        params = self.rule.prepare(table.arrays, now) if len(table) else {}
+        args = (now, self.resource, self.holder, self.rule.name, params, table.arrays)
+        round_input = RoundInput(*args, TaskIds(table))
+        outcome = redecide(round_input)
+        if len(table):
+            self.rule.commit(outcome.state)
+        self.holder = outcome.winner
+        return round_input, outcome
+
+    def award(self, bids: Sequence[Bid], now: float) -> AuctionResult:
+        """Run the round over plain ``bids`` (``ValueError`` naming a malformed one)."""
+        table = table_of_bids(bids)
+        _, out = self.decide(table, now)
+        ids = table.ids
+        levels = dict(zip(ids, out.levels.tolist(), strict=True))
+        parts = {b: out.contributions(i) for i, b in enumerate(ids)}
+        return AuctionResult(out.winner, levels, parts)
+
+    def release(self, behavior: str) -> None:
+        if self.holder == behavior:
+            self.holder = None
 
 
 def plain(value: Any) -> Any:

@@ -21,9 +21,9 @@ from typing import Any
 from app.arbiter.behavior import Behavior, Retirement
 from app.arbiter.bid_table import Owner
 from app.arbiter.bidder_groups import BidderGroup
+from app.arbiter.decision import Mutex
 from app.arbiter.events import Event, EventKind
 from app.arbiter.goal import DeadlineReading, Goal, GoalStatus, ParallelBehavior
-from app.arbiter.mutex import Mutex
 
 _RETIREMENT = {
     GoalStatus.COMPLETED: Retirement.COMPLETED,

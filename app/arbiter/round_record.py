@@ -10,7 +10,7 @@ bids as :class:`BidRecord` rows for views. A round of 10,000 bidders should not 
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, overload
 
@@ -83,7 +83,7 @@ class AuctionRecord:
 
 
 class LazyBids(Sequence[BidRecord]):
-    """The round's bid records, built on access (row order = task order)."""
+    """The round's bid records, each built when first read (row order = task order)."""
 
     __slots__ = ("_cache", "_outcome", "_table")
 
@@ -111,10 +111,6 @@ class LazyBids(Sequence[BidRecord]):
             rec = self._cache[i] = self._build(i)
         return rec
 
-    def __iter__(self) -> Iterator[BidRecord]:
-        for i in range(len(self)):
-            yield self[i]
-
     def __eq__(self, other: object) -> bool:
         if isinstance(other, Sequence) and not isinstance(other, str):
             return len(self) == len(other) and list(self) == list(other)
@@ -122,28 +118,31 @@ class LazyBids(Sequence[BidRecord]):
 
     __hash__ = None  # type: ignore[assignment]
 
-    def __repr__(self) -> str:
-        return f"<LazyBids {len(self)} bids>"
-
     def top(self, n: int) -> list[BidRecord]:
         """The ``n`` records with the highest levels, best first."""
         if self._outcome is None or len(self) == 0:
             return []
-        order = np.argsort(-self._outcome.levels, kind="stable")[:n]
-        return [self[int(r)] for r in order]
+        return [self[int(r)] for r in np.argsort(-self._outcome.levels, kind="stable")[:n]]
 
     def _build(self, row: int) -> BidRecord:
         table, out = self._table, self._outcome
         assert table is not None and out is not None
         owner = table.owner(row)
         assert owner is not None
+        a = table.arrays
+        metrics = tuple(
+            Metric(a.kind(c), float(v[row]), a.better(c, row))
+            for c, v in a.values.items()
+            if v[row] == v[row]
+        )
+        dl = float(a.deadline[row])
         return BidRecord(
-            behavior=table.ids[row],
+            behavior=a.behaviors[row],
             task=owner.task.id,
             kind=owner.behavior.kind,
-            metrics=table.metrics(row),
+            metrics=metrics,
             contributions=out.contributions(row),
             level=float(out.levels[row]),
-            deadline=table.deadline_at(row),
+            deadline=None if dl != dl else dl,
             time_left=float(table.offered[row]),
         )

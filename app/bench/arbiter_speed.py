@@ -37,13 +37,13 @@ import numpy as np
 from app.arbiter import (
     Arbiter,
     Bid,
-    BidArrays,
     Goal,
     Metric,
     Mutex,
     auction,
     auction_vectorised,
 )
+from app.arbiter.bid_table import table_of_bids
 from app.behaviors import GotoBehavior, Library
 from app.robot.driver import Observation, Pose
 from app.robot.world import default_world
@@ -142,7 +142,7 @@ def measure(
 ) -> dict[str, Any]:
     """Median times (ms, wall clock; ``*_cpu_ms``: CPU) for ``n`` bidders / gotos."""
     bids = make_bids(n)
-    arrays = BidArrays.from_bids(bids)
+    arrays = table_of_bids(bids).arrays
     incumbent = bids[n // 2].behavior
     mutex = Mutex("drive")
     cycle = GotoCycle(n, places=places)

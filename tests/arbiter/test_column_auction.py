@@ -11,6 +11,8 @@ from hypothesis import strategies as st
 
 from app.arbiter import Bid, BidArrays, Metric, Mutex, auction, auction_levels, auction_vectorised
 from app.arbiter.auction import TIME_KEY, tie_tolerance
+from app.arbiter.bid_table import table_of_bids
+from app.arbiter.column_auction import row_problems
 
 SPECIAL = [0.0, -0.0, 1.0, -1.0, 2.0, 5e-324, 1e-300, 1e300, 1.7e308, -1.7e308, 3600.0]
 values = st.one_of(
@@ -66,7 +68,7 @@ def _near_tie_boundary(levels: list[float]) -> bool:
 
 def _assert_same(bids: list[Bid], now: float, incumbent: str | None) -> None:
     ref = auction(bids, now, incumbent=incumbent)
-    arrays = BidArrays.from_bids(bids)
+    arrays = table_of_bids(bids).arrays
     winner, levels = auction_vectorised(arrays, now, incumbent)
     col_levels, parts = auction_levels(arrays, now)
     assert len(levels) == len(bids)
@@ -190,8 +192,8 @@ def test_mutex_award_of_nothing_clears_holder() -> None:
 
 def test_from_bids_validates_and_takes_repeated_kinds() -> None:
     with pytest.raises(ValueError, match="'nan-bid'"):
-        BidArrays.from_bids([Bid("nan-bid", [Metric("d", math.nan)])])
-    arrays = BidArrays.from_bids([Bid("rep", [Metric("d", 1.0), Metric("d", 2.0)])])
+        table_of_bids([Bid("nan-bid", [Metric("d", math.nan)])])
+    arrays = table_of_bids([Bid("rep", [Metric("d", 1.0), Metric("d", 2.0)])]).arrays
     assert list(arrays.values) == ["d", "d#2"]
     assert arrays.kind("d#2") == "d"
 
@@ -205,13 +207,15 @@ def test_column_problems_name_each_bad_row() -> None:
         time_left=np.array([0.0, 0.0, 0.0, np.nan]),
         start=np.full(4, np.nan),
     )
-    problems = arrays.problems()
+    present = {c: ~np.isnan(v) for c, v in arrays.values.items()}
+    found = row_problems(
+        arrays.behaviors, arrays.values, present, arrays.deadline, arrays.time_left, arrays.start
+    )
+    problems = sorted(found.items())
     assert [row for row, _ in problems] == [1, 2, 3]
     assert "'inf'" in problems[0][1] and "is inf, not a finite" in problems[0][1]
     assert "neither metrics nor a deadline" in problems[1][1]
     assert "time_left" in problems[2][1]
-    with pytest.raises(ValueError, match="'inf'"):
-        arrays.validate()
 
 
 @pytest.mark.parametrize(
