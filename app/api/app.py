@@ -22,11 +22,13 @@ from fastapi.staticfiles import StaticFiles
 from starlette.routing import Match, Mount
 
 from app import __version__
-from app.api.deps import LoopHandle, RateLimiter, Shell
+from app.api.deps import RateLimiter
 from app.api.errors import BodyLimit, install_handlers
 from app.api.gate import Gate
-from app.api.routes import robot, stream, system, tasks, world
+from app.api.routes import robot, stream, system, world
+from app.api.routes.tasks import task_router
 from app.api.schemas import ERRORS
+from app.api.shell import LoopHandle, Shell
 from app.recording.service import Recording
 from app.runtime.control import ControlLoop
 from app.runtime.hub import Hub, StreamFeed
@@ -93,7 +95,7 @@ def create_app(
         else:
             await control.start()
             handle = control
-        app.state.shell = Shell(handle, control, hub, settings)
+        app.state.shell = app.state.tasks = Shell(handle, control, hub, settings)
         try:
             yield
         finally:
@@ -126,7 +128,8 @@ def create_app(
     app.add_middleware(Gate, allow_origins=settings.allow_origins)  # outermost: runs first
 
     api = APIRouter(prefix="/api/v1", responses=ERRORS)
-    for module in (tasks, robot, world, stream):
+    api.include_router(task_router())
+    for module in (robot, world, stream):
         api.include_router(module.router)
     app.include_router(api)
     app.include_router(system.router)

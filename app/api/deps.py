@@ -1,11 +1,9 @@
-"""Dependencies of the routes: the shell, the settings, bearer-token auth, the rate limit.
+"""Dependencies of the routes: the shell (:mod:`app.api.shell`), bearer-token auth, the
+rate limit.
 
-``ShellDep`` gives a route the running :class:`Shell`: ``loop`` to send commands to and
-read the latest state from, and the loop's static parts (world, resources, clock, store
-for reads, metrics). The ``Mutating`` dependency list guards every request that changes
-something: with ``ABBRA_API_TOKEN`` set it needs ``Authorization: Bearer <token>`` (401
-otherwise), and each client gets a token bucket of requests per second (429 with
-``Retry-After`` past it).
+The ``Mutating`` dependency list guards every request that changes something: with
+``ABBRA_API_TOKEN`` set it needs ``Authorization: Bearer <token>`` (401 otherwise), and each
+client gets a token bucket of requests per second (429 with ``Retry-After`` past it).
 """
 
 from __future__ import annotations
@@ -13,39 +11,12 @@ from __future__ import annotations
 import hmac
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Annotated, Any, Protocol
+from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request, WebSocket
 
-from app.runtime.commands import Command
-from app.runtime.control import ControlLoop
-from app.runtime.hub import Hub
-from app.runtime.state import CycleState
+from app.api.shell import Shell
 from app.settings import Settings
-
-
-class LoopHandle(Protocol):
-    """A :class:`~app.runtime.thread.LoopThread`, or a ControlLoop stepped by hand."""
-
-    @property
-    def state(self) -> CycleState: ...
-
-    async def call(self, cmd: Command) -> Any: ...
-
-
-@dataclass(frozen=True, slots=True)
-class Shell:
-    loop: LoopHandle
-    control: ControlLoop
-    """For its static parts only (world, resources, clock, store, metrics, library): its
-    state belongs to the loop's thread."""
-    hub: Hub
-    settings: Settings
-
-    @property
-    def state(self) -> CycleState:
-        return self.loop.state
 
 
 async def get_shell(request: Request) -> Shell:

@@ -13,6 +13,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from app.arbiter.goal import Constraint, LatePolicy
+from app.runtime.commands import TaskRequest
 from app.tasks import TaskKind
 
 MAX_COORD_M = 1e6
@@ -70,6 +71,12 @@ class TaskCreate(BaseModel):
         default=None,
         description="paper (eqs. 5-7) or plus (ABBRA-plus); default: the server's --bidding",
     )
+
+    def request(self) -> TaskRequest:
+        """The runtime's request (what the one validator, ``app.runtime.validate``, reads)."""
+        target = None if self.target is None else (self.target.x, self.target.y)
+        fields = self.model_dump(exclude={"target", "robot"})
+        return TaskRequest(**fields, target=target)
 
 
 class Estimate(BaseModel):

@@ -1,13 +1,12 @@
 """The fleet service's HTTP and WebSocket API: the single-robot surface, for every robot.
 
-The same paths and shapes as ``abbra serve`` (``/api/v1/tasks``, ``tasks:batch``,
-``/tasks/{id}/events``, ``/robot/estop``, ``/map``, ``/time``, ``/stream``, ``/healthz``,
-``/metrics``), plus the fleet's: ``GET /api/v1/robots``, ``/robots/{id}``,
-``POST /robots/{id}/estop|release``; a task body may pin ``"robot"``, every task carries
-``robot`` and a live ``eta``. ``POST /api/v1/robot/estop`` stops every robot. The request
-models, the task validator (:func:`~app.runtime.validate.make_spec`), error answers, auth and
-the rate limit of mutating routes (``--rate-limit``; e-stops are never limited) are the
-single-robot API's own (:mod:`app.api`).
+The same paths and shapes as ``abbra serve`` (``/api/v1/tasks`` are the very same routes,
+over :class:`~app.fleet.tasks.FleetTasks`; ``/robot/estop``, ``/map``, ``/time``,
+``/stream``, ``/healthz``, ``/metrics``), plus the fleet's: ``GET /api/v1/robots``,
+``/robots/{id}``, ``POST /robots/{id}/estop|release``; a task body may pin ``"robot"``, every
+task carries ``robot`` and a live ``eta``. ``POST /api/v1/robot/estop`` stops every robot.
+Error answers, auth and the rate limit of mutating routes (``--rate-limit``; e-stops are
+never limited) are the single-robot API's own (:mod:`app.api`).
 """
 
 from __future__ import annotations
@@ -17,7 +16,7 @@ import contextlib
 from datetime import datetime
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Body, FastAPI, Header, Query, Request, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, FastAPI, Query, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 
@@ -25,60 +24,17 @@ from app.api.app import PLACEHOLDER, find_web_dir
 from app.api.deps import Authorized, Mutating, RateLimiter, websocket_token_ok
 from app.api.errors import BodyLimit, install_handlers
 from app.api.gate import Gate
-from app.api.routes.tasks import request_of
+from app.api.routes.tasks import json_response, task_router
 from app.api.routes.world import map_png
-from app.api.schemas import Name, TaskCreate
 from app.behaviors.library import Library
-from app.fleet.records import FleetTask
-from app.fleet.schemas import Point, TaskOrder
 from app.fleet.service import FleetService
-from app.jsonio import dumps
+from app.fleet.tasks import FleetTaskCreate, FleetTasks, robot_filter
 from app.robot.world import World
 from app.runtime import views
-from app.runtime.clock import from_wall, iso, to_wall, wall_now
-from app.runtime.errors import NotFound, Rejected
+from app.runtime.clock import from_wall, iso, wall_now
+from app.runtime.errors import NotFound
 from app.runtime.state import CycleState
-from app.runtime.taskrecord import STATUSES
-from app.runtime.validate import indexed, make_spec
 from app.settings import Settings
-
-
-class FleetTaskCreate(TaskCreate):
-    """A task request as for one robot, plus ``robot`` to pin it to one robot."""
-
-    robot: Name | None = None
-
-
-def _json(content: Any, status: int = 200, headers: dict[str, str] | None = None) -> Response:
-    return Response(dumps(content), status, headers, media_type="application/json")
-
-
-def order_of(
-    svc: FleetService, library: Library, body: FleetTaskCreate, ord_hint: int
-) -> TaskOrder:
-    """The order for one body, checked by the single robot's validator (:func:`make_spec`:
-    what the kind needs, the deadline ahead, the place on the map, the object in the world)."""
-    task_id = svc.new_id()
-    label = body.label or f"{body.kind.value}-{ord_hint}"
-    now_s = from_wall(svc.clock, wall_now())
-    spec = make_spec(
-        request_of(body), task_id=task_id, label=label, now_s=now_s, clock=svc.clock,
-        library=library, late_policy=library.late_policy,
-    )  # fmt: skip
-    deadline = None if spec.deadline_t is None else to_wall(svc.clock, spec.deadline_t)
-    return TaskOrder(
-        id=task_id,
-        kind=body.kind.value,
-        label=label,
-        target=None if body.target is None else Point(x=body.target.x, y=body.target.y),
-        object=body.object,
-        deadline_at=deadline,
-        constraint=None if deadline is None else (body.constraint or "critical"),  # type: ignore[arg-type]
-        late_policy=body.late_policy,  # type: ignore[arg-type]
-        bidding=body.bidding,
-        requester=body.requester,
-    )
-
 
 NO_BELIEFS = CycleState(t=0.0, cycle=0, clock_t=0.0)
 """The fleet service holds no robot's sightings: objects show where the world says they are."""
@@ -128,113 +84,30 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
     app.add_middleware(Gate, allow_origins=settings.allow_origins)  # outermost: runs first
     api = APIRouter(prefix="/api/v1")
 
-    async def find(task_id: str) -> FleetTask:
-        task = await svc.ledger.get(task_id)
-        if task is None:
-            raise NotFound(f"id: no task {task_id!r}", "id")
-        return task
-
-    @api.post("/tasks", status_code=201, dependencies=Mutating)
-    async def create_task(
-        body: FleetTaskCreate,
-        idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
-    ) -> Response:
-        """Auction the task across the live robots (or pin it with ``robot``); 201 once saved."""
-        order = order_of(svc, library, body, svc.ledger.last_ord + 1)
-        task, replayed = await svc.submit(order, robot=body.robot, key=idempotency_key)
-        headers = {"Location": f"/api/v1/tasks/{task.id}"}
-        if replayed:
-            headers["Idempotent-Replayed"] = "true"
-        return _json(task.public(svc.clock, wall_now()), 201, headers)
-
-    @api.post("/tasks:batch", status_code=201, dependencies=Mutating)
-    async def create_batch(
-        bodies: Annotated[list[FleetTaskCreate], Body(min_length=1)],
-    ) -> Response:
-        """All or nothing, as for one robot: every body is checked first (422 naming its
-        index, ``[3].target``, and no task created), then all are committed together.
-
-        ``robot`` is null in the 201: the batch is committed before any bid round (a round
-        per task would hold the answer for seconds on 1,000 tasks); the dispatcher auctions
-        them within ``TICK_S`` (0.2 s), and ``GET /api/v1/tasks/{id}`` or the stream's
-        ``task`` messages then carry the winner."""
-        limit = settings.max_batch_tasks
-        if len(bodies) > limit:
-            raise Rejected(f"body: {len(bodies)} tasks is more than the limit of {limit}", "body")
-        orders = []
-        for i, body in enumerate(bodies):
-            try:
-                if body.robot is not None:
-                    raise Rejected("robot: pin tasks one by one (POST /api/v1/tasks)", "robot")
-                orders.append(order_of(svc, library, body, svc.ledger.last_ord + 1 + i))
-            except Rejected as exc:
-                raise indexed(exc, i) from exc
-        tasks = await svc.submit_batch(orders)
-        now = wall_now()
-        return _json([t.public(svc.clock, now) for t in tasks], 201)
-
-    @api.get("/tasks")
-    async def list_tasks(
-        status: str | None = None,
-        robot: str | None = None,
-        limit: Annotated[int, Query(ge=1, le=10000)] = 100,
-        offset: Annotated[int, Query(ge=0, le=2**53)] = 0,
-    ) -> Response:
-        """Tasks in submission order (``?status=a,b``); ``X-Total-Count``. With ``?robot=``:
-        that robot's tasks among the unfinished and recently finished ones."""
-        wanted = None
-        if status:
-            wanted = frozenset(s.strip() for s in status.split(",") if s.strip())
-            unknown = sorted(wanted - set(STATUSES))
-            if unknown:
-                raise Rejected(f"status: unknown status {', '.join(unknown)}", "status")
-        if robot is None:
-            found, total = await svc.ledger.page(wanted, limit, offset)
-        else:
-            mine = [
-                t for t in svc.tasks.values()
-                if t.robot == robot and (wanted is None or t.status in wanted)
-            ]  # fmt: skip
-            found, total = mine[offset : offset + limit], len(mine)
-        now = wall_now()
-        page = [t.public(svc.clock, now) for t in found]
-        return _json(page, headers={"X-Total-Count": str(total)})
-
-    @api.get("/tasks/{task_id}")
-    async def get_task(task_id: str) -> Response:
-        return _json((await find(task_id)).public(svc.clock, wall_now()))
-
-    @api.get("/tasks/{task_id}/events")
-    async def task_events(task_id: str, after: Annotated[int, Query(ge=0)] = 0) -> Response:
-        task = await find(task_id)
-        return _json([e for e in task.events if e["seq"] > after])
-
-    @api.delete("/tasks/{task_id}", dependencies=Mutating)
-    async def cancel_task(task_id: str) -> Response:
-        task = await svc.cancel(task_id)
-        return _json(task.public(svc.clock, wall_now()))
+    app.state.tasks = FleetTasks(svc, library)
+    api.include_router(task_router(FleetTaskCreate, robot_filter))
 
     @api.get("/robots")
     async def robots() -> Response:
         """Every robot that has joined: pose, mode, unfinished tasks, ``alive``, ``last_seen``."""
-        return _json([e.public(svc.clock) for e in svc.robots.robots.values()])
+        return json_response([e.public(svc.clock) for e in svc.robots.robots.values()])
 
     @api.get("/robots/{robot_id}")
     async def robot(robot_id: str) -> Response:
         entry = svc.robots.get(robot_id)
         if entry is None:
             raise NotFound(f"id: no robot {robot_id!r}", "id")
-        return _json(entry.public(svc.clock))
+        return json_response(entry.public(svc.clock))
 
     @api.post("/robots/{robot_id}/estop", dependencies=Authorized)  # never rate-limited
     async def robot_estop(robot_id: str) -> Response:
         await svc.stop("estop", robot_id)
-        return _json(svc.robots.robots[robot_id].public(svc.clock))
+        return json_response(svc.robots.robots[robot_id].public(svc.clock))
 
     @api.post("/robots/{robot_id}/release", dependencies=Mutating)
     async def robot_release(robot_id: str) -> Response:
         await svc.stop("release", robot_id)
-        return _json(svc.robots.robots[robot_id].public(svc.clock))
+        return json_response(svc.robots.robots[robot_id].public(svc.clock))
 
     @api.get("/robot")
     async def fleet_robot() -> Response:
@@ -242,22 +115,22 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
         entries = [e.public(svc.clock) for e in svc.robots.robots.values()]
         modes = {e["mode"] for e in entries if e["alive"]}
         mode = "estopped" if modes == {"estopped"} else ("fault" if "fault" in modes else "running")
-        return _json({"mode": mode, "estop": svc.estop_all, "robots": entries})
+        return json_response({"mode": mode, "estop": svc.estop_all, "robots": entries})
 
     @api.post("/robot/estop", dependencies=Authorized)  # never rate-limited
     async def estop_all() -> Response:
         """E-stop every robot (and any that joins until ``/robot/release``)."""
         ids = await svc.stop("estop", None)
-        return _json({"mode": "estopped", "estop": True, "robots": ids})
+        return json_response({"mode": "estopped", "estop": True, "robots": ids})
 
     @api.post("/robot/release", dependencies=Mutating)
     async def release_all() -> Response:
         ids = await svc.stop("release", None)
-        return _json({"mode": "running", "estop": False, "robots": ids})
+        return json_response({"mode": "running", "estop": False, "robots": ids})
 
     @api.get("/map")
     async def map_view(walls: bool = True) -> Response:
-        return _json(world_view(world, walls))
+        return json_response(world_view(world, walls))
 
     @api.get("/map/image.png", response_class=Response)
     @api.get("/map/image", response_class=Response)
@@ -269,7 +142,7 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
 
     @api.get("/time")
     async def fleet_time() -> Response:
-        return _json(time_view(svc, wall_now()))
+        return json_response(time_view(svc, wall_now()))
 
     @api.websocket("/stream")
     async def stream(websocket: WebSocket) -> None:
@@ -314,7 +187,7 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
     @app.api_route("/api/{rest:path}", methods=["GET", "POST", "PUT", "PATCH", "DELETE"],
                    include_in_schema=False)  # fmt: skip
     async def no_such_endpoint(rest: str) -> Response:
-        return _json({"detail": f"path: no endpoint /api/{rest} (see /docs)"}, 404)
+        return json_response({"detail": f"path: no endpoint /api/{rest} (see /docs)"}, 404)
 
     web = find_web_dir(settings)  # the same dashboard as abbra serve
     if web is None:

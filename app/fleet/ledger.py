@@ -18,7 +18,7 @@ from typing import Any
 from app.fleet.records import FleetTask
 from app.fleet.schemas import TaskEvent, TaskOrder
 from app.runtime.clock import Clock
-from app.runtime.errors import Unavailable
+from app.runtime.errors import Conflict, Unavailable
 from app.runtime.hub import Hub
 from app.store import Store, StoredTask
 
@@ -58,13 +58,27 @@ class Ledger:
     async def close(self) -> None:
         await asyncio.to_thread(self.store.close)
 
-    async def by_idempotency(self, key: str | None) -> FleetTask | None:
+    async def replay(self, key: str | None, n: int, digest: str | None) -> list[FleetTask] | None:
+        """The ``n`` tasks a request with ``key`` made before (a batch's later ones under
+        ``key#1``, ``key#2``, ...), or ``None``; ``Conflict`` when it came with another body."""
         if key is None:
             return None
-        found = self.tasks.get(self.by_key.get(key, ""))
-        if found is not None:
-            return found
-        return self._from_store(await self.store.find_key(key))
+        found = []
+        for k in [key, *(f"{key}#{i}" for i in range(1, n))]:
+            task = self.tasks.get(self.by_key.get(k, "")) or self._from_store(
+                await self.store.find_key(k)
+            )
+            if task is None:
+                break
+            found.append(task)
+        if not found:
+            return None
+        if digest is not None and found[0].request_hash not in (None, digest):
+            raise Conflict(
+                "Idempotency-Key: this key was already used with a different body",
+                "Idempotency-Key",
+            )
+        return found
 
     async def get(self, task_id: str) -> FleetTask | None:
         """A task in memory, or (finished long ago) as the store has it."""
@@ -99,9 +113,13 @@ class Ledger:
             if gone is not None and gone.idempotency_key is not None:
                 self.by_key.pop(gone.idempotency_key, None)
 
-    def new(self, order: TaskOrder, key: str | None = None, detail: str | None = None) -> FleetTask:
+    def new(
+        self, order: TaskOrder, key: str | None, digest: str | None, detail: str | None = None
+    ) -> FleetTask:
         self.last_ord += 1
-        task = FleetTask(order, self.last_ord, datetime.now(UTC), idempotency_key=key)
+        task = FleetTask(
+            order, self.last_ord, datetime.now(UTC), idempotency_key=key, request_hash=digest
+        )
         task.add_event("accepted", task.requested_at, self.clock, detail=detail)
         return task
 

@@ -34,6 +34,8 @@ class FleetTask:
     finished_at: datetime | None = None
     error: str | None = None
     idempotency_key: str | None = None
+    request_hash: str | None = None
+    """The digest of the body the key came with (a reuse with another body is 409)."""
     eta_at: datetime | None = None
     feasible: bool | None = None
     events: list[dict[str, Any]] = field(default_factory=list)
@@ -128,6 +130,7 @@ class FleetTask:
             "ord": self.ord,
             "status": self.status,
             "idempotency_key": self.idempotency_key,
+            "request_hash": self.request_hash,
             "order": self.order.model_dump(mode="json"),
             "requested_at": iso(self.requested_at),
             "robot": self.robot,
@@ -155,5 +158,6 @@ class FleetTask:
             finished_at=None if finished is None else parse_iso(finished),
             error=data.get("error"),
             idempotency_key=data.get("idempotency_key"),
+            request_hash=data.get("request_hash"),
             events=list(events),
         )

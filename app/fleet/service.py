@@ -11,7 +11,7 @@ loops, all owned by :meth:`run`:
 * the dispatcher (5 Hz): robots silent for 2 s are lost and their tasks re-auctioned; tasks
   without a robot are auctioned; a task the assignee's plan predicts will miss its deadline
   is offered to the others and moved when one of them can make it; orders not yet in
-  JetStream are sent again.
+  JetStream are sent again (:mod:`app.fleet.outbox`).
 
 Awards are serialised (one round at a time, each waiting briefly for the previous winner to
 have the task), so every quote sees the tasks already given out.
@@ -25,28 +25,19 @@ import logging
 import time
 import uuid
 from collections import deque
-from datetime import UTC, datetime, timedelta
+from datetime import UTC, datetime
 
 from nats.aio.client import Client
 from nats.aio.msg import Msg
-from nats.js import JetStreamContext
 from pydantic import ValidationError
 
 from app.fleet import bus, subjects
 from app.fleet.auction import RoundResult, bid_round, winner
 from app.fleet.ledger import Ledger
+from app.fleet.outbox import Outbox
 from app.fleet.records import FleetTask
 from app.fleet.robots import LOST_AFTER_S, RobotEntry, RobotTable
-from app.fleet.schemas import (
-    BidReply,
-    Heartbeat,
-    Order,
-    OrderOp,
-    Stop,
-    TaskEvent,
-    TaskOrder,
-    decode,
-)
+from app.fleet.schemas import BidReply, Heartbeat, Stop, TaskEvent, TaskOrder, decode
 from app.runtime.clock import RealClock
 from app.runtime.errors import Conflict, NotFound, Rejected, Unavailable
 from app.runtime.hub import Hub
@@ -81,12 +72,11 @@ class FleetService:
         self.ledger = Ledger(store, self.clock, self.hub)
         self.tasks = self.ledger.tasks
         self.nc: Client | None = None
-        self.js: JetStreamContext | None = None
+        self.outbox = Outbox()
         self._awarding = asyncio.Lock()
+        self._batching = asyncio.Lock()
         self._unsettled: dict[str, tuple[asyncio.Event, str, float]] = {}
         """Tasks just awarded: (set when the winner has it, the winner, monotonic award time)."""
-        self._unsent: dict[str, tuple[str, Order]] = {}
-        self._revoked: dict[tuple[str, str, int], float] = {}
         self.estop_all = False
         self.round_latencies: deque[float] = deque(maxlen=10_000)
         self.awards = 0
@@ -104,7 +94,7 @@ class FleetService:
     async def start(self) -> None:
         for task in await self.ledger.open():
             if task.robot is not None and not task.acked:
-                self._queue_order(task.robot, "assign", task)
+                self.outbox.queue(task.robot, "assign", task)
 
     async def run(self) -> None:
         """The NATS link and the dispatcher, until cancelled."""
@@ -128,7 +118,7 @@ class FleetService:
     async def _link(self) -> None:
         nc = await bus.connect(self.url, "abbra-fleet", give_up_s=None)
         self.nc = nc
-        js = self.js = nc.jetstream(timeout=2.0)
+        js = self.outbox.attach(nc)
         while True:
             try:
                 await bus.ensure_streams(js)
@@ -153,34 +143,40 @@ class FleetService:
 
     # -- requests (the API) ------------------------------------------------------------
     async def submit(
-        self, order: TaskOrder, *, robot: str | None, key: str | None
+        self, order: TaskOrder, *, robot: str | None, key: str | None, digest: str | None = None
     ) -> tuple[FleetTask, bool]:
         """Award (or pin) and commit one task; returns (task, replayed)."""
-        known = await self.ledger.by_idempotency(key)
-        if known is not None:
-            return known, True
         if robot is not None and self.robots.get(robot) is None:
             names = ", ".join(sorted(self.robots.robots)) or "none yet"
             raise Rejected(f"robot: no robot {robot!r} in this fleet (known: {names})", "robot")
-        async with self._awarding:
-            known = await self.ledger.by_idempotency(key)  # a retry that raced the first request
+        async with self._awarding:  # also holds a retry that races the first request
+            known = await self.ledger.replay(key, 1, digest)
             if known is not None:
-                return known, True
+                return known[0], True
             best = await self._choose(order, only=robot)
             chosen = None if best is None else best.robot_id
-            task = self.ledger.new(order, key)
+            task = self.ledger.new(order, key, digest)
             task.pinned = robot is not None
             self._assign(task, chosen or robot, None, stored=False)
             await self.ledger.commit([task])
             if task.robot is not None:
-                await self._send_now(task.robot, "assign", task)
+                await self.outbox.send_now(task.robot, "assign", task)
         return task, False
 
-    async def submit_batch(self, orders: list[TaskOrder]) -> list[FleetTask]:
-        """Commit all together, unassigned; the dispatcher auctions them one by one."""
-        tasks = [self.ledger.new(order, detail="batch") for order in orders]
-        await self.ledger.commit(tasks)
-        return tasks
+    async def submit_batch(
+        self, orders: list[TaskOrder], key: str | None = None, digest: str | None = None
+    ) -> tuple[list[FleetTask], bool]:
+        """Commit all together, unassigned (the dispatcher auctions them one by one)."""
+        async with self._batching:
+            known = await self.ledger.replay(key, len(orders), digest)
+            if known is not None:
+                return known, True
+            keys = [key if key is None or i == 0 else f"{key}#{i}" for i in range(len(orders))]
+            tasks = [
+                self.ledger.new(o, k, digest, "batch") for o, k in zip(orders, keys, strict=True)
+            ]
+            await self.ledger.commit(tasks)
+        return tasks, False
 
     async def cancel(self, task_id: str) -> FleetTask:
         task = await self.ledger.get(task_id)
@@ -192,7 +188,7 @@ class FleetService:
         event = task.add_event("cancelled", task.finished_at, self.clock, detail="by request")
         await self.ledger.record_now(task, event)
         if task.robot is not None:
-            await self._send_now(task.robot, "cancel", task)
+            await self.outbox.send_now(task.robot, "cancel", task)
         return task
 
     async def stop(self, action: str, robot_id: str | None) -> list[str]:
@@ -207,11 +203,8 @@ class FleetService:
             self.estop_all = wanted
         for rid in targets:
             self.robots.robots[rid].estop_wanted = wanted
-        subject = subjects.stop(robot_id) if robot_id else subjects.STOP_ALL
         stop = Stop(action="estop" if wanted else "release", issued_at=self.now())
-        await self.nc.publish(subject, stop.encode())
-        with contextlib.suppress(Exception):
-            await self.nc.flush(1)
+        await self.outbox.stop(robot_id, stop, wait=True)
         return targets
 
     # -- awarding ----------------------------------------------------------------------
@@ -255,7 +248,7 @@ class FleetService:
         """Give ``task`` a new attempt on ``robot`` (``None``: nobody for now)."""
         now = self.now()
         if previous is not None:
-            self._queue_order(previous, "revoke", task)
+            self.outbox.queue(previous, "revoke", task)
         task.attempt += 1
         task.robot, task.acked, task.status = robot, False, "queued"
         task.eta_at = task.feasible = task.missing_since = None
@@ -298,40 +291,7 @@ class FleetService:
             log.info("fleet: task %s %s -> %s (%s)", task.id, old, robot, why)
             self._assign(task, robot, old)
             if robot is not None:
-                await self._send_now(robot, "assign", task)
-
-    # -- orders ------------------------------------------------------------------------
-    def _queue_order(self, robot: str, op: OrderOp, task: FleetTask) -> str:
-        order = Order(
-            op=op,
-            task_id=task.id,
-            attempt=task.attempt,
-            task=task.order if op == "assign" else None,
-            issued_at=self.now(),
-        )
-        msg_id = f"{op}:{task.id}:{task.attempt}"
-        self._unsent[msg_id] = (robot, order)
-        return msg_id
-
-    async def _send_now(self, robot: str, op: OrderOp, task: FleetTask) -> None:
-        msg_id = self._queue_order(robot, op, task)
-        await self._send(msg_id)
-
-    async def _send(self, msg_id: str) -> None:
-        robot, order = self._unsent[msg_id]
-        if self.js is None or not self.connected:
-            return
-        try:
-            await self.js.publish(
-                subjects.orders(robot),
-                order.encode(),
-                timeout=1.0,
-                headers={"Nats-Msg-Id": msg_id},
-            )
-        except Exception as exc:
-            log.debug("fleet: order %s held: %s", msg_id, exc)
-            return
-        self._unsent.pop(msg_id, None)
+                await self.outbox.send_now(robot, "assign", task)
 
     # -- what the robots say -----------------------------------------------------------
     async def _on_heartbeat(self, msg: Msg) -> None:
@@ -347,7 +307,7 @@ class FleetService:
         for p in hb.plan:
             task = self.tasks.get(p.id)
             if task is None or task.robot != hb.robot_id or task.attempt != p.attempt:
-                self._revoke_stale(hb.robot_id, p.id, p.attempt, task, mono)
+                self.outbox.revoke_stale(hb.robot_id, p.id, p.attempt, mono)
                 continue
             listed.add(p.id)
             task.eta_at, task.feasible, task.missing_since = p.eta_at, p.feasible, None
@@ -362,24 +322,13 @@ class FleetService:
             self.hub.publish({"type": "robot", **entry.public(self.clock)})
         await self._enforce_stop(entry)
 
-    def _revoke_stale(
-        self, robot: str, task_id: str, attempt: int, task: FleetTask | None, mono: float
-    ) -> None:
-        key = (robot, task_id, attempt)
-        if mono - self._revoked.get(key, -1e9) < 2.0:
-            return
-        self._revoked[key] = mono
-        order = Order(op="revoke", task_id=task_id, attempt=attempt, issued_at=self.now())
-        self._unsent[f"revoke:{task_id}:{attempt}:{int(mono)}"] = (robot, order)
-
     async def _enforce_stop(self, entry: RobotEntry) -> None:
         """A robot the fleet e-stopped that reports otherwise (it missed the message, or it
         restarted) is told again. Never the other way: a release is only ever sent by a
         person's request, so a restarted service does not let stopped robots go."""
-        if entry.estop_wanted and entry.hb.mode != "estopped" and self.nc is not None:
+        if entry.estop_wanted and entry.hb.mode != "estopped":
             stop = Stop(action="estop", issued_at=self.now(), reason="the fleet e-stopped it")
-            with contextlib.suppress(Exception):
-                await self.nc.publish(subjects.stop(entry.id), stop.encode())
+            await self.outbox.stop(entry.id, stop)
 
     def _settled(self, task: FleetTask) -> None:
         task.acked = True
@@ -408,8 +357,7 @@ class FleetService:
 
     async def dispatch_once(self) -> None:
         mono = time.monotonic()
-        for msg_id in list(self._unsent):
-            await self._send(msg_id)
+        await self.outbox.flush()
         for entry in self.robots.newly_lost(mono):
             log.warning(
                 "fleet: robot %s lost (no heartbeat for %.1f s)", entry.id, self.robots.lost_after_s
@@ -439,14 +387,6 @@ class FleetService:
                 await self._reauction(
                     task, exclude=[task.robot], why="predicted miss", only_if_feasible=True
                 )
-
-    # -- views -------------------------------------------------------------------------
-    def deadline_of(
-        self, deadline_s: float | None, deadline_at: datetime | None
-    ) -> datetime | None:
-        if deadline_s is not None:
-            return self.now() + timedelta(seconds=deadline_s / self.clock.speed)
-        return deadline_at
 
     @staticmethod
     def new_id() -> str:

@@ -266,3 +266,23 @@ async def test_on_a_map_file_the_fleet_serves_its_frame_and_picture_and_checks_i
                                                        "y": -3.5}}, sofa])  # fmt: skip
         assert r.status_code == 422 and r.json()["field"] == "[1].target"
         assert "occupied cell" in r.json()["detail"]
+
+
+async def test_idempotency_keys_work_as_for_one_robot_single_and_batch(
+    client: httpx.AsyncClient,
+) -> None:
+    body = {"kind": "goto", "target": {"x": 3, "y": 4}}
+    first = await client.post("/api/v1/tasks", json=body, headers={"Idempotency-Key": "k1"})
+    again = await client.post("/api/v1/tasks", json=body, headers={"Idempotency-Key": "k1"})
+    assert first.status_code == again.status_code == 201
+    assert again.json()["id"] == first.json()["id"] and again.headers["idempotent-replayed"]
+    other = await client.post("/api/v1/tasks", json={**body, "label": "x"},
+                              headers={"Idempotency-Key": "k1"})  # fmt: skip
+    assert other.status_code == 409 and other.json()["field"] == "Idempotency-Key"
+    batch = [body, {"kind": "goto", "target": {"x": 17, "y": 4}}]
+    one = await client.post("/api/v1/tasks:batch", json=batch, headers={"Idempotency-Key": "b"})
+    two = await client.post("/api/v1/tasks:batch", json=batch, headers={"Idempotency-Key": "b"})
+    assert one.status_code == two.status_code == 201 and "idempotent-replayed" in two.headers
+    assert [t["id"] for t in two.json()] == [t["id"] for t in one.json()]
+    listed = await client.get("/api/v1/tasks")
+    assert listed.headers["x-total-count"] == "3"

@@ -18,7 +18,8 @@ from typing import Any
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from fastapi.responses import JSONResponse
 
-from app.api.deps import Shell, websocket_token_ok
+from app.api.deps import websocket_token_ok
+from app.api.shell import Shell
 from app.runtime import views
 from app.runtime.hub import Subscriber
 
