@@ -272,15 +272,15 @@ class Store:
             stop = any(item is _STOP for item in batch)
             jobs = [item for item in batch if item is not _STOP]
             try:
-                done = self._commit(conn, jobs, isolate=False)
-            except _JobFailed:
-                # Some job raised: replay the batch with a savepoint around each job, so
-                # only that one fails and the others still commit.
                 try:
+                    done = self._commit(conn, jobs, isolate=False)
+                except _JobFailed:
+                    # Some job raised: replay the batch with a savepoint around each job,
+                    # so only that one fails and the others still commit.
                     done = self._commit(conn, jobs, isolate=True)
-                except sqlite3.Error as exc:  # the disk refuses even that: all fail, go on
-                    _rollback(conn)
-                    done = [(fut, None, exc) for _, fut in jobs]
+            except Exception as exc:  # the writer thread goes on whatever happens
+                _rollback(conn)
+                done = [(fut, None, exc) for _, fut in jobs]
             self.batches += 1
             self.writes += len(done)
             _resolve(done)

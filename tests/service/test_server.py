@@ -38,15 +38,24 @@ def free_port() -> int:
 class Server:
     """One ``serve`` process; its stderr lines are read by a thread into a queue."""
 
-    def __init__(self, db: Path, *extra: str, env: dict[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        db: Path,
+        *extra: str,
+        env: dict[str, str] | None = None,
+        prefix: tuple[str, ...] = (),
+        cwd: Path | None = None,
+    ) -> None:
+        """``prefix``: a command that runs the server (``nsenter ...``), in ``cwd``
+        (default: the database's folder)."""
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
-        argv = [sys.executable, "-m", "app.api", "serve", "--port", str(self.port)]
+        argv = [*prefix, sys.executable, "-m", "app.api", "serve", "--port", str(self.port)]
         argv += ["--db", str(db), "--log-level", "info", *extra]
         full_env = {k: v for k, v in os.environ.items() if not k.startswith("ABBRA_")}
         full_env.update(env or {})
         self.proc = subprocess.Popen(
-            argv, cwd=db.parent, env=full_env, stdout=subprocess.DEVNULL,
+            argv, cwd=cwd or db.parent, env=full_env, stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE, text=True,
         )  # fmt: skip
         self.lines: queue.Queue[str | None] = queue.Queue()
