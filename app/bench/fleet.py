@@ -31,7 +31,7 @@ def make_policy(name: str, reading: str, pyvrp_seconds: float | None, seed: int)
     if name == "abbra-fleet":
         if reading == "offline":
             return fp.AbbraFleetPolicy(iterations=0, per_task=fp.OFFLINE_ITERATIONS_PER_TASK)
-        return fp.AbbraFleetPolicy(iterations=fp.ONLINE_ITERATIONS)
+        return fp.AbbraFleetPolicy(iterations=fp.ONLINE_ITERATIONS, eta_weight=fp.ONLINE_ETA_WEIGHT)
     if name == "greedy-insertion":
         return fp.GreedyInsertionPolicy()
     if name == "nearest":
@@ -66,6 +66,8 @@ def summarise(results: Sequence[FleetResult], policy: str, reading: str) -> dict
     ms = [x for r in results for x in r.award_ms]
     cpu = [x for r in results for x in r.award_cpu_ms]
     imp = [x for r in results for x in r.improve_ms]
+    req = [x for r in results for x in r.request_ms]
+    req_cpu = [x for r in results for x in r.request_cpu_ms]
     groups: dict[str, dict[str, Any]] = {}
     for key, pick in (("by_class", lambda r: r.klass), ("by_size", lambda r: str(r.tasks))):
         out: dict[str, Any] = {}
@@ -105,6 +107,11 @@ def summarise(results: Sequence[FleetResult], policy: str, reading: str) -> dict
         "improve_ms_median": round(_median(imp) or 0.0, 3),
         "improve_ms_p99": round(_pct(imp, 99), 3),
         "improvements": len(imp),
+        "request_ms_median": round(_median(req) or 0.0, 3),
+        "request_ms_p99": round(_pct(req, 99), 3),
+        "request_cpu_ms_median": round(_median(req_cpu) or 0.0, 3),
+        "request_cpu_ms_p99": round(_pct(req_cpu, 99), 3),
+        "requests": len(req),
         "awards": len(ms),
         **groups,
         "per_instance": [r.to_dict() for r in results],

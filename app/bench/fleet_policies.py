@@ -25,6 +25,9 @@ FLEET_RULE = AwardRule()
 #: (300 for Solomon 100); online, per batch (measured, RESULTS.md).
 OFFLINE_ITERATIONS_PER_TASK = 3
 ONLINE_ITERATIONS = 30
+#: Online, the re-auctions also price each task's waiting (seconds of travel per second of
+#: summed arrival time; measured, RESULTS.md): serving sooner keeps robots free and spread.
+ONLINE_ETA_WEIGHT = 0.05
 
 
 class AbbraFleetPolicy:
@@ -40,6 +43,7 @@ class AbbraFleetPolicy:
         iterations: int = ONLINE_ITERATIONS,
         per_task: int = 0,
         retry_iterations: int = 0,
+        eta_weight: float = 0.0,
     ) -> None:
         self.rule = rule
         self.local = local
@@ -48,6 +52,7 @@ class AbbraFleetPolicy:
         self.iterations = iterations
         self.per_task = per_task
         self.retry_iterations = retry_iterations
+        self.eta_weight = eta_weight
         self.events = 0
 
     def decide(self, fleet: Fleet, new: list[str]) -> None:
@@ -99,6 +104,7 @@ class AbbraFleetPolicy:
                 iterations=its,
                 seed=self.events,
                 tidy=False,
+                eta_weight=self.eta_weight,
             )
             fleet.plans.update(plans)
             fleet.pool[:] = still

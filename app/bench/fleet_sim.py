@@ -9,10 +9,11 @@ no one can take that task from it; everything after it may be re-planned.
 Events are the request instants (``offline``: every task at 0; ``online``: each at its
 ready time, deadline = due time in both) and, while some task waits unassigned in the pool,
 the instants a robot becomes free. At each event the policy runs (its wall and CPU time per
-award are recorded); then a task in the pool that no robot can reach by its deadline any
-more is dropped (missed). A robot arriving after a deadline makes that task late (missed
-too; the allocation never plans one). ``travel`` sums every leg driven plus each robot's
-return to the depot at the end.
+award, and per event with new requests, are recorded); then a task in the pool that no
+robot can reach by its deadline any more is dropped (missed). A robot arriving after a
+deadline makes that task late (missed too; the allocation never plans one). ``travel`` sums
+every leg driven plus each robot's return to the depot at the end (offline the plans close
+at the depot; online they are open, as in the fleet service).
 """
 
 from __future__ import annotations
@@ -52,6 +53,10 @@ class Fleet:
     improve_ms: list[float] = field(default_factory=list)
     """Wall time of each improvement (abbra-fleet: exchanges and neighbourhood
     re-auctions after a batch of requests)."""
+    request_ms: list[float] = field(default_factory=list)
+    request_cpu_ms: list[float] = field(default_factory=list)
+    """Wall and CPU time of the policy's whole answer to each event that brings new
+    requests (awards and any improvement: what a request waits for; for PyVRP one solve)."""
 
     def idle(self) -> list[str]:
         return [r for r, p in self.plans.items() if not p.stops and p.free_at <= self.now + EPS]
@@ -95,6 +100,8 @@ class FleetResult:
     award_ms: list[float] = field(default_factory=list)
     award_cpu_ms: list[float] = field(default_factory=list)
     improve_ms: list[float] = field(default_factory=list)
+    request_ms: list[float] = field(default_factory=list)
+    request_cpu_ms: list[float] = field(default_factory=list)
     robots_used: int = 0
     wall_s: float = 0.0
 
@@ -138,7 +145,11 @@ def simulate(
     }
     req = {t: (0.0 if reading is Reading.OFFLINE else inst.ready[int(t) - 1]) for t in all_tasks}
     future = sorted(all_tasks, key=lambda t: (req[t], all_tasks[t].deadline, int(t)))
-    plans = {f"r{j}": RobotPlan(f"r{j}", inst.depot, 0.0, (), home=inst.depot) for j in range(k)}
+    # offline the routes close at the depot (every task is known: the return leg is part of
+    # the plan); online a robot plans open routes, as in the fleet service (it stays where
+    # its last task is, ready for the next request); the return is driven at the end either way
+    home = inst.depot if reading is Reading.OFFLINE else None
+    plans = {f"r{j}": RobotPlan(f"r{j}", inst.depot, 0.0, (), home=home) for j in range(k)}
     fleet = Fleet(0.0, plans, {}, [], inst.depot)
     res = FleetResult(inst.name, inst.klass, inst.n_tasks, k, best_known=inst.best_known)
     used: set[str] = set()
@@ -180,7 +191,11 @@ def simulate(
             fleet.pool.append(t)
             new.append(t)
             fi += 1
+        w0, c0 = time.perf_counter(), time.thread_time()
         policy.decide(fleet, new)
+        if new:
+            fleet.request_ms.append((time.perf_counter() - w0) * 1e3)
+            fleet.request_cpu_ms.append((time.thread_time() - c0) * 1e3)
         _drop_unreachable(fleet, res)
     advance(math.inf)
     for t in fleet.pool:
@@ -193,6 +208,8 @@ def simulate(
     res.award_ms = fleet.award_ms
     res.award_cpu_ms = fleet.award_cpu_ms
     res.improve_ms = fleet.improve_ms
+    res.request_ms = fleet.request_ms
+    res.request_cpu_ms = fleet.request_cpu_ms
     res.robots_used = len(used)
     res.wall_s = time.perf_counter() - t_start
     return res

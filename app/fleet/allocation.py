@@ -140,28 +140,40 @@ def auction(
     out = dict(plans)
     res = AuctionResult(out)
     left = list(new)
-    cache: dict[tuple[str, str], Bid] = {}
+    # per robot: {task id: (score, bid)} of its current plan (dropped when the plan changes)
+    cache: dict[str, dict[str, tuple[float, Bid]]] = {rid: {} for rid in out}
     prep: dict[str, Prepared] = {}
     while left:
         pick: tuple[float, int, Bid] | None = None
         for i, task in enumerate(left if rule.regret else left[:1]):
-            scores: list[tuple[float, Bid]] = []
+            # the best two feasible bids by (score, eta, robot): the winner and the regret
+            k1: tuple[float, float, str] | None = None
+            b1: Bid | None = None
+            s2 = INF
             for rid, plan in out.items():
-                b = cache.get((rid, task.id))
-                if b is None:
+                mine = cache[rid]
+                got = mine.get(task.id)
+                if got is None:
                     pre = prep.get(rid)
                     if pre is None:
                         pre = prep[rid] = prepare(plan, tasks, now, travel)
                     b = bid(plan, task, tasks, now, travel, prepared=pre)
-                    cache[(rid, task.id)] = b
-                if b.feasible:
-                    scores.append((score(b, rule, now), b))
-            if not scores:
+                    got = mine[task.id] = (score(b, rule, now), b)
+                sc, b = got
+                if not b.feasible:
+                    continue
+                key = (sc, b.eta, b.robot)
+                if k1 is None or key < k1:
+                    if k1 is not None:
+                        s2 = k1[0]
+                    k1, b1 = key, b
+                elif sc < s2:
+                    s2 = sc
+            if k1 is None or b1 is None:
                 continue
-            scores.sort(key=lambda sb: (sb[0], sb[1].eta, sb[1].robot))
-            regret = INF if len(scores) == 1 else scores[1][0] - scores[0][0]
+            regret = s2 - k1[0]
             if pick is None or regret > pick[0] + 1e-9:
-                pick = (regret, i, scores[0][1])
+                pick = (regret, i, b1)
         if pick is None:
             # nothing fits by insertion: make room (ejection), else deep bids (whole-plan
             # ABBRA-plus rollouts), one task at a time
@@ -172,9 +184,8 @@ def auction(
                 out.update(room)
                 holder = next(r for r in changed if task.id in room[r].stops)
                 _awarded(res, task.id, holder, on_award)
-                for key in [k for k in cache if k[0] in changed]:
-                    del cache[key]
                 for r in changed:
+                    cache[r] = {}
                     prep.pop(r, None)
                 continue
             won = award(
@@ -188,8 +199,7 @@ def auction(
             task = left.pop(pick[1])
         out[won.robot] = assign(out[won.robot], won, tasks, now, travel, local=local)
         _awarded(res, task.id, won.robot, on_award)
-        for key in [k for k in cache if k[0] == won.robot]:
-            del cache[key]
+        cache[won.robot] = {}
         prep.pop(won.robot, None)
     return res
 

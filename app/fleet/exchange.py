@@ -11,12 +11,38 @@ import random
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 
-from app.fleet.routes import INF, Route, Travel, best_tail_swap, improve, route_travel
+from app.fleet.routes import (
+    INF,
+    Route,
+    Travel,
+    arrivals,
+    best_tail_swap,
+    improve,
+    route_travel,
+)
 from app.fleet.schedule import Bid, RobotPlan, Task, assign, bid, visits
 
 
 def _travel(plan: RobotPlan, tasks: Mapping[str, Task], travel: Travel) -> float:
     return route_travel(plan.point, visits(plan, tasks), travel, plan.home)
+
+
+def plan_cost(
+    plan: RobotPlan,
+    tasks: Mapping[str, Task],
+    now: float,
+    travel: Travel = math.dist,
+    eta_weight: float = 0.0,
+) -> float:
+    """What the re-auctions minimise for one robot: its route's travel plus ``eta_weight``
+    times the sum of its stops' waiting (arrival minus ``now``). The second term prefers
+    plans that serve tasks sooner, which spreads work over the robots and keeps them near
+    where the next requests come from; 0 is travel alone (all tasks known at once)."""
+    cost = _travel(plan, tasks, travel)
+    if eta_weight and plan.stops:
+        arr = arrivals(plan.point, plan.start(now), visits(plan, tasks), travel)
+        cost += eta_weight * (sum(arr) - now * len(arr))
+    return cost
 
 
 def _route(plan: RobotPlan, tasks: Mapping[str, Task], now: float) -> Route:
@@ -157,18 +183,24 @@ def reauction_neighbourhood(
     seed: int = 0,
     size: tuple[int, int] = (5, 15),
     tidy: bool = True,
+    eta_weight: float = 0.0,
 ) -> tuple[dict[str, RobotPlan], list[str]]:
     """Ruin and recreate, as re-auctions: take a task and its nearest neighbours off their
     robots, auction them again (with the ``unplaced`` ones) and keep the result when it
-    leaves fewer tasks unplaced, or as many and less travel. ``iterations`` rounds, a
-    seeded generator (the same seed gives the same plans). Returns the plans and the tasks
-    still unplaced."""
+    leaves fewer tasks unplaced, or as many at a lower :func:`plan_cost` (travel, plus
+    ``eta_weight`` times the summed waiting of the tasks). ``iterations`` rounds, a seeded
+    generator (the same seed gives the same plans). Returns the plans and the tasks still
+    unplaced."""
     from app.fleet.allocation import auction  # the fleet's own auction recreates
 
     rng = random.Random(seed)
     out = dict(plans)
     left = list(unplaced)
-    cost = sum(_travel(p, tasks, travel) for p in out.values())
+
+    def total(ps: Mapping[str, RobotPlan]) -> float:
+        return sum(plan_cost(p, tasks, now, travel, eta_weight) for p in ps.values())
+
+    cost = total(out)
     held = [t for p in out.values() for t in p.stops]
     if not held:
         return out, left
@@ -192,7 +224,7 @@ def reauction_neighbourhood(
             r: (_tidy(p, tasks, now, travel) if tidy and p is not stripped[r] else p)
             for r, p in res.plans.items()
         }
-        new_cost = sum(_travel(p, tasks, travel) for p in plans_new.values())
+        new_cost = total(plans_new)
         if (len(res.unplaced), new_cost) < (len(left), cost - 1e-6):
             out, left, cost = plans_new, list(res.unplaced), new_cost
     return out, left
@@ -238,6 +270,7 @@ __all__ = [
     "INF",
     "eject",
     "empty_route_pass",
+    "plan_cost",
     "reauction_neighbourhood",
     "rebalance",
     "relocate_pass",
