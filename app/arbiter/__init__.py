@@ -21,7 +21,6 @@ from app.arbiter.behavior import (
     FunctionBehavior,
     FusionBehavior,
     Offer,
-    Retirement,
 )
 from app.arbiter.column_auction import BidArrays, auction_levels, auction_vectorised, pick_index
 from app.arbiter.decision import Mutex, PaperRule, RoundInput, RoundOutcome, Rule, redecide
@@ -38,44 +37,3 @@ from app.arbiter.goal import (
 from app.arbiter.plus_plan import Schedule, predict_schedule
 from app.arbiter.plus_rule import PlusRule
 from app.arbiter.round_record import AuctionRecord, BidRecord
-
-__all__ = [
-    "Arbiter",
-    "AuctionRecord",
-    "AuctionResult",
-    "BatchOffer",
-    "Behavior",
-    "Bid",
-    "BidArrays",
-    "BidRecord",
-    "Constraint",
-    "DeadlineReading",
-    "Event",
-    "EventKind",
-    "FunctionBehavior",
-    "FusionBehavior",
-    "Goal",
-    "GoalStatus",
-    "LatePolicy",
-    "Metric",
-    "Mutex",
-    "Offer",
-    "PaperRule",
-    "ParallelBehavior",
-    "PlusRule",
-    "Retirement",
-    "RoundInput",
-    "RoundOutcome",
-    "Rule",
-    "Schedule",
-    "StepResult",
-    "TimeConstraint",
-    "auction",
-    "auction_levels",
-    "auction_vectorised",
-    "pick_index",
-    "predict_schedule",
-    "redecide",
-    "temporal_contribution",
-    "tie_tolerance",
-]

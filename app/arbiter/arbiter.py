@@ -1,29 +1,15 @@
 """The arbiter: every mutex, every goal, one pure ``step(snapshot, now)`` per control cycle.
 
-Between any two steps, tasks (top-level goals) can be added and cancelled (paper eq. 2):
-:meth:`Arbiter.add` and :meth:`Arbiter.cancel` queue the change and the next step applies
-it before any bid, so a new task bids in the very next cycle and a cancelled one is gone.
-
-A step:
-
-1. applies queued adds and cancels;
-2. walks every unfinished task: marks achieved goals completed, expands parallel abstract
-   behaviors and behavior chains (a behavior whose prerequisite goals are not achieved does
-   not bid; its prerequisites bid instead), and collects offers;
-3. applies the time constraints: a critical task whose estimate no longer fits before its
-   deadline is dropped as ``missed`` under the drop policy (under the "start by" reading:
-   once the deadline passes before it ever won a resource);
-4. runs one auction per resource (behavior sets per resource are disjoint, eq. 1), calls
-   the lifecycle hooks of winners and losers and asks each winner for its command.
-
-Bids enter each auction in the order their tasks were added (the tie rule's input order).
-Every round goes one way: the offers become one bid table (:mod:`app.arbiter.bid_table`)
-and the mutex decides it with its rule (:mod:`app.arbiter.decision`); the step's
-:class:`AuctionRecord` per resource carries the round's input and outcome. Single-behavior
-tasks whose class bids in columns (:meth:`Behavior.offer_batch`, the goto does) form
-bidder groups (:mod:`app.arbiter.bidder_groups`), so thousands of them cost a few array
-operations per step. An exception raised by a behavior (any hook) fails its task (the
-error is in the ``failed`` event) and the step goes on with everything else.
+Tasks (top-level goals) are added and cancelled between steps (paper eq. 2): the next step
+applies the change before any bid. A step then walks every unfinished task (completing
+achieved goals, expanding parallel behaviors and behavior chains: :mod:`~app.arbiter.lifecycle`),
+collects offers, drops critical tasks whose estimate no longer fits (the late rule), and
+runs one round per resource (behavior sets per resource are disjoint, eq. 1): the offers
+become one bid table in task order (:mod:`~app.arbiter.bid_table`), the mutex decides it
+(:mod:`~app.arbiter.decision`), winners and losers hear of it and each winner gives its
+command. Single-behavior tasks whose class bids in columns form bidder groups
+(:mod:`~app.arbiter.bidder_groups`): thousands cost a few array operations. A behavior that
+raises fails its own task; the step goes on.
 """
 
 from __future__ import annotations
@@ -48,15 +34,13 @@ _LEAF_SLOTS = 4096
 
 @dataclass(slots=True)
 class StepResult:
-    """What one control cycle decided."""
+    """What one control cycle decided, per resource: the command (``None``: nothing holds
+    it), the round's record, the holder's (task id, behavior id); and the events."""
 
     commands: dict[str, Any]
-    """One command per resource; ``None`` where nothing holds it (idle / stop)."""
     events: list[Event]
     auctions: dict[str, AuctionRecord]
-    """Per resource: the round's input and outcome, every bid's record, the winner."""
     holders: dict[str, tuple[str, str] | None] = field(default_factory=dict)
-    """Per resource: (task id, behavior id) of the winner, or ``None``."""
 
 
 class Arbiter(Lifecycle):
@@ -68,8 +52,7 @@ class Arbiter(Lifecycle):
             raise ValueError("an arbiter needs at least one resource")
         self.tasks: dict[str, Goal] = {}
         self._behaviors: dict[str, tuple[Goal, Behavior]] = {}
-        self._pending_add: dict[str, Goal] = {}
-        """Tasks queued to join on the next step, by id, in the order added."""
+        self._pending_add: dict[str, Goal] = {}  # to join on the next step, in order
         self._pending_ids: set[str] = set()
         self._pending_cancel: list[str] = []
         self._holders: dict[str, tuple[Goal, Behavior] | None] = dict.fromkeys(self.mutexes)
@@ -80,13 +63,9 @@ class Arbiter(Lifecycle):
         self._seq: dict[str, int] = {}
         self._next_seq = 0
 
-    # -- changes between cycles -----------------------------------------------------------
     def add(self, task: Goal) -> None:
-        """Queue ``task`` to join the auctions on the next step.
-
-        Raises ``ValueError`` if an id is already in use or a behavior needs a resource this
-        arbiter does not have.
-        """
+        """Queue ``task`` for the next step; ``ValueError`` for an id in use or a resource
+        this arbiter lacks."""
         if task.id in self.tasks or task.id in self._pending_add:
             raise ValueError(f"task id {task.id!r} is already in use")
         ids: set[str] = set()
@@ -103,10 +82,7 @@ class Arbiter(Lifecycle):
         self._pending_add[task.id] = task
 
     def cancel(self, task_id: str) -> bool:
-        """Queue cancellation of ``task_id``; it stops bidding on the next step.
-
-        Returns ``False`` when no such unfinished task exists.
-        """
+        """Queue cancellation of ``task_id`` for the next step (``False``: no such task)."""
         task = self.tasks.get(task_id)
         pending = task_id in self._pending_add
         if not pending and (task is None or task.status.finished):
@@ -136,8 +112,7 @@ class Arbiter(Lifecycle):
         return [t for t in self.tasks.values() if not t.status.finished]
 
     def estimates(self) -> dict[str, float]:
-        """Task id -> the latest estimated seconds to finish, for every unfinished task with
-        a finite one (cheap for thousands: bidder groups answer from their columns)."""
+        """Task id -> latest finite estimated seconds to finish, every unfinished task."""
         out: dict[str, float] = {}
         rest: list[Goal] = list(self._general.values())
         for group in self._groups.values():
@@ -152,7 +127,6 @@ class Arbiter(Lifecycle):
                 out[task.id] = est
         return out
 
-    # -- the cycle ------------------------------------------------------------------------
     def step(self, snapshot: Any, now: float) -> StepResult:
         """Run one control cycle at time ``now`` (seconds) over ``snapshot``."""
         try:
@@ -193,7 +167,6 @@ class Arbiter(Lifecycle):
             holders[resource] = (held[0].id, held[1].id) if held else None
         return StepResult(commands=commands, events=events, auctions=auctions, holders=holders)
 
-    # -- internals: adds, cancels, collection ---------------------------------------------
     def _apply_pending(self, now: float, events: list[Event]) -> None:
         for task in self._pending_add.values():
             self.tasks[task.id] = task
@@ -307,7 +280,6 @@ class Arbiter(Lifecycle):
         if got.block is not None:
             blocks[group.resource].append(got.block)
 
-    # -- internals: awarding --------------------------------------------------------------
     def _settle(
         self,
         resource: str,

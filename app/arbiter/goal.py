@@ -1,17 +1,11 @@
 """Goals, time constraints and the parallel abstract behavior (paper section 3.2).
 
-A :class:`Goal` represents a task (or subtask). It spawns one or more behaviors; when it
-has several on the same resource they are alternatives and the auction chooses among them.
-A goal is achieved when its ``achieved`` predicate holds in the snapshot, by default when
-any of its behaviors reports :meth:`~app.arbiter.behavior.Behavior.done`.
-
-A :class:`ParallelBehavior` is the abstract behavior for tasks that need several resources:
-its children are goal/behavior pairs on separate resources that run at the same time and
-never compete; the parent goal is achieved when all children are.
-
-A :class:`TimeConstraint` carries a task's deadline, whether it is ``critical`` or
-``preferred``, what to do once it cannot be met (``drop`` or ``escalate``), and whether the
-deadline reads as "finish by" (phase 3) or "start by" (phase 2).
+A :class:`Goal` is a task (or subtask) and the behaviors it spawned; several on one
+resource are alternatives the auction chooses among. It is achieved when its ``achieved``
+predicate holds, by default when any of its behaviors is done. A :class:`ParallelBehavior`
+runs child goals on separate resources at once (never competing). A
+:class:`TimeConstraint` carries a deadline, ``critical`` or ``preferred``, the late policy
+(``drop`` or ``escalate``) and the reading ("finish by", phase 3, or "start by", phase 2).
 """
 
 from __future__ import annotations
@@ -28,30 +22,27 @@ from app.arbiter.behavior import Behavior
 
 
 class Constraint(StrEnum):
-    """How much a deadline matters."""
+    """How much a deadline matters: ``critical`` (the late policy applies once it cannot be
+    met) or ``preferred`` (never dropped; finishes late when it must)."""
 
     CRITICAL = "critical"
-    """Must be met; once infeasible the late policy applies."""
     PREFERRED = "preferred"
-    """Nice to meet; never dropped, finishes late when it must."""
 
 
 class LatePolicy(StrEnum):
-    """What a critical task does once its estimate no longer fits before its deadline."""
+    """A late critical task: ``drop`` (phase 3: ``missed`` at once) or ``escalate`` (phase
+    2: keeps bidding, the temporal term grows past 1)."""
 
     DROP = "drop"
-    """Paper phase 3: end as ``missed`` at once and stop bidding."""
     ESCALATE = "escalate"
-    """Paper phase 2: keep bidding; the temporal term grows past 1."""
 
 
 class DeadlineReading(StrEnum):
-    """What the deadline bounds."""
+    """``finish``: done by the deadline (eq. 7 uses the estimate); ``start``: started by it
+    (phase 2; eq. 7 ignores the estimate)."""
 
     FINISH = "finish"
-    """Done by the deadline; the temporal term uses the estimated time to finish."""
     START = "start"
-    """Paper phase 2: started by the deadline; the temporal term ignores the estimate."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,7 +61,6 @@ class TimeConstraint:
         return self.constraint is Constraint.CRITICAL and self.late_policy is LatePolicy.DROP
 
     def late(self, now: float, estimate: float, ever_won: bool) -> bool:
-        """Whether the drop policy ends the task now (see :func:`late`)."""
         return bool(
             late(
                 now,
@@ -92,25 +82,19 @@ def late(
     by_start: npt.ArrayLike,
     ever_won: npt.ArrayLike,
 ) -> Any:
-    """The late rule, for one task (plain numbers and bools) or for columns of them.
-
-    A droppable task (critical, drop policy) is late under the "finish by" reading when
-    ``now + estimate > deadline``, under "start by" once ``now > deadline`` before it ever
-    won a resource. A NaN deadline (none) is never late. Written with operators only
-    (``x ^ True`` is "not x"), so one task costs no numpy call.
-    """
+    """The late rule, for one task or for columns: a droppable task is late under "finish
+    by" when ``now + estimate > deadline``, under "start by" once ``now > deadline`` before
+    it ever won a resource; a NaN deadline never is. Operators only (``x ^ True``: not x)."""
     finish = (by_start ^ True) & (now + estimate > deadline)  # type: ignore[operator]
     start = by_start & (ever_won ^ True) & (now > deadline)  # type: ignore[operator]
     return droppable & (finish | start)
 
 
 class GoalStatus(StrEnum):
-    """Lifecycle of a goal (and of the task it represents)."""
+    """Lifecycle of a goal: ``queued`` (not bidding yet), ``active`` (bids), then finished."""
 
     QUEUED = "queued"
-    """Accepted, not bidding yet (prerequisites unmet, or nothing to bid with)."""
     ACTIVE = "active"
-    """At least one of its behaviors bids."""
     COMPLETED = "completed"
     MISSED = "missed"
     CANCELLED = "cancelled"
@@ -124,10 +108,9 @@ class GoalStatus(StrEnum):
 class Goal:
     """A task or subtask and the behaviors it spawned.
 
-    ``start`` is when it was requested (the ``EarliestST`` of eq. 7 draws on it); ``time``
-    its time constraint, inherited by every behavior under it. ``estimate``, when given,
-    overrides the default time-to-finish (the largest of its behaviors' estimates, by
-    default the ``time_left`` they offered).
+    ``start``: when it was requested (eq. 7's ``EarliestST``); ``time``: its constraint,
+    inherited below; ``estimate``: overrides the time to finish (default: the largest of its
+    behaviors' :meth:`~app.arbiter.behavior.Behavior.estimate`).
     """
 
     def __init__(
@@ -159,26 +142,20 @@ class Goal:
         self.error: str | None = None
         self._last_estimate: float | None = None
         self.estimate_source: Callable[[str], float | None] | None = None
-        """Set by the arbiter for batch-group tasks: reads the estimate from its columns."""
+        """A bidder group's column, where this task's estimate is kept."""
         for b in self.behaviors:
             if isinstance(b, ParallelBehavior):
                 for child in b.children:
                     child.parent = self
 
-    # -- structure ----------------------------------------------------------------------
     def leaves(self) -> Iterator[tuple[Goal, Behavior]]:
-        """Every bidding behavior under this goal with the goal that owns it."""
+        """Every behavior under this goal (parallel children too) with its goal."""
         for b in self.behaviors:
             if isinstance(b, ParallelBehavior):
                 for child in b.children:
                     yield from child.leaves()
             else:
                 yield self, b
-
-    def subgoals(self) -> Iterator[Goal]:
-        """Prerequisite goals declared by behaviors anywhere under this goal."""
-        for _, b in self.leaves():
-            yield from b.prerequisites
 
     def root(self) -> Goal:
         g = self
@@ -197,7 +174,7 @@ class Goal:
 
     @property
     def last_estimate(self) -> float | None:
-        """The estimated seconds to finish computed in the latest step (``None``: not yet)."""
+        """Seconds to finish as estimated in the latest step (``None``: not yet)."""
         if self.estimate_source is not None:
             value = self.estimate_source(self.id)
             if value is not None:
@@ -209,7 +186,6 @@ class Goal:
         self.estimate_source = None
         self._last_estimate = value
 
-    # -- state --------------------------------------------------------------------------
     def achieved(self, snapshot: Any, now: float) -> bool:
         if self._achieved is not None:
             return self._achieved(snapshot, now)
@@ -224,9 +200,8 @@ class Goal:
     def estimate(
         self, snapshot: Any, now: float, leaves: Sequence[tuple[Behavior, float | None]]
     ) -> float:
-        """Seconds to finish (what the late rule judges): the given ``estimate``, else the
-        largest of the behaviors' own (:meth:`Behavior.estimate`; ``leaves`` pairs each
-        bidding-eligible behavior with the ``time_left`` it offered, ``None``: no offer)."""
+        """Seconds to finish; ``leaves`` pairs each behavior that may bid with the
+        ``time_left`` it offered (``None``: no offer)."""
         if self._estimate is not None:
             return self._estimate(snapshot, now)
         return max((b.estimate(snapshot, now, t) for b, t in leaves), default=0.0)
@@ -236,13 +211,9 @@ class Goal:
 
 
 class ParallelBehavior:
-    """Abstract behavior: child goal/behavior pairs on separate resources, run at once.
-
-    With ``latch`` (default) a child that reaches its goal stops bidding and stays done; the
-    parent is achieved when every child has been. Without it, every child's goal state must
-    hold in the same cycle (centring camera and base on a blob), and children keep bidding
-    until then.
-    """
+    """Abstract behavior: child goals on separate resources, run at once. With ``latch``
+    (default) a child that reaches its goal stays done and the parent is achieved when all
+    have; without, all must hold in one cycle (camera and base centred on a blob)."""
 
     def __init__(self, id: str, children: Sequence[Goal], *, latch: bool = True) -> None:
         if not children:

@@ -1,15 +1,10 @@
 """How a task moves through its life inside the arbiter: expansion and endings.
 
-:class:`Lifecycle` is the part of :class:`~app.arbiter.arbiter.Arbiter` that walks a goal
-tree and ends goals:
-
-* :meth:`Lifecycle._expand` finds the behaviors that bid under a goal this cycle: it
-  completes achieved goals (latching parallel children as they get done; non-latching
-  children only together with their parent), and expands behavior chains: a behavior whose
-  prerequisite goals are not achieved does not bid, its prerequisites bid instead;
-* :meth:`Lifecycle._finish` ends a goal (completed, missed, cancelled, failed): it reports
-  the event, releases the resources its behaviors hold, calls their ``retired`` hook and
-  takes a finished task out of the step's working sets.
+:class:`Lifecycle` is the part of :class:`~app.arbiter.arbiter.Arbiter` that walks goal
+trees: :meth:`~Lifecycle._expand` finds the behaviors that bid under a goal this cycle
+(completing achieved goals, latching parallel children; a behavior whose prerequisites are
+not achieved does not bid, they bid instead) and :meth:`~Lifecycle._finish` ends a goal
+(reports it, releases its resources, calls ``retired``, drops a finished task's state).
 """
 
 from __future__ import annotations
@@ -18,19 +13,12 @@ import contextlib
 from collections.abc import Callable
 from typing import Any
 
-from app.arbiter.behavior import Behavior, Retirement
+from app.arbiter.behavior import Behavior
 from app.arbiter.bid_table import Owner
 from app.arbiter.bidder_groups import BidderGroup
 from app.arbiter.decision import Mutex
 from app.arbiter.events import Event, EventKind
 from app.arbiter.goal import DeadlineReading, Goal, GoalStatus, ParallelBehavior
-
-_RETIREMENT = {
-    GoalStatus.COMPLETED: Retirement.COMPLETED,
-    GoalStatus.MISSED: Retirement.MISSED,
-    GoalStatus.CANCELLED: Retirement.CANCELLED,
-    GoalStatus.FAILED: Retirement.FAILED,
-}
 
 
 class Lifecycle:
@@ -52,11 +40,8 @@ class Lifecycle:
         events: list[Event],
         hold: bool = False,
     ) -> list[tuple[Goal, Behavior]]:
-        """Bidding leaves under ``goal``; marks achieved goals completed on the way.
-
-        ``hold``: ``goal`` is a child of a non-latching parallel behavior, which keeps
-        bidding after reaching its goal state until all its siblings hold theirs too.
-        """
+        """Bidding leaves under ``goal``, completing achieved goals on the way; ``hold``:
+        a non-latching parallel child, which bids on until all its siblings are done too."""
         if goal.status.finished:
             return []
         for b in goal.behaviors:
@@ -133,7 +118,6 @@ class Lifecycle:
             events.append(Event(EventKind(status.value), root.id, now, goal=goal.id, detail=detail))
         else:
             events.append(Event(EventKind.COMPLETED, root.id, now, goal=goal.id, detail="sub-goal"))
-        why = _RETIREMENT[status]
         for leaf_goal, b in all_leaves(goal):
             if leaf_goal.status.finished and leaf_goal is not goal:
                 continue  # retired when its own goal ended
@@ -143,7 +127,7 @@ class Lifecycle:
                     self.mutexes[resource].release(b.id)
             b.winning = False
             with contextlib.suppress(Exception):  # it is over anyway; the step goes on
-                b.retired(why, now)
+                b.retired(status, now)
         for sub in all_goals(goal)[1:]:
             if not sub.status.finished:
                 sub.status = status

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from app.arbiter import Behavior, Goal, Metric, Offer, Retirement
+from app.arbiter import Behavior, Goal, GoalStatus, Metric, Offer
 from app.arbiter.behavior import BatchOffer
 
 
@@ -59,7 +59,7 @@ class Probe(Behavior):
     def preempted(self, now: float) -> None:
         self.log.append(("preempted", now))
 
-    def retired(self, why: Retirement, now: float) -> None:
+    def retired(self, why: GoalStatus, now: float) -> None:
         self.log.append((f"retired:{why.value}", now))
 
 
