@@ -1,22 +1,13 @@
 """The auction in column form: numpy arrays for thousands of bidders, the same numbers.
 
-:func:`app.arbiter.auction.auction` walks bids one by one (the specification); here a whole
-round is a handful of array operations, and this is what the arbiter runs. A
-:class:`BidArrays` holds one column per metric (NaN where a bidder does not carry it) plus
-the deadline, ``time_left`` and ``start`` columns; :func:`auction_levels` computes
-equations 5-7 for every row at once with exactly the guards of the scalar form
-(quarter-scale recomputation on overflow, ``D <= 0``, clamped exponents), and
-:func:`pick_index` is the same tie rule.
-
-A column is named like the contribution it yields (the metric kind; ``"time:metric"`` for
-a metric called ``"time"``; ``"kind#2"`` for a kind a bid carries twice), and
-``kind_of`` maps a column to its metric kind: ``M_k`` is taken over every column of the
-kind, so a bid may repeat a kind as the scalar form allows. (Only when a kind is literally
-named like another kind's repeat, ``"d#2"`` beside two ``"d"``, does the repeat's column get
-an ``"@"`` appended: same levels, that one contribution key differs from the scalar form's.)
-
-:func:`row_problems` is the one bid validation of the production path: it names each
-malformed row's behavior (non-finite values, no metrics and no deadline).
+:func:`app.arbiter.auction.auction` walks bids one by one (the specification); the arbiter
+runs this form. A :class:`BidArrays` holds one column per metric (NaN where a bidder does not
+carry it) plus the deadline, ``time_left`` and ``start`` columns; :func:`auction_levels` is
+equations 5-7 for every row at once with the scalar form's guards, :func:`pick_index` the
+same tie rule, and :func:`row_problems` the one bid validation. A column is named like the
+contribution it yields (``"time:metric"``, ``"kind#2"``: see ``column_name``); ``kind_of``
+maps it to its metric kind, over which ``M_k`` is taken. (A kind literally named like
+another's repeat, ``"d#2"`` beside two ``"d"``, gets an ``"@"``: same levels, one key differs.)
 """
 
 from __future__ import annotations
@@ -43,13 +34,11 @@ BoolArray = npt.NDArray[np.bool_]
 
 @dataclass(frozen=True, slots=True)
 class BidArrays:
-    """Column form of a set of bids on one resource (rows in the tie rule's input order).
+    """Column form of the bids on one resource (rows in the tie rule's input order).
 
-    ``values[c]`` holds metric column ``c`` for every bidder, NaN where a bidder does not
-    carry it; ``higher[c]`` tells whether higher is better, and ``higher_rows[c]`` (only for
-    columns on which bidders disagree) gives it per row; ``kind_of[c]`` is the metric kind
-    of a column when it is not ``c`` itself. ``deadline`` is NaN where a bidder has none;
-    ``time_left`` is per bidder (0 by default) and ``start`` NaN means ``now``.
+    ``higher[c]``: whether higher is better (``higher_rows[c]`` per row, for columns where
+    bidders disagree); ``kind_of[c]``: the kind when it is not ``c``; NaN ``deadline``: none,
+    NaN ``start``: ``now``.
     """
 
     behaviors: Sequence[str]

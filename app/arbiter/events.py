@@ -8,21 +8,17 @@ from typing import Any
 
 
 class EventKind(StrEnum):
-    """What happened to a task (or one of its sub-goals) this cycle."""
+    """What happened to a task this cycle: a behavior bid for the first time (active), won
+    or lost a resource; its goal (or the sub-goal ``goal``) completed; the drop policy
+    ended it (missed); it was cancelled; a behavior raised (failed, ``detail``: the error)."""
 
     ACTIVE = "active"
-    """One of its behaviors bid for the first time."""
     WON = "won"
-    """One of its behaviors was awarded a resource it did not hold."""
     LOST = "lost"
-    """One of its behaviors held a resource and was pre-empted."""
     COMPLETED = "completed"
-    """Its goal was achieved (``goal`` names a sub-goal when it is not the task itself)."""
     MISSED = "missed"
-    """A critical deadline could no longer be met and the drop policy ended it."""
     CANCELLED = "cancelled"
     FAILED = "failed"
-    """A behavior raised; ``detail`` holds the error."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,11 +1,9 @@
 """What a step reports of each resource's round: the input, the outcome, bid records.
 
-An :class:`AuctionRecord` per resource carries the round's :class:`~app.arbiter.decision.RoundInput`
-(everything the decision read: replay it with :func:`~app.arbiter.decision.redecide`),
-its :class:`~app.arbiter.decision.RoundOutcome` (levels, contributions, winner) and the
-bids as :class:`BidRecord` rows for views. A round of 10,000 bidders should not build
-10,000 records nobody looks at: :class:`LazyBids` builds a record when an item is read
-(and keeps it), and :meth:`LazyBids.top` picks the best ones straight from the levels.
+An :class:`AuctionRecord` carries the round's :class:`~app.arbiter.decision.RoundInput`
+(replay it with :func:`~app.arbiter.decision.redecide`), its outcome, and the bids as
+:class:`BidRecord` rows for views, built only when read (:class:`LazyBids`: a round of
+10,000 bidders should not build 10,000 records nobody looks at).
 """
 
 from __future__ import annotations
