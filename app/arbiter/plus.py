@@ -7,18 +7,16 @@ auction (every cycle, every bid gets a level, the highest wins) and subtracts pe
 that look ahead from each bid, using the travel times *between* task locations:
 
 * ``kill``: how many other tasks, reachable in time now, could no longer be reached by
-  their deadlines if the robot served this bid's task first
-  (``now + time_left[a] + between[a, b] > deadline[b]``);
-* ``chain``: how many of the ``chain`` earliest-deadline tasks would be missed when served
-  in deadline order after this bid's task (a short earliest-deadline-first look-ahead);
-* ``plan``: how many deadlines the reference plan would miss if this bid's task went
-  first (:mod:`app.arbiter.plus_plan`).
+  their deadlines if this bid's task went first (``now + time_left[a] + between[a, b] >
+  deadline[b]``);
+* ``chain``: how many of the ``chain`` earliest-deadline tasks would be missed served in
+  deadline order after this bid's task;
+* ``plan``: how many deadlines the reference plan would miss if this bid's task went first
+  (:mod:`app.arbiter.plus_plan`).
 
 ``level = paper level - PLAN_WEIGHT * plan - KILL_WEIGHT * kill - CHAIN_WEIGHT * chain``:
-the penalties are whole counts, so a bid that dooms fewer tasks always wins, and the
-paper's level (distance and urgency, in ``[0, 1]``) decides among equally safe bids. The
-paper's level is always :func:`~app.arbiter.column_auction.auction_levels`, the one
-implementation of eqs. 5-7. The rule that puts this on a mutex is
+whole counts, so a bid that dooms fewer tasks always wins and the paper's level (eqs. 5-7,
+``auction_levels``, in ``[0, 1]``) decides among equally safe bids. The mutex's rule is
 :class:`app.arbiter.plus_rule.PlusRule`.
 """
 
@@ -43,10 +41,11 @@ EPS = 1e-9
 
 @dataclass(frozen=True, slots=True)
 class PlusConfig:
+    """``chain``: length of the earliest-deadline-first look-ahead (0: off);
+    ``horizon_scale``: of eq. 7's ``D`` in the base level (1.0: the paper's)."""
+
     chain: int = 4
-    """Length of the earliest-deadline-first look-ahead (0: off)."""
     horizon_scale: float = 1.0
-    """Scale of eq. 7's horizon ``D`` in the base level (1.0: the paper's)."""
 
     def to_list(self) -> list[float]:
         return [self.chain, self.horizon_scale]
@@ -85,11 +84,8 @@ def penalties(
     between: FloatArray,
     config: PlusConfig = PlusConfig(),
 ) -> dict[str, FloatArray]:
-    """The look-ahead counts ``kill`` and ``chain`` for every bid (see module doc).
-
-    ``between[a, b]`` is the travel time from bid ``a``'s goal to bid ``b``'s; a deadline
-    of NaN means none (such a bid is never doomed, but can doom others).
-    """
+    """The counts ``kill`` and ``chain`` for every bid; ``between[a, b]``: travel from bid
+    ``a``'s goal to ``b``'s; a NaN deadline (none) is never doomed but can doom others."""
     n = len(time_left)
     dl = np.where(np.isnan(deadline), np.inf, deadline)
     arrive = now + time_left  # at a's goal, if served first
@@ -123,7 +119,6 @@ def penalties(
 
 
 def combine(base: FloatArray, parts: dict[str, FloatArray]) -> FloatArray:
-    """The plus level: the paper's level minus the weighted look-ahead counts."""
     return base - KILL_WEIGHT * parts["kill"] - CHAIN_WEIGHT * parts["chain"]
 
 
@@ -136,7 +131,6 @@ def plus_levels(
     start: float,
     config: PlusConfig = PlusConfig(),
 ) -> tuple[FloatArray, dict[str, FloatArray]]:
-    """Levels of the plus auction for one-metric (distance) bids; highest wins."""
     base = base_levels(now, distance, deadline, time_left, start, config.horizon_scale)
     parts = penalties(now, time_left, deadline, between, config)
     return combine(base, parts), parts

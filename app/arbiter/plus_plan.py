@@ -1,17 +1,12 @@
 """ABBRA-plus's reference plan: the auction imagining its own next rounds.
 
-The ``plan`` penalty of :mod:`app.arbiter.plus` counts the deadlines the reference plan
-would miss if a bid's task went first (:func:`plan_violations`, an insertion-feasibility
-check, ``O(n * plan)``). The plan is the auction's own imagined future
-(:class:`PlusPlanner`): new tasks are inserted where they cost no deadline
-(:func:`insert`); when that fails (and for the first plan) the auction is rolled out
-forward (:func:`rollout`) with a small portfolio of look-ahead settings and the rollout
-that misses fewest deadlines, then travels least, is kept. After each round the winner
-goes first in the plan, so the plan never gets worse by following the auction.
-
-The planner's state is plain data (:meth:`PlusPlanner.state`), so a round can be decided
-again from a record. :func:`predict_schedule` rolls a robot's own auction forward to
-predict when it would serve each open task (for a fleet: who should take a new task).
+The ``plan`` penalty counts the deadlines the plan would miss if a bid's task went first
+(:func:`plan_violations`, ``O(n * plan)``). :class:`PlusPlanner` keeps the plan: newcomers
+are inserted where they cost no deadline (:func:`insert`); when that fails (and at first)
+the auction is rolled out forward (:func:`rollout`) with a small portfolio of settings and
+the rollout missing fewest deadlines, then travelling least, is kept; each round's winner
+goes first. The state is plain data, so a round can be decided again from a record.
+:func:`predict_schedule` rolls a robot's own auction forward (a fleet's allocation).
 """
 
 from __future__ import annotations
@@ -44,14 +39,14 @@ PORTFOLIO = tuple(
 
 @dataclass(frozen=True, slots=True)
 class Rollout:
+    """Bid indices in the order the imagined auctions serve them (reached at ``arrivals``)
+    and drop them as late (``dropped``)."""
+
     order: list[int]
-    """Bid indices in the order the imagined auctions serve them."""
     missed: int
     travel: float
     arrivals: list[float] = field(default_factory=list)
-    """When each task of ``order`` is reached."""
     dropped: list[int] = field(default_factory=list)
-    """Bid indices dropped as late, in the order they were dropped."""
 
 
 def rollout(
@@ -65,9 +60,8 @@ def rollout(
     plus: bool = True,
     droppable: BoolArray | None = None,
 ) -> Rollout:
-    """Run the auction forward in imagination: serve the winner, drop what is late, bid
-    again from there, until nothing is left. ``plus``: the plus levels, else eqs. 5-7;
-    ``droppable`` (default: all) marks the tasks the drop policy may end."""
+    """Run the auction forward in imagination: serve the winner, drop what is late, bid again
+    from there. ``plus``: plus levels, else eqs. 5-7; ``droppable``: default all."""
     n = len(time_left)
     dl = np.where(np.isnan(deadline), np.inf, deadline)
     drop_dl = dl if droppable is None else np.where(droppable, dl, np.inf)
@@ -101,14 +95,12 @@ def rollout(
 
 @dataclass(frozen=True, slots=True)
 class Schedule:
-    """A robot's predicted service of its open tasks."""
+    """A robot's predicted service of its open tasks: the order, when each is reached (the
+    clock of ``now``), the tasks it would drop as late, the travel."""
 
     order: list[str]
-    """Task ids in the order the robot would serve them."""
     arrival: dict[str, float]
-    """Predicted time (same clock as ``now``) at which each served task is reached."""
     missed: list[str]
-    """Tasks the robot would drop as late (critical deadlines it could no longer meet)."""
     travel_s: float
 
 
@@ -124,18 +116,13 @@ def predict_schedule(
     config: PlusConfig | None = None,
     droppable: npt.ArrayLike | None = None,
 ) -> Schedule:
-    """Predict when one robot serves each of its open ``tasks`` by rolling out its own
-    auction (pure).
+    """When one robot serves each of its open ``tasks``: its own auction rolled out (pure).
 
-    ``time_left[i]``: seconds from the robot to task ``i``'s goal; ``deadline[i]``: its
-    deadline (NaN: none); ``between[i, j]``: seconds from goal ``i`` to goal ``j`` (inf:
-    unreachable); ``start``: the earliest request time (eq. 7's ``EarliestST``; default
-    ``now``); ``rule``: ``"paper"`` (eqs. 5-7) or ``"plus"`` (with the look-ahead
-    penalties, without the plan); ``droppable[i]`` (default: all) whether the drop policy
-    ends task ``i`` once it cannot make its deadline (critical, drop), else it stays and
-    finishes late. Each imagined round bids the travel time as the ``distance`` metric and
-    as ``time_left``, drops what can no longer make its deadline and serves the winner;
-    the next round bids from the winner's goal.
+    ``time_left[i]``: seconds from the robot to task ``i``'s goal; ``deadline[i]`` (NaN:
+    none); ``between[i, j]``: seconds from goal ``i`` to goal ``j`` (inf: unreachable);
+    ``start``: eq. 7's ``EarliestST`` (default ``now``); ``rule``: ``"paper"`` or ``"plus"``
+    (penalties, no plan); ``droppable[i]`` (default all): the drop policy may end task ``i``.
+    Each imagined round bids the travel time as ``distance`` and ``time_left``.
     """
     if rule not in ("paper", "plus"):
         raise ValueError(f"rule: {rule!r} is not 'paper' or 'plus'")
@@ -171,11 +158,8 @@ def plan_violations(
     between: FloatArray,
     plan: Sequence[int],
 ) -> FloatArray:
-    """For every bid ``a``: deadlines missed along ``[a] + (plan without a)``.
-
-    ``O(n * len(plan))``: the plan's cumulative travel is shared, moving ``a`` to the front
-    shifts the tasks before its old place by one amount and those after by another.
-    """
+    """For every bid ``a``: deadlines missed along ``[a] + (plan without a)``; moving ``a``
+    to the front shifts the stops before its old place by one amount, those after by another."""
     n = len(time_left)
     dl = np.where(np.isnan(deadline), np.inf, deadline)
     own = (now + time_left > dl + EPS).astype(np.float64)
@@ -211,22 +195,12 @@ def plan_violations(
 
 
 class PlusPlanner:
-    """Plus bidding with a reference plan kept between rounds (pure: state is data).
+    """Plus bidding with a reference plan kept between rounds (the state is plain data).
 
-    Each round every bid gets the plus level minus ``PLAN_WEIGHT`` per deadline the plan
-    would miss if that bid's task were served first (:func:`plan_violations`). The plan is
-    the auction's own imagined future: when bids appear that the plan does not know, it is
-    rolled out again (:func:`rollout`) with each setting of ``portfolio`` and the rollout
-    that misses fewest deadlines (then travels least) is kept, unless the old plan with
-    the newcomers appended is as good. After a round the winner moves to the front.
-
-    Bids are identified by keys (behavior ids or node numbers) so the plan survives
-    rounds whose bidder sets differ.
-
-    ``rollouts_per_round`` bounds the work of one round: ``None`` runs every rollout of a
-    re-plan at once (the best plan soonest, one slow round); ``1`` spreads them over the
-    next rounds (anytime: the insertion plan first, a better rollout as soon as it is
-    found), which keeps every round of a service loop short.
+    Each bid's level is the plus level minus ``PLAN_WEIGHT`` per deadline the plan would miss
+    with that bid first. Bids are keys (behavior ids, node numbers), so the plan survives
+    rounds whose bidders differ. ``rollouts_per_round``: ``None`` runs a re-plan's rollouts
+    at once (one slow round), ``1`` spreads them over the next rounds (anytime).
     """
 
     def __init__(
@@ -247,7 +221,7 @@ class PlusPlanner:
         self._todo: list[PlusConfig] = []
 
     def state(self, keys: Sequence[object] | None = None) -> dict[str, Any]:
-        """The planner as plain values; ``keys``: only what a round over them reads."""
+        """The planner as plain values (``keys``: only what a round over them reads)."""
         known = self.known if keys is None else [k for k in keys if k in self.known]
         return {
             "plan": list(self.plan),
@@ -269,7 +243,7 @@ class PlusPlanner:
         return planner
 
     def adopt(self, state: Mapping[str, Any]) -> None:
-        """Take the plan a round ended with (keys it knew are added to the known ones)."""
+        """Take the plan a round ended with."""
         self.plan = list(state["plan"])
         self.known.update(state["known"])
         self._todo = [PlusConfig.from_list(c) for c in state["todo"]]
@@ -285,7 +259,6 @@ class PlusPlanner:
         between: FloatArray,
         start: float,
     ) -> tuple[FloatArray, dict[str, FloatArray]]:
-        """Levels for one round given the paper's ``base`` levels; updates the plan."""
         index = {k: i for i, k in enumerate(keys)}
         plan = [index[k] for k in self.plan if k in index]
         new = [i for i, k in enumerate(keys) if k not in self.known]
@@ -312,7 +285,6 @@ class PlusPlanner:
         deadline: FloatArray,
         between: FloatArray,
     ) -> list[int]:
-        """Newcomers join the plan where they cost no deadline; else a re-plan is queued."""
         dl = np.where(np.isnan(deadline), np.inf, deadline)
         ok = bool(plan)  # a first plan is always rolled out too
         for x in sorted(new, key=lambda i: dl[i]):
@@ -332,7 +304,6 @@ class PlusPlanner:
         between: FloatArray,
         start: float,
     ) -> list[int]:
-        """Run queued rollouts (all, or ``rollouts_per_round``); keep the best plan."""
         budget = len(self._todo) if self.rollouts_per_round is None else self.rollouts_per_round
         missed, travel = _score(now, time_left, deadline, between, plan)
         best = ((missed + len(time_left) - len(plan), travel), plan)  # unplanned count as missed
@@ -353,8 +324,8 @@ def insert(
     plan: list[int],
     x: int,
 ) -> tuple[list[int], int]:
-    """``plan`` with ``x`` at the place that adds the fewest late arrivals (then the least
-    travel), and how many it adds. ``O(len(plan)^2)`` array work."""
+    """``plan`` with ``x`` where it adds the fewest late arrivals (then the least travel),
+    and how many it adds."""
     if not plan:
         return [x], int(now + time_left[x] > dl[x] + EPS)
     p = np.asarray(plan, dtype=np.int64)

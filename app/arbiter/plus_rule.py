@@ -1,15 +1,11 @@
 """ABBRA-plus as a mutex's rule: :class:`PlusRule` prepares a round, :func:`plus_round`
 decides it (pure).
 
-A round of plus bidding reads, besides the bids, which rows take part in the look-ahead,
-their look-ahead times to goal, the travel times between their goals, which rows bid the
-plus way (``applies``) and the planner's state. :meth:`PlusRule.prepare` gathers those
-from a *look-ahead* function (where the bidders are going: the behavior library knows,
-the TSPTW benchmark has its matrix) and :func:`plus_round` turns them into levels: the
-paper's level (:func:`~app.arbiter.column_auction.auction_levels`, every metric the bids
-carry) minus the penalties of :mod:`app.arbiter.plus` and the plan's of
-:mod:`app.arbiter.plus_plan`. Rows outside the look-ahead, and rows that do not bid plus,
-keep the paper's level (but still count as tasks a plus bid must not doom).
+Besides the bids a plus round reads the look-ahead (which rows, their times to goal, the
+travel between their goals: from a *look-ahead* function, the behavior library's or the
+TSPTW matrix's), which rows bid plus (``applies``) and the planner's state. Its levels are
+the paper's minus the penalties of :mod:`app.arbiter.plus` and the plan's; rows outside the
+look-ahead or not bidding plus keep the paper's level (but still count as tasks not to doom).
 """
 
 from __future__ import annotations
@@ -34,9 +30,8 @@ Lookahead = Callable[[BidArrays, float], tuple[IntArray, FloatArray, FloatArray]
 
 
 def lookahead_from(between: Callable[[Sequence[str]], FloatArray]) -> Lookahead:
-    """The plain look-ahead: rows with a deadline and a finite ``time_left``, which is
-    also their look-ahead time; ``between(ids)`` gives the travel matrix of all bidders
-    (``inf`` where unknown)."""
+    """The look-ahead of rows with a deadline and a finite ``time_left`` (their look-ahead
+    time); ``between(ids)``: the travel matrix of all bidders (``inf``: unknown)."""
 
     def lookahead(arrays: BidArrays, now: float) -> tuple[IntArray, FloatArray, FloatArray]:
         n = len(arrays)
@@ -54,13 +49,10 @@ def lookahead_from(between: Callable[[Sequence[str]], FloatArray]) -> Lookahead:
 def plus_round(
     arrays: BidArrays, now: float, params: Mapping[str, Any]
 ) -> tuple[FloatArray, dict[str, FloatArray], Any]:
-    """Levels of one plus round from its bids and ``params`` (pure; see the module doc).
-
-    ``params``: ``config`` ([chain, horizon_scale]), ``applies`` (per row, or ``None``:
-    all), ``rows``, ``time_left`` and ``between`` (the look-ahead), ``plan`` (the
-    planner's state, ``None``: no plan). Returns the planner's state after the round
-    (``None`` when the round did not touch it).
-    """
+    """Levels of one plus round (pure). ``params``: ``config`` ([chain, horizon_scale]),
+    ``applies`` (per row; ``None``: all), the look-ahead ``rows``, ``time_left`` and
+    ``between``, ``plan`` (the planner's state; ``None``: no plan). Returns the planner's
+    state after the round (``None``: untouched)."""
     levels, parts = auction_levels(arrays, now)
     applies = params.get("applies")
     mask = None if applies is None else np.asarray(applies, dtype=bool)
@@ -96,13 +88,11 @@ def plus_round(
 
 
 class PlusRule:
-    """A mutex's rule that bids the plus way (``Mutex.rule``); keeps the plan between rounds.
+    """A mutex's rule that bids the plus way and keeps the plan between rounds.
 
-    ``lookahead`` says where the bidders go (:func:`lookahead_from` for a travel matrix);
-    ``applies(behavior_id)``, when given, selects the rows that bid plus (tasks with
-    ``TaskSpec.bidding == "plus"``); ``plan`` keeps a :class:`PlusPlanner`;
-    ``rollouts_per_round`` bounds a re-plan's work per round (1: a service loop must not
-    stall; ``None``: all rollouts at once, as the benchmark does).
+    ``lookahead``: where the bidders go; ``applies(behavior_id)``: the rows that bid plus
+    (default all); ``plan``: keep a :class:`PlusPlanner`; ``rollouts_per_round``: a re-plan's
+    work per round (1: a service loop must not stall; ``None``: all at once).
     """
 
     name = "plus"
@@ -144,7 +134,6 @@ class PlusRule:
             self.planner.adopt(state)
 
     def __call__(self, arrays: BidArrays, now: float) -> tuple[FloatArray, dict[str, FloatArray]]:
-        """One round's levels and contributions (prepare, :func:`plus_round`, commit)."""
         levels, parts, state = plus_round(arrays, now, self.prepare(arrays, now))
         self.commit(state)
         return levels, parts
