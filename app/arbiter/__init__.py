@@ -3,7 +3,7 @@
 Nothing in this package does I/O, reads the clock or touches asyncio: time comes in as
 ``now``. See ``auction`` for the paper's equations 5-7 (the specification),
 ``decision`` for how every round is decided (and re-decided from a record), and
-``arbiter`` for one control cycle.
+``arbiter`` for one control cycle. ABBRA-plus, a rule a mutex can take, is :mod:`app.plus`.
 """
 
 from app.arbiter.arbiter import Arbiter, StepResult
@@ -34,6 +34,4 @@ from app.arbiter.goal import (
     ParallelBehavior,
     TimeConstraint,
 )
-from app.arbiter.plus_plan import Schedule, predict_schedule
-from app.arbiter.plus_rule import PlusRule
 from app.arbiter.round_record import AuctionRecord, BidRecord

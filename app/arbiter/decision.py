@@ -10,7 +10,7 @@ Every round of every mutex goes the same way::
 :func:`redecide` is a pure function of the :class:`RoundInput`, so a recorded round (its
 :meth:`RoundInput.to_dict`, plain JSON) gives the identical winner when decided again
 (``abbra replay``). A rule is a name and a level function in :data:`RULES`: ``"paper"`` is
-eqs. 5-7, ``"plus"`` is ABBRA-plus (:func:`app.arbiter.plus_rule.plus_round`).
+eqs. 5-7; ABBRA-plus (:mod:`app.plus`, a rule beside the core) registers ``"plus"``.
 
 A :class:`Mutex` is the auction house of one resource: it keeps the incumbent that ties go
 to, so a resource does not flip between equal bidders, and its rule.
@@ -19,6 +19,7 @@ to, so a resource does not flip between equal bidders, and its rule.
 from __future__ import annotations
 
 import dataclasses
+import importlib
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -28,7 +29,6 @@ import numpy as np
 from app.arbiter.auction import AuctionResult, Bid, Metric
 from app.arbiter.bid_table import BidTable, table_of_bids
 from app.arbiter.column_auction import BidArrays, FloatArray, auction_levels, pick_index
-from app.arbiter.plus_rule import plus_round
 
 #: ``(arrays, now, params) -> (levels, contributions per column, state after the round)``.
 LevelFunction = Callable[
@@ -44,7 +44,9 @@ def paper_round(
     return levels, parts, None
 
 
-RULES: dict[str, LevelFunction] = {"paper": paper_round, "plus": plus_round}
+RULES: dict[str, LevelFunction] = {"paper": paper_round}
+#: Rules that live outside the core, imported (and so registered) when a round names them.
+RULE_MODULES = {"plus": "app.plus.rule"}
 
 
 class Rule(Protocol):
@@ -186,6 +188,8 @@ def redecide(round_input: RoundInput) -> RoundOutcome:
     arrays = round_input.arrays
     if len(arrays) == 0:
         return RoundOutcome(None, None, np.zeros(0), {})
+    if round_input.rule not in RULES and round_input.rule in RULE_MODULES:
+        importlib.import_module(RULE_MODULES[round_input.rule])
     level_function = RULES.get(round_input.rule)
     if level_function is None:
         raise ValueError(f"rule: unknown bidding rule {round_input.rule!r} (have {sorted(RULES)})")

@@ -46,8 +46,9 @@ from app.robot.world import World
 from app.tasks import TaskKind, TaskSpec
 
 if TYPE_CHECKING:
-    from app.arbiter import Arbiter, PlusRule
+    from app.arbiter import Arbiter
     from app.arbiter.column_auction import FloatArray
+    from app.plus import PlusRule
     from app.robot.map import GridMap
 
 Point = tuple[float, float]

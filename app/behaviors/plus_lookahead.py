@@ -1,6 +1,6 @@
-"""ABBRA-plus bidding on the robot: :class:`app.arbiter.plus_rule.PlusRule` fed by the library.
+"""ABBRA-plus bidding on the robot: :class:`app.plus.rule.PlusRule` fed by the library.
 
-The plus rule (see :mod:`app.arbiter.plus`) needs, for the bidders on the drive, where each
+The plus rule (see :mod:`app.plus.levels`) needs, for the bidders on the drive, where each
 one is going and the travel times *between* those places. The behavior library knows both:
 a goto (and a known visit, an approach, a carry) drives to a fixed target, a seen ``find`` or
 unknown visit to its sighting; an unseen search has no location, so it keeps the paper's
@@ -35,9 +35,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from app.arbiter.column_auction import BidArrays, FloatArray
-from app.arbiter.plus import UNREACHABLE_S, PlusConfig
-from app.arbiter.plus_rule import IntArray, Lookahead, PlusRule
 from app.behaviors.drive import TIME_RESERVE
+from app.plus.levels import UNREACHABLE_S, PlusConfig
+from app.plus.rule import IntArray, Lookahead, PlusRule
 from app.robot.driver import DRIVE
 
 if TYPE_CHECKING:

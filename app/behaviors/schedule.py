@@ -5,7 +5,7 @@
 robot needs to get there (the oracle's path over the nominal speed) and between the
 places (:meth:`Library.travel_matrix <app.behaviors.library.Library.travel_matrix>`),
 each task's deadline and whether the drop policy may end it, and hands them to the pure
-:func:`app.arbiter.predict_schedule`, which rolls the robot's auction forward (the drive
+:func:`app.plus.predict_schedule`, which rolls the robot's auction forward (the drive
 mutex's rule: ``paper`` or ``plus``). A fleet asks each robot this to see who would
 serve a new task in time. Tasks without a place yet (an unseen search) are left out.
 """
@@ -17,9 +17,10 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from app.arbiter import Arbiter, Goal, Schedule, predict_schedule
+from app.arbiter import Arbiter, Goal
 from app.behaviors.library import Library
 from app.behaviors.snapshot import Snapshot
+from app.plus import Schedule, predict_schedule
 from app.robot.driver import DRIVE
 
 Point = tuple[float, float]

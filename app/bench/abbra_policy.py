@@ -8,7 +8,7 @@ as soon as its estimate no longer fits before its deadline (paper phase 3), and 
 mutex awards the drive to the highest activation level (eq. 5). The winner's command is
 the node to head for.
 
-With ``bidding="plus"`` the drive mutex bids with :class:`app.arbiter.plus_rule.PlusRule`
+With ``bidding="plus"`` the drive mutex bids with :class:`app.plus.rule.PlusRule`
 instead of eqs. 5-7 (same bids, plus the travel times between task locations): ABBRA-plus
 on the benchmark is the same rule, through the same arbiter, as on the robot.
 """
@@ -31,10 +31,10 @@ from app.arbiter import (
     TimeConstraint,
 )
 from app.arbiter.goal import Constraint, LatePolicy
-from app.arbiter.plus import PlusConfig
-from app.arbiter.plus_rule import install
 from app.bench.instances import FloatArray
 from app.bench.sim import Decision, IntArray, View
+from app.plus.levels import PlusConfig
+from app.plus.rule import install
 
 
 class VisitNode(Behavior):

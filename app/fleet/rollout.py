@@ -1,4 +1,4 @@
-"""A robot's plan re-ordered by its own arbiter: :func:`app.arbiter.predict_schedule` over
+"""A robot's plan re-ordered by its own arbiter: :func:`app.plus.predict_schedule` over
 the plan's stops.
 
 When no cheap insertion fits a new task, the robot asks what its arbiter would do with the
@@ -14,8 +14,8 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
-from app.arbiter import predict_schedule
 from app.fleet.routes import Point, Travel, VisitLike
+from app.plus import predict_schedule
 
 #: The arbiter rules whose rollouts are tried, in this order.
 RULES = ("plus", "paper")

@@ -1,4 +1,4 @@
-"""ABBRA-plus bidding (app.arbiter.plus): the look-ahead counts and the mutex hook."""
+"""ABBRA-plus bidding (app.plus.levels): the look-ahead counts and the mutex hook."""
 
 from __future__ import annotations
 
@@ -10,15 +10,15 @@ import pytest
 
 from app.arbiter import Bid, Metric, Mutex
 from app.arbiter.auction import auction
-from app.arbiter.plus import (
+from app.plus.levels import (
     KILL_WEIGHT,
     PlusConfig,
     base_levels,
     penalties,
     plus_levels,
 )
-from app.arbiter.plus_plan import PlusPlanner, insert, plan_violations, rollout
-from app.arbiter.plus_rule import PlusRule, lookahead_from
+from app.plus.plan import PlusPlanner, insert, plan_violations, rollout
+from app.plus.rule import PlusRule, lookahead_from
 
 # Three goals. From the robot: A 1, B 10, C 4. Deadlines: A 100, B 10, C 30.
 TIME_LEFT = np.array([1.0, 10.0, 4.0])
@@ -204,7 +204,7 @@ def test_anytime_planner_spreads_the_rollouts_over_rounds() -> None:
 
 
 def test_predict_schedule_rolls_the_robots_own_auction_forward() -> None:
-    from app.arbiter import predict_schedule
+    from app.plus import predict_schedule
 
     # A is near but late-tolerant, B is far and urgent: the paper goes near first and
     # loses B; plus sees it and serves B first, then A.

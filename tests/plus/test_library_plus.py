@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.arbiter import Arbiter, PlusRule
+from app.arbiter import Arbiter
 from app.arbiter.column_auction import BidArrays, auction_levels
 from app.behaviors import Library
+from app.plus import PlusRule
 from app.robot.driver import Observation, Pose
 from app.robot.world import World, WorldObject
 from app.tasks import TaskKind, TaskSpec

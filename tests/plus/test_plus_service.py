@@ -9,7 +9,7 @@ import pytest
 from pydantic import ValidationError
 
 from app.api.cli import settings_from_args
-from app.arbiter import PlusRule
+from app.plus import PlusRule
 from app.runtime.schedule import schedule_of
 from app.scenarios.loader import parse_scenario
 from app.settings import Settings

@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from app.arbiter.column_auction import BoolArray, FloatArray
-from app.arbiter.plus import (
+from app.plus.levels import (
     EPS,
     UNREACHABLE_S,
     PlusConfig,

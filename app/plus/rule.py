@@ -4,7 +4,7 @@ decides it (pure).
 Besides the bids a plus round reads the look-ahead (which rows, their times to goal, the
 travel between their goals: from a *look-ahead* function, the behavior library's or the
 TSPTW matrix's), which rows bid plus (``applies``) and the planner's state. Its levels are
-the paper's minus the penalties of :mod:`app.arbiter.plus` and the plan's; rows outside the
+the paper's minus the penalties of :mod:`app.plus.levels` and the plan's; rows outside the
 look-ahead or not bidding plus keep the paper's level (but still count as tasks not to doom).
 """
 
@@ -17,8 +17,9 @@ import numpy as np
 import numpy.typing as npt
 
 from app.arbiter.column_auction import BidArrays, FloatArray, auction_levels
-from app.arbiter.plus import UNREACHABLE_S, PlusConfig, combine, penalties
-from app.arbiter.plus_plan import PLAN_WEIGHT, PlusPlanner
+from app.arbiter.decision import RULES
+from app.plus.levels import UNREACHABLE_S, PlusConfig, combine, penalties
+from app.plus.plan import PLAN_WEIGHT, PlusPlanner
 
 if TYPE_CHECKING:
     from app.arbiter.arbiter import Arbiter
@@ -85,6 +86,9 @@ def plus_round(
     if mask is not None:
         plus = np.where(mask, plus, levels)
     return plus, out, state
+
+
+RULES["plus"] = plus_round
 
 
 class PlusRule:

@@ -12,12 +12,12 @@ that look ahead from each bid, using the travel times *between* task locations:
 * ``chain``: how many of the ``chain`` earliest-deadline tasks would be missed served in
   deadline order after this bid's task;
 * ``plan``: how many deadlines the reference plan would miss if this bid's task went first
-  (:mod:`app.arbiter.plus_plan`).
+  (:mod:`app.plus.plan`).
 
 ``level = paper level - PLAN_WEIGHT * plan - KILL_WEIGHT * kill - CHAIN_WEIGHT * chain``:
 whole counts, so a bid that dooms fewer tasks always wins and the paper's level (eqs. 5-7,
 ``auction_levels``, in ``[0, 1]``) decides among equally safe bids. The mutex's rule is
-:class:`app.arbiter.plus_rule.PlusRule`.
+:class:`app.plus.rule.PlusRule`.
 """
 
 from __future__ import annotations
