@@ -13,14 +13,11 @@ and, for each request, ``lib.validate(spec)`` (``ValueError`` naming the field) 
 Given a ``map_source`` (a driver that learns the map from the robot, ROS 2), each snapshot
 first swaps in a newer map when there is one (:meth:`Library.use_map`).
 
-What each task kind spawns is in :mod:`app.behaviors.task_goals`. The library honours
-each request's own late policy (``TaskSpec.late_policy``, the server's default filled in
-where requests are made); ``late_policy`` here is only that default's record.
-
-For ABBRA-plus bidding (``TaskSpec.bidding == "plus"``, :mod:`app.behaviors.plus_lookahead`) the
-library also tells where each drive bidder is going (:meth:`Library.drive_goal`) and the
-travel seconds between places (:meth:`Library.travel_matrix`); ``lib.install_plus(arbiter)``
-puts the rule on the arbiter's drive mutex.
+What each task kind spawns is in :mod:`app.behaviors.task_goals`; each request's own late
+policy is honoured (``late_policy`` here only records the server's default). For ABBRA-plus
+(:mod:`app.behaviors.plus_lookahead`) the library tells where each drive bidder is going
+(:meth:`Library.drive_goal`) and the travel between places (:meth:`Library.travel_matrix`);
+``lib.install_plus(arbiter)`` puts the rule on the drive mutex.
 """
 
 from __future__ import annotations
@@ -31,10 +28,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from app.arbiter import (
-    Goal,
-    LatePolicy,
-)
+from app.arbiter import Goal, LatePolicy
 from app.behaviors.drive import ARRIVE_M, GotoBehavior, SafeAvoid
 from app.behaviors.navigation import DistanceOracle
 from app.behaviors.plus_lookahead import TravelTimes, install_plus
@@ -115,26 +109,19 @@ class Library:
         if grid is not None and map_known:
             grid.warm()
         self._entries: dict[str, _Entry] = {}
-        self._seeking: dict[str, _Entry] = {}
-        """The entries whose drive is a search (:meth:`unlocated` looks only at these)."""
+        self._seeking: dict[str, _Entry] = {}  # entries whose drive is a search
         self._sightings: dict[str, Sighting] = {}
-        self._drive_task: dict[str, str] = {}
-        """Drive behavior id -> its task id (what plus bidding looks up)."""
+        self._drive_task: dict[str, str] = {}  # drive behavior id -> task id (plus bidding)
         self.travel = TravelTimes(self.oracle, self.max_speed_mps)
         self._snap: Snapshot | None = None
         self._cycles = 0
-        self._target_verdicts: dict[Point, str | None] = {}
-        """Target point -> ``None`` (fine) or why it is refused (see :meth:`_check_target`)."""
-        self.map_source = map_source
-        """A driver that publishes the map (ROS 2): each snapshot takes a new version."""
+        self._target_verdicts: dict[Point, str | None] = {}  # None: fine, else why refused
+        self.map_source = map_source  # a driver that publishes the map (ROS 2)
         self.map_version: int | None = None
 
     def use_map(self, world: World, grid: GridMap) -> None:
-        """Plan on a new world and grid from now on (a map the robot published).
-
-        Goals already built keep going: their behaviors read distances through the same
-        oracle, which now answers on the new grid. Kept target verdicts are forgotten.
-        """
+        """Plan on a new world and grid (a map the robot published); built goals keep going
+        (the same oracle answers on the new grid); kept target verdicts are forgotten."""
         grid.warm()
         self.world = world
         self.grid = grid
