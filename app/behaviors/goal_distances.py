@@ -54,12 +54,17 @@ def goal_distances(
         memo["cell"], memo["on"] = cell, grid
         memo["grid"] = _grid_distances(oracle, grid, pose, cell, xs, ys)
     d: FloatArray = memo["grid"]
+    here = (pose.x_m, pose.y_m)
+    last = memo.get("out")
+    if last is not None and last[0] == here and last[1] is d:
+        return last[2]  # the robot has not moved (e-stopped, waiting): the same numbers
     out = np.where(np.isfinite(d), np.maximum(straight, d), np.inf)
     check = np.flatnonzero(np.isfinite(d) & (d > straight))
     if len(check):
         assert grid is not None
         visible = segments_free(grid, pose.x_m, pose.y_m, xs[check], ys[check])
         out[check[visible]] = straight[check[visible]]
+    memo["out"] = (here, d, out)
     return out
 
 

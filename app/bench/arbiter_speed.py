@@ -15,7 +15,10 @@ prints the medians:
   ``step_nomap_ms`` the same without a map (Euclidean distances); the target is 1,000
   gotos under 5 ms;
 * ``step_one_by_one_ms``: the same cycle when every goto bids through ``offer`` (what a
-  step cost before gotos bid in columns).
+  step cost before gotos bid in columns);
+* ``loop_ms`` / ``loop_held_ms``: the whole ``ControlLoop.step`` (sim driver, in-memory
+  store, the gotos posted through the loop's commands), the robot driving / e-stopped;
+  at ``--speed 20`` a cycle has 2.5 ms (issue 16).
 
 The gotos go to ``--places`` distinct targets (200 by default: a distance field per
 place is computed up front, as the service does when a task is posted), every other one
@@ -26,6 +29,7 @@ is paused while a measurement runs.
 from __future__ import annotations
 
 import argparse
+import asyncio
 import json
 import statistics
 import time
@@ -52,6 +56,8 @@ from app.tasks import TaskKind, TaskSpec
 DEFAULT_SIZES = (100, 1000, 3000)
 TARGET_STEP_MS = 5.0
 TARGET_GOTOS = 1000
+#: ``--speed 20`` at 20 Hz: 20 cycles in each 50 ms tick, 2.5 ms a cycle.
+TARGET_LOOP_MS = 2.5
 DEFAULT_PLACES = 200
 SPEED_MPS = 1.0
 
@@ -70,22 +76,17 @@ class GotoCycle:
         self.arbiter = Arbiter()
         for g in self.lib.standing_goals():
             self.arbiter.add(g)
-        rng = np.random.default_rng(0)
-        points: list[tuple[float, float]] = []
-        while len(points) < min(places, n):
-            p = (round(float(rng.uniform(0.5, 19.5)), 1), round(float(rng.uniform(0.5, 14.5)), 1))
-            spec = TaskSpec(id="probe", kind=TaskKind.GOTO, label="p", requested_t=0.0, target=p)
-            try:
-                self.lib.validate(spec)
-            except ValueError:
-                continue
-            points.append(p)
+        points = _places(self.lib, min(places, n))
         for i in range(n):
             dl = None if i % 2 else 10_000.0 + i
             spec = TaskSpec(
-                id=f"t{i}", kind=TaskKind.GOTO, label=str(i), requested_t=0.0,
-                target=points[i % len(points)], deadline_t=dl,
-            )  # fmt: skip
+                id=f"t{i}",
+                kind=TaskKind.GOTO,
+                label=str(i),
+                requested_t=0.0,
+                target=points[i % len(points)],
+                deadline_t=dl,
+            )
             goal = self.lib.build_goal(spec)
             if not batched:  # a goal estimate of its own: the goto bids one by one
                 (b,) = goal.behaviors
@@ -100,6 +101,66 @@ class GotoCycle:
         pose = Pose(1.0 + 0.05 * (k % 100), 1.5, 0.0)  # drives along the south wall
         snap = self.lib.snapshot(Observation(t_s=now, pose=pose), now)
         self.arbiter.step(snap, now)
+
+
+def _places(lib: Library, n: int) -> list[tuple[float, float]]:
+    """``n`` goto targets the library accepts on the default world (seeded)."""
+    rng = np.random.default_rng(0)
+    points: list[tuple[float, float]] = []
+    while len(points) < n:
+        p = (round(float(rng.uniform(0.5, 19.5)), 1), round(float(rng.uniform(0.5, 14.5)), 1))
+        spec = TaskSpec(id="probe", kind=TaskKind.GOTO, label="p", requested_t=0.0, target=p)
+        try:
+            lib.validate(spec)
+        except ValueError:
+            continue
+        points.append(p)
+    return points
+
+
+class LoopCycle:
+    """The whole control cycle, ``ControlLoop.step`` (sim driver on the default world, an
+    in-memory store), with ``n`` gotos posted through the loop's own commands; ``held``:
+    e-stopped, so every task stays active (issue 16's case at ``--speed 20``)."""
+
+    def __init__(self, n: int, *, held: bool, places: int = DEFAULT_PLACES) -> None:
+        from app.runtime.commands import EStop, Submit, TaskRequest
+        from app.runtime.factory import build_loop
+        from app.settings import Settings
+
+        self.aio = asyncio.new_event_loop()
+        self.loop = build_loop(Settings(driver="sim", db=":memory:", speed=20.0))
+        self.aio.run_until_complete(self.loop.start())
+        points = _places(self.loop.library, min(places, n))  # type: ignore[arg-type]
+        requests = [
+            TaskRequest(
+                kind=TaskKind.GOTO,
+                target=points[i % len(points)],
+                deadline_s=None if i % 2 else 10_000.0 + i,
+            )
+            for i in range(n)
+        ]
+        for k in range(0, n, 500):
+            self.aio.run_until_complete(self.loop.call(Submit(tuple(requests[k : k + 500]))))
+        if held:
+            self.aio.run_until_complete(self.loop.call(EStop()))
+        for _ in range(3):
+            self.aio.run_until_complete(self._step())
+
+    async def _step(self) -> tuple[float, float]:
+        c0, t0 = time.thread_time(), time.perf_counter()
+        await self.loop.step()
+        wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
+        await self.loop.store.flush()  # the writer thread's share is not the loop's
+        return wall, cpu
+
+    def medians(self, repeat: int) -> tuple[float, float]:
+        """Median wall and CPU ms of ``repeat`` cycles, then the loop is shut down."""
+        got = [self.aio.run_until_complete(self._step()) for _ in range(repeat)]
+        self.aio.run_until_complete(self.loop.shutdown())
+        self.aio.close()
+        wall, cpu = zip(*got, strict=True)
+        return statistics.median(wall) * 1000.0, statistics.median(cpu) * 1000.0
 
 
 def _estimator(b: GotoBehavior) -> Callable[[Any, float], float]:
@@ -163,6 +224,9 @@ def measure(
         wall_ms, cpu_ms = _median_ms(fn, reps)
         row[f"{name}_ms"] = round(wall_ms, 4)
         row[f"{name}_cpu_ms"] = round(cpu_ms, 4)
+    for name, held in (("loop", False), ("loop_held", True)):
+        wall_ms, cpu_ms = LoopCycle(n, held=held, places=places).medians(max(repeat, 5) * 5)
+        row[f"{name}_ms"], row[f"{name}_cpu_ms"] = round(wall_ms, 4), round(cpu_ms, 4)
     v = row["vectorised_ms"]
     row["ratio"] = round(row["auction_ms"] / v, 2) if v > 0 else None
     vc = row["vectorised_cpu_ms"]
@@ -187,7 +251,8 @@ def run(
 def render(result: dict[str, Any]) -> str:
     head = (
         f"{'bidders':>8} {'auction ms':>11} {'vector ms':>10} {'ratio':>7} {'mutex ms':>9} "
-        f"{'step ms':>8} {'step cpu':>9} {'no map':>8} {'1-by-1 ms':>10}"
+        f"{'step ms':>8} {'step cpu':>9} {'no map':>8} {'1-by-1 ms':>10} {'loop cpu':>9} "
+        f"{'held cpu':>9}"
     )
     lines = [
         f"abbra bench auction (median of {result['repeat']} runs; bidders on one resource, "
@@ -199,12 +264,14 @@ def render(result: dict[str, Any]) -> str:
             f"{r['bidders']:>8} {r['auction_ms']:>11.3f} {r['vectorised_ms']:>10.3f} "
             f"{r['ratio'] or 0:>6.1f}x {r['mutex_ms']:>9.3f} {r['step_ms']:>8.3f} "
             f"{r['step_cpu_ms']:>9.3f} {r['step_nomap_ms']:>8.3f} "
-            f"{r.get('step_one_by_one_ms', float('nan')):>10.3f}"
+            f"{r.get('step_one_by_one_ms', float('nan')):>10.3f} {r['loop_cpu_ms']:>9.3f} "
+            f"{r['loop_held_cpu_ms']:>9.3f}"
         )
     verdict = "meets" if result["meets_target"] else "misses"
     lines.append(
         f"target: {TARGET_GOTOS:,} active gotos, full step under {TARGET_STEP_MS:g} ms median: "
-        f"{verdict} it"
+        f"{verdict} it; 'loop cpu' / 'held cpu': the whole ControlLoop.step (sim driver), "
+        f"driving / e-stopped ({TARGET_LOOP_MS:g} ms per cycle at --speed 20)"
     )
     return "\n".join(lines)
 
@@ -218,6 +285,11 @@ def summary(sizes: Sequence[int] = DEFAULT_SIZES, repeat: int = 10) -> list[dict
         rows.append(_row(f"step median ({n:,} gotos)", r["step_ms"], "ms", target))
         rows.append(_row(f"step median, CPU ({n:,} gotos)", r["step_cpu_ms"], "ms", None))
         rows.append(_row(f"step median, no map ({n:,} gotos)", r["step_nomap_ms"], "ms", None))
+        loop_target = f"< {TARGET_LOOP_MS:g}" if n == TARGET_GOTOS else None
+        label = f"ControlLoop.step median, CPU ({n:,} gotos)"
+        rows.append(_row(label, r["loop_cpu_ms"], "ms", loop_target))
+        label = f"ControlLoop.step median, CPU, e-stopped ({n:,} gotos)"
+        rows.append(_row(label, r["loop_held_cpu_ms"], "ms", loop_target))
         rows.append(_row(f"auction() median ({n:,} bidders)", r["auction_ms"], "ms", None))
         rows.append(_row(f"vectorised median ({n:,} bidders)", r["vectorised_ms"], "ms", None))
         rows.append(_row(f"scalar/vectorised ({n:,} bidders)", r["ratio"], "x", None))
