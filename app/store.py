@@ -78,6 +78,9 @@ class Store:
         self._conn: sqlite3.Connection | None = None
         self.writes = 0
         self.batches = 0
+        self.commits = 0
+        """Batches that changed the database (the writer thread counts): a store that
+        fails to write does not count up, reads and empty jobs neither."""
         self.errors: list[str] = []
         self._reader: sqlite3.Connection | None = None
         self._read_lock = threading.Lock()
@@ -271,6 +274,7 @@ class Store:
                     break
             stop = any(item is _STOP for item in batch)
             jobs = [item for item in batch if item is not _STOP]
+            changes = conn.total_changes
             try:
                 try:
                     done = self._commit(conn, jobs, isolate=False)
@@ -283,6 +287,8 @@ class Store:
                 done = [(fut, None, exc) for _, fut in jobs]
             self.batches += 1
             self.writes += len(done)
+            if conn.total_changes != changes and any(error is None for _, _, error in done):
+                self.commits += 1
             _resolve(done)
 
     def _commit(self, conn: sqlite3.Connection, jobs: list[Any], *, isolate: bool) -> _Done:

@@ -23,9 +23,17 @@ latest state would be lost to a restart). The loop's own table bounds the others
 unfinished tasks and recent cache), so only an outage during which more than ``limit``
 tasks leave the loop's recent cache reaches the limit.
 
+A task the owner evicts while a write of its rows is still unanswered is held here until
+the owner's next write is answered (writes are answered in order, so by then any failure of
+its rows is known): a failure noted after the eviction still finds the record.
+
 One retry is in flight at a time. It does not take the entries out: they stay (and are
 reported) until the retry's commit, which clears those that did not fail again since.
-Writing a row twice is harmless (upserts), so when in doubt an entry is kept.
+Writing a row twice is harmless (upserts), so when in doubt an entry is kept. While retries
+keep failing, the task rows wait 1, 2, 4 ... at most ``BACKOFF`` of the owner's flushes (the
+loop's cycles) between retries, so a full disk is not hammered with the whole backlog every
+cycle, and are retried at once when the store has committed anything since; meta values
+are cheap and retried with every flush.
 """
 
 from __future__ import annotations
@@ -41,6 +49,9 @@ log = logging.getLogger("abbra.store")
 
 LIMIT = 10_000
 """Tasks kept at most by default (``Settings.store_unsaved_limit``)."""
+
+BACKOFF = 32
+"""Most of the owner's flushes between two retries of task rows while retries fail."""
 
 _ROW_ONLY = 1 << 62
 """The first-unsaved ``seq`` of a task whose row, but no event, failed."""
@@ -80,9 +91,17 @@ class Unsaved:
         """Task id -> (first event seq not known to be stored, stamp of its last failure)."""
         self._kept: dict[str, Record] = {}
         """Records of unsaved tasks their owner no longer holds."""
+        self._encoded: dict[str, tuple[Record, int, TaskRow, tuple[EventRow, ...]]] = {}
+        """The last retry's rows of a task, reused while its record and first seq hold."""
+        self._limbo: dict[str, Record] = {}
+        """Records evicted while a write of their rows may still fail."""
+        self._evicted: list[str] = []
         self._meta: dict[str, tuple[str, int]] = {}
         self._stamp = 0
         self._flying = False
+        self._backoff = 0
+        self._skip = 0
+        self._commits = 0
         self.dropped = 0
         """Tasks whose unsaved state was dropped at the limit (since start)."""
 
@@ -128,8 +147,7 @@ class Unsaved:
             # The records kept here first, longest evicted first (they are what costs
             # memory); then the task that failed least recently.
             task_id = next(iter(self._kept or self._tasks))
-            del self._tasks[task_id]
-            self._kept.pop(task_id, None)
+            self._drop(task_id)
             dropped += 1
         if dropped:
             self.dropped += dropped
@@ -141,31 +159,56 @@ class Unsaved:
         return dropped
 
     def evicted(self, record: Record) -> None:
-        """The owner no longer holds ``record``: keep it here if it is still unsaved."""
+        """The owner no longer holds ``record``: kept here while it may be unsaved."""
         if record.id in self._tasks:
             self._kept[record.id] = record
+        else:
+            self._limbo[record.id] = record
+            self._evicted.append(record.id)
+
+    def take_evicted(self) -> list[str]:
+        """Ids evicted since the last call: hand them to :meth:`answered` once the owner's
+        write that follows is answered."""
+        ids, self._evicted = self._evicted, []
+        return ids
+
+    def answered(self, evicted: list[str]) -> None:
+        """Failures of rows written before are known now: keep what is unsaved."""
+        for task_id in evicted:
+            record = self._limbo.pop(task_id, None)
+            if record is not None and task_id in self._tasks:
+                self._kept[task_id] = record
 
     def forget(self, task_id: str) -> None:
         """Never write ``task_id`` (a submission that was refused)."""
+        self._drop(task_id)
+        self._limbo.pop(task_id, None)
+
+    def _drop(self, task_id: str) -> None:
         self._tasks.pop(task_id, None)
         self._kept.pop(task_id, None)
+        self._encoded.pop(task_id, None)
 
     # -- writing again ---------------------------------------------------------------------
-    def retry(self, current: Current) -> Retry | None:
-        """The rows of everything unsaved, or ``None`` (nothing unsaved, or a retry is
-        still in flight); hand the outcome to :meth:`settled`."""
+    def retry(self, current: Current, commits: int) -> Retry | None:
+        """The rows of everything unsaved that is due (``commits``: how many batches the
+        store has committed so far), or ``None`` (nothing, or a retry still in flight);
+        hand the outcome to :meth:`settled`."""
         if self._flying or not self:
             return None
+        due = self._skip == 0 or commits != self._commits
+        self._skip = 0 if due else self._skip - 1
         tasks: list[TaskRow] = []
         events: list[EventRow] = []
         sent: dict[str, int] = {}
-        for task_id, (first, _) in list(self._tasks.items()):
-            record = current(task_id) or self._kept.get(task_id)
+        for task_id, (first, _) in list(self._tasks.items()) if due else ():
+            record = current(task_id) or self._kept.get(task_id) or self._limbo.get(task_id)
             if record is None:  # its owner forgot it: never written
-                del self._tasks[task_id]
+                self._drop(task_id)
                 continue
-            tasks.append(task_row(record.stored()))
-            events.extend(event_row(task_id, ev) for ev in record.events[first - 1 :])
+            task, task_events = self._encode(task_id, record, first)
+            tasks.append(task)
+            events.extend(task_events)
             sent[task_id] = len(record.events)
         meta = tuple((key, value) for key, (value, _) in self._meta.items())
         if not tasks and not meta:
@@ -174,18 +217,34 @@ class Unsaved:
         rows = Rows(tuple(tasks), tuple(events), meta)
         return Retry(rows, self._stamp, sent, tuple(key for key, _ in meta))
 
-    def settled(self, retry: Retry, ok: bool) -> None:
-        """``retry`` committed (``ok``) or failed (then :meth:`failed` has its rows)."""
+    def _encode(
+        self, task_id: str, record: Record, first: int
+    ) -> tuple[TaskRow, tuple[EventRow, ...]]:
+        """The task's row and its events from ``first`` on, encoded once per record."""
+        cached = self._encoded.get(task_id)
+        if cached is not None and cached[0] is record and cached[1] == first:
+            return cached[2], cached[3]
+        task = task_row(record.stored())
+        events = tuple(event_row(task_id, ev) for ev in record.events[first - 1 :])
+        self._encoded[task_id] = (record, first, task, events)
+        return task, events
+
+    def settled(self, retry: Retry, ok: bool, commits: int) -> None:
+        """``retry`` committed (``ok``) or failed (then :meth:`failed` has its rows);
+        ``commits``: the store's count now."""
         self._flying = False
         if not ok:
+            if retry.tasks:  # wait longer before the next retry of the task rows
+                self._backoff = min(2 * self._backoff or 1, BACKOFF)
+                self._skip, self._commits = self._backoff, commits
             return
+        self._backoff = self._skip = 0
         for task_id, last in retry.tasks.items():
             item = self._tasks.get(task_id)
             if item is None:
                 continue
             if item[1] <= retry.stamp:
-                del self._tasks[task_id]
-                self._kept.pop(task_id, None)
+                self._drop(task_id)
             else:  # failed again since: what the retry wrote is stored
                 self._tasks[task_id] = (max(item[0], last + 1), item[1])
         for key in retry.meta:

@@ -342,23 +342,25 @@ class TaskTable:
         """Hand the rows queued since the last flush (and, unless one is in flight, a retry
         of what failed before: :mod:`app.store_unsaved`) to the store; the loop does not
         wait, the future tells who wants to know."""
-        retry = self.unsaved.retry(self.get)
+        retry = self.unsaved.retry(self.get, self.store.commits)
         if not self._rows and retry is None:
             return None
         items, self._rows = self._rows, []
-        rows = Rows.many(items)
-        if retry is not None:
-            rows = rows + retry.rows  # the current records last, so they win
+        rows = Rows.many(items) + (retry.rows if retry else Rows())  # current records win
         commit = self.store.write(rows)
-        commit.add_done_callback(lambda f: self._committed(f, rows, retry))
+        evicted = self.unsaved.take_evicted()
+        commit.add_done_callback(lambda f: self._committed(f, rows, retry, evicted))
         return commit
 
-    def _committed(self, commit: asyncio.Future[Any], rows: Rows, retry: Retry | None) -> None:
+    def _committed(
+        self, commit: asyncio.Future[Any], rows: Rows, retry: Retry | None, evicted: list[str]
+    ) -> None:
         ok = not commit.cancelled() and commit.exception() is None
         if not ok:
             self.metrics.store_unsaved_dropped.inc(self.unsaved.failed(rows))
         if retry is not None:
-            self.unsaved.settled(retry, ok)
+            self.unsaved.settled(retry, ok, self.store.commits)
+        self.unsaved.answered(evicted)
 
     # -- start-up --------------------------------------------------------------------------
     def restore(

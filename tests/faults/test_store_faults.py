@@ -20,6 +20,7 @@ import pytest
 
 import app.store as store_module
 from app.robot.driver import STOP, DriveCommand
+from app.store_unsaved import BACKOFF
 from tests.service.conftest import Service, open_service
 
 GOTO = {"kind": "goto", "target": {"x": 10.0, "y": 7.0}, "label": "far"}
@@ -151,7 +152,8 @@ async def test_changes_made_during_an_outage_reach_the_store_after_it(
             r = await svc.client.delete(f"/api/v1/tasks/{later['id']}")
             assert r.status_code == 503 and r.json()["detail"].startswith("store:")
             await svc.run_until(lambda: svc.task(near["id"]).status == "completed")
-        await svc.cycles(2)
+        # Written again within the retry's backoff (at most BACKOFF cycles).
+        await svc.run_until(lambda: not svc.loop.store.unsaved, max_cycles=BACKOFF + 1)
         saved = {t.data["id"]: t for t in svc.loop.store.load()}
         assert saved[near["id"]].data["status"] == "completed"
         assert saved[later["id"]].data["status"] == "cancelled"

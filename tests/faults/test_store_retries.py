@@ -12,15 +12,20 @@ from __future__ import annotations
 import asyncio
 import logging
 import re
+import sqlite3
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+import app.store as store_module
 from app.robot.driver import STOP
 from app.runtime.latches import ESTOP_KEY
 from app.runtime.state import CycleState
 from app.runtime.taskrecord import TaskRecord
+from app.store_unsaved import BACKOFF
 from tests.faults.test_store_faults import GOTO, failing_writer, moving, read_only
 from tests.service.conftest import Service, open_service
 
@@ -37,6 +42,12 @@ async def scrape(svc: Service, name: str) -> float:
     found = re.search(rf"^{re.escape(name)} (\S+)$", text, re.M)
     assert found is not None, name
     return float(found.group(1))
+
+
+async def caught_up(svc: Service) -> None:
+    """The store works again: what it missed is written within the retry's backoff (the
+    task rows wait at most ``BACKOFF`` of the loop's writes while retries fail)."""
+    await svc.run_until(lambda: not svc.loop.store.unsaved, max_cycles=BACKOFF + 1)
 
 
 async def stored_latch(svc: Service) -> str | None:
@@ -92,15 +103,16 @@ async def test_a_release_during_an_outage_is_saved_once_the_store_works(tmp_path
         assert again.loop.mode == "running"
 
 
-def near_targets(n: int) -> list[dict[str, float]]:
-    """``n`` reachable targets close to the start, so every task completes in a few cycles."""
-    spots = [(3.0, 2.0), (4.0, 2.5), (3.0, 3.5), (2.0, 3.0), (4.0, 4.0), (2.5, 2.0)]
-    return [{"x": spots[i % len(spots)][0], "y": spots[i % len(spots)][1]} for i in range(n)]
+SPOTS = [(3.0, 2.0), (4.0, 2.5), (3.0, 3.5), (2.0, 3.0), (4.0, 4.0), (2.5, 2.0)]
+"""Reachable targets close to the start, so every task completes in a few cycles."""
 
 
-async def post_tasks(svc: Service, n: int) -> list[str]:
+async def post_tasks(svc: Service, n: int, spots: int = len(SPOTS)) -> list[str]:
+    """``n`` gotos to the first ``spots`` of :data:`SPOTS` (those to one spot complete in
+    the same cycle)."""
     ids = []
-    for i, target in enumerate(near_targets(n)):
+    targets = [{"x": SPOTS[i % spots][0], "y": SPOTS[i % spots][1]} for i in range(n)]
+    for i, target in enumerate(targets):
         r = await svc.post({"kind": "goto", "target": target, "label": f"t{i}"})
         assert r.status_code == 201, r.text
         ids.append(r.json()["id"])
@@ -119,31 +131,57 @@ def track(svc: Service) -> dict[str, TaskRecord]:
     return latest
 
 
-@pytest.mark.parametrize("recent", [3, 50], ids=["evicted", "held"])
+@contextmanager
+def failing_writes(monkeypatch: pytest.MonkeyPatch) -> Iterator[list[int]]:
+    """Every write of rows fails ("database or disk is full"); yields the number of task
+    rows of each failed write."""
+    tries: list[int] = []
+    real = store_module.write_rows
+
+    def broken(conn: sqlite3.Connection, tasks: Any, events: Any, meta: Any = ()) -> None:
+        if tasks or events or meta:
+            tries.append(len(tasks))
+            raise sqlite3.OperationalError("database or disk is full")
+        real(conn, tasks, events, meta)
+
+    monkeypatch.setattr(store_module, "write_rows", broken)
+    try:
+        yield tries
+    finally:
+        monkeypatch.setattr(store_module, "write_rows", real)
+
+
+@pytest.mark.parametrize(
+    ("recent", "spots"), [(3, 6), (50, 6), (3, 1)], ids=["evicted", "held", "together"]
+)
 async def test_a_long_outage_keeps_one_entry_per_task_and_the_store_catches_up(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, recent: int
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, recent: int, spots: int
 ) -> None:
     """Tasks complete (many events each) while the writer fails for hundreds of cycles:
-    the unsaved writes stay at most one per task, and once the store works it holds every
-    task's latest status and whole event log, also of tasks the loop no longer keeps in
-    its recent cache (``recent`` 3 of 12)."""
+    the unsaved writes stay at most one per task, retried ever more seldom, and once the
+    store works it holds every task's latest status and whole event log, also of tasks the
+    loop no longer keeps in its recent cache (``recent`` 3 of 12), even those evicted in
+    the cycle they completed in (``together``: all 12 complete at once)."""
     n = 12
     async with open_service(tmp_path, recent_tasks=recent) as svc:
         latest = track(svc)
-        ids = await post_tasks(svc, n)
+        ids = await post_tasks(svc, n, spots)
         await svc.cycles(1)
         retained: list[int] = []
-        with failing_writer(monkeypatch, "database or disk is full"):
+        with failing_writes(monkeypatch) as tries:
             await svc.run_until(lambda: all(latest[i].finished for i in ids))
+            before = len(tries)
             for _ in range(10):  # and the outage goes on
                 await svc.cycles(50)
                 retained.append(len(svc.loop.store.unsaved))
             assert max(retained) <= n, retained
+            # 500 idle cycles: retried after ever longer waits (and after each robot
+            # second's clock write, which commits in this simulation), not 500 times.
+            assert 0 < len(tries) - before <= 500 // 5
             assert await scrape(svc, "abbra_store_unsaved") == retained[-1]
             assert (await health_store(svc))["unsaved_tasks"] == n
             assert sum(len(latest[i].events) for i in ids) > 3 * n  # events were made
-        await svc.cycles(2)
-        assert len(svc.loop.store.unsaved) == 0
+        await caught_up(svc)
         assert (await health_store(svc))["unsaved"] == 0
         saved = {t.data["id"]: t for t in svc.loop.store.load()}
         for task_id in ids:
@@ -172,7 +210,7 @@ async def test_past_the_limit_the_oldest_unsaved_tasks_are_dropped_counted_and_l
         assert dropped >= n - limit
         assert (await health_store(svc))["dropped"] == dropped
         assert any("dropped at the limit of 5" in r.getMessage() for r in caplog.records)
-        await svc.cycles(2)
+        await caught_up(svc)
         saved = {t.data["id"]: t.data["status"] for t in svc.loop.store.load()}
         # The tasks the loop still holds were kept and are saved; the service goes on.
         held = [i for i in ids if svc.loop.table.get(i) is not None]
