@@ -1,19 +1,21 @@
-"""A real full disk under a real server (issue 16, marked slow): ``abbra serve`` keeps its
-database on a 2 MiB tmpfs, a filler file takes nearly all of it, and SQLite really gets
-``ENOSPC`` (``SQLITE_FULL``, "database or disk is full"), not a simulated error.
+"""A real full disk under a real server (issue 16, marked slow): SQLite really runs out of
+room, not a simulated error, in two ways.
 
-No root needed: ``unshare --user --map-root-user --mount`` gives an unprivileged user its
-own mount namespace, where it may mount a tmpfs with a size limit; a holder process keeps
-that namespace (and the tmpfs) alive, the server runs inside it through ``nsenter``, and
-the test reaches the files through ``/proc/<holder>/root``. (A size limit on the process,
-``RLIMIT_FSIZE``, is not the same: the write fails with ``EFBIG`` and SQLite reports a
-"disk I/O error".)
+- ``tmpfs``: ``abbra serve`` keeps its database on a 2 MiB tmpfs that filler files take up:
+  ``ENOSPC``, which SQLite reports as ``SQLITE_FULL`` ("database or disk is full"). No root
+  needed: ``unshare --user --map-root-user --mount`` gives an unprivileged user a mount
+  namespace of its own, where it may mount a tmpfs with a size limit; a holder process keeps
+  it (and the tmpfs) alive, the server runs inside it through ``nsenter``, and the test
+  reaches the files through ``/proc/<holder>/root``.
+- ``fsize``: the server's file size limit (``RLIMIT_FSIZE``, set on the running process
+  with ``prlimit``, ``SIGXFSZ`` ignored) stops the database's log growing: the write fails
+  with ``EFBIG``, which SQLite reports as ``SQLITE_IOERR_WRITE`` ("disk I/O error").
 
 While the disk is full: POSTs answer 503 with a body naming the store and SQLite's reason,
-the loop keeps cycling, an e-stop zeroes the velocity (its latch is written once space is
-back, unless a one-page write still fits: ``test_store_retries`` shows the unsaved latch
-deterministically). Space is freed (the fillers removed): POSTs succeed again without a
-restart. Then the database is copied off the tmpfs and served without any limit: every
+the loop keeps cycling, an e-stop zeroes the velocity (its latch is written once there is
+room, unless a one-page write still fits: ``test_store_retries`` shows the unsaved latch
+deterministically). Room is made again (fillers removed, limit lifted): POSTs succeed
+without a restart. Then the database is copied away and served without any limit: every
 task that was answered 201 is there, none that was answered 503, and the robot is still
 e-stopped.
 """
@@ -21,13 +23,15 @@ e-stopped.
 from __future__ import annotations
 
 import os
+import resource
 import shutil
 import subprocess
+import sys
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import httpx
 import pytest
@@ -41,12 +45,39 @@ DISK_KB = 2048
 FAR = {"kind": "goto", "target": {"x": 18.0, "y": 12.0}, "deadline_s": 3600, "label": "far"}
 
 
+class Disk(Protocol):
+    """Where the server keeps its database, and how the test fills it up and frees it."""
+
+    db: Path
+    reason: str
+    """SQLite's message when a write does not fit."""
+
+    @property
+    def prefix(self) -> tuple[str, ...]: ...
+
+    def started(self, pid: int) -> None: ...
+
+    def outside(self, name: str) -> Path: ...
+
+    def fill(self, leave_kb: int) -> None: ...
+
+    def free(self) -> None: ...
+
+
 @dataclass
 class TinyDisk:
     """A tmpfs of ``DISK_KB`` mounted at ``mount`` in the mount namespace of ``holder``."""
 
     holder: subprocess.Popen[str]
     mount: Path
+    reason: str = "database or disk is full"
+
+    @property
+    def db(self) -> Path:
+        return self.mount / "abbra.db"
+
+    def started(self, pid: int) -> None:
+        pass
 
     def outside(self, name: str) -> Path:
         """``name`` on the tmpfs, as this (outside) process reaches it."""
@@ -75,8 +106,52 @@ class TinyDisk:
             path.unlink()
 
 
-@pytest.fixture
-def tiny_disk(tmp_path: Path) -> Iterator[TinyDisk]:
+IGNORE_XFSZ = (
+    "import os, signal, sys; signal.signal(signal.SIGXFSZ, signal.SIG_IGN); "
+    "os.execv(sys.argv[1], sys.argv[1:])"
+)
+"""Run the rest of the command line with ``SIGXFSZ`` ignored (so a write past the file
+size limit fails with ``EFBIG`` instead of killing the process)."""
+
+
+@dataclass
+class SizeLimit:
+    """The server's ``RLIMIT_FSIZE``: "full" means no file may grow past its size now."""
+
+    folder: Path
+    reason: str = "disk I/O error"
+    pid: int = 0
+
+    @property
+    def db(self) -> Path:
+        return self.folder / "abbra.db"
+
+    @property
+    def prefix(self) -> tuple[str, ...]:
+        return (sys.executable, "-c", IGNORE_XFSZ)
+
+    def started(self, pid: int) -> None:
+        self.pid = pid
+
+    def outside(self, name: str) -> Path:
+        return self.folder / name
+
+    def fill(self, leave_kb: int) -> None:
+        largest = max(path.stat().st_size for path in self.folder.glob("abbra.db*"))
+        limit = largest + leave_kb * 1024
+        resource.prlimit(self.pid, resource.RLIMIT_FSIZE, (limit, resource.RLIM_INFINITY))
+
+    def free(self) -> None:
+        unlimited = (resource.RLIM_INFINITY, resource.RLIM_INFINITY)
+        resource.prlimit(self.pid, resource.RLIMIT_FSIZE, unlimited)
+
+
+@pytest.fixture(params=["tmpfs", "fsize"])
+def disk(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[Disk]:
+    if request.param == "fsize":
+        (tmp_path / "limited").mkdir()
+        yield SizeLimit(tmp_path / "limited")
+        return
     mount = tmp_path / "disk"
     mount.mkdir()
     script = f'mount -t tmpfs -o size={DISK_KB}k abbra-tiny "$0" && echo ready && exec sleep 600'
@@ -112,10 +187,10 @@ def still(velocity: dict[str, float]) -> bool:
 
 
 def test_a_full_disk_refuses_with_503_keeps_the_robot_safe_and_loses_nothing(
-    tmp_path: Path, servers: list[Server], tiny_disk: TinyDisk
+    tmp_path: Path, servers: list[Server], disk: Disk
 ) -> None:
-    db = tiny_disk.mount / "abbra.db"
-    server = start(servers, db, prefix=tiny_disk.prefix, cwd=ROOT)
+    server = start(servers, disk.db, prefix=disk.prefix, cwd=ROOT)
+    disk.started(server.proc.pid)
     acked: list[str] = []
     refused: list[str] = []
     r = post(server, FAR)
@@ -123,7 +198,7 @@ def test_a_full_disk_refuses_with_503_keeps_the_robot_safe_and_loses_nothing(
     acked.append(r.json()["id"])
     poll("the robot drives", lambda: get(server, "/api/v1/robot")["velocity"]["linear"] > 0)
 
-    tiny_disk.fill(leave_kb=384)
+    disk.fill(leave_kb=384)
     full: dict[str, Any] | None = None
     for i in range(500):  # until the disk is full (a few dozen commits)
         headers = {"Idempotency-Key": f"k{i}"} if i % 2 else {}
@@ -137,10 +212,10 @@ def test_a_full_disk_refuses_with_503_keeps_the_robot_safe_and_loses_nothing(
         full = r.json()
         break
     assert full is not None, "the disk never filled"
-    assert full["detail"].startswith("store:") and "database or disk is full" in full["detail"]
+    assert full["detail"].startswith("store:") and disk.reason in full["detail"]
     # The failed commit left part of the database's log allocated: a smaller write may fit
     # there. Take the rest of the disk; once that slack is used up, every POST is refused.
-    tiny_disk.fill(leave_kb=0)
+    disk.fill(leave_kb=0)
     in_a_row = 0
     for i in range(50):
         label = f"full{i}"
@@ -149,7 +224,7 @@ def test_a_full_disk_refuses_with_503_keeps_the_robot_safe_and_loses_nothing(
             acked.append(r.json()["id"])
             in_a_row = 0
             continue
-        assert r.status_code == 503 and "disk is full" in r.json()["detail"], r.text
+        assert r.status_code == 503 and disk.reason in r.json()["detail"], r.text
         refused.append(label)
         in_a_row += 1
         if in_a_row == 3:
@@ -164,7 +239,7 @@ def test_a_full_disk_refuses_with_503_keeps_the_robot_safe_and_loses_nothing(
     poll("zero velocity", lambda: still(get(server, "/api/v1/robot")["velocity"]))
     assert get(server, "/healthz")["mode"] == "estopped"
 
-    tiny_disk.free()  # space again: no restart needed
+    disk.free()  # space again: no restart needed
     poll("the latch saved", lambda: get(server, "/healthz")["store"]["estop_saved"])
     poll("the loop's writes saved", lambda: get(server, "/healthz")["store"]["unsaved"] == 0)
     r = post(server, {**FAR, "label": "after"}, headers={"Idempotency-Key": retry_key})
@@ -176,8 +251,8 @@ def test_a_full_disk_refuses_with_503_keeps_the_robot_safe_and_loses_nothing(
     copy = tmp_path / "copy"
     copy.mkdir()
     for name in ("abbra.db", "abbra.db-wal"):
-        if tiny_disk.outside(name).exists():
-            shutil.copy(tiny_disk.outside(name), copy / name)
+        if disk.outside(name).exists():
+            shutil.copy(disk.outside(name), copy / name)
     again = start(servers, copy / "abbra.db")  # no limit now
     for task_id in acked:
         assert httpx.get(f"{again.url}/api/v1/tasks/{task_id}", timeout=30).status_code == 200
