@@ -84,8 +84,7 @@ class Arbiter(Lifecycle):
     def cancel(self, task_id: str) -> bool:
         """Queue cancellation of ``task_id`` for the next step (``False``: no such task)."""
         task = self.tasks.get(task_id)
-        pending = task_id in self._pending_add
-        if not pending and (task is None or task.status.finished):
+        if task_id not in self._pending_add and (task is None or task.status.finished):
             return False
         self._pending_cancel.append(task_id)
         return True
@@ -160,9 +159,9 @@ class Arbiter(Lifecycle):
             decided = mutex.decide(table, now) if table is not None else None
             if decided is None:
                 mutex.holder = None
-            record, command = self._settle(resource, table, decided, snapshot, now, events)
-            auctions[resource] = record
-            commands[resource] = command
+            auctions[resource], commands[resource] = self._settle(
+                resource, table, decided, snapshot, now, events
+            )
             held = self._holders[resource]
             holders[resource] = (held[0].id, held[1].id) if held else None
         return StepResult(commands=commands, events=events, auctions=auctions, holders=holders)
@@ -289,11 +288,12 @@ class Arbiter(Lifecycle):
         now: float,
         events: list[Event],
     ) -> tuple[AuctionRecord, Any]:
-        winner: Owner | None = None
-        if table is not None and decided is not None and decided[1].index is not None:
-            winner = table.owner(decided[1].index)
+        round_input, outcome = decided or (None, None)
+        w: Owner | None = None
+        if table is not None and outcome is not None and outcome.index is not None:
+            w = table.owner(outcome.index)
         previous = self._holders[resource]
-        if previous is not None and (winner is None or previous[1] is not winner.behavior):
+        if previous is not None and (w is None or previous[1] is not w.behavior):
             prev_task, prev_b = previous
             prev_b.winning = False
             self._holders[resource] = None
@@ -303,8 +303,7 @@ class Arbiter(Lifecycle):
                 )
                 self._hook(prev_task, lambda: prev_b.preempted(now), now, events)
         command: Any = None
-        if winner is not None and not winner.task.status.finished:
-            w = winner
+        if w is not None and not w.task.status.finished:
             if self._holders[resource] is None:
                 self._holders[resource] = (w.task, w.behavior)
                 w.behavior.winning = True
@@ -312,16 +311,8 @@ class Arbiter(Lifecycle):
                 group = self._group_of.get(w.task.id)
                 if group is not None:
                     group.won(w.task.id)
-                events.append(
-                    Event(
-                        EventKind.WON,
-                        w.task.id,
-                        now,
-                        goal=w.leaf.id,
-                        behavior=w.behavior.id,
-                        resource=resource,
-                    )
-                )
+                won = Event(EventKind.WON, w.task.id, now, w.leaf.id, w.behavior.id, resource)
+                events.append(won)
                 self._hook(w.task, lambda: w.behavior.awarded(now), now, events)
             if self._holders[resource] is not None:
                 try:
@@ -332,13 +323,7 @@ class Arbiter(Lifecycle):
         holder = self._holders[resource]
         if holder is None:
             self.mutexes[resource].holder = None
-        record = AuctionRecord(
-            resource=resource,
-            t=now,
-            winner=holder[1].id if holder else None,
-            winner_task=holder[0].id if holder else None,
-            bids=LazyBids(table, None if decided is None else decided[1]),
-            input=None if decided is None else decided[0],
-            outcome=None if decided is None else decided[1],
-        )
+        winner, task = (holder[1].id, holder[0].id) if holder else (None, None)
+        bids = LazyBids(table, outcome)
+        record = AuctionRecord(resource, now, winner, task, bids, round_input, outcome)
         return record, command if holder else None
