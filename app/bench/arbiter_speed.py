@@ -129,7 +129,8 @@ class LoopCycle:
         from app.settings import Settings
 
         self.aio = asyncio.new_event_loop()
-        self.loop = build_loop(Settings(driver="sim", db=":memory:", speed=20.0))
+        settings = Settings(driver="sim", db=":memory:", speed=20.0, max_active_tasks=max(n, 1))
+        self.loop = build_loop(settings)
         self.aio.run_until_complete(self.loop.start())
         points = _places(self.loop.library, min(places, n))  # type: ignore[arg-type]
         requests = [
