@@ -29,9 +29,9 @@ def make_policy(name: str, reading: str, pyvrp_seconds: float | None, seed: int)
     from app.bench import fleet_policies as fp
 
     if name == "abbra-fleet":
-        if reading == "offline":
-            return fp.AbbraFleetPolicy(iterations=0, per_task=fp.OFFLINE_ITERATIONS_PER_TASK)
-        return fp.AbbraFleetPolicy(iterations=fp.ONLINE_ITERATIONS, eta_weight=fp.ONLINE_ETA_WEIGHT)
+        from app.fleet.allocation import OFFLINE, ONLINE
+
+        return fp.AbbraFleetPolicy(settings=OFFLINE if reading == "offline" else ONLINE)
     if name == "greedy-insertion":
         return fp.GreedyInsertionPolicy()
     if name == "nearest":

@@ -16,43 +16,29 @@ import time
 from dataclasses import replace
 
 from app.bench.fleet_sim import Fleet, travel_s
-from app.fleet.allocation import AwardRule, auction, reauction_neighbourhood, rebalance
+from app.fleet.allocation import ONLINE, AwardRule, Replan, auction, replan
 from app.fleet.routes import EPS
-
-#: The award rule ``abbra-fleet`` runs (measured in RESULTS.md, fleet benchmark).
-FLEET_RULE = AwardRule()
-#: Neighbourhood re-auctions after each batch of requests: offline, per task of the batch
-#: (300 for Solomon 100); online, per batch (measured, RESULTS.md).
-OFFLINE_ITERATIONS_PER_TASK = 3
-ONLINE_ITERATIONS = 30
-#: Online, the re-auctions also price each task's waiting (seconds of travel per second of
-#: summed arrival time; measured, RESULTS.md): serving sooner keeps robots free and spread.
-ONLINE_ETA_WEIGHT = 0.05
 
 
 class AbbraFleetPolicy:
+    """The fleet's allocation at every event: :func:`~app.fleet.allocation.auction` of the
+    waiting tasks, then, after new requests, :func:`~app.fleet.allocation.replan` with
+    ``settings`` (:data:`~app.fleet.allocation.ONLINE` or ``OFFLINE``)."""
+
     name = "abbra-fleet"
 
     def __init__(
         self,
-        rule: AwardRule = FLEET_RULE,
+        rule: AwardRule | None = None,
         *,
         local: bool = True,
         deep: bool = True,
-        exchange: bool = True,
-        iterations: int = ONLINE_ITERATIONS,
-        per_task: int = 0,
-        retry_iterations: int = 0,
-        eta_weight: float = 0.0,
+        settings: Replan | None = ONLINE,
     ) -> None:
-        self.rule = rule
+        self.rule = rule or (settings.rule if settings is not None else AwardRule())
         self.local = local
         self.deep = deep
-        self.exchange = exchange
-        self.iterations = iterations
-        self.per_task = per_task
-        self.retry_iterations = retry_iterations
-        self.eta_weight = eta_weight
+        self.settings = settings
         self.events = 0
 
     def decide(self, fleet: Fleet, new: list[str]) -> None:
@@ -83,31 +69,30 @@ class AbbraFleetPolicy:
                 u for t in left if t in fresh for u in run([t], True)
             ]
         fleet.pool[:] = [t for t in fleet.pool if t in set(left)]
+        if self.settings is None:
+            return
         if new:
-            its = self.iterations + self.per_task * len(new)
+            settings = self.settings
+        elif fleet.pool and self.settings.retry_iterations:  # a robot came free, tasks wait
+            settings = replace(
+                self.settings, exchange=False, iterations=self.settings.retry_iterations
+            )
         else:
-            its = self.retry_iterations if fleet.pool else 0
-        if not ((new and self.exchange) or its):
             return
         t0 = time.perf_counter()
-        if self.exchange and new:
-            plans, _ = rebalance(fleet.plans, fleet.tasks, fleet.now, travel_s)
-            fleet.plans.update(plans)
-        if its:
-            self.events += 1
-            plans, still = reauction_neighbourhood(
-                fleet.plans,
-                fleet.tasks,
-                fleet.now,
-                travel_s,
-                unplaced=fleet.pool,
-                iterations=its,
-                seed=self.events,
-                tidy=False,
-                eta_weight=self.eta_weight,
-            )
-            fleet.plans.update(plans)
-            fleet.pool[:] = still
+        self.events += 1
+        plans, still = replan(
+            fleet.plans,
+            fleet.tasks,
+            fleet.now,
+            travel_s,
+            unplaced=fleet.pool,
+            batch=len(new),
+            settings=settings,
+            seed=self.events,
+        )
+        fleet.plans.update(plans)
+        fleet.pool[:] = still
         fleet.improve_ms.append((time.perf_counter() - t0) * 1e3)
 
 
@@ -115,9 +100,7 @@ class GreedyInsertionPolicy(AbbraFleetPolicy):
     name = "greedy-insertion"
 
     def __init__(self) -> None:
-        super().__init__(
-            AwardRule(regret=False), local=False, deep=False, exchange=False, iterations=0
-        )
+        super().__init__(AwardRule(regret=False), local=False, deep=False, settings=None)
 
 
 class NearestPolicy:

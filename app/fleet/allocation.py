@@ -24,6 +24,10 @@ API (see also ``notes/fleet-allocation.md``):
 * :func:`lost_robot` and :func:`predicted_misses` + :func:`reauction` handle re-auction
   (a robot lost; a task predicted to miss); :func:`rebalance` moves tasks between robots
   when that saves travel without making anything late.
+* :func:`replan` is what the fleet does between requests (after each batch's awards):
+  :func:`rebalance`, then neighbourhood re-auctions (ruin and recreate through
+  :func:`auction`) that place waiting tasks first and then lower travel plus a price on
+  each task's waiting; :data:`ONLINE` / :data:`OFFLINE` are the measured settings.
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
-from app.fleet.exchange import eject, reauction_neighbourhood, rebalance
+from app.fleet.exchange import eject, plan_cost, reauction_neighbourhood, rebalance
 from app.fleet.routes import INF, Travel, euclidean
 from app.fleet.schedule import (
     Bid,
@@ -48,9 +52,12 @@ from app.fleet.schedule import (
 )
 
 __all__ = [
+    "OFFLINE",
+    "ONLINE",
     "AuctionResult",
     "AwardRule",
     "Bid",
+    "Replan",
     "RobotPlan",
     "Schedule",
     "Stop",
@@ -61,11 +68,13 @@ __all__ = [
     "bid",
     "euclidean",
     "lost_robot",
+    "plan_cost",
     "predict",
     "predicted_misses",
     "reauction",
     "reauction_neighbourhood",
     "rebalance",
+    "replan",
     "score",
 ]
 
@@ -259,3 +268,70 @@ def lost_robot(
     rest = {rid: p for rid, p in plans.items() if rid != lost}
     order = sorted(gone.stops, key=lambda t: tasks[t].deadline)
     return auction(rest, [tasks[t] for t in order], tasks, now, travel, rule)
+
+
+@dataclass(frozen=True, slots=True)
+class Replan:
+    """How the fleet re-plans between requests (:func:`replan`). Iteration-counted, not
+    timed: the same plans, seed and settings give the same result on any machine."""
+
+    exchange: bool = True
+    """:func:`rebalance` first (relocate, 2-opt*, emptying light routes)."""
+    iterations: int = 20
+    """Neighbourhood re-auctions per call."""
+    per_task: int = 0
+    """More re-auctions per task in the batch (an offline batch of 100: 300)."""
+    eta_weight: float = 0.05
+    """Price of each task's waiting, in travel seconds per second of arrival
+    (:func:`~app.fleet.exchange.plan_cost`)."""
+    near: int | None = None
+    """Bidders per re-auction beyond the holders (``None``: every robot)."""
+    rule: AwardRule = AwardRule()
+    """The award rule of the requests' auctions and of the re-auctions' recreate."""
+    retry_iterations: int = 0
+    """Re-auctions when a robot comes free while tasks wait (no new request)."""
+
+
+#: Tasks arriving over time (measured: RESULTS.md, fleet allocation, online): 20
+#: re-auctions per request batch and 10 whenever a robot comes free while tasks wait; the
+#: awards and the re-auctions price waiting (0.2 and 0.05 s of travel per second of
+#: arrival), so robots serve sooner and stay spread where the next requests come from.
+ONLINE = Replan(rule=AwardRule(eta_weight=0.2), retry_iterations=10)
+#: Every task known at once: travel alone, 3 re-auctions per task of the batch.
+OFFLINE = Replan(iterations=0, per_task=3, eta_weight=0.0)
+
+
+def replan(
+    plans: Mapping[str, RobotPlan],
+    tasks: Mapping[str, Task],
+    now: float,
+    travel: Travel = math.dist,
+    *,
+    unplaced: Sequence[str] = (),
+    batch: int = 1,
+    settings: Replan = ONLINE,
+    seed: int = 0,
+) -> tuple[dict[str, RobotPlan], list[str]]:
+    """Improve the open (not yet started) stops of every robot after a batch of ``batch``
+    requests: moves that keep every on-time task on time and either place one more of
+    the ``unplaced`` tasks (a held task may give way only for two) or cost less (travel
+    plus the waiting price). Returns the plans and the tasks still unplaced."""
+    out = dict(plans)
+    if settings.exchange:
+        out, _ = rebalance(out, tasks, now, travel)
+    its = settings.iterations + settings.per_task * batch
+    if not its:
+        return out, list(unplaced)
+    return reauction_neighbourhood(
+        out,
+        tasks,
+        now,
+        travel,
+        unplaced=unplaced,
+        iterations=its,
+        seed=seed,
+        tidy=False,
+        eta_weight=settings.eta_weight,
+        near=settings.near,
+        rule=settings.rule,
+    )

@@ -10,6 +10,7 @@ import math
 import random
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 from app.fleet.routes import (
     INF,
@@ -21,6 +22,9 @@ from app.fleet.routes import (
     route_travel,
 )
 from app.fleet.schedule import Bid, RobotPlan, Task, assign, bid, visits
+
+if TYPE_CHECKING:
+    from app.fleet.allocation import AwardRule
 
 
 def _travel(plan: RobotPlan, tasks: Mapping[str, Task], travel: Travel) -> float:
@@ -184,23 +188,28 @@ def reauction_neighbourhood(
     size: tuple[int, int] = (5, 15),
     tidy: bool = True,
     eta_weight: float = 0.0,
+    near: int | None = None,
+    rule: AwardRule | None = None,
 ) -> tuple[dict[str, RobotPlan], list[str]]:
     """Ruin and recreate, as re-auctions: take a task and its nearest neighbours off their
     robots, auction them again (with the ``unplaced`` ones) and keep the result when it
     leaves fewer tasks unplaced, or as many at a lower :func:`plan_cost` (travel, plus
     ``eta_weight`` times the summed waiting of the tasks). ``iterations`` rounds, a seeded
-    generator (the same seed gives the same plans). Returns the plans and the tasks still
+    generator (the same seed gives the same plans). ``near``: only the robots that held
+    the pulled tasks, the ``near`` others closest to the neighbourhood and the closest to
+    each unplaced task bid (``None``: every robot). ``rule``: the recreate's award rule
+    (default :class:`~app.fleet.allocation.AwardRule`'s). Returns the plans and the tasks still
     unplaced."""
-    from app.fleet.allocation import auction  # the fleet's own auction recreates
+    from app.fleet.allocation import AwardRule, auction  # the fleet's own auction recreates
+
+    award_rule = AwardRule() if rule is None else rule
 
     rng = random.Random(seed)
     out = dict(plans)
     left = list(unplaced)
 
-    def total(ps: Mapping[str, RobotPlan]) -> float:
-        return sum(plan_cost(p, tasks, now, travel, eta_weight) for p in ps.values())
-
-    cost = total(out)
+    costs = {r: plan_cost(p, tasks, now, travel, eta_weight) for r, p in out.items()}
+    cost = sum(costs.values())
     held = [t for p in out.values() for t in p.stops]
     if not held:
         return out, left
@@ -209,25 +218,63 @@ def reauction_neighbourhood(
         if not held:
             break
         # half the time around a task nobody could take (make room where it is needed)
-        pick = rng.choice(left) if left and rng.random() < 0.5 else rng.choice(held)
+        around_waiting = bool(left) and rng.random() < 0.5
+        pick = rng.choice(left) if around_waiting else rng.choice(held)
         centre = tasks[pick].point
         q = min(len(held), rng.randint(*size))
         pulled = set(sorted(held, key=lambda t: travel(centre, tasks[t].point))[:q])
+        bidders = _bidders(out, pulled, centre, [tasks[t].point for t in left], near, tasks, travel)
         stripped = {
             r: replace(p, stops=tuple(t for t in p.stops if t not in pulled))
             for r, p in out.items()
+            if r in bidders
         }
         todo = [tasks[t] for t in rng.sample(sorted(pulled), len(pulled))]
-        todo += [tasks[t] for t in left]
-        res = auction(stripped, todo, tasks, now, travel, local=False, deep=False)
-        plans_new = {
+        waiting = [tasks[t] for t in left]
+        # the auction awards the largest regret first, ties in the order offered: around a
+        # waiting task the waiting ones go first, so a held task may give way to two of them
+        todo = waiting + todo if around_waiting else todo + waiting
+        res = auction(stripped, todo, tasks, now, travel, award_rule, local=False, deep=False)
+        changed = {
             r: (_tidy(p, tasks, now, travel) if tidy and p is not stripped[r] else p)
             for r, p in res.plans.items()
         }
-        new_cost = total(plans_new)
-        if (len(res.unplaced), new_cost) < (len(left), cost - 1e-6):
-            out, left, cost = plans_new, list(res.unplaced), new_cost
+        new_costs = {r: plan_cost(p, tasks, now, travel, eta_weight) for r, p in changed.items()}
+        new_cost = cost + sum(new_costs.values()) - sum(costs[r] for r in changed)
+        # fewer waiting, or as many (the same ones: a held task never gives way to just
+        # one) at a lower cost
+        fewer = len(res.unplaced) < len(left)
+        same = len(res.unplaced) == len(left) and set(res.unplaced) <= set(left)
+        if fewer or (same and new_cost < cost - 1e-6):
+            out = {**out, **changed}
+            costs.update(new_costs)
+            left, cost = list(res.unplaced), new_cost
     return out, left
+
+
+def _bidders(
+    plans: Mapping[str, RobotPlan],
+    pulled: set[str],
+    centre: tuple[float, float],
+    waiting: Sequence[tuple[float, float]],
+    near: int | None,
+    tasks: Mapping[str, Task],
+    travel: Travel,
+) -> set[str]:
+    """The robots that bid in one neighbourhood re-auction (see ``near`` above)."""
+    holders = {r for r, p in plans.items() if not pulled.isdisjoint(p.stops)}
+    if near is None or len(plans) <= len(holders) + near:
+        return set(plans)
+    others = [r for r in plans if r not in holders]
+
+    def gap(r: str, q: tuple[float, float]) -> float:
+        p = plans[r]
+        return min([travel(q, p.point), *(travel(q, tasks[t].point) for t in p.stops)])
+
+    out = holders | set(sorted(others, key=lambda r: (gap(r, centre), r))[:near])
+    for q in waiting:
+        out.add(min(others, key=lambda r: (gap(r, q), r)))
+    return out
 
 
 def eject(
