@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 #: Modules that provide ``register(subparsers)``, in the order ``--help`` lists them.
 COMMAND_MODULES = (
-    "app.api.cli",  # serve
+    "app.serve",  # serve
     "app.fleet.cli",  # agent, fleet
     "app.scenarios.cli",  # scenario list | run
     "app.client.cli",  # task add | list | cancel, watch

@@ -1,23 +1,7 @@
-"""``python -m app.api [serve options]``: ``abbra serve`` without the other sub-commands."""
+"""``python -m app.api [serve options]``: ``abbra serve`` (:mod:`app.serve`) alone."""
 
-from __future__ import annotations
-
-import argparse
 import sys
 
-from app.api.cli import register
+from app.serve import main
 
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m app.api")
-    register(parser.add_subparsers(dest="command", required=True))
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] != "serve":
-        argv.insert(0, "serve")
-    args = parser.parse_args(argv)
-    status: int = args.func(args)
-    return status
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+sys.exit(main())

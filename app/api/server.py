@@ -12,7 +12,6 @@
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 from typing import Any
 
@@ -68,55 +67,6 @@ class DeadlineHttp(HttpToolsProtocol):
 def protocol_with_deadline(timeout_s: float) -> type[DeadlineHttp]:
     """A :class:`DeadlineHttp` whose requests must arrive within ``timeout_s``."""
     return type("DeadlineHttp", (DeadlineHttp,), {"request_timeout_s": timeout_s})
-
-
-#: ``abbra serve`` / ``abbra fleet`` options -> settings fields (see :func:`add_arguments`).
-SERVER_OPTIONS = {
-    "rate_limit": "rate_limit_per_s",
-    "allow_origin": "allow_origins",
-    "rate_burst": "rate_burst",
-    "header_timeout": "header_timeout_s",
-    "max_streams_per_client": "max_streams_per_client",
-}
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """The options of how the API is served (limits, origins, proxies)."""
-    p.add_argument(
-        "--allow-origin",
-        action="append",
-        metavar="ORIGIN",
-        help="a browser origin (scheme://host:port) besides the service's own that may change "
-        "things; repeatable (default: none)",
-    )
-    p.add_argument(
-        "--rate-burst", type=int, metavar="N", help="requests at once (default: --rate-limit)"
-    )
-    p.add_argument(
-        "--trust-proxy",
-        action="store_true",
-        help="take the client address from X-Forwarded-For (only behind your own proxy)",
-    )
-    p.add_argument(
-        "--header-timeout",
-        type=float,
-        metavar="S",
-        help="seconds a request may take to arrive whole (default 10)",
-    )
-    p.add_argument(
-        "--max-streams-per-client", type=int, metavar="N", help="stream connections (default 64)"
-    )
-
-
-def overrides(args: argparse.Namespace) -> dict[str, Any]:
-    out = {
-        field: getattr(args, opt)
-        for opt, field in SERVER_OPTIONS.items()
-        if getattr(args, opt, None) is not None
-    }
-    if getattr(args, "trust_proxy", False):
-        out["trust_proxy"] = True
-    return out
 
 
 def run(app: Any, settings: Settings, log_level: str = "info") -> None:

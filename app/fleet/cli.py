@@ -17,7 +17,7 @@ import signal
 import sys
 from typing import TYPE_CHECKING, Any
 
-from app.api.server import add_arguments as add_server_arguments
+from app.serve import add_server_arguments
 
 if TYPE_CHECKING:
     from app.robot.world import World
@@ -106,7 +106,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 def agent_settings(args: argparse.Namespace) -> Any:
     """Settings as ``abbra serve`` reads them (environment, then options), for one robot:
     its own store, no scenario tasks (the fleet hands out tasks). ``ValueError`` if bad."""
-    from app.api.cli import check_settings, settings_from_args
+    from app.serve import check_settings, settings_from_args
 
     settings = settings_from_args(args).model_copy(
         update={"db": args.db or f"abbra-agent-{args.robot_id}.db", "scenario_tasks": False,
@@ -173,15 +173,15 @@ def fleet_world(args: argparse.Namespace) -> World:
 
 def fleet_main(args: argparse.Namespace) -> int:
     from app.api import server
-    from app.api.cli import check_settings
     from app.fleet.api import create_fleet_app
     from app.fleet.service import FleetService
+    from app.serve import check_settings, server_overrides
     from app.settings import Settings
     from app.store import Store
 
     settings = Settings(
         host=args.host, port=args.port, db=args.db, speed=args.speed, web_dir=args.web_dir,
-        insecure=args.insecure, **server.overrides(args),
+        insecure=args.insecure, **server_overrides(args),
     )  # fmt: skip
     problem = check_settings(settings)
     if problem is not None:

@@ -44,6 +44,7 @@ def serve_fleet(args: argparse.Namespace) -> int:
     from app.fleet.api import create_fleet_app
     from app.fleet.cli import fleet_world
     from app.fleet.service import FleetService
+    from app.serve import server_overrides
     from app.settings import Settings
     from app.store import Store
 
@@ -78,7 +79,7 @@ def serve_fleet(args: argparse.Namespace) -> int:
             db=str(db),
             speed=speed,
             web_dir=args.web_dir,
-            **server_api.overrides(args),
+            **server_overrides(args),
         )
         svc = FleetService(url=server.url, store=Store(db), speed=speed)
         app = create_fleet_app(settings, svc, world)

@@ -59,8 +59,8 @@ def test_bad_fleet_options_exit_2_naming_the_option(
     ],
 )
 def test_rate_limit_options_reach_the_fleet_services_settings(argv: list[str]) -> None:
-    from app.api import server
     from app.cli import build_parser
+    from app.serve import server_overrides
 
-    got = server.overrides(build_parser().parse_args(argv))
+    got = server_overrides(build_parser().parse_args(argv))
     assert got["rate_limit_per_s"] == 5.0 and got["rate_burst"] == 7

@@ -8,10 +8,10 @@ from pathlib import Path
 import pytest
 from pydantic import ValidationError
 
-from app.api.cli import settings_from_args
 from app.plus import PlusRule
 from app.runtime.schedule import schedule_of
 from app.scenarios.loader import parse_scenario
+from app.serve import settings_from_args
 from app.settings import Settings
 from tests.service.conftest import Service, open_service
 

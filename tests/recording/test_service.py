@@ -72,7 +72,7 @@ async def test_serve_foxglove_advertises_the_channels(tmp_path: Path) -> None:
 
 
 def test_foxglove_leaves_loopback_only_behind_the_token(tmp_path: Path) -> None:
-    from app.api.cli import check_settings
+    from app.serve import check_settings
     from app.settings import Settings
 
     def problem(**kw: object) -> str | None:

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import pytest
 
-from app.api.cli import settings_from_args
 from app.cli import build_parser, main
 from app.fleet.cli import agent_settings
 from app.robot.ros2 import Ros2Driver
 from app.robot.setup import make_robot
 from app.runtime.factory import make_library
+from app.serve import settings_from_args
 
 
 def test_serve_options_build_the_ros2_driver_on_an_open_world() -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from app.api.cli import check_settings, serve, settings_from_args
+from app.serve import check_settings, serve, settings_from_args
 from app.settings import Settings, is_loopback
 from tests.service.conftest import open_service
 

@@ -3,54 +3,28 @@
 With no arguments: the simulated robot on the default world, the SQLite store ``abbra.db``
 in the working directory, the API and dashboard on http://127.0.0.1:8000. Options override
 the ``ABBRA_*`` environment. Without ``ABBRA_API_TOKEN`` the server refuses to listen on a
-non-loopback address unless ``--insecure`` is given.
+non-loopback address unless ``--insecure`` is given. ``python -m app.serve`` (or
+``python -m app.api``) is ``abbra serve`` without the other sub-commands.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Collection
 from typing import Any
 
-from app.api import server
 from app.recording.options import add_recording_arguments
 from app.recording.options import overrides as recording_overrides
 from app.recording.options import refusal as recording_refusal
-from app.robot.ros2.options import ROS2_SETTINGS, add_ros2_arguments
+from app.robot.ros2.options import add_ros2_arguments
 
-#: option name -> Settings field, for the options that override settings.
-_OVERRIDES = {
-    "host": "host",
-    "port": "port",
-    "driver": "driver",
-    "scenario": "scenario",
-    "map": "map",
-    "start_pose": "start_pose",
-    "db": "db",
-    "speed": "speed",
-    "rate_hz": "rate_hz",
-    "seed": "seed",
-    "max_active_tasks": "max_active_tasks",
-    "rate_limit": "rate_limit_per_s",
-    "late_policy": "late_policy",
-    "bidding": "bidding",
-    "web_dir": "web_dir",
-    **{
-        name: name
-        for name in (
-            "serial_port",
-            "can_interface",
-            "can_channel",
-            "rmp_model",
-            "turn_scale",
-            "turn_sign",
-            "rmp_max_speed",
-            "rmp_max_accel",
-            "rmp_start_pose",
-        )
-    },
-    **{name: name for name in ROS2_SETTINGS},
-}
+RENAMED = {"rate_limit": "rate_limit_per_s", "allow_origin": "allow_origins",
+           "header_timeout": "header_timeout_s"}  # fmt: skip
+"""Options whose settings field has another name (the others are named like their field)."""
+SERVER_OPTIONS = frozenset({"rate_limit", "allow_origin", "rate_burst", "trust_proxy",
+                            "header_timeout", "max_streams_per_client"})  # fmt: skip
+"""How the API is served (``abbra serve`` and ``abbra fleet``): limits, origins, proxies."""
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -123,8 +97,25 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         add_rmp_arguments(p)
     add_ros2_arguments(p)
     add_recording_arguments(p)
-    server.add_arguments(p)
+    add_server_arguments(p)
     p.set_defaults(func=serve)
+
+
+def option_overrides(
+    args: argparse.Namespace, names: Collection[str] | None = None
+) -> dict[str, Any]:
+    """The settings fields the given options set (a flag only when set); ``names``: only
+    these options."""
+    from app.settings import Settings
+
+    return {
+        RENAMED.get(opt, opt): value
+        for opt, value in vars(args).items()
+        if (names is None or opt in names)
+        and RENAMED.get(opt, opt) in Settings.model_fields
+        and value is not None
+        and value is not False
+    }
 
 
 def settings_from_args(args: argparse.Namespace) -> Any:
@@ -133,19 +124,9 @@ def settings_from_args(args: argparse.Namespace) -> Any:
 
     from app.settings import Settings
 
-    overrides: dict[str, Any] = {
-        field: getattr(args, opt)
-        for opt, field in _OVERRIDES.items()
-        if getattr(args, opt, None) is not None
-    }
-    if getattr(args, "insecure", False):
-        overrides["insecure"] = True
+    overrides = option_overrides(args) | recording_overrides(args)
     if getattr(args, "no_scenario_tasks", False):
         overrides["scenario_tasks"] = False
-    if getattr(args, "rmp_keep_power", False):
-        overrides["rmp_keep_power"] = True
-    overrides.update(recording_overrides(args))
-    overrides.update(server.overrides(args))
     try:
         return Settings(**overrides)
     except ValidationError as exc:
@@ -182,6 +163,7 @@ def serve(args: argparse.Namespace) -> int:
     if problem is not None:
         print(f"abbra serve: {problem}", file=sys.stderr)
         return 2
+    from app.api import server
     from app.api.app import create_app
     from app.runtime.factory import build_loop
 
@@ -202,3 +184,51 @@ def serve(args: argparse.Namespace) -> int:
     )
     server.run(app, settings, args.log_level)
     return 0
+
+
+def add_server_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of how the API is served (limits, origins, proxies)."""
+    p.add_argument(
+        "--allow-origin",
+        action="append",
+        metavar="ORIGIN",
+        help="a browser origin (scheme://host:port) besides the service's own that may change "
+        "things; repeatable (default: none)",
+    )
+    p.add_argument(
+        "--rate-burst", type=int, metavar="N", help="requests at once (default: --rate-limit)"
+    )
+    p.add_argument(
+        "--trust-proxy",
+        action="store_true",
+        help="take the client address from X-Forwarded-For (only behind your own proxy)",
+    )
+    p.add_argument(
+        "--header-timeout",
+        type=float,
+        metavar="S",
+        help="seconds a request may take to arrive whole (default 10)",
+    )
+    p.add_argument(
+        "--max-streams-per-client", type=int, metavar="N", help="stream connections (default 64)"
+    )
+
+
+def server_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The settings the :func:`add_server_arguments` options (and ``--rate-limit``) give."""
+    return option_overrides(args, SERVER_OPTIONS)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m app.serve")
+    register(parser.add_subparsers(dest="command", required=True))
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] != "serve":
+        argv.insert(0, "serve")
+    args = parser.parse_args(argv)
+    status: int = args.func(args)
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
