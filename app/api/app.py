@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import asyncio
 import collections
-import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
+from typing import Any
 
 from fastapi import APIRouter, FastAPI, Request, Response
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse
@@ -35,8 +35,6 @@ from app.runtime.hub import Hub, StreamFeed
 from app.runtime.thread import LoopThread
 from app.settings import Settings, get_settings
 
-log = logging.getLogger("abbra.api")
-
 PLACEHOLDER = """<!doctype html><html><head><meta charset="utf-8"><title>ABBRA</title></head>
 <body><h1>ABBRA is running</h1><p>The dashboard files (<code>web/</code>) are not installed.
 The API is at <a href="/docs">/docs</a>; the live stream at <code>/api/v1/stream</code>.</p>
@@ -46,14 +44,9 @@ The API is at <a href="/docs">/docs</a>; the live stream at <code>/api/v1/stream
 def find_web_dir(settings: Settings) -> Path | None:
     """The dashboard folder: ``settings.web_dir`` if given, else the source tree's ``web/``
     or ``./web``; ``None`` when there is no ``index.html``."""
-    if settings.web_dir:
-        candidates = [Path(settings.web_dir)]
-    else:
-        candidates = [Path(__file__).resolve().parents[2] / "web", Path.cwd() / "web"]
-    for folder in candidates:
-        if (folder / "index.html").is_file():
-            return folder
-    return None
+    here = [Path(__file__).resolve().parents[2] / "web", Path.cwd() / "web"]
+    candidates = [Path(settings.web_dir)] if settings.web_dir else here
+    return next((f for f in candidates if (f / "index.html").is_file()), None)
 
 
 def create_app(
@@ -74,27 +67,16 @@ def create_app(
 
         control = loop or build_loop(settings)
         hub = Hub(settings.stream_queue, on_drop=control.metrics.stream_dropped.inc)
-        feed = StreamFeed(
-            hub,
-            asyncio.get_running_loop(),
-            resources=control.resources,
-            settings=settings,
-            metrics=control.metrics,
-        )
+        feed = StreamFeed(hub, asyncio.get_running_loop(), resources=control.resources,
+                          settings=settings, metrics=control.metrics)  # fmt: skip
         control.add_listener(feed)
         recording = Recording(control, settings)  # winners history; --record, --foxglove
         control.add_listener(recording)
         app.state.recording = recording
         app.state.winners = recording.winners
-        handle: LoopHandle
-        thread: LoopThread | None = None
-        if run_loop:
-            thread = LoopThread(control)
-            await asyncio.to_thread(thread.start)
-            handle = thread
-        else:
-            await control.start()
-            handle = control
+        thread = LoopThread(control) if run_loop else None
+        await (asyncio.to_thread(thread.start) if thread else control.start())
+        handle: LoopHandle = thread or control
         app.state.shell = app.state.tasks = Shell(handle, control, hub, settings)
         try:
             yield
@@ -102,19 +84,30 @@ def create_app(
             for task in list(app.state.stream_tasks):
                 task.cancel()
             control.remove_listener(feed)
-            if thread is not None:
-                await asyncio.to_thread(thread.stop)
-            else:
-                await control.shutdown()
+            await (asyncio.to_thread(thread.stop) if thread else control.shutdown())
             control.remove_listener(recording)
             await asyncio.to_thread(recording.close)
 
-    app = FastAPI(
+    app = new_app(
+        settings,
+        lifespan,
         title="ABBRA",
         version=__version__,
         summary="Auction behavior-based task arbitration for a service robot",
-        lifespan=lifespan,
     )
+    api = APIRouter(prefix="/api/v1", responses=ERRORS)
+    api.include_router(task_router())
+    for module in (robot, world, stream):
+        api.include_router(module.router)
+    app.include_router(api)
+    app.include_router(system.router)
+    return finish(app, settings)
+
+
+def new_app(settings: Settings, lifespan: Any, **meta: Any) -> FastAPI:
+    """An app with what every ABBRA server has (the robot's and the fleet's): the error
+    handlers, the body limit, the request gate, the rate limiter, stream bookkeeping."""
+    app = FastAPI(lifespan=lifespan, **meta)
     app.state.settings = settings
     app.state.stream_tasks = set()
     app.state.streams_per_client = collections.Counter()
@@ -126,13 +119,12 @@ def create_app(
         large=("/api/v1/tasks:batch", settings.max_batch_bytes),
     )
     app.add_middleware(Gate, allow_origins=settings.allow_origins)  # outermost: runs first
+    return app
 
-    api = APIRouter(prefix="/api/v1", responses=ERRORS)
-    api.include_router(task_router())
-    for module in (robot, world, stream):
-        api.include_router(module.router)
-    app.include_router(api)
-    app.include_router(system.router)
+
+def finish(app: FastAPI, settings: Settings) -> FastAPI:
+    """The answers for unknown ``/api`` paths (404, 405 with ``Allow``, a redirect without
+    the trailing slash) and the dashboard at ``/``; add them after every route."""
 
     @app.api_route(
         "/api/{rest:path}", methods=["GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS"],

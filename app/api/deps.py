@@ -33,16 +33,9 @@ def token_ok(
     """Whether the request carries the expected bearer token (always true without one)."""
     if expected is None:
         return True
-    supplied = None
-    if authorization:
-        scheme, _, value = authorization.partition(" ")
-        if scheme.lower() == "bearer":
-            supplied = value.strip()
-    if supplied is None:
-        supplied = query_token
-    if supplied is None:
-        return False
-    return hmac.compare_digest(supplied.encode(), expected.encode())
+    scheme, _, value = (authorization or "").partition(" ")
+    supplied = value.strip() if scheme.lower() == "bearer" else query_token
+    return supplied is not None and hmac.compare_digest(supplied.encode(), expected.encode())
 
 
 async def require_token(request: Request) -> None:
@@ -57,11 +50,8 @@ async def require_token(request: Request) -> None:
 
 def websocket_token_ok(websocket: WebSocket) -> bool:
     settings: Settings = websocket.app.state.settings
-    return token_ok(
-        settings.token,
-        websocket.headers.get("authorization"),
-        websocket.query_params.get("token"),
-    )
+    headers, query = websocket.headers, websocket.query_params
+    return token_ok(settings.token, headers.get("authorization"), query.get("token"))
 
 
 class RateLimiter:

@@ -19,22 +19,9 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from app.runtime.errors import (
-    Conflict,
-    NotFound,
-    Rejected,
-    RequestError,
-    TooMany,
-    Unavailable,
-)
+from app.runtime.errors import Conflict, NotFound, Rejected, RequestError, TooMany, Unavailable
 
-STATUS: dict[type[RequestError], int] = {
-    Rejected: 422,
-    NotFound: 404,
-    Conflict: 409,
-    TooMany: 429,
-    Unavailable: 503,
-}
+STATUS = {Rejected: 422, NotFound: 404, Conflict: 409, TooMany: 429, Unavailable: 503}
 
 
 def _json_safe(value: Any) -> Any:
@@ -60,7 +47,7 @@ def install_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(RequestError)
     async def _request_error(request: Request, exc: RequestError) -> JSONResponse:
-        status = next((code for cls, code in STATUS.items() if isinstance(exc, cls)), 400)
+        status = STATUS.get(type(exc), 400)
         headers = {"retry-after": "1"} if status == 429 else None
         body = {"detail": exc.message, "field": exc.field}
         return JSONResponse(body, status_code=status, headers=headers)
@@ -100,7 +87,7 @@ class BodyLimit:
             max_bytes = self.large[1]
         declared = dict(scope.get("headers") or []).get(b"content-length")
         if declared is not None and declared.isdigit() and int(declared) > max_bytes:
-            await refuse_too_large(send, int(declared), max_bytes)
+            await _refuse(send, int(declared), max_bytes)
             return
         seen = 0
         started = False
@@ -121,7 +108,7 @@ class BodyLimit:
             if too_large:  # the app turned our exception into some error: answer 413
                 if message["type"] == "http.response.start" and not started:
                     started = True
-                    await refuse_too_large(send, seen, max_bytes)
+                    await _refuse(send, seen, max_bytes)
                 return
             if message["type"] == "http.response.start":
                 started = True
@@ -131,11 +118,10 @@ class BodyLimit:
             await self.app(scope, counted, tracked)
         except _TooLarge:
             if not started:
-                await refuse_too_large(send, seen, max_bytes)
+                await _refuse(send, seen, max_bytes)
 
 
-async def refuse_too_large(send: Send, size: int, max_bytes: int) -> None:
-    """The 413 for a body of ``size`` bytes over the limit."""
+async def _refuse(send: Send, size: int, max_bytes: int) -> None:
     detail = f"body: {size} bytes is more than the limit of {max_bytes} bytes"
     await send_error(send, 413, detail, "body")
 

@@ -177,22 +177,19 @@ class TimeOut(BaseModel):
 
 
 ERRORS: dict[int | str, dict[str, Any]] = {
-    400: {
-        "model": ErrorOut,
-        "description": "an ambiguous request (e.g. two Authorization headers)",
-    },
-    401: {"model": ErrorOut, "description": "missing or wrong bearer token"},
-    403: {"model": ErrorOut, "description": "a cross-site request (its Origin is not allowed)"},
-    404: {"model": ErrorOut, "description": "no such resource"},
-    405: {"model": ErrorOut, "description": "a method this path does not serve"},
-    409: {"model": ErrorOut, "description": "conflict (a finished task, a reused key)"},
-    413: {"model": ErrorOut, "description": "body too large"},
-    415: {"model": ErrorOut, "description": "a body that is not declared application/json"},
-    422: {"model": ErrorOut, "description": "invalid request; the body names the field"},
-    429: {"model": ErrorOut, "description": "too many active tasks, requests or streams"},
-    503: {
-        "model": ErrorOut,
-        "description": "the store cannot save right now; nothing was accepted",
-    },
+    code: {"model": ErrorOut, "description": text}
+    for code, text in {
+        400: "an ambiguous request (e.g. two Authorization headers)",
+        401: "missing or wrong bearer token",
+        403: "a cross-site request (its Origin is not allowed)",
+        404: "no such resource",
+        405: "a method this path does not serve",
+        409: "conflict (a finished task, a reused key)",
+        413: "body too large",
+        415: "a body that is not declared application/json",
+        422: "invalid request; the body names the field",
+        429: "too many active tasks, requests or streams",
+        503: "the store cannot save right now; nothing was accepted",
+    }.items()
 }
 """Every refusal the API can answer, declared once for all ``/api/v1`` operations."""

@@ -17,13 +17,10 @@ from datetime import datetime
 from typing import Annotated, Any
 
 from fastapi import APIRouter, FastAPI, Query, Request, WebSocket, WebSocketDisconnect
-from fastapi.responses import HTMLResponse, JSONResponse, Response
-from fastapi.staticfiles import StaticFiles
+from fastapi.responses import JSONResponse, Response
 
-from app.api.app import PLACEHOLDER, find_web_dir
-from app.api.deps import Authorized, Mutating, RateLimiter, websocket_token_ok
-from app.api.errors import BodyLimit, install_handlers
-from app.api.gate import Gate
+from app.api.app import finish, new_app
+from app.api.deps import Authorized, Mutating, websocket_token_ok
 from app.api.routes.tasks import json_response, task_router
 from app.api.routes.world import map_png
 from app.behaviors.library import Library
@@ -73,15 +70,9 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
                 await runner
             await svc.close()
 
-    app = FastAPI(title="ABBRA fleet", summary="Many robots, one service", lifespan=lifespan)
-    app.state.settings = settings
-    app.state.stream_tasks = set()
-    app.state.rate_limiter = RateLimiter(settings.rate_limit_per_s, settings.burst)
+    app = new_app(settings, lifespan, title="ABBRA fleet", summary="Many robots, one service")
     app.state.rate_limited = 0
-    install_handlers(app)
     library = Library(world, late_policy=settings.late_policy)  # validation only: the map
-    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
-    app.add_middleware(Gate, allow_origins=settings.allow_origins)  # outermost: runs first
     api = APIRouter(prefix="/api/v1")
 
     app.state.tasks = FleetTasks(svc, library)
@@ -184,21 +175,7 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
         ]
         return Response("\n".join(lines) + "\n", media_type="text/plain; version=0.0.4")
 
-    @app.api_route("/api/{rest:path}", methods=["GET", "POST", "PUT", "PATCH", "DELETE"],
-                   include_in_schema=False)  # fmt: skip
-    async def no_such_endpoint(rest: str) -> Response:
-        return json_response({"detail": f"path: no endpoint /api/{rest} (see /docs)"}, 404)
-
-    web = find_web_dir(settings)  # the same dashboard as abbra serve
-    if web is None:
-
-        @app.get("/", response_class=HTMLResponse, include_in_schema=False)
-        async def placeholder() -> str:
-            return PLACEHOLDER
-    else:
-        app.mount("/static", StaticFiles(directory=web), name="static")
-        app.mount("/", StaticFiles(directory=web, html=True), name="web")
-    return app
+    return finish(app, settings)
 
 
 def snapshot(svc: FleetService, world: World) -> dict[str, Any]:

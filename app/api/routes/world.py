@@ -39,16 +39,14 @@ async def world_map(
     return views.world_map(shell.state, shell.control.world, walls=walls)
 
 
-@router.get(
-    "/map/image.png",
-    response_class=Response,
-    responses={200: {"content": {"image/png": {}}}, 404: {"description": "no grid map"}},
-)
-@router.get(
-    "/map/image",
-    response_class=Response,
-    responses={200: {"content": {"image/png": {}}}, 404: {"description": "no grid map"}},
-)
+PNG: dict[int | str, dict[str, Any]] = {
+    200: {"content": {"image/png": {}}},
+    404: {"description": "no grid map"},
+}
+
+
+@router.get("/map/image.png", response_class=Response, responses=PNG)
+@router.get("/map/image", response_class=Response, responses=PNG)
 async def map_image(
     shell: ShellDep,
     request: Request,
