@@ -77,7 +77,7 @@ def create_app(
         thread = LoopThread(control) if run_loop else None
         await (asyncio.to_thread(thread.start) if thread else control.start())
         handle: LoopHandle = thread or control
-        app.state.shell = app.state.tasks = Shell(handle, control, hub, settings)
+        app.state.shell = app.state.tasks = app.state.stream = Shell(handle, control, hub, settings)
         try:
             yield
         finally:

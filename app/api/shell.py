@@ -1,5 +1,5 @@
 """The single robot's :class:`Shell`: what the routes reach the running loop through, and
-its side of the task routes (:class:`~app.api.routes.tasks.TaskService`).
+its side of the task routes (:class:`~app.api.routes.tasks.TaskService`) and the stream.
 
 ``loop`` takes commands and gives the latest frozen state; ``control`` is there for its
 static parts only (world, resources, clock, store for reads, metrics, library): its state
@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from app.api.schemas import TaskCreate
+from app.runtime import views
 from app.runtime.commands import Cancel, Command, Submit, Submitted, TaskRequest
 from app.runtime.control import ControlLoop
 from app.runtime.errors import NotFound
@@ -45,6 +46,18 @@ class Shell:
     @property
     def state(self) -> CycleState:
         return self.loop.state
+
+    def snapshot(self) -> dict[str, Any]:
+        """The stream's first message (:mod:`app.api.routes.stream`): the latest state."""
+        control, hub = self.control, self.hub
+        return views.snapshot_message(
+            self.state, world=control.world, resources=control.resources, clock=control.clock,
+            settings=self.settings, summary=control.metrics.summary(), clients=len(hub),
+            dropped=hub.dropped,
+        )  # fmt: skip
+
+    def clients(self, n: int) -> None:
+        self.control.metrics.stream_clients.set(n)
 
     async def submit(
         self, bodies: Sequence[TaskCreate], key: str | None, digest: str | None, *, batch: bool

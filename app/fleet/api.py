@@ -1,26 +1,29 @@
 """The fleet service's HTTP and WebSocket API: the single-robot surface, for every robot.
 
-The same paths and shapes as ``abbra serve`` (``/api/v1/tasks`` are the very same routes,
-over :class:`~app.fleet.tasks.FleetTasks`; ``/robot/estop``, ``/map``, ``/time``,
-``/stream``, ``/healthz``, ``/metrics``), plus the fleet's: ``GET /api/v1/robots``,
-``/robots/{id}``, ``POST /robots/{id}/estop|release``; a task body may pin ``"robot"``, every
-task carries ``robot`` and a live ``eta``. ``POST /api/v1/robot/estop`` stops every robot.
-Error answers, auth and the rate limit of mutating routes (``--rate-limit``; e-stops are
-never limited) are the single-robot API's own (:mod:`app.api`).
+The same paths and shapes as ``abbra serve`` (``/api/v1/tasks`` and ``/stream`` are the very
+same routes, over :class:`~app.fleet.tasks.FleetTasks` and :class:`FleetStream`;
+``/robot/estop``, ``/map``, ``/time``, ``/healthz``, ``/metrics``), plus the fleet's:
+``GET /api/v1/robots``, ``/robots/{id}``, ``POST /robots/{id}/estop|release``; a task body
+may pin ``"robot"``, every task carries ``robot`` and a live ``eta``.
+``POST /api/v1/robot/estop`` stops every robot. Error answers, auth and the rate limit of
+mutating routes (``--rate-limit``; e-stops are never limited) are the single-robot API's
+own (:mod:`app.api`).
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+from dataclasses import dataclass
 from datetime import datetime
 from typing import Annotated, Any
 
-from fastapi import APIRouter, FastAPI, Query, Request, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, FastAPI, Query, Request
 from fastapi.responses import JSONResponse, Response
 
 from app.api.app import finish, new_app
-from app.api.deps import Authorized, Mutating, websocket_token_ok
+from app.api.deps import Authorized, Mutating
+from app.api.routes import stream
 from app.api.routes.tasks import json_response, task_router
 from app.api.routes.world import map_png
 from app.behaviors.library import Library
@@ -30,6 +33,7 @@ from app.robot.world import World
 from app.runtime import views
 from app.runtime.clock import from_wall, iso, wall_now
 from app.runtime.errors import NotFound
+from app.runtime.hub import Hub
 from app.runtime.state import CycleState
 from app.settings import Settings
 
@@ -135,20 +139,8 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
     async def fleet_time() -> Response:
         return json_response(time_view(svc, wall_now()))
 
-    @api.websocket("/stream")
-    async def stream(websocket: WebSocket) -> None:
-        if not websocket_token_ok(websocket):
-            await websocket.close(code=4401, reason="unauthorized")
-            return
-        await websocket.accept()
-        sub = svc.hub.subscribe(first=snapshot(svc, world))
-        try:
-            with contextlib.suppress(WebSocketDisconnect, RuntimeError, OSError):
-                while True:
-                    await websocket.send_text(await sub.get())
-        finally:
-            svc.hub.unsubscribe(sub)
-
+    app.state.stream = FleetStream(svc, world)
+    api.include_router(stream.router)
     app.include_router(api)
 
     @app.get("/healthz")
@@ -176,6 +168,24 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
         return Response("\n".join(lines) + "\n", media_type="text/plain; version=0.0.4")
 
     return finish(app, settings)
+
+
+@dataclass(frozen=True, slots=True)
+class FleetStream:
+    """What the single robot's stream route serves for the fleet: its hub, its snapshot."""
+
+    svc: FleetService
+    world: World
+
+    @property
+    def hub(self) -> Hub:
+        return self.svc.hub
+
+    def snapshot(self) -> dict[str, Any]:
+        return snapshot(self.svc, self.world)
+
+    def clients(self, n: int) -> None:
+        pass
 
 
 def snapshot(svc: FleetService, world: World) -> dict[str, Any]:

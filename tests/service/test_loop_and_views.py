@@ -7,7 +7,6 @@ from pathlib import Path
 
 import pytest
 
-from app.api.routes.stream import snapshot_of
 from app.runtime.clock import Pacer
 from app.runtime.hub import Hub
 from tests.service.conftest import Service, open_service
@@ -53,7 +52,7 @@ async def test_hub_drops_the_oldest_for_a_slow_subscriber_only() -> None:
 
 
 async def test_stream_messages_have_the_contract_shapes(svc: Service) -> None:
-    sub = svc.shell.hub.subscribe(first=snapshot_of(svc.shell))  # as the stream route does
+    sub = svc.shell.hub.subscribe(first=svc.shell.snapshot())  # as the stream route does
     task = (await svc.post({"kind": "goto", "target": {"x": 4, "y": 2}, "deadline_s": 60})).json()
     await svc.cycles(25)
     messages = [json.loads(sub.queue.get_nowait()) for _ in range(sub.queue.qsize())]

@@ -13,34 +13,44 @@ from __future__ import annotations
 import asyncio
 import collections
 import contextlib
-from typing import Any
+from typing import Any, Protocol
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from fastapi.responses import JSONResponse
 
 from app.api.deps import websocket_token_ok
-from app.api.shell import Shell
-from app.runtime import views
-from app.runtime.hub import Subscriber
+from app.runtime.hub import Hub, Subscriber
 
 router = APIRouter(tags=["stream"])
 
 
+class StreamSource(Protocol):
+    """What the stream serves (``app.state.stream``): the robot's shell, or the fleet."""
+
+    @property
+    def hub(self) -> Hub: ...
+
+    def snapshot(self) -> dict[str, Any]: ...
+
+    def clients(self, n: int) -> None:
+        """``n`` clients are connected now."""
+
+
 @router.websocket("/stream")
 async def stream(websocket: WebSocket) -> None:
-    shell: Shell = websocket.app.state.shell
+    source: StreamSource = websocket.app.state.stream
     if not websocket_token_ok(websocket):
         await _deny(websocket, 401, "authorization: the stream needs ?token= or a bearer token")
         return
     per_client: collections.Counter[str] = websocket.app.state.streams_per_client
     client = websocket.client.host if websocket.client is not None else "unknown"
-    if per_client[client] >= shell.settings.max_streams_per_client:
-        limit = shell.settings.max_streams_per_client
+    limit = websocket.app.state.settings.max_streams_per_client
+    if per_client[client] >= limit:
         await _deny(websocket, 429, f"stream: {client} already has {limit} streams open")
         return
     per_client[client] += 1
     try:
-        await _serve(websocket, shell)
+        await _serve(websocket, source)
     finally:
         per_client[client] -= 1
         if per_client[client] <= 0:
@@ -55,11 +65,11 @@ async def _deny(websocket: WebSocket, status: int, detail: str) -> None:
         await websocket.close(code=4000 + status, reason=detail[:120])
 
 
-async def _serve(websocket: WebSocket, shell: Shell) -> None:
+async def _serve(websocket: WebSocket, source: StreamSource) -> None:
     await websocket.accept()
-    hub, control = shell.hub, shell.control
-    sub = hub.subscribe(first=snapshot_of(shell))
-    control.metrics.stream_clients.set(len(hub))
+    hub = source.hub
+    sub = hub.subscribe(first=source.snapshot())
+    source.clients(len(hub))
     clients: set[asyncio.Task[None]] = websocket.app.state.stream_tasks
     sender = asyncio.create_task(_send(websocket, sub), name="abbra-stream-sender")
     receiver = asyncio.create_task(_drain(websocket), name="abbra-stream-receiver")
@@ -68,7 +78,7 @@ async def _serve(websocket: WebSocket, shell: Shell) -> None:
         await asyncio.wait((sender, receiver), return_when=asyncio.FIRST_COMPLETED)
     finally:
         hub.unsubscribe(sub)
-        control.metrics.stream_clients.set(len(hub))
+        source.clients(len(hub))
         for task in (sender, receiver):
             task.cancel()
             with contextlib.suppress(BaseException):
@@ -76,21 +86,6 @@ async def _serve(websocket: WebSocket, shell: Shell) -> None:
             clients.discard(task)
         with contextlib.suppress(Exception):
             await websocket.close()
-
-
-def snapshot_of(shell: Shell) -> dict[str, Any]:
-    """The ``snapshot`` message of the shell's latest state."""
-    control = shell.control
-    return views.snapshot_message(
-        shell.state,
-        world=control.world,
-        resources=control.resources,
-        clock=control.clock,
-        settings=shell.settings,
-        summary=control.metrics.summary(),
-        clients=len(shell.hub),
-        dropped=shell.hub.dropped,
-    )
 
 
 async def _send(websocket: WebSocket, sub: Subscriber) -> None:

@@ -39,17 +39,14 @@ class TaskService(Protocol):
         self, bodies: Sequence[TaskCreate], key: str | None, digest: str | None, *, batch: bool
     ) -> tuple[list[View], bool]:
         """Create all of ``bodies`` or none, committed before it returns: (views, replayed)."""
-        ...
 
     async def page(
         self, statuses: frozenset[str] | None, limit: int, offset: int, robot: str | None
     ) -> tuple[list[View], int]:
         """One page in submission order, and the number of tasks matching the filter."""
-        ...
 
     async def find(self, task_id: str) -> tuple[View, Sequence[View]]:
         """The task's view and its events (``NotFound``)."""
-        ...
 
     async def cancel(self, task_id: str) -> View: ...
 
