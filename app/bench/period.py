@@ -74,6 +74,8 @@ async def measure(server: ServerProcess, args: argparse.Namespace) -> list[dict[
                 result = await submit(server.url, server.token, spare, load)
                 figures = between(before, await mark(client, server))
                 extra["posts_per_s"] = result["per_s"]
+                extra["post_ms_p50"] = result["latency_ms_p50"]
+                extra["post_ms_p99"] = result["latency_ms_p99"]
             after = await client.metrics_text()
             extra["watchdog_trips"] = _value(after, "abbra_watchdog_trips_total") - _value(
                 before.metrics, "abbra_watchdog_trips_total"
@@ -126,6 +128,8 @@ COLUMNS = (
     ("jitter p99 ms", "jitter_ms_p99"),
     ("active", "active_tasks"),
     ("posts/s", "posts_per_s"),
+    ("POST p50 ms", "post_ms_p50"),
+    ("POST p99 ms", "post_ms_p99"),
 )
 
 
