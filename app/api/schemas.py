@@ -79,6 +79,12 @@ class TaskCreate(BaseModel):
         return TaskRequest(**fields, target=target)
 
 
+class Out(BaseModel):
+    """A response: documented fields, and room for more (clients ignore what they do not know)."""
+
+    model_config = ConfigDict(extra="allow")
+
+
 class Estimate(BaseModel):
     time_left_s: float | None = Field(description="estimated seconds to finish from now")
     feasible: bool | None = Field(
@@ -86,9 +92,7 @@ class Estimate(BaseModel):
     )
 
 
-class TaskOut(BaseModel):
-    model_config = ConfigDict(extra="allow")
-
+class TaskOut(Out):
     id: str
     kind: TaskKind
     label: str
@@ -109,9 +113,7 @@ class TaskOut(BaseModel):
     bidding: str = Field(default="paper", description="how the task bids: paper or plus")
 
 
-class EventOut(BaseModel):
-    model_config = ConfigDict(extra="allow")
-
+class EventOut(Out):
     seq: int
     kind: str
     t: float
@@ -135,9 +137,7 @@ class Velocity(BaseModel):
     angular: float | None
 
 
-class RobotOut(BaseModel):
-    model_config = ConfigDict(extra="allow")
-
+class RobotOut(Out):
     t: float | None
     pose: Pose
     velocity: Velocity
@@ -146,17 +146,13 @@ class RobotOut(BaseModel):
     driver: dict[str, Any]
 
 
-class MapObject(BaseModel):
-    model_config = ConfigDict(extra="allow")
-
+class MapObject(Out):
     name: str
     color: str
     position: list[float] | None
 
 
-class MapOut(BaseModel):
-    model_config = ConfigDict(extra="allow")
-
+class MapOut(Out):
     size: list[float]
     walls: list[list[float]]
     objects: list[MapObject]
@@ -167,9 +163,7 @@ class MapOut(BaseModel):
     )
 
 
-class TimeOut(BaseModel):
-    model_config = ConfigDict(extra="allow")
-
+class TimeOut(Out):
     t: float | None = Field(description="robot seconds since this run's epoch")
     now: str = Field(description="the robot's clock as ISO 8601 UTC (deadline_at reads on it)")
     wall: str = Field(description="the real wall clock, ISO 8601 UTC")

@@ -76,6 +76,10 @@ class FleetTasks:
     async def submit(
         self, bodies: Sequence[TaskCreate], key: str | None, digest: str | None, *, batch: bool
     ) -> tuple[list[View], bool]:
+        known = await self.svc.ledger.replay(key, len(bodies), digest)
+        if known is not None:  # before validation, as for one robot: a retry is not re-judged
+            now = wall_now()
+            return [t.public(self.svc.clock, now) for t in known], True
         first = self.svc.ledger.last_ord + 1
         if not batch:
             robot = getattr(bodies[0], "robot", None)

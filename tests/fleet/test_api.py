@@ -286,3 +286,22 @@ async def test_idempotency_keys_work_as_for_one_robot_single_and_batch(
     assert [t["id"] for t in two.json()] == [t["id"] for t in one.json()]
     listed = await client.get("/api/v1/tasks")
     assert listed.headers["x-total-count"] == "3"
+
+
+async def test_a_retry_is_answered_before_its_body_is_judged_again(
+    client: httpx.AsyncClient, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from app.runtime.errors import Rejected
+
+    body, key = {"kind": "goto", "target": {"x": 3, "y": 4}}, {"Idempotency-Key": "r"}
+    first = await client.post("/api/v1/tasks", json=body, headers=key)
+    tasks = client._transport.app.state.tasks  # type: ignore[attr-defined]
+
+    def refuse(*args: object) -> None:
+        raise Rejected("target: refused now (e.g. a deadline_at that has passed)", "target")
+
+    monkeypatch.setattr(tasks, "order_of", refuse)
+    again = await client.post("/api/v1/tasks", json=body, headers=key)
+    assert again.status_code == 201 and again.json()["id"] == first.json()["id"]
+    fresh = await client.post("/api/v1/tasks", json=body)
+    assert fresh.status_code == 422 and fresh.json()["field"] == "target"
