@@ -42,7 +42,7 @@ async def measure(server: ServerProcess, args: argparse.Namespace) -> list[dict[
         world = await client.map()
         bodies = task_bodies(world, config, args.active + args.posts)
         await client.estop()
-        batches = [bodies[k : k + 1000] for k in range(0, args.active, 1000)]
+        batches = [bodies[k : min(k + 1000, args.active)] for k in range(0, args.active, 1000)]
         await submit_batches(server.url, server.token, batches, connections=1)
         spare = bodies[args.active :]
 
