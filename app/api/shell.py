@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import asyncio
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from app.api.schemas import TaskCreate
@@ -19,7 +19,7 @@ from app.runtime import views
 from app.runtime.commands import Cancel, Command, Submit, Submitted, TaskRequest
 from app.runtime.control import ControlLoop
 from app.runtime.errors import NotFound
-from app.runtime.hub import Hub
+from app.runtime.hub import Hub, encode
 from app.runtime.state import CycleState
 from app.runtime.taskrecord import TaskRecord
 from app.settings import Settings
@@ -42,19 +42,33 @@ class Shell:
     control: ControlLoop
     hub: Hub
     settings: Settings
+    _snapshots: dict[int, tuple[CycleState, str]] = field(default_factory=dict)
 
     @property
     def state(self) -> CycleState:
         return self.loop.state
 
-    def snapshot(self) -> dict[str, Any]:
-        """The stream's first message (:mod:`app.api.routes.stream`): the latest state."""
+    def snapshot(self) -> str:
+        """The stream's first message (:mod:`app.api.routes.stream`) of the latest state, as
+        JSON text.
+
+        Clients that connect while the state is the same share one message (a burst of
+        connections builds and encodes it once per state, not once per client, and every
+        queue holds the same text: no task event is missed, since no newer state exists;
+        only its client count may be a few behind)."""
+        state = self.state
+        built = self._snapshots.get(id(state))
+        if built is not None and built[0] is state:
+            return built[1]
         control, hub = self.control, self.hub
-        return views.snapshot_message(
-            self.state, world=control.world, resources=control.resources, clock=control.clock,
+        message = encode(views.snapshot_message(
+            state, world=control.world, resources=control.resources, clock=control.clock,
             settings=self.settings, summary=control.metrics.summary(), clients=len(hub),
             dropped=hub.dropped,
-        )  # fmt: skip
+        ))  # fmt: skip
+        self._snapshots.clear()
+        self._snapshots[id(state)] = (state, message)
+        return message
 
     def clients(self, n: int) -> None:
         self.control.metrics.stream_clients.set(n)

@@ -62,11 +62,12 @@ class Hub:
     def __len__(self) -> int:
         return len(self._subscribers)
 
-    def subscribe(self, first: dict[str, Any] | None = None) -> Subscriber:
-        """A new subscriber; ``first`` (the snapshot) is queued before anything published."""
+    def subscribe(self, first: dict[str, Any] | str | None = None) -> Subscriber:
+        """A new subscriber; ``first`` (the snapshot, or its JSON text) is queued before
+        anything published."""
         sub = Subscriber(self.maxsize)
         if first is not None:
-            sub.offer(encode(first))
+            sub.offer(first if isinstance(first, str) else encode(first))
         self._subscribers.add(sub)
         return sub
 

@@ -127,3 +127,16 @@ async def test_each_app_has_its_own_metrics_registry(tmp_path: Path) -> None:
         await a.cycles(3)
         assert "abbra_cycles_total 3.0" in (await a.client.get("/metrics")).text
         assert "abbra_cycles_total 0.0" in (await b.client.get("/metrics")).text
+
+
+async def test_clients_connecting_in_one_state_share_its_snapshot_text(svc: Service) -> None:
+    await svc.post({"kind": "goto", "target": {"x": 4, "y": 2}, "deadline_s": 60})
+    first, again = svc.shell.snapshot(), svc.shell.snapshot()
+    assert first is again  # one build and one encoding for a burst of connections
+    assert json.loads(first)["type"] == "snapshot"
+    task = (await svc.post({"kind": "goto", "target": {"x": 6, "y": 3}})).json()
+    after = svc.shell.snapshot()  # the submission published a new state: a fresh snapshot
+    assert after is not first
+    assert task["id"] in {t["id"] for t in json.loads(after)["tasks"]}
+    await svc.cycles(1)
+    assert svc.shell.snapshot() is not after
