@@ -174,10 +174,6 @@ class Store:
     def set_meta_nowait(self, key: str, value: str) -> None:
         self._nowait(lambda c: c.execute(SET_META, (key, value)))
 
-    async def set_meta(self, key: str, value: str) -> None:
-        """Set ``key`` and wait for the commit."""
-        await self.run(lambda c: c.execute(SET_META, (key, value)))
-
     async def flush(self) -> None:
         """Wait until every job queued so far is committed."""
         await self.run(lambda c: None)
