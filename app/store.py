@@ -100,8 +100,12 @@ class Store:
         self._thread.start()
 
     def close(self) -> None:
-        """Write everything queued, then stop the thread and close the file."""
+        """Write everything queued (and what is unsaved, once more), then stop the thread
+        and close the file."""
         if self._thread is not None:
+            last = self.unsaved.last_try()
+            if last is not None:
+                self._jobs.put((last, None))
             self._jobs.put(_STOP)
             self._thread.join()
             self._thread = None

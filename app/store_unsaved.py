@@ -33,7 +33,8 @@ Writing a row twice is harmless (upserts), so when in doubt an entry is kept. Wh
 keep failing, the task rows wait 1, 2, 4 ... at most ``BACKOFF`` of the owner's flushes (the
 loop's cycles) between retries, so a full disk is not hammered with the whole backlog every
 cycle, and are retried at once when the store has committed anything since; meta values
-are cheap and retried with every flush.
+are cheap and retried with every flush. Closing, the store tries once more, whatever the
+backoff says.
 """
 
 from __future__ import annotations
@@ -102,6 +103,7 @@ class Unsaved:
         self._backoff = 0
         self._skip = 0
         self._commits = 0
+        self._current: Current | None = None
         self.dropped = 0
         """Tasks whose unsaved state was dropped at the limit (since start)."""
 
@@ -194,28 +196,40 @@ class Unsaved:
         """The rows of everything unsaved that is due (``commits``: how many batches the
         store has committed so far), or ``None`` (nothing, or a retry still in flight);
         hand the outcome to :meth:`settled`."""
+        self._current = current
         if self._flying or not self:
             return None
         due = self._skip == 0 or commits != self._commits
         self._skip = 0 if due else self._skip - 1
-        tasks: list[TaskRow] = []
+        rows, sent = self._rows(current, tasks=due)
+        if rows is None:
+            return None
+        self._flying = True
+        return Retry(rows, self._stamp, sent, tuple(key for key, _ in rows.meta_rows))
+
+    def last_try(self) -> Rows | None:
+        """Everything unsaved, due or not (the store is closing: there is no next time)."""
+        if not self or self._current is None:
+            return None
+        return self._rows(self._current, tasks=True)[0]
+
+    def _rows(self, current: Current, *, tasks: bool) -> tuple[Rows | None, dict[str, int]]:
+        task_rows: list[TaskRow] = []
         events: list[EventRow] = []
         sent: dict[str, int] = {}
-        for task_id, (first, _) in list(self._tasks.items()) if due else ():
+        for task_id, (first, _) in list(self._tasks.items()) if tasks else ():
             record = current(task_id) or self._kept.get(task_id) or self._limbo.get(task_id)
             if record is None:  # its owner forgot it: never written
                 self._drop(task_id)
                 continue
             task, task_events = self._encode(task_id, record, first)
-            tasks.append(task)
+            task_rows.append(task)
             events.extend(task_events)
             sent[task_id] = len(record.events)
         meta = tuple((key, value) for key, (value, _) in self._meta.items())
-        if not tasks and not meta:
-            return None
-        self._flying = True
-        rows = Rows(tuple(tasks), tuple(events), meta)
-        return Retry(rows, self._stamp, sent, tuple(key for key, _ in meta))
+        if not task_rows and not meta:
+            return None, sent
+        return Rows(tuple(task_rows), tuple(events), meta), sent
 
     def _encode(
         self, task_id: str, record: Record, first: int

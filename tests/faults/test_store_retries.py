@@ -25,6 +25,7 @@ from app.robot.driver import STOP
 from app.runtime.latches import ESTOP_KEY
 from app.runtime.state import CycleState
 from app.runtime.taskrecord import TaskRecord
+from app.store import Store
 from app.store_unsaved import BACKOFF
 from tests.faults.test_store_faults import GOTO, failing_writer, moving, read_only
 from tests.service.conftest import Service, open_service
@@ -217,3 +218,28 @@ async def test_past_the_limit_the_oldest_unsaved_tasks_are_dropped_counted_and_l
         assert len(held) == 3 and all(saved[i] == "completed" for i in held)
         assert len(svc.loop.store.unsaved) == 0
         assert (await svc.post(GOTO)).status_code == 201
+
+
+async def test_a_shutdown_right_after_the_store_works_again_writes_what_was_unsaved(
+    tmp_path: Path,
+) -> None:
+    """The retries are backing off when the store comes back and the service stops at once:
+    closing, the store writes what is unsaved all the same."""
+    n = 6
+    async with open_service(tmp_path) as svc:
+        latest = track(svc)
+        ids = await post_tasks(svc, n)
+        await svc.cycles(1)
+        with read_only(svc):
+            await svc.run_until(lambda: all(latest[i].finished for i in ids))
+            await svc.cycles(200)
+            assert svc.loop.store.unsaved.tasks == n
+    store = Store(tmp_path / "abbra.db")
+    store.open()
+    try:
+        saved = {t.data["id"]: t for t in store.load()}
+    finally:
+        store.close()
+    for task_id in ids:
+        assert saved[task_id].data["status"] == latest[task_id].status == "completed"
+        assert saved[task_id].events == list(latest[task_id].events)
