@@ -11,10 +11,8 @@ One cycle (:meth:`ControlLoop.step`) at robot time ``now``:
 6. a new frozen :class:`~app.runtime.state.CycleState` is published, the clock ticks one
    period, and every listener is called with the state.
 
-Commands (:mod:`app.runtime.commands`) arrive through :meth:`ControlLoop.call`, on the
-loop's own event loop, between cycles: tests and scenario runs call it directly; a
-:class:`~app.runtime.thread.LoopThread` forwards calls from other threads. Nothing here
-sleeps or paces: the thread does that.
+Commands (:mod:`app.runtime.commands`) arrive through :meth:`ControlLoop.call` between
+cycles (a :class:`~app.runtime.thread.LoopThread` forwards them from other threads, and paces).
 """
 
 from __future__ import annotations
@@ -88,10 +86,9 @@ class ControlLoop:
         )
         self.period_s = period_s or settings.period_s
         """Robot seconds per cycle (a scenario's own period, else ``settings.rate_hz``)."""
-        self.per_tick, self.tick_s = pacing(
+        self.per_tick, self.tick_s = pacing(  # cycles per wake-up, wall seconds between
             self.period_s, settings.speed, settings.min_tick_s, settings.max_batch_cycles
         )
-        """Wall seconds between the pacer's wake-ups (see ``LoopThread``)."""
         self.estopped = False
         self.fault: str | None = None
         self.watchdog_tripped = False
@@ -324,9 +321,12 @@ class ControlLoop:
         return stalled_s > self.watchdog_limit_s() and not self.watchdog_tripped and self.cycles > 0
 
     async def trip_watchdog(self) -> None:
+        """Stop the robot for a stall, unless a cycle completed before this could run."""
+        stalled_s = self.monotonic() - self.last_cycle_mono
+        if stalled_s <= self.watchdog_limit_s():
+            return
         self.watchdog_tripped = True
         self.metrics.watchdog_trips.inc()
-        stalled_s = self.monotonic() - self.last_cycle_mono
         self.fault = f"watchdog: no control cycle for {stalled_s:.3f} s"
         await self._safe_stop()
         self._publish(cycle_done=False)

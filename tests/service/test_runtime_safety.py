@@ -93,6 +93,21 @@ async def test_watchdog_stops_the_robot_when_no_cycle_completes(svc: Service) ->
     assert rt.mode == "running" and (await svc.client.get("/healthz")).status_code == 200
 
 
+async def test_a_stall_that_ended_before_the_watchdog_could_act_does_not_stop_the_robot(
+    svc: Service,
+) -> None:
+    await svc.post(GOTO)
+    await svc.cycles(5)
+    rt = svc.loop
+    svc.mono.t_s += 0.3  # the watchdog thread sees a stall ...
+    assert rt.watchdog_check()
+    await svc.cycles(1)  # ... but a cycle completes before its stop runs on the loop
+    stops, trips = svc.driver.stops, rt.metrics.watchdog_trips._value.get()
+    await rt.trip_watchdog()
+    assert svc.driver.stops == stops and rt.metrics.watchdog_trips._value.get() == trips
+    assert rt.mode == "running" and moving(svc.driver.writes[-1]["drive"])
+
+
 async def test_a_behavior_that_raises_fails_its_task_and_the_loop_goes_on(
     tmp_path: Path,
 ) -> None:
