@@ -20,7 +20,7 @@ from nats.aio.msg import Msg
 from pydantic import ValidationError
 
 from app.fleet import subjects
-from app.fleet.allocation import AwardRule, Bid, award
+from app.fleet.allocation import ONLINE, Bid, award
 from app.fleet.routes import INF
 from app.fleet.schemas import BidReply, BidRequest, TaskOrder, decode
 
@@ -80,8 +80,9 @@ async def bid_round(
     return RoundResult(list(replies.values()), time.perf_counter() - t0)
 
 
-#: The service's award rule: :mod:`app.fleet.allocation`'s defaults (the benchmark's).
-RULE = AwardRule()
+#: The service's award rule: the online benchmark's (:data:`app.fleet.allocation.ONLINE`:
+#: marginal travel plus 0.2 s per second until the task is done).
+RULE = ONLINE.rule
 
 
 def winner(replies: list[BidReply], now: datetime, speed: float = 1.0) -> BidReply | None:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from datetime import UTC, datetime, timedelta
 
-from app.fleet.allocation import Task
-from app.fleet.auction import winner
+from app.fleet.allocation import ONLINE, Task
+from app.fleet.auction import RULE, winner
 from app.fleet.plan import AgentPlan
 from app.fleet.schemas import BidReply
 
@@ -69,6 +69,13 @@ def reply(
 def test_the_award_takes_the_least_added_travel_among_feasible_bids() -> None:
     got = winner([reply("a", eta_s=3, marginal=9.0), reply("b", eta_s=8, marginal=2.0)], NOW)
     assert got is not None and got.robot_id == "b"
+
+
+def test_the_award_prices_waiting_as_the_online_benchmark_does() -> None:
+    # b adds 0.5 s less travel but finishes 9 s later: 0.2 s per second of waiting
+    got = winner([reply("a", eta_s=1, marginal=2.0), reply("b", eta_s=10, marginal=1.5)], NOW)
+    assert got is not None and got.robot_id == "a"
+    assert ONLINE.rule == RULE
 
 
 def test_a_feasible_bid_beats_any_infeasible_one() -> None:
