@@ -4,7 +4,7 @@
 tasks, travel against the best-known cost and against PyVRP on the same instances (the
 median of per-instance ratios, when a ``pyvrp`` file of that reading and size is among the
 inputs; with the missed counts on the instances both ran), and decision time per award
-(median, p99) and per improvement.
+(median, p99), per improvement, and the CPU time of the whole answer to a request.
 :func:`plot` draws missed % and travel / best-known per Solomon class (C1 ... RC2), one
 panel pair per reading, bars per policy (matplotlib, Agg backend: no display needed).
 """
@@ -58,8 +58,9 @@ def _vs(s: dict[str, Any], ref: dict[str, Any] | None) -> tuple[str, str]:
 HEADER = (
     "| customers | policy | instances | missed | missed % | travel / best-known (median) | "
     "travel / PyVRP (median) | missed, this / PyVRP (same instances) | "
-    "decision ms per award, median | p99 | improvement ms, median |"
-    "\n|---|---|---|---|---|---|---|---|---|---|---|"
+    "decision ms per award, median | p99 | improvement ms, median | "
+    "CPU ms per request, median |"
+    "\n|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -70,6 +71,16 @@ def _label(s: dict[str, Any]) -> str:
     if s.get("every", 1) > 1:
         pol += f", every {s['every']}th"
     return pol
+
+
+def _request_cpu(s: dict[str, Any]) -> str:
+    """CPU of the whole answer to a request (awards and improvement; for PyVRP one solve,
+    which is also its decision per award when an older file lacks the request figure)."""
+    if s.get("requests"):
+        return f"{s['request_cpu_ms_median']:.2f}"
+    if s["policy"] == "pyvrp" and "decision_cpu_ms_median" in s:
+        return f"{s['decision_cpu_ms_median']:.2f}"
+    return ""
 
 
 def tables(summaries: Sequence[dict[str, Any]]) -> str:
@@ -94,6 +105,7 @@ def tables(summaries: Sequence[dict[str, Any]]) -> str:
                 f"{s['decision_ms_median']:.3f}",
                 f"{s['decision_ms_p99']:.2f}",
                 f"{imp:.1f}" if s.get("improvements") else "",
+                _request_cpu(s),
             ]
             out.append("| " + " | ".join(cells) + " |")
         out.append("")

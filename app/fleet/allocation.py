@@ -290,6 +290,9 @@ class Replan:
     """The award rule of the requests' auctions and of the re-auctions' recreate."""
     retry_iterations: int = 0
     """Re-auctions when a robot comes free while tasks wait (no new request)."""
+    keep_held: bool = True
+    """A task a robot holds gives way only to two waiting ones (never swapped for one that
+    costs less: what the robot accepted stays accepted unless that serves more)."""
 
 
 #: Tasks arriving over time (measured: RESULTS.md, fleet allocation, online): 20
@@ -297,8 +300,9 @@ class Replan:
 #: awards and the re-auctions price waiting (0.2 and 0.05 s of travel per second of
 #: arrival), so robots serve sooner and stay spread where the next requests come from.
 ONLINE = Replan(rule=AwardRule(eta_weight=0.2), retry_iterations=10)
-#: Every task known at once: travel alone, 3 re-auctions per task of the batch.
-OFFLINE = Replan(iterations=0, per_task=3, eta_weight=0.0)
+#: Every task known at once: travel alone, 3 re-auctions per task of the batch; nothing is
+#: promised yet, so a held task may swap with a waiting one that costs less.
+OFFLINE = Replan(iterations=0, per_task=3, eta_weight=0.0, keep_held=False)
 
 
 def replan(
@@ -334,4 +338,5 @@ def replan(
         eta_weight=settings.eta_weight,
         near=settings.near,
         rule=settings.rule,
+        keep_held=settings.keep_held,
     )

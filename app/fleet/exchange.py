@@ -190,6 +190,7 @@ def reauction_neighbourhood(
     eta_weight: float = 0.0,
     near: int | None = None,
     rule: AwardRule | None = None,
+    keep_held: bool = False,
 ) -> tuple[dict[str, RobotPlan], list[str]]:
     """Ruin and recreate, as re-auctions: take a task and its nearest neighbours off their
     robots, auction them again (with the ``unplaced`` ones) and keep the result when it
@@ -198,8 +199,10 @@ def reauction_neighbourhood(
     generator (the same seed gives the same plans). ``near``: only the robots that held
     the pulled tasks, the ``near`` others closest to the neighbourhood and the closest to
     each unplaced task bid (``None``: every robot). ``rule``: the recreate's award rule
-    (default :class:`~app.fleet.allocation.AwardRule`'s). Returns the plans and the tasks still
-    unplaced."""
+    (default :class:`~app.fleet.allocation.AwardRule`'s). ``keep_held``: at as many
+    unplaced, they must be the same tasks (a held task gives way only to two waiting
+    ones); else a held task may swap with a waiting one that costs less. Returns the
+    plans and the tasks still unplaced."""
     from app.fleet.allocation import AwardRule, auction  # the fleet's own auction recreates
 
     award_rule = AwardRule() if rule is None else rule
@@ -225,7 +228,7 @@ def reauction_neighbourhood(
         pulled = set(sorted(held, key=lambda t: travel(centre, tasks[t].point))[:q])
         bidders = _bidders(out, pulled, centre, [tasks[t].point for t in left], near, tasks, travel)
         stripped = {
-            r: replace(p, stops=tuple(t for t in p.stops if t not in pulled))
+            r: p if pulled.isdisjoint(p.stops) else replace(p, stops=_without(p.stops, pulled))
             for r, p in out.items()
             if r in bidders
         }
@@ -233,23 +236,27 @@ def reauction_neighbourhood(
         waiting = [tasks[t] for t in left]
         # the auction awards the largest regret first, ties in the order offered: around a
         # waiting task the waiting ones go first, so a held task may give way to two of them
-        todo = waiting + todo if around_waiting else todo + waiting
+        todo = waiting + todo if around_waiting and keep_held else todo + waiting
         res = auction(stripped, todo, tasks, now, travel, award_rule, local=False, deep=False)
         changed = {
             r: (_tidy(p, tasks, now, travel) if tidy and p is not stripped[r] else p)
             for r, p in res.plans.items()
+            if p is not out[r]
         }
         new_costs = {r: plan_cost(p, tasks, now, travel, eta_weight) for r, p in changed.items()}
         new_cost = cost + sum(new_costs.values()) - sum(costs[r] for r in changed)
-        # fewer waiting, or as many (the same ones: a held task never gives way to just
-        # one) at a lower cost
+        # fewer waiting, or as many (with keep_held the same ones) at a lower cost
         fewer = len(res.unplaced) < len(left)
-        same = len(res.unplaced) == len(left) and set(res.unplaced) <= set(left)
+        same = len(res.unplaced) == len(left) and (not keep_held or set(res.unplaced) <= set(left))
         if fewer or (same and new_cost < cost - 1e-6):
             out = {**out, **changed}
             costs.update(new_costs)
             left, cost = list(res.unplaced), new_cost
     return out, left
+
+
+def _without(stops: tuple[str, ...], pulled: set[str]) -> tuple[str, ...]:
+    return tuple(t for t in stops if t not in pulled)
 
 
 def _bidders(
