@@ -87,7 +87,8 @@ class AwardRule:
     The risk term prices lateness risk: a bid that leaves the robot's schedule with less
     than ``slack_target`` seconds of slack on some task pays for the shortfall, so a
     slightly longer detour on a relaxed robot beats a cheap one that leaves no room for a
-    delay. Defaults are the measured ones (``RESULTS.md``, fleet benchmark)."""
+    delay. Defaults (marginal travel alone) are the measured offline rule; tasks arriving over
+    time use :data:`ONLINE`'s (``eta_weight=0.2``; ``RESULTS.md``, fleet benchmark)."""
 
     risk_weight: float = 0.0
     slack_target: float = 0.0
