@@ -224,44 +224,25 @@ def table_of_bids(bids: Sequence[Bid]) -> BidTable:
 
 def merge(blocks: Sequence[Block]) -> BidTable:
     """Concatenate ``blocks`` into one table sorted by task order."""
-    perm: IntArray | None = None
-    if len(blocks) == 1:
-        b = blocks[0]
-        n = len(b.ids)
-        if n > 1 and bool(np.any(np.diff(b.keys) < 0)):
-            perm = np.argsort(b.keys, kind="stable")
-        block_of = np.zeros(n, dtype=np.int64)
-        row_in_block = np.arange(n, dtype=np.int64)
-    elif blocks:
-        perm = np.argsort(np.concatenate([b.keys for b in blocks]), kind="stable")
-        block_of = np.concatenate(
-            [np.full(len(b.ids), i, dtype=np.int64) for i, b in enumerate(blocks)]
-        )
-        row_in_block = np.concatenate([np.arange(len(b.ids), dtype=np.int64) for b in blocks])
-    else:
-        block_of = row_in_block = np.zeros(0, dtype=np.int64)
+    keys = np.concatenate([b.keys for b in blocks]) if blocks else np.zeros(0, dtype=np.int64)
+    perm = None if bool(np.all(np.diff(keys) >= 0)) else np.argsort(keys, kind="stable")
 
     def cat(cols: Sequence[npt.NDArray[Any]]) -> npt.NDArray[Any]:
-        if not cols:
-            return np.zeros(0)
-        out = cols[0] if len(cols) == 1 else np.concatenate(cols)
+        out = cols[0] if len(cols) == 1 else np.concatenate(cols) if cols else np.zeros(0)
         return out if perm is None else out[perm]
 
-    columns: dict[str, None] = {}
+    sizes = [len(b.ids) for b in blocks]
+    block_of = cat([np.full(n, i, dtype=np.int64) for i, n in enumerate(sizes)])
+    row_in_block = cat([np.arange(n, dtype=np.int64) for n in sizes])
     kind_of: dict[str, str] = {}
     for b in blocks:
-        columns.update(dict.fromkeys(b.values))
         kind_of.update(b.kind_of)
     values: dict[str, FloatArray] = {}
     higher: dict[str, bool] = {}
     higher_rows: dict[str, BoolArray] = {}
-    for c in columns:
-        values[c] = cat(
-            [b.values[c] if c in b.values else np.full(len(b.ids), np.nan) for b in blocks]
-        )
-        flags = cat(
-            [np.broadcast_to(np.asarray(b.higher.get(c, False)), len(b.ids)) for b in blocks]
-        )
+    for c in dict.fromkeys(c for b in blocks for c in b.values):
+        values[c] = cat([b.values.get(c, np.full(len(b.ids), np.nan)) for b in blocks])
+        flags = cat([np.broadcast_to(b.higher.get(c, False), len(b.ids)) for b in blocks])
         present = flags[~np.isnan(values[c])]
         higher[c] = bool(present[0]) if len(present) else False
         if bool(np.any(present != higher[c])):
@@ -269,7 +250,6 @@ def merge(blocks: Sequence[Block]) -> BidTable:
     ids = blocks[0].ids if len(blocks) == 1 else [i for b in blocks for i in b.ids]
     if perm is not None:
         ids = [ids[i] for i in perm.tolist()]
-        block_of, row_in_block = block_of[perm], row_in_block[perm]
     arrays = BidArrays(
         behaviors=ids,  # never mutated once built: no copy
         values=values,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
@@ -32,12 +33,4 @@ class Event:
     detail: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "kind": self.kind.value,
-            "task": self.task,
-            "t": self.t,
-            "goal": self.goal,
-            "behavior": self.behavior,
-            "resource": self.resource,
-            "detail": self.detail,
-        }
+        return {**dataclasses.asdict(self), "kind": self.kind.value}

@@ -8,6 +8,7 @@ An :class:`AuctionRecord` carries the round's :class:`~app.arbiter.decision.Roun
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, overload
@@ -34,18 +35,10 @@ class BidRecord:
     """As offered (under the "start by" reading the bid itself used 0)."""
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "behavior": self.behavior,
-            "task": self.task,
-            "kind": self.kind,
-            "metrics": [
-                {"kind": m.kind, "value": m.value, "better": m.better} for m in self.metrics
-            ],
-            "contributions": dict(self.contributions),
-            "level": self.level,
-            "deadline": self.deadline,
-            "time_left": self.time_left,
-        }
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["metrics"] = [dataclasses.asdict(m) for m in self.metrics]
+        out["contributions"] = dict(self.contributions)
+        return out
 
 
 @dataclass(frozen=True, slots=True)
