@@ -156,14 +156,7 @@ class BidderGroup:
 
         self.estimate = estimate.tolist()
         self._finite = bool(np.isfinite(estimate).all())
-        dropped = late(
-            now,
-            estimate,
-            self.deadline,
-            droppable=self.droppable,
-            by_start=self.by_start,
-            ever_won=self.ever_won,
-        )
+        dropped = late(now, estimate, self.deadline, self.droppable, self.by_start, self.ever_won)
         if dropped.any():
             out.missed = [(self.owners[i], float(estimate[i])) for i in np.flatnonzero(dropped)]
             bidding = bidding & ~dropped

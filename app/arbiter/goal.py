@@ -61,23 +61,15 @@ class TimeConstraint:
         return self.constraint is Constraint.CRITICAL and self.late_policy is LatePolicy.DROP
 
     def late(self, now: float, estimate: float, ever_won: bool) -> bool:
-        return bool(
-            late(
-                now,
-                estimate,
-                self.deadline,
-                droppable=self.droppable,
-                by_start=self.reading is DeadlineReading.START,
-                ever_won=ever_won,
-            )
-        )
+        by_start = self.reading is DeadlineReading.START
+        dead = late(now, estimate, self.deadline, self.droppable, by_start, ever_won)
+        return bool(dead)
 
 
 def late(
     now: float,
     estimate: npt.ArrayLike,
     deadline: npt.ArrayLike,
-    *,
     droppable: npt.ArrayLike,
     by_start: npt.ArrayLike,
     ever_won: npt.ArrayLike,
