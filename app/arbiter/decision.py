@@ -174,14 +174,6 @@ class RoundOutcome:
     def contributions(self, row: int) -> dict[str, float]:
         return {k: float(c[row]) for k, c in self.parts.items() if c[row] == c[row]}
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "winner": self.winner,
-            "index": self.index,
-            "levels": self.levels.tolist(),
-            "contributions": [self.contributions(i) for i in range(len(self.levels))],
-        }
-
 
 def redecide(round_input: RoundInput) -> RoundOutcome:
     """Decide a round from its input alone (pure): the live path calls this too."""
