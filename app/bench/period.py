@@ -9,7 +9,10 @@ Prometheus counters in phases:
 * ``held``: the robot e-stopped, so every task stays active: the arbiter's full cost;
 * ``burst``: the same, while ``--burst`` stream clients connect at once and stay;
 * ``running``: released: the robot serves the tasks (the table shrinks as they complete);
-* ``load``: released, HTTP POSTs and cancels keep the table at ``--active`` tasks.
+* ``steady``: released, ``--rate`` POSTs per second (each with a cancel of an older bench
+  task, so the table stays full), as people and scripts send them;
+* ``load``: released, 4 connections POST and cancel as fast as the server answers (a
+  closed loop that takes all the CPU the loop leaves).
 
 For each phase: cycles per wall second against the nominal rate, overruns, watchdog trips,
 cycle p50 / p99 and wake-up jitter p99. Numbers only: nothing here asserts a time.
@@ -30,7 +33,7 @@ from typing import Any
 from app.bench.service_load import between, mark
 from app.bench.service_rig import LoadConfig, ServerProcess, Watchers, submit_batches, task_bodies
 
-PHASES = ("held", "burst", "running", "load")
+PHASES = ("held", "burst", "running", "steady", "load")
 
 
 async def measure(server: ServerProcess, args: argparse.Namespace) -> list[dict[str, Any]]:
@@ -67,6 +70,12 @@ async def measure(server: ServerProcess, args: argparse.Namespace) -> list[dict[
             elif name == "running":
                 await client.release()
                 figures = await window(args.window)
+            elif name == "steady":
+                await client.release()
+                paced = await paced_posts(client, spare, args.rate, args.window)
+                spare = spare[paced.pop("sent") :]
+                figures = between(before, await mark(client, server))
+                extra |= paced
             else:
                 from app.bench.service_load import submit
 
@@ -82,6 +91,45 @@ async def measure(server: ServerProcess, args: argparse.Namespace) -> list[dict[
             )
             rows.append({"name": name, **figures, **extra})
     return rows
+
+
+async def paced_posts(
+    client: Any, bodies: list[dict[str, Any]], rate: float, seconds: float
+) -> dict[str, Any]:
+    """POST ``rate`` bodies per second for ``seconds`` (each one cancels the task posted
+    ten before it); latency of the POSTs, and how many were sent."""
+    latencies: list[float] = []
+    created: list[str] = []
+
+    async def one(body: dict[str, Any]) -> None:
+        t0 = time.perf_counter()
+        task = await client.submit(body)
+        latencies.append(time.perf_counter() - t0)
+        created.append(str(task["id"]))
+        if len(created) > 10:
+            await client.cancel_task(created.pop(0))
+
+    count = min(len(bodies), int(rate * seconds))
+    start = time.perf_counter()
+    pending: list[asyncio.Task[None]] = []
+    for i in range(count):
+        delay = start + i / rate - time.perf_counter()
+        if delay > 0:
+            await asyncio.sleep(delay)  # an open loop: requests go out on a schedule
+        pending.append(asyncio.create_task(one(bodies[i])))
+    await asyncio.gather(*pending)
+    wall = time.perf_counter() - start
+    latencies.sort()
+
+    def ms(q: float) -> float | None:
+        return round(1000 * latencies[int(q * (len(latencies) - 1))], 2) if latencies else None
+
+    return {
+        "sent": count,
+        "posts_per_s": round(count / wall, 1) if wall > 0 else None,
+        "post_ms_p50": ms(0.5),
+        "post_ms_p99": ms(0.99),
+    }
 
 
 def _merge(connect: dict[str, Any], steady: dict[str, Any]) -> dict[str, Any]:
@@ -155,6 +203,7 @@ def register(sub: Any) -> None:
     p.add_argument("--window", type=float, default=10.0, help="seconds per phase")
     p.add_argument("--burst", type=int, default=200, help="stream clients of the burst phase")
     p.add_argument("--posts", type=int, default=4000, help="most POSTs of the load phase")
+    p.add_argument("--rate", type=float, default=20.0, help="POSTs per second (steady phase)")
     p.add_argument("--phases", type=_phases, default=PHASES, help=",".join(PHASES))
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=cmd_period)
