@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
 import secrets
 import sys
@@ -98,6 +99,8 @@ async def paced_posts(
 ) -> dict[str, Any]:
     """POST ``rate`` bodies per second for ``seconds`` (each one cancels the task posted
     ten before it); latency of the POSTs, and how many were sent."""
+    from app.client import ApiError
+
     latencies: list[float] = []
     created: list[str] = []
 
@@ -107,7 +110,8 @@ async def paced_posts(
         latencies.append(time.perf_counter() - t0)
         created.append(str(task["id"]))
         if len(created) > 10:
-            await client.cancel_task(created.pop(0))
+            with contextlib.suppress(ApiError):  # it may have finished meanwhile
+                await client.cancel_task(created.pop(0))
 
     count = min(len(bodies), int(rate * seconds))
     start = time.perf_counter()
