@@ -10,6 +10,7 @@ a writer that raises, as in ``test_store_faults``.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 import re
 import sqlite3
@@ -243,3 +244,26 @@ async def test_a_shutdown_right_after_the_store_works_again_writes_what_was_unsa
     for task_id in ids:
         assert saved[task_id].data["status"] == latest[task_id].status == "completed"
         assert saved[task_id].events == list(latest[task_id].events)
+
+
+async def test_an_estop_the_store_never_saved_survives_a_restart_during_the_outage(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    async with contextlib.AsyncExitStack() as stack:
+        svc = await stack.enter_async_context(open_service(tmp_path))
+        assert (await svc.post(GOTO)).status_code == 201
+        await svc.cycles(5)
+        assert moving(svc.driver.writes[-1]["drive"])
+        with failing_writer(monkeypatch, "disk I/O error"):
+            r = await svc.client.post("/api/v1/robot/estop")
+            assert r.status_code == 200 and r.json()["mode"] == "estopped"
+            await svc.cycles(3)
+            assert (await health_store(svc))["estop_saved"] is False
+            await stack.aclose()  # the service stops while nothing can be written
+    with sqlite3.connect(tmp_path / "abbra.db") as db:  # the store never got the latch ...
+        row = db.execute("SELECT value FROM meta WHERE key = ?", (ESTOP_KEY,)).fetchone()
+    assert row is None or row[0] != "1"
+    async with open_service(tmp_path) as again:  # ... the latch file kept it
+        assert again.loop.mode == "estopped"
+        await again.cycles(3)
+        assert all(w["drive"] == STOP for w in again.driver.writes[-3:])
