@@ -55,10 +55,9 @@ def install_handlers(app: FastAPI) -> None:
 
 def _place(loc: Any) -> str | None:
     """``("body", 3, "target", "x")`` -> ``"[3].target.x"``; ``("body",)`` -> ``"body"``."""
-    where = list(loc)[:1]
-    parts = list(loc)[1:] if where in (["body"], ["query"], ["path"], ["header"]) else list(loc)
-    if not parts:
-        return str(where[0]) if where else None
+    parts = list(loc)
+    if len(parts) > 1 and parts[0] in ("body", "query", "path", "header"):
+        del parts[0]
     out = ""
     for p in parts:
         out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+from starlette.datastructures import Headers
 from starlette.types import ASGIApp, Receive, Scope, Send
 
 from app.api.errors import send_error
@@ -44,25 +45,25 @@ class Gate:
 
     def problem(self, scope: Scope) -> tuple[int, str, str] | None:
         """(status, detail, field) of the first rule the request breaks, else ``None``."""
-        headers: list[tuple[bytes, bytes]] = scope.get("headers") or []
-        if sum(1 for k, _ in headers if k == b"authorization") > 1:
+        headers = Headers(scope=scope)
+        if len(headers.getlist("authorization")) > 1:
             return 400, "authorization: send one Authorization header, not several", "Authorization"
         method = scope.get("method", "GET")
+        origin = headers.get("origin")
         changes = scope["type"] == "websocket" or method in MUTATING
-        origin = next((v for k, v in headers if k == b"origin"), None)
         if changes and origin is not None and not self.origin_ok(origin, scope, headers):
-            shown = origin.decode("latin-1")[:100]
             return (
                 403,
-                f"origin: requests from {shown} may not change this robot (same origin only; "
-                "the operator can allow it with --allow-origin)",
+                f"origin: requests from {origin[:100]} may not change this robot (same origin "
+                "only; the operator can allow it with --allow-origin)",
                 "Origin",
             )
-        if scope["type"] == "http" and method in MUTATING and has_body(headers):
-            ctype = next((v for k, v in headers if k == b"content-type"), b"")
-            media = ctype.split(b";", 1)[0].strip().lower()
-            if media != b"application/json" and not media.endswith(b"+json"):
-                got = media.decode("latin-1")[:60] or "none"
+        length = headers.get("content-length", "").strip()
+        has_body = "transfer-encoding" in headers or length not in ("", "0")
+        if scope["type"] == "http" and method in MUTATING and has_body:
+            media = headers.get("content-type", "").split(";", 1)[0].strip().lower()
+            if media != "application/json" and not media.endswith("+json"):
+                got = media[:60] or "none"
                 return (
                     415,
                     f"content-type: send the body as application/json (got {got})",
@@ -70,21 +71,10 @@ class Gate:
                 )
         return None
 
-    def origin_ok(self, origin: bytes, scope: Scope, headers: list[tuple[bytes, bytes]]) -> bool:
-        text = origin.decode("latin-1").rstrip("/").lower()
+    def origin_ok(self, origin: str, scope: Scope, headers: Headers) -> bool:
+        text = origin.rstrip("/").lower()
         if text in self.allow_origins:
             return True
-        host = next((v for k, v in headers if k == b"host"), None)
-        if host is None:
-            return False
+        host = headers.get("host")
         secure = scope.get("scheme") in ("https", "wss")
-        return text == f"{'https' if secure else 'http'}://{host.decode('latin-1').lower()}"
-
-
-def has_body(headers: list[tuple[bytes, bytes]]) -> bool:
-    for k, v in headers:
-        if k == b"content-length":
-            return v.strip() not in (b"", b"0")
-        if k == b"transfer-encoding":
-            return True
-    return False
+        return host is not None and text == f"{'https' if secure else 'http'}://{host.lower()}"

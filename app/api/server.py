@@ -1,13 +1,10 @@
 """How uvicorn serves the app: limits a public service needs that uvicorn leaves open.
 
-* Every HTTP request must arrive whole within ``header_timeout_s`` of its first byte (and a
-  new connection must start one within that time): a half-sent request is closed, so slow
-  or stalled clients cannot hold connections open forever. uvicorn's own keep-alive timeout
-  covers the idle time between requests.
-* WebSocket frames are capped (``ws_max_bytes``): the stream only takes small control
-  messages, and a bigger frame closes that connection with 1009.
-* Proxy headers (``X-Forwarded-For``) are trusted only with ``--trust-proxy``: otherwise
-  any local client could pick its own address and walk around the rate limit.
+* Every HTTP request (and a new connection's first one) must arrive whole within
+  ``header_timeout_s``: slow or stalled clients cannot hold connections open forever.
+* WebSocket frames are capped (``ws_max_bytes``; a bigger one closes with 1009).
+* ``X-Forwarded-For`` is trusted only with ``--trust-proxy``: otherwise any local client
+  could pick its own address and walk around the rate limit.
 """
 
 from __future__ import annotations
@@ -64,15 +61,11 @@ class DeadlineHttp(HttpToolsProtocol):
             self.transport.close()
 
 
-def protocol_with_deadline(timeout_s: float) -> type[DeadlineHttp]:
-    """A :class:`DeadlineHttp` whose requests must arrive within ``timeout_s``."""
-    return type("DeadlineHttp", (DeadlineHttp,), {"request_timeout_s": timeout_s})
-
-
 def run(app: Any, settings: Settings, log_level: str = "info") -> None:
     """Serve ``app`` with uvicorn on ``settings.host``/``port`` and the limits above."""
     import uvicorn
 
+    http = type("DeadlineHttp", (DeadlineHttp,), {"request_timeout_s": settings.header_timeout_s})
     uvicorn.run(
         app,
         host=settings.host,
@@ -80,7 +73,7 @@ def run(app: Any, settings: Settings, log_level: str = "info") -> None:
         log_level=log_level,
         access_log=False,
         lifespan="on",
-        http=protocol_with_deadline(settings.header_timeout_s),
+        http=http,
         ws_max_size=settings.ws_max_bytes,
         # Stream frames go uncompressed: per-message deflate costs CPU per client per frame
         # (its context is per connection), which under load was most of the fan-out's cost.

@@ -1,20 +1,13 @@
 """Clocks: the robot's time in seconds and its mapping to wall-clock (UTC) instants.
 
-The runtime never calls ``time.time()`` in decision logic: it asks a :class:`Clock`.
-
-* :class:`SimulatedClock` is advanced explicitly, one control period per cycle
-  (:meth:`Clock.tick`). Tests step the loop by hand and never sleep; the served
-  simulation uses it too, paced against the wall clock ``speed`` times faster than real time,
-  so robot time is exactly ``cycles * period``.
-* :class:`RealClock` reads ``time.monotonic()`` (a real robot keeps real time); ``tick`` does
-  nothing.
-
-Both map robot seconds to UTC through an ``epoch`` (the wall instant of robot time 0) and the
-``speed``: ``to_wall(t) = epoch + t / speed``. So every ISO time the service shows is a real
-wall-clock instant, whatever the speed: with ``--speed 20`` a task due in 120 robot seconds is
-due 6 wall seconds from now, and a ``deadline_at`` is read as a real instant. Absolute
-deadlines are persisted as ISO strings, so a restart maps them onto its new clock (and those
-that passed while the service was down are past).
+The runtime never calls ``time.time()`` in decision logic: it asks a :class:`Clock`. A
+:class:`SimulatedClock` moves one control period per cycle (:meth:`Clock.tick`), so tests step
+the loop without sleeping and a served simulation's robot time is exactly ``cycles * period``
+(paced ``speed`` times faster than real time); a :class:`RealClock` reads ``time.monotonic()``.
+Both map robot seconds to UTC through an ``epoch`` and the ``speed``: ``to_wall(t) = epoch +
+t / speed``, so every ISO time shown is a real instant whatever the speed (with ``--speed 20``
+a task due in 120 robot seconds is due 6 wall seconds from now). Absolute deadlines are stored
+as ISO strings, so a restart maps them onto its new clock.
 """
 
 from __future__ import annotations
@@ -32,19 +25,14 @@ class Clock(Protocol):
     speed: float
     """Robot seconds per wall second."""
 
-    def now(self) -> float:
-        """Robot seconds since the epoch."""
-        ...
+    def now(self) -> float: ...
 
     def tick(self, period_s: float) -> None:
-        """One control period has been run (a simulated clock advances; a real one ignores)."""
-        ...
+        """One control period has run (a simulated clock advances; a real one ignores it)."""
 
     def resume(self, t_s: float) -> None:
-        """Go on from robot time ``t_s`` (a restart): the clock reads ``t_s`` now, and the
-        epoch moves so that the present wall instant stays where it was (ISO times keep
-        meaning the same real instants). Never backwards: an earlier ``t_s`` is ignored."""
-        ...
+        """Go on from robot time ``t_s`` after a restart, never backwards; the epoch moves so
+        that the present wall instant stays where it was (ISO times keep their meaning)."""
 
 
 class SimulatedClock:
@@ -71,11 +59,6 @@ class SimulatedClock:
             wall = to_wall(self, self._t_s)
             self._t_s = t_s
             self.epoch = wall - timedelta(seconds=t_s / self.speed)
-
-    def advance(self, dt_s: float) -> None:
-        if dt_s < 0:
-            raise ValueError(f"dt_s must not be negative, got {dt_s}")
-        self._t_s += dt_s
 
 
 class RealClock:
@@ -106,15 +89,12 @@ class RealClock:
 
 
 def to_wall(clock: Clock, t_s: float) -> datetime:
-    """The wall instant of robot time ``t_s``."""
     return clock.epoch + timedelta(seconds=t_s / clock.speed)
 
 
 def from_wall(clock: Clock, at: datetime) -> float:
     """The robot time of wall instant ``at`` (naive times are read as UTC)."""
-    if at.tzinfo is None:
-        at = at.replace(tzinfo=UTC)
-    return (at - clock.epoch).total_seconds() * clock.speed
+    return (parse_iso(at) - clock.epoch).total_seconds() * clock.speed
 
 
 def iso(at: datetime) -> str:
@@ -122,8 +102,9 @@ def iso(at: datetime) -> str:
     return at.astimezone(UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
 
 
-def parse_iso(text: str) -> datetime:
-    at = datetime.fromisoformat(text.replace("Z", "+00:00"))
+def parse_iso(text: str | datetime) -> datetime:
+    """An ISO 8601 text (or a datetime) as an aware datetime; naive ones are UTC."""
+    at = datetime.fromisoformat(text) if isinstance(text, str) else text
     return at if at.tzinfo is not None else at.replace(tzinfo=UTC)
 
 
@@ -147,10 +128,10 @@ def pacing(
 class Pacer:
     """Absolute-deadline pacing (ros2_control's ``next += period``): no drift, counted overruns.
 
-    ``start(now)`` sets the first deadline; after each tick ``after_tick(now)`` advances the
-    deadline by exactly one tick and returns how long to sleep. A tick that ends past its next
-    deadline is an overrun (sleep 0); one more than a whole tick behind resynchronises to
-    ``now`` instead of running a burst of catch-up ticks.
+    ``start(now)`` sets the first deadline; ``after_tick(now)`` advances it by exactly one tick
+    and returns how long to sleep. A tick that ends past its next deadline is an overrun (sleep
+    0); one more than a whole tick behind resynchronises to ``now`` instead of running a burst
+    of catch-up ticks.
     """
 
     def __init__(self, tick_s: float) -> None:

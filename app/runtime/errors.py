@@ -1,8 +1,7 @@
 """Why the runtime refuses a command: domain errors that name the field, never an HTTP code.
 
-The API maps each class to a status (``app.api.errors``); a scenario run or a fleet agent
-maps them to whatever it needs. ``field`` is the offending request field (``"target"``,
-``"[3].target"`` in a batch) or ``None``.
+The API maps each class to a status (``app.api.errors``). ``field`` is the offending request
+field (``"target"``, ``"[3].target"`` in a batch) or ``None``.
 """
 
 from __future__ import annotations
@@ -12,9 +11,12 @@ class RequestError(Exception):
     """A command the runtime refuses."""
 
     def __init__(self, message: str, field: str | None = None) -> None:
-        super().__init__(message)
+        super().__init__(message, field)  # both in ``args``: the error pickles
         self.message = message
         self.field = field
+
+    def __str__(self) -> str:
+        return self.message
 
 
 class Rejected(RequestError):

@@ -1,19 +1,13 @@
 """What a robot keeps across restarts besides its tasks: the e-stop latch and its clock.
 
-An emergency stop is a latch: engaged, it holds through SIGTERM and kill -9 until someone
-releases it, so it is committed to the store before the stop is acknowledged. The stop
-itself never waits for the disk: when the store cannot save the latch (disk full, I/O
-error), the robot is stopped all the same, the command answers as usual, and the latch's
-newest state (engaged, or released) is kept in the store's unsaved writes
-(:mod:`app.store_unsaved`), which the loop writes again with every cycle until it commits.
-Meanwhile ``/healthz`` (``store.estop_saved``), the ``abbra_estop_unsaved`` gauge and the
-log say so. A restart before then still comes back stopped: every change is first written to
-a :class:`LatchFile` beside the database, a file made at start and afterwards only
-overwritten in place (no new disk blocks, so a full disk or a read-only database does not stop
-it), and a restart is engaged when either the file or the store says so (the safe side: a
-release that only one of them kept comes back engaged, and is reported). The robot clock
-never runs backwards: the loop writes its time about once a robot second (a queued write,
-never a wait), and a restart resumes from the last one written.
+An emergency stop is a latch: engaged, it holds through SIGTERM and kill -9 until released.
+The stop never waits for the disk: the latch is written first to a :class:`LatchFile` beside
+the database (made at start, then only overwritten in place, so a full disk or a read-only
+database does not stop it), then to the store; what the store could not save stays among its
+unsaved writes (:mod:`app.store_unsaved`), written again every cycle until it commits
+(``/healthz`` ``store.estop_saved`` and ``abbra_estop_unsaved`` say so meanwhile). A restart
+is engaged when either the file or the store says so. The robot clock never runs backwards:
+its time is queued for the store about once a robot second and a restart resumes from it.
 """
 
 from __future__ import annotations
@@ -33,8 +27,7 @@ log = logging.getLogger("abbra.runtime")
 
 
 class LatchFile:
-    """``DB.estop`` beside the database: ``1`` engaged, ``0`` released, in a block written
-    once at start and then only in place (``pwrite`` + ``fsync``)."""
+    """``DB.estop``: ``1`` engaged, ``0`` released, written in place (``pwrite`` + ``fsync``)."""
 
     SIZE = 16
 
@@ -60,24 +53,21 @@ class LatchFile:
         value = data[:1].decode("ascii", "replace")
         return value if value in ("0", "1") else None
 
-    def write(self, value: str) -> bool:
+    def write(self, value: str) -> None:
         if self.fd is None:
-            return False
+            return
         try:
             os.pwrite(self.fd, value.encode().ljust(self.SIZE, b"\n"), 0)
             os.fsync(self.fd)
         except OSError as exc:
             log.error("e-stop latch file %s not written (%s)", self.path, exc)
-            return False
-        return True
 
 
 _files: weakref.WeakKeyDictionary[Store, LatchFile] = weakref.WeakKeyDictionary()
 
 
 async def restore(store: Store, clock: Clock) -> bool:
-    """Resume ``clock`` from the stored robot time; whether the e-stop was engaged (by the
-    store or the latch file)."""
+    """Resume ``clock`` from the stored robot time; whether the e-stop is engaged."""
     t_s, estop = await asyncio.to_thread(
         lambda: (store.get_meta(CLOCK_KEY), store.get_meta(ESTOP_KEY))
     )
@@ -95,9 +85,7 @@ async def restore(store: Store, clock: Clock) -> bool:
 
 
 async def save_estop(store: Store, engaged: bool) -> None:
-    """Commit the latch (the stop has already been sent to the driver): first to the latch
-    file, then to the store; if the store cannot, it stays among the store's unsaved
-    writes, written again until it can."""
+    """Commit the latch (the stop has already been sent): to the latch file, then the store."""
     value = "1" if engaged else "0"
     latch = _files.get(store)
     if latch is not None:

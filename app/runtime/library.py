@@ -1,7 +1,7 @@
 """The seam the runtime depends on: the behavior library and its snapshot, as a Protocol.
 
-The runtime needs only this much of ``app.behaviors.Library`` (interfaces.md section 3), so
-it type-checks and is tested against small stand-ins without importing the real library.
+The runtime needs only this much of ``app.behaviors.Library``, so it type-checks without
+importing the real library (which imports the arbiter, the maps and the behaviors).
 """
 
 from __future__ import annotations
@@ -12,13 +12,12 @@ from app.arbiter.goal import Goal
 from app.robot.driver import Observation
 from app.tasks import TaskKind, TaskSpec
 
+Point = tuple[float, float]
+
 
 class BehaviorLibrary(Protocol):
-    def resources_for(self, kind: TaskKind) -> frozenset[str]: ...
-
     def validate(self, spec: TaskSpec) -> None:
         """Raise ``ValueError("field: problem")`` for a request this world cannot serve."""
-        ...
 
     def standing_goals(self) -> list[Goal]: ...
 
@@ -30,18 +29,18 @@ class BehaviorLibrary(Protocol):
 
     def estimate(self, spec: TaskSpec, snap: Any) -> float | None:
         """Seconds to finish, ``None`` while the place of the task's object is unknown."""
-        ...
 
     def unlocated(self) -> frozenset[str]:
         """Ids of the tasks whose object's place is unknown as of the last snapshot."""
         ...
 
-    def unplanned(
-        self, kind: TaskKind, target: tuple[float, float] | None, name: str | None
-    ) -> tuple[float, float] | None:
+    def unplanned(self, kind: TaskKind, target: Point | None, name: str | None) -> Point | None:
         """A goal point whose path field is still to be computed (costly), or ``None``."""
+
+    def plan_ahead(self, point: Point) -> None: ...
+
+    def path_for(self, task_id: str, snap: Any) -> list[Point] | None: ...
+
+    def sightings(self) -> dict[str, Point]:
+        """Where the robot believes the objects it has seen are."""
         ...
-
-    def plan_ahead(self, point: tuple[float, float]) -> None: ...
-
-    def path_for(self, task_id: str, snap: Any) -> list[tuple[float, float]] | None: ...

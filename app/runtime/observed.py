@@ -16,9 +16,7 @@ from typing import Any
 
 from app.arbiter.goal import Goal
 from app.robot.driver import Observation, RobotDriver
-from app.runtime.library import BehaviorLibrary
-
-Point = tuple[float, float]
+from app.runtime.library import BehaviorLibrary, Point
 
 
 class Observed:
@@ -31,9 +29,7 @@ class Observed:
         p = obs.pose
         if not self.trail or math.dist(self.trail[-1], (p.x_m, p.y_m)) >= self.trail_step_m:
             self.trail.append((round(p.x_m, 3), round(p.y_m, 3)))
-        for blob in obs.blobs:
-            if blob.object is not None:
-                self.seen.add(blob.object)
+        self.seen.update(blob.object for blob in obs.blobs if blob.object is not None)
 
     def parts(
         self,
@@ -53,34 +49,14 @@ class Observed:
             info = {"name": driver.name, **driver.info()}
         except Exception as exc:
             info = {"name": driver.name, "error": f"{type(exc).__name__}: {exc}"}
-        sightings = getattr(library, "sightings", None)
+        world_state = getattr(driver, "world_state", None)  # a simulated driver's truth
+        objects = world_state()["objects"] if world_state is not None else []
         return {
             "trail": tuple(self.trail),
             "path": path,
-            "sightings": dict(sightings()) if callable(sightings) else {},
+            "sightings": library.sightings(),
             "seen": frozenset(self.seen),
-            "objects": object_positions(driver),
+            "objects": {o["name"]: (o["position"][0], o["position"][1]) for o in objects},
             "driver": info,
             "labels": {gid: g.label or gid for gid, g in standing.items()},
         }
-
-
-def object_positions(driver: Any) -> dict[str, Point]:
-    """True object positions from a simulated driver's ``world_state()`` (else empty)."""
-    state_fn = getattr(driver, "world_state", None)
-    if state_fn is None:
-        return {}
-    try:
-        objs = state_fn().get("objects")
-    except Exception:
-        return {}
-    items = (
-        [{"name": k, "position": v} for k, v in objs.items()] if isinstance(objs, dict) else objs
-    )
-    out: dict[str, Point] = {}
-    for item in items or []:
-        name, pos = item.get("name"), item.get("position")
-        if isinstance(name, str) and pos is not None:
-            with contextlib.suppress(TypeError, ValueError, IndexError):
-                out[name] = (float(pos[0]), float(pos[1]))
-    return out

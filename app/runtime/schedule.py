@@ -22,6 +22,7 @@ from app.tasks import TaskKind
 
 if TYPE_CHECKING:
     from app.runtime.tasktable import TaskTable
+    from app.scenarios.loader import Scenario
     from app.store import Store
 
 log = logging.getLogger("abbra.runtime")
@@ -34,7 +35,7 @@ class ScheduledTask:
     at_s: float = 0.0
     after: str | None = None
     task_id: str | None = None
-    """A fixed task id (headless runs: ``t<index in the file>``); ``None``: a fresh one."""
+    """A fixed task id (headless runs); ``None``: a fresh one."""
 
 
 class Schedule:
@@ -44,14 +45,10 @@ class Schedule:
         self.name = name
         self.waiting: list[ScheduledTask] = list(tasks)
         self.start_s = 0.0
-        self.ids: dict[str, str] = {}
-        """Label -> task id of every scheduled task requested so far."""
+        self.ids: dict[str, str] = {}  # label -> id of every task requested so far
 
     def __len__(self) -> int:
         return len(self.waiting)
-
-    def start(self, now: float) -> None:
-        self.start_s = now
 
     def key(self, label: str) -> str:
         return f"scenario:{self.name}:{label}"
@@ -85,7 +82,7 @@ class Schedule:
 async def adopt(schedule: Schedule, store: Store, now: float) -> None:
     """Start ``schedule`` at ``now``; on a restart with the same database, the tasks it
     already requested (found by their keys) are not requested again."""
-    schedule.start(now)
+    schedule.start_s = now
     for item in list(schedule.waiting):
         stored = await store.find_key(schedule.key(item.label))
         if stored is not None:
@@ -113,9 +110,13 @@ def feed(schedule: Schedule, table: TaskTable, now: float, snap: Any) -> list[Go
     return goals
 
 
-def schedule_of(scenario: Any, bidding: str | None = None, fixed_ids: bool = False) -> Schedule:
-    """A schedule from a loaded scenario (``app.scenarios.loader.Scenario``); ``bidding``,
-    when given, is how every task bids; ``fixed_ids``: task ``i`` of the file is ``t<i>``."""
+def schedule_of(
+    scenario: Scenario, bidding: str | None = None, fixed_ids: bool = False
+) -> Schedule:
+    """A loaded scenario's schedule; ``bidding``, when given, is how every task bids (else the
+    task's own, else ``plus`` if the scenario says so, else the server's ``--bidding``);
+    ``fixed_ids``: task ``i`` of the file is ``t<i>``."""
+    default = "plus" if scenario.bidding == "plus" else None
     items = []
     for i, t in enumerate(scenario.tasks):
         request = TaskRequest(
@@ -127,17 +128,8 @@ def schedule_of(scenario: Any, bidding: str | None = None, fixed_ids: bool = Fal
             reading=DeadlineReading(t.reading),
             label=t.label,
             requester=f"scenario:{scenario.name}",
-            bidding=bidding or _bidding(t, scenario),
+            bidding=bidding or t.bidding or default,
         )
         task_id = f"t{i}" if fixed_ids else None
         items.append(ScheduledTask(t.label, request, float(t.at_s), t.after, task_id))
     return Schedule(items, str(scenario.name))
-
-
-def _bidding(task: Any, scenario: Any) -> str | None:
-    """The task's own ``bidding``, else ``plus`` if the scenario asks for it, else ``None``
-    (the server's ``--bidding``): a file that says nothing leaves the choice to the server."""
-    own = getattr(task, "bidding", None)
-    if own is not None:
-        return str(own)
-    return "plus" if getattr(scenario, "bidding", "paper") == "plus" else None

@@ -48,44 +48,14 @@ class TaskRecord:
     def finished(self) -> bool:
         return self.status in FINISHED
 
-    # -- changes (each returns a new record) ------------------------------------------------
     def with_event(
         self, kind: str, t_s: float, clock: Clock, detail: str | None = None, **extra: Any
-    ) -> tuple[TaskRecord, Event]:
-        """This record with one more event (the next ``seq``), and that event."""
-        event: Event = {
-            "seq": len(self.events) + 1,
-            "task": self.id,
-            "kind": kind,
-            "t": round(t_s, 4),
-            "at": iso(to_wall(clock, t_s)),
-            "detail": detail,
-        }
-        event.update(extra)
-        return replace(self, events=(*self.events, event)), event
-
-    def changed(self, **changes: Any) -> TaskRecord:
-        return replace(self, **changes)
-
-    def finish(
-        self, status: str, t_s: float, clock: Clock, estimate_s: float | None, error: str | None
     ) -> TaskRecord:
-        return replace(
-            self,
-            status=status,
-            finished_t=t_s,
-            finished_at=iso(to_wall(clock, t_s)),
-            estimate_s=self.estimate_s if estimate_s is None else estimate_s,
-            error=error if error is not None else self.error,
-        )
-
-    # -- views ---------------------------------------------------------------------------
-    def feasible(self, now_s: float, estimate_s: float | None) -> bool | None:
-        """Whether the estimate fits before the deadline; ``None`` without an estimate."""
-        if estimate_s is None:
-            return None
-        deadline = self.spec.deadline_t
-        return deadline is None or now_s + estimate_s <= deadline
+        """This record with one more event (the next ``seq``) at robot time ``t_s``."""
+        at = iso(to_wall(clock, t_s))
+        event = {"seq": len(self.events) + 1, "task": self.id, "kind": kind}
+        event.update(t=round(t_s, 4), at=at, detail=detail, **extra)
+        return replace(self, events=(*self.events, event))
 
     def public(self, now_s: float, estimate_s: float | None = None) -> dict[str, Any]:
         """The task as REST and the stream show it (``estimate_s``: the live estimate)."""
@@ -106,7 +76,10 @@ class TaskRecord:
         else:
             late = now_s + (est or 0.0) > deadline
             slack = round(deadline - now_s - (est or 0.0), 3)
-        feasible = not late if self.finished else self.feasible(now_s, est)
+        if self.finished:
+            feasible: bool | None = not late
+        else:
+            feasible = None if est is None else deadline is None or now_s + est <= deadline
         return {
             "id": s.id,
             "kind": s.kind.value,

@@ -1,21 +1,20 @@
 """The loop's task table: every task's record from request to final status, in bounded memory.
 
 A task lives here while it is unfinished, then among the ``recent_limit`` most recently
-finished, then only in the store (the API reads older tasks from SQLite). The table turns
-requests into records and goals (:meth:`TaskTable.accept`, all or nothing), the arbiter's
-events into new records (:meth:`TaskTable.apply`), and queues the store rows and the
-stream events each change makes. It never touches the arbiter or the driver: the
-:class:`~app.runtime.control.ControlLoop` that owns it adds and cancels the goals. Only the
-loop's thread uses a table.
+finished, then only in the store. The table turns requests into records and goals
+(:meth:`TaskTable.accept`, all or nothing) and the arbiter's events into new records
+(:meth:`TaskTable.apply`), and queues the store rows and stream events each change makes. The
+:class:`~app.runtime.control.ControlLoop` that owns it adds and cancels the goals.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import uuid
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from app.arbiter import EventKind, StepResult
@@ -80,32 +79,28 @@ class TaskTable:
         self._by_key: dict[str, str] = {}
         self._inflight: dict[str, asyncio.Future[Submitted]] = {}
         self.next_ord = 1
-        self.events: list[TaskEvent] = []
-        """Task events since the loop last published a cycle's state."""
+        self.events: list[TaskEvent] = []  # since the loop last published a cycle's state
         self._rows: list[RowItem] = []
         self.unsaved = store.unsaved
         metrics.watch_store(store.unsaved)
         self._views: tuple[Mapping[str, TaskRecord], Mapping[str, TaskRecord]] | None = None
 
-    # -- reading ---------------------------------------------------------------------------
     @property
     def active_count(self) -> int:
         return len(self._unfinished)
 
     def get(self, task_id: str) -> TaskRecord | None:
-        """An unfinished or recently finished task."""
         return self._unfinished.get(task_id) or self._recent.get(task_id)
 
     def active(self, task_id: str) -> TaskRecord | None:
         return self._unfinished.get(task_id)
 
     def views(self) -> tuple[Mapping[str, TaskRecord], Mapping[str, TaskRecord]]:
-        """(unfinished, recent) as copies nobody changes afterwards (made after a change)."""
+        """(unfinished, recent) as copies nobody changes afterwards."""
         if self._views is None:
             self._views = (dict(self._unfinished), dict(self._recent))
         return self._views
 
-    # -- submission ------------------------------------------------------------------------
     async def replay(self, cmd: Submit) -> Submitted | None:
         """The tasks an earlier submission with the same key created, or ``None``, in which
         case this submission holds the key until it is answered (concurrent retries wait)."""
@@ -204,7 +199,7 @@ class TaskTable:
     def accept_now(
         self, req: TaskRequest, now: float, snap: Any, key: str | None, task_id: str | None
     ) -> tuple[TaskRecord, Goal]:
-        """Accept one request without waiting for its commit (a scenario's own tasks)."""
+        """Accept one request without waiting for a commit (a scenario's tasks)."""
         record, goal = self._build(req, now, snap, key, None, task_id)
         self.note(record)
         self.metrics.tasks_submitted.inc()
@@ -247,10 +242,8 @@ class TaskTable:
             raise Rejected(str(exc), field_of(str(exc))) from exc
         estimate: float | None = None
         if snap is not None:
-            try:
+            with contextlib.suppress(Exception):
                 estimate = self.library.estimate(spec, snap)
-            except Exception:
-                estimate = None
         self.next_ord += 1
         record = TaskRecord(
             spec=spec,
@@ -263,10 +256,8 @@ class TaskTable:
             idempotency_key=key,
             request_hash=digest,
         )
-        record, _ = record.with_event("accepted", now, self.clock, status="queued")
-        return record, goal
+        return record.with_event("accepted", now, self.clock, status="queued"), goal
 
-    # -- changes ---------------------------------------------------------------------------
     def put(self, record: TaskRecord) -> None:
         """Add or replace a task's record (a finished one moves to the recent cache)."""
         self._views = None
@@ -311,9 +302,14 @@ class TaskTable:
         extra: dict[str, Any] | None = None,
     ) -> TaskRecord:
         """End a task with ``status``; its final event is recorded and queued."""
-        error = detail if status == "failed" else None
-        record = record.finish(status, now, self.clock, estimate_s, error)
-        record, _ = record.with_event(status, now, self.clock, detail, **(extra or {}))
+        record = replace(
+            record,
+            status=status,
+            finished_t=now,
+            finished_at=iso(to_wall(self.clock, now)),
+            estimate_s=record.estimate_s if estimate_s is None else estimate_s,
+            error=detail if status == "failed" and detail is not None else record.error,
+        ).with_event(status, now, self.clock, detail, **(extra or {}))
         self.note(record)
         self.metrics.tasks_finished.labels(status).inc()
         self.metrics.tasks_active.set(self.active_count)
@@ -333,8 +329,8 @@ class TaskTable:
             if ev.kind is EventKind.COMPLETED:
                 kind = "subgoal_completed"
             elif ev.kind is EventKind.ACTIVE and record.status == "queued":
-                record = record.changed(status="active")
-            record, _ = record.with_event(kind, now, self.clock, ev.detail, **extra)
+                record = replace(record, status="active")
+            record = record.with_event(kind, now, self.clock, ev.detail, **extra)
             stream = self.settings.stream_all_events or ev.kind not in _HOLDING
             self.note(record, stream=stream, row=ev.kind is EventKind.ACTIVE)
 
@@ -362,7 +358,6 @@ class TaskTable:
             self.unsaved.settled(retry, ok, self.store.commits)
         self.unsaved.answered(evicted)
 
-    # -- start-up --------------------------------------------------------------------------
     def restore(
         self, live: Sequence[StoredTask], recent: Sequence[StoredTask], top_ord: int, now: float
     ) -> list[Goal]:
@@ -387,8 +382,7 @@ class TaskTable:
             except Exception as exc:
                 self.finish(record, "failed", now, f"restore: {type(exc).__name__}: {exc}")
                 continue
-            record, _ = record.with_event("restored", now, self.clock, "back after a restart")
-            self.note(record)
+            self.note(record.with_event("restored", now, self.clock, "back after a restart"))
         self.metrics.tasks_active.set(self.active_count)
         return goals
 

@@ -29,14 +29,11 @@ def _r(v: float | None, nd: int = 4) -> float | None:
 
 def robot(state: CycleState, resources: list[str]) -> dict[str, Any]:
     obs = state.obs
-    out_resources: dict[str, Any] = {}
-    for name in resources:
-        held = state.holders.get(name)
-        out_resources[name] = (
-            None
-            if held is None
-            else {"task": held[0], "behavior": held[1], "label": state.label_of(held[0])}
-        )
+    holders = {name: state.holders.get(name) for name in resources}
+    out_resources = {
+        name: None if h is None else {"task": h[0], "behavior": h[1], "label": state.label_of(h[0])}
+        for name, h in holders.items()
+    }
     path = None if state.path is None else [[_r(x, 3), _r(y, 3)] for x, y in state.path]
     status = dict(obs.status) if obs is not None else {}
     fov = status.get("camera_fov_rad", DEFAULT_FOV_RAD)
@@ -155,20 +152,10 @@ def auctions(state: CycleState, resources: list[str], limit: int | None = None) 
                 "winner_label": None, "bids": [], "bid_count": 0,
             }  # fmt: skip
             continue
-        bids: Any = record.bids
-        if limit is not None and len(bids) > limit:
-            top = getattr(bids, "top", None)
-            bids = (
-                top(limit)
-                if top is not None
-                else sorted(bids, key=lambda b: b.level, reverse=True)[:limit]
-            )
-        rows = []
-        for b in bids:
-            row = b.to_dict()
-            row["label"] = state.label_of(b.task)
-            row["level"] = _r(b.level, 6)
-            rows.append(row)
+        bids = record.bids if limit is None or len(record.bids) <= limit else record.top(limit)
+        rows = [
+            {**b.to_dict(), "label": state.label_of(b.task), "level": _r(b.level, 6)} for b in bids
+        ]
         out[name] = {
             "resource": name,
             "t": _r(record.t),

@@ -3,14 +3,10 @@ get, cancel, events.
 
 A created task is persisted before the 201 is sent, and joins the auctions on the next
 cycle. ``POST /api/v1/tasks:batch`` creates up to ``max_batch_tasks`` at once, all or
-nothing, in one commit; a bad body is a 422 whose ``field`` names its index (``[3].target``).
-``Idempotency-Key`` makes a retried POST return the same task(s) (also across restarts, the
-key is stored); reusing a key with a different body is 409.
-
-The routes are written once, against :class:`TaskService`: the single robot's
-:class:`~app.api.shell.Shell` and the fleet's :class:`~app.fleet.tasks.FleetTasks` implement
-it; :func:`task_router` takes the body model (the fleet's adds ``robot``) and the list's
-extra filter.
+nothing, in one commit (a bad body: 422 naming its index, ``[3].target``). ``Idempotency-Key``
+makes a retried POST return the same task(s), also across restarts; reusing a key with a
+different body is 409. The routes are written once, against :class:`TaskService` (the
+robot's :class:`~app.api.shell.Shell`, the fleet's :class:`~app.fleet.tasks.FleetTasks`).
 """
 
 # No ``from __future__ import annotations``: FastAPI reads the signatures of the routes that
