@@ -156,6 +156,7 @@ class Agent:
             plan=s.plan,
             path=s.path,
             link_buffered=len(self.outbox),
+            drive_mps=s.drive_mps,
         )
 
     async def _heartbeats(self, nc: Client) -> None:

@@ -234,6 +234,11 @@ class LocalRobot:
             return math.dist(a, b)
         return float(travel.seconds(a, b))
 
+    def _drive_mps(self) -> float:
+        """The speed :meth:`_travel` divides by (straight lines at 1 m/s without a map)."""
+        travel: Any = getattr(self._rt().library, "travel", None)
+        return 1.0 if travel is None else float(travel.max_speed_mps)
+
     def _task_of(self, spec: TaskSpec) -> Task | None:
         point = spec.target
         if point is None and spec.kind is not TaskKind.FIND:
@@ -303,6 +308,7 @@ class LocalRobot:
             resources=list(rt.resources),
             speed=rt.clock.speed,
             path=None if not view.get("path") else [(p[0], p[1]) for p in view["path"]],
+            drive_mps=self._drive_mps(),
         )
 
     def _pump(self, state: CycleState) -> None:

@@ -155,6 +155,7 @@ class MemoryRobot:
             driver={"name": "memory"},
             resources=["drive"],
             speed=self.time_speed,
+            drive_mps=self.speed_mps,
         )
 
     # -- motion ------------------------------------------------------------------------

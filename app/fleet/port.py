@@ -61,6 +61,8 @@ class RobotStatus:
     resources: list[str] = field(default_factory=list)
     speed: float = 1.0
     path: list[tuple[float, float]] | None = None
+    drive_mps: float | None = None
+    """Nominal driving speed (the heartbeat's ``drive_mps``)."""
 
 
 EventSink = Callable[[LocalEvent], None]

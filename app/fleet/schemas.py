@@ -114,6 +114,9 @@ class Heartbeat(Message):
     """Waypoints of the drive's current task (the dashboard draws them)."""
     link_buffered: int = 0
     """Events still waiting to reach JetStream (non-zero after NATS was away)."""
+    drive_mps: float | None = None
+    """The robot's nominal driving speed: the fleet's re-planning predicts its travel as
+    straight lines at this speed (``None``: unknown; the fleet then leaves its plan alone)."""
 
 
 class BidRequest(Message):

@@ -11,7 +11,12 @@ loops, all owned by :meth:`run`:
 * the dispatcher (5 Hz): robots silent for 2 s are lost and their tasks re-auctioned; tasks
   without a robot are auctioned; a task the assignee's plan predicts will miss its deadline
   is offered to the others and moved when one of them can make it; orders not yet in
-  JetStream are sent again (:mod:`app.fleet.outbox`).
+  JetStream are sent again (:mod:`app.fleet.outbox`); after requests, and when a robot comes
+  free while a task waits, it re-plans as the online benchmark does (:mod:`app.fleet.replanner`).
+
+A task moves (:meth:`FleetService._move`, whatever the reason) by a new attempt: the old robot
+gets a ``revoke``, the new one an ``assign`` of the next attempt, and the old attempt's events
+no longer count: never held twice, never lost. A started task moves only off a lost robot.
 
 Awards are serialised (one round at a time, each waiting briefly for the previous winner to
 have the task), so every quote sees the tasks already given out.
@@ -31,13 +36,15 @@ from nats.aio.client import Client
 from nats.aio.msg import Msg
 from pydantic import ValidationError
 
-from app.fleet import bus, subjects
+from app.fleet import bus, dispatch, subjects
 from app.fleet.auction import RoundResult, bid_round, winner
 from app.fleet.ledger import Ledger
 from app.fleet.outbox import Outbox
 from app.fleet.records import FleetTask
+from app.fleet.replanner import Replanner
 from app.fleet.robots import LOST_AFTER_S, RobotEntry, RobotTable
 from app.fleet.schemas import BidReply, Heartbeat, Stop, TaskEvent, TaskOrder, decode
+from app.fleet.settling import Unsettled
 from app.runtime.clock import RealClock
 from app.runtime.errors import Conflict, NotFound, Rejected, Unavailable
 from app.runtime.hub import Hub
@@ -46,11 +53,6 @@ from app.store import Store
 log = logging.getLogger("abbra.fleet.service")
 
 TICK_S = 0.2
-MISSING_GRACE_S = 3.0
-"""A live robot's plan may leave out an acknowledged task this long (its final event in flight)."""
-REAUCTION_BACKOFF_S = 5.0
-SETTLE_S = 0.5
-"""How long a round waits for the previous winner to report it has its task."""
 
 
 class FleetService:
@@ -75,8 +77,8 @@ class FleetService:
         self.outbox = Outbox()
         self._awarding = asyncio.Lock()
         self._batching = asyncio.Lock()
-        self._unsettled: dict[str, tuple[asyncio.Event, str, float]] = {}
-        """Tasks just awarded: (set when the winner has it, the winner, monotonic award time)."""
+        self._unsettled = Unsettled()
+        self.replanner = Replanner()
         self.estop_all = False
         self.round_latencies: deque[float] = deque(maxlen=10_000)
         self.awards = 0
@@ -161,6 +163,7 @@ class FleetService:
             await self.ledger.commit([task])
             if task.robot is not None:
                 await self.outbox.send_now(task.robot, "assign", task)
+                self.replanner.requested(0 if task.pinned else 1, time.monotonic())
         return task, False
 
     async def submit_batch(
@@ -176,6 +179,7 @@ class FleetService:
                 self.ledger.new(o, k, digest, "batch") for o, k in zip(orders, keys, strict=True)
             ]
             await self.ledger.commit(tasks)
+        self.replanner.requested(len(tasks), time.monotonic())
         return tasks, False
 
     async def cancel(self, task_id: str) -> FleetTask:
@@ -212,7 +216,7 @@ class FleetService:
         self, order: TaskOrder, *, only: str | None = None, exclude: list[str] | None = None
     ) -> BidReply | None:
         """The best bid for ``order`` (``Rejected`` when every live robot refuses it)."""
-        await self._settle()
+        await self._unsettled.wait({e.id for e in self.robots.alive()})  # the last winners
         expected = {e.id for e in self.robots.alive()} - set(exclude or [])
         if only is not None:
             expected &= {only}
@@ -228,19 +232,6 @@ class FleetService:
             first = result.replies[0]
             raise Rejected(first.reason or "no robot can do this task", first.field)
         return best
-
-    async def _settle(self) -> None:
-        """Wait (bounded) until the last winners report they have their tasks."""
-        mono = time.monotonic()
-        alive = {e.id for e in self.robots.alive()}
-        self._unsettled = {
-            k: v for k, v in self._unsettled.items()
-            if not v[0].is_set() and v[1] in alive and mono - v[2] < SETTLE_S
-        }  # fmt: skip
-        waits = [done.wait() for done, _, _ in self._unsettled.values()]
-        if waits:
-            with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(asyncio.gather(*waits), SETTLE_S)
 
     def _assign(
         self, task: FleetTask, robot: str | None, previous: str | None, *, stored: bool = True
@@ -263,7 +254,7 @@ class FleetService:
         if robot is not None:
             task.last_robot = robot
             self.awards += 1
-            self._unsettled[task.id] = (asyncio.Event(), robot, time.monotonic())
+            self._unsettled.awarded(task.id, robot)
         if stored:
             self.ledger.record(task, event)
 
@@ -288,10 +279,36 @@ class FleetService:
             robot = None if best is None else best.robot_id
             if robot is None and (old is None or old not in exclude):
                 return  # nobody (else) answered: it stays where it is, or waits unassigned
-            log.info("fleet: task %s %s -> %s (%s)", task.id, old, robot, why)
-            self._assign(task, robot, old)
-            if robot is not None:
-                await self.outbox.send_now(robot, "assign", task)
+            await self._move(task, robot, why)
+
+    async def _move(self, task: FleetTask, robot: str | None, why: str) -> None:
+        """The one handover: revoke the current attempt, assign the next one to ``robot``."""
+        log.info("fleet: task %s %s -> %s (%s)", task.id, task.robot, robot, why)
+        self._assign(task, robot, task.robot)
+        if robot is not None:
+            await self.outbox.send_now(robot, "assign", task)
+
+    async def _replan(self) -> None:
+        """Between requests: :func:`app.fleet.allocation.replan` on the mirror of the robots'
+        plans (:mod:`app.fleet.replanner`), then its moves, each still as it was mirrored."""
+        open_tasks, mono = self.ledger.unfinished.values(), time.monotonic()
+        job = self.replanner.job(
+            self.robots.alive(), open_tasks, self.now(), self.clock.speed, mono
+        )
+        if job is None:
+            return
+        awards = self.awards
+        moves = await self.replanner.run(job)
+        async with self._awarding:
+            if self.awards != awards:  # an award overtook the mirror
+                self.replanner.again(job, time.monotonic())
+                return
+            live = {e.id for e in self.robots.alive()}
+            for move in moves:
+                task = self.tasks.get(move.task)
+                if task is not None and move.still_valid(task) and move.target in live:
+                    self.replanner.moved += 1
+                    await self._move(task, move.target, "replan")
 
     # -- what the robots say -----------------------------------------------------------
     async def _on_heartbeat(self, msg: Msg) -> None:
@@ -333,9 +350,7 @@ class FleetService:
     def _settled(self, task: FleetTask) -> None:
         task.acked = True
         self.ledger.record(task, None)
-        waiting = self._unsettled.pop(task.id, None)
-        if waiting is not None:
-            waiting[0].set()
+        self._unsettled.settled(task.id)
 
     def _on_event(self, msg: Msg) -> None:
         try:
@@ -345,6 +360,8 @@ class FleetService:
         task = self.ledger.apply(ev)
         if task is not None and ev.kind in ("accepted", "restored") and not task.acked:
             self._settled(task)
+        if task is not None and task.finished:
+            self.replanner.came_free(time.monotonic())
 
     # -- the dispatcher ----------------------------------------------------------------
     async def _dispatcher(self) -> None:
@@ -367,26 +384,16 @@ class FleetService:
             for task in [t for t in self.ledger.unfinished.values() if t.robot == entry.id]:
                 if not task.finished and not task.pinned:
                     await self._reauction(task, exclude=[entry.id], why="robot lost")
-        alive = {e.id: e for e in self.robots.alive()}
+        alive = {e.id for e in self.robots.alive()}
         grace_over = mono - self.started_mono > 2 * self.robots.lost_after_s
-        for task in list(self.ledger.unfinished.values()):
-            if task.finished or task.pinned or mono < task.reauction_after:
-                continue
-            if task.robot is None:
-                if alive:
-                    task.reauction_after = mono + 1.0
-                    await self._reauction(task, exclude=[], why="unassigned")
-            elif task.robot not in alive and grace_over and task.robot not in self.robots.robots:
-                task.reauction_after = mono + 1.0  # assigned before a restart to a robot unseen
-                await self._reauction(task, exclude=[task.robot], why="robot unknown")
-            elif task.missing_since is not None and mono - task.missing_since > MISSING_GRACE_S:
-                task.reauction_after = mono + REAUCTION_BACKOFF_S
-                await self._reauction(task, exclude=[], why="robot dropped it")
-            elif task.feasible is False and task.status == "queued" and len(alive) > 1:
-                task.reauction_after = mono + REAUCTION_BACKOFF_S
-                await self._reauction(
-                    task, exclude=[task.robot], why="predicted miss", only_if_feasible=True
-                )
+        for r in dispatch.due(
+            list(self.ledger.unfinished.values()), alive, self.robots.robots, mono,
+            grace_over=grace_over,
+        ):  # fmt: skip
+            await self._reauction(
+                r.task, exclude=r.exclude, why=r.why, only_if_feasible=r.only_if_feasible
+            )
+        await self._replan()
 
     @staticmethod
     def new_id() -> str:

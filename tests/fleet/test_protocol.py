@@ -33,8 +33,11 @@ class Fleet:
     robots: dict[str, MemoryRobot] = field(default_factory=dict)
     agents: dict[str, tuple[Agent, asyncio.Event, asyncio.Task[None]]] = field(default_factory=dict)
 
-    async def add_agent(self, rid: str, pose: tuple[float, float]) -> MemoryRobot:
-        robot = MemoryRobot(rid, pose, time_speed=SPEED, run_hz=50)
+    async def add_agent(
+        self, rid: str, pose: tuple[float, float], run_hz: float | None = 50
+    ) -> MemoryRobot:
+        """A robot that drives on its own at ``run_hz`` (``None``: only when advanced)."""
+        robot = MemoryRobot(rid, pose, time_speed=SPEED, run_hz=run_hz)
         agent = Agent(robot, url=self.url, robot_id=rid)
         stop = asyncio.Event()
         self.robots[rid] = robot

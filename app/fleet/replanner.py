@@ -1,0 +1,107 @@
+"""When the fleet service re-plans between requests: :func:`app.fleet.allocation.replan`
+on the :mod:`~app.fleet.mirror` of the robots' plans, with the online benchmark's triggers.
+
+As :class:`app.bench.fleet_policies.AbbraFleetPolicy` does in ``abbra bench fleet
+--reading online``: after accepted requests (a single POST, or a batch once the dispatcher
+has awarded its tasks; ``batch`` = how many) the full step with :data:`ONLINE`; when a robot
+comes free (one of its tasks ended) while a task waits (a queued task predicted to miss),
+the retry step (no rebalance, ``ONLINE.retry_iterations`` re-auctions). The mirror is taken
+once the heartbeats agree with the ledger (the new tasks acknowledged and listed), or after
+:data:`WAIT_S` with the robots that agree. The step itself runs on a worker thread: it is
+about a millisecond for a few robots and tens of ms with a hundred open tasks, and the
+event loop keeps serving meanwhile (its figures: ``cpu_ms``, ``abbra bench fleet-service``).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections import deque
+from collections.abc import Iterable
+from dataclasses import dataclass, replace
+from datetime import datetime
+
+from app.fleet.allocation import ONLINE, Replan
+from app.fleet.mirror import Mirror, Move, mirror
+from app.fleet.records import FleetTask
+from app.fleet.robots import RobotEntry
+
+WAIT_S = 1.0
+"""How long a re-plan waits for heartbeats to catch up with the ledger."""
+
+
+@dataclass(frozen=True, slots=True)
+class Job:
+    mirror: Mirror
+    settings: Replan
+    batch: int
+    seed: int
+
+
+class Replanner:
+    def __init__(self, settings: Replan = ONLINE, wait_s: float = WAIT_S) -> None:
+        self.settings = settings
+        self.wait_s = wait_s
+        self.requests = 0
+        """Accepted requests since the last re-plan."""
+        self.freed = False
+        """A robot came free since the last re-plan."""
+        self.since: float | None = None
+        self.runs = 0
+        self.moved = 0
+        self.cpu_ms: deque[float] = deque(maxlen=10_000)
+        """CPU time of each step (worker thread), ms."""
+
+    def requested(self, n: int, mono: float) -> None:
+        self.requests += n
+        self.since = mono if self.since is None else self.since
+
+    def came_free(self, mono: float) -> None:
+        self.freed = True
+        self.since = mono if self.since is None else self.since
+
+    def job(
+        self,
+        robots: Iterable[RobotEntry],
+        tasks: Iterable[FleetTask],
+        now: datetime,
+        speed: float,
+        mono: float,
+    ) -> Job | None:
+        """The re-plan due now (``None``: nothing to do, or wait for the heartbeats)."""
+        if not self.requests and not self.freed:
+            return None
+        tasks = list(tasks)
+        m = mirror(robots, tasks, now, speed)
+        awaiting = any(t.robot is None and not t.pinned and not t.finished for t in tasks)
+        patient = self.since is not None and mono - self.since < self.wait_s
+        if patient and (awaiting or m.in_flight):
+            return None
+        batch, settings = self.requests, self.settings
+        if not batch:
+            if not m.unplaced or not settings.retry_iterations:
+                self.freed, self.since = False, None
+                return None
+            settings = replace(settings, exchange=False, iterations=settings.retry_iterations)
+        self.requests, self.freed, self.since = 0, False, None
+        if not m.plans:
+            return None
+        self.runs += 1
+        return Job(m, settings, batch, self.runs)
+
+    async def run(self, job: Job) -> list[Move]:
+        """The job's moves, computed on a worker thread."""
+
+        def work() -> tuple[list[Move], float]:
+            c0 = time.thread_time()
+            moves = job.mirror.replan(job.batch, job.settings, job.seed)
+            return moves, (time.thread_time() - c0) * 1e3
+
+        moves, ms = await asyncio.to_thread(work)
+        self.cpu_ms.append(ms)
+        return moves
+
+    def again(self, job: Job, mono: float) -> None:
+        """An award overtook the job's mirror: do it again on the next one."""
+        self.requests += job.batch
+        self.came_free(mono)
