@@ -25,18 +25,12 @@ from app.runtime.errors import Conflict, Rejected, TooMany, Unavailable
 from app.runtime.library import BehaviorLibrary
 from app.runtime.metrics import LoopMetrics
 from app.runtime.state import TaskEvent
-from app.runtime.taskrecord import Event, TaskRecord
-from app.runtime.validate import field_of, indexed, make_spec
+from app.runtime.taskrecord import FINISHED, Event, TaskRecord
+from app.runtime.validate import indexed, make_spec, rejected
 from app.settings import Settings
 from app.store import Rows, Store, StoredTask
 from app.store_unsaved import Retry
 
-_FINAL = {
-    EventKind.COMPLETED: "completed",
-    EventKind.MISSED: "missed",
-    EventKind.CANCELLED: "cancelled",
-    EventKind.FAILED: "failed",
-}
 _HOLDING = frozenset({EventKind.WON, EventKind.LOST})
 """Resource changes: in the event log, on the stream only with ``stream_all_events``."""
 
@@ -76,7 +70,6 @@ class TaskTable:
         self.recent_limit = settings.recent_tasks
         self._unfinished: dict[str, TaskRecord] = {}
         self._recent: OrderedDict[str, TaskRecord] = OrderedDict()
-        self._by_key: dict[str, str] = {}
         self._inflight: dict[str, asyncio.Future[Submitted]] = {}
         self.next_ord = 1
         self.events: list[TaskEvent] = []  # since the loop last published a cycle's state
@@ -130,12 +123,10 @@ class TaskTable:
     async def _find_keyed(self, key: str, n: int) -> tuple[TaskRecord, ...]:
         found: list[TaskRecord] = []
         for i in range(n):
-            k = key if i == 0 else f"{key}#{i}"
-            task_id = self._by_key.get(k)
-            record = None if task_id is None else self.get(task_id)
-            if record is None:
-                stored = await self.store.find_key(k)
-                record = None if stored is None else self._from_stored(stored)
+            stored = await self.store.find_key(key if i == 0 else f"{key}#{i}")
+            if stored is None:
+                break
+            record = self.get(stored.data["id"]) or self._from_stored(stored)
             if record is None:
                 break
             found.append(record)
@@ -239,7 +230,7 @@ class TaskTable:
         try:
             goal = self.library.build_goal(spec, validated=True)
         except ValueError as exc:
-            raise Rejected(str(exc), field_of(str(exc))) from exc
+            raise rejected(str(exc)) from exc
         estimate: float | None = None
         if snap is not None:
             with contextlib.suppress(Exception):
@@ -262,8 +253,6 @@ class TaskTable:
         """Add or replace a task's record (a finished one moves to the recent cache)."""
         self._views = None
         self.next_ord = max(self.next_ord, record.ord + 1)
-        if record.idempotency_key is not None:
-            self._by_key[record.idempotency_key] = record.id
         if not record.finished:
             self._unfinished[record.id] = record
             return
@@ -271,18 +260,14 @@ class TaskTable:
         self._recent[record.id] = record
         self._recent.move_to_end(record.id)
         while len(self._recent) > self.recent_limit:
-            _, old = self._recent.popitem(last=False)
-            self.unsaved.evicted(old)
-            if old.idempotency_key is not None:
-                self._by_key.pop(old.idempotency_key, None)
+            self.unsaved.evicted(self._recent.popitem(last=False)[1])
 
     def forget(self, task_id: str) -> None:
         """Drop a task that was never committed."""
         self._views = None
-        record = self._unfinished.pop(task_id, None) or self._recent.pop(task_id, None)
+        self._unfinished.pop(task_id, None)
+        self._recent.pop(task_id, None)
         self.unsaved.forget(task_id)
-        if record is not None and record.idempotency_key is not None:
-            self._by_key.pop(record.idempotency_key, None)
 
     def note(self, record: TaskRecord, *, stream: bool = True, row: bool = True) -> None:
         """Keep ``record`` after its latest event; queue that event (and, with ``row``, the
@@ -322,8 +307,8 @@ class TaskTable:
             if record is None:
                 continue
             extra = {"goal": ev.goal, "behavior": ev.behavior, "resource": ev.resource}
-            if ev.kind in _FINAL and ev.goal in (None, ev.task):
-                self.finish(record, _FINAL[ev.kind], now, ev.detail, estimates.get(ev.task), extra)
+            if ev.kind.value in FINISHED and ev.goal in (None, ev.task):
+                self.finish(record, ev.kind.value, now, ev.detail, estimates.get(ev.task), extra)
                 continue
             kind = ev.kind.value
             if ev.kind is EventKind.COMPLETED:

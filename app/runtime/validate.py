@@ -1,10 +1,9 @@
 """The one domain validator: from a :class:`~app.runtime.commands.TaskRequest` to a spec.
 
-Pydantic (``app.api.schemas``) checks the shape of a body: types, finite numbers, lengths,
-unknown fields. Everything that is about meaning is here, once, for the API, the batch
-route and scenario runs alike: what a kind needs (a target, an object), whether the
-deadline is ahead, and, through the behavior library, whether this robot has the resources
-and the world has the place or the object. Each refusal is a
+Pydantic (``app.api.schemas``) checks the shape of a body. Meaning is checked here, once, for
+the API, the batch route, the fleet's agents and scenario runs alike: what a kind needs (a
+target, an object), whether the deadline is ahead, and, through the behavior library, whether
+this robot has the resources and the world has the place or the object. Each refusal is a
 :class:`~app.runtime.errors.Rejected` that names the field.
 """
 
@@ -38,43 +37,10 @@ def make_spec(
     late_policy: LatePolicy,
     bidding: str = "paper",
 ) -> TaskSpec:
-    """A validated spec on the robot clock, or :class:`Rejected` naming the problem.
-
+    """A validated spec on the robot clock, or :class:`Rejected` naming the problem;
     ``late_policy`` and ``bidding`` are the defaults for requests that do not say."""
-    if req.bidding is not None and req.bidding not in BIDDINGS:
-        raise Rejected(f"bidding: must be 'paper' or 'plus', got {req.bidding!r}", "bidding")
-    if req.kind in NEEDS_TARGET and req.target is None:
-        raise Rejected(f"target: kind {req.kind.value!r} needs a target {{x, y}}", "target")
-    if req.kind in NEEDS_OBJECT and not req.object:
-        raise Rejected(f"object: kind {req.kind.value!r} needs an object name", "object")
-    if req.target is not None and not all(math.isfinite(v) for v in req.target):
-        raise Rejected(f"target: {req.target!r} is not a pair of finite numbers", "target")
-    if req.deadline_s is not None and req.deadline_at is not None:
-        raise Rejected("deadline_s: give deadline_s or deadline_at, not both", "deadline_s")
-    deadline_t: float | None = None
-    if req.deadline_s is not None:
-        if not math.isfinite(req.deadline_s):
-            raise Rejected(f"deadline_s: {req.deadline_s!r} is not a finite number", "deadline_s")
-        if req.deadline_s <= 0:
-            raise Rejected(
-                f"deadline_s: {req.deadline_s} s is not in the future (must be > 0)", "deadline_s"
-            )
-        deadline_t = now_s + req.deadline_s
-    elif req.deadline_at is not None:
-        deadline_t = from_wall(clock, req.deadline_at)
-        if deadline_t > now_s + MAX_AHEAD_S:
-            raise Rejected(
-                f"deadline_at: {req.deadline_at.isoformat()} is more than {MAX_AHEAD_S:g} s "
-                "ahead of the robot's time",
-                "deadline_at",
-            )
-        if deadline_t <= now_s:
-            raise Rejected(
-                f"deadline_at: {iso(req.deadline_at)} is in the past "
-                f"(the robot's time is {iso(to_wall(clock, now_s))}; see GET /api/v1/time)",
-                "deadline_at",
-            )
     try:
+        _check(req)
         spec = TaskSpec(
             id=task_id,
             kind=req.kind,
@@ -82,7 +48,7 @@ def make_spec(
             requested_t=now_s,
             target=req.target,
             object=req.object,
-            deadline_t=deadline_t,
+            deadline_t=_deadline_t(req, now_s, clock),
             constraint=req.constraint or Constraint.CRITICAL,
             late_policy=req.late_policy or late_policy,
             reading=req.reading or DeadlineReading.FINISH,
@@ -91,17 +57,50 @@ def make_spec(
         )
         library.validate(spec)  # resources, the place on the map, the object in the world
     except ValueError as exc:
-        raise Rejected(str(exc), field_of(str(exc))) from exc
+        raise rejected(str(exc)) from exc
     return spec
 
 
-def field_of(message: str) -> str | None:
-    """The field a library message starts with (``"target: ..."`` -> ``"target"``)."""
+def _check(req: TaskRequest) -> None:
+    if req.bidding is not None and req.bidding not in BIDDINGS:
+        raise ValueError(f"bidding: must be 'paper' or 'plus', got {req.bidding!r}")
+    if req.kind in NEEDS_TARGET and req.target is None:
+        raise ValueError(f"target: kind {req.kind.value!r} needs a target {{x, y}}")
+    if req.kind in NEEDS_OBJECT and not req.object:
+        raise ValueError(f"object: kind {req.kind.value!r} needs an object name")
+    if req.target is not None and not all(math.isfinite(v) for v in req.target):
+        raise ValueError(f"target: {req.target!r} is not a pair of finite numbers")
+    if req.deadline_s is not None and req.deadline_at is not None:
+        raise ValueError("deadline_s: give deadline_s or deadline_at, not both")
+
+
+def _deadline_t(req: TaskRequest, now_s: float, clock: Clock) -> float | None:
+    if req.deadline_s is not None:
+        if not math.isfinite(req.deadline_s):
+            raise ValueError(f"deadline_s: {req.deadline_s!r} is not a finite number")
+        if req.deadline_s <= 0:
+            raise ValueError(f"deadline_s: {req.deadline_s} s is not in the future (must be > 0)")
+        return now_s + req.deadline_s
+    if req.deadline_at is None:
+        return None
+    deadline_t = from_wall(clock, req.deadline_at)
+    if deadline_t > now_s + MAX_AHEAD_S:
+        raise ValueError(
+            f"deadline_at: {req.deadline_at.isoformat()} is more than {MAX_AHEAD_S:g} s "
+            "ahead of the robot's time"
+        )
+    if deadline_t <= now_s:
+        raise ValueError(
+            f"deadline_at: {iso(req.deadline_at)} is in the past "
+            f"(the robot's time is {iso(to_wall(clock, now_s))}; see GET /api/v1/time)"
+        )
+    return deadline_t
+
+
+def rejected(message: str) -> Rejected:
+    """A refusal naming the field its message starts with (``"target: ..."`` -> ``target``)."""
     head, sep, _ = message.partition(":")
-    head = head.strip()
-    if sep and head.isidentifier():
-        return head
-    return None
+    return Rejected(message, head.strip() if sep and head.strip().isidentifier() else None)
 
 
 def indexed(exc: Rejected, index: int) -> Rejected:
