@@ -27,6 +27,10 @@ def _r(v: float | None, nd: int = 4) -> float | None:
     return round(v, nd)
 
 
+def _xy(p: tuple[float, float] | None) -> list[float | None] | None:
+    return None if p is None else [_r(p[0], 3), _r(p[1], 3)]
+
+
 def robot(state: CycleState, resources: list[str]) -> dict[str, Any]:
     obs = state.obs
     holders = {name: state.holders.get(name) for name in resources}
@@ -34,7 +38,7 @@ def robot(state: CycleState, resources: list[str]) -> dict[str, Any]:
         name: None if h is None else {"task": h[0], "behavior": h[1], "label": state.label_of(h[0])}
         for name, h in holders.items()
     }
-    path = None if state.path is None else [[_r(x, 3), _r(y, 3)] for x, y in state.path]
+    path = None if state.path is None else [_xy(p) for p in state.path]
     status = dict(obs.status) if obs is not None else {}
     fov = status.get("camera_fov_rad", DEFAULT_FOV_RAD)
     driver = dict(state.driver)
@@ -90,14 +94,8 @@ def map_frame(world: World) -> dict[str, Any]:
     grid: dict[str, Any] | None = None
     if occ is not None:
         rows, cols = occ.shape
-        grid = {
-            "image": MAP_IMAGE_PATH,
-            "width": cols,
-            "height": rows,
-            "free": 254,
-            "occupied": 0,
-            "unknown": 205,
-        }
+        grid = {"image": MAP_IMAGE_PATH, "width": cols, "height": rows}
+        grid.update(free=254, occupied=0, unknown=205)  # map_saver's grey levels
     return {
         "origin": [world.origin_m[0], world.origin_m[1]],
         "resolution": WALL_WORLD_RESOLUTION_M if occ is None else occ.resolution_m,
@@ -119,18 +117,15 @@ def world_map(state: CycleState, world: World, walls: bool = True) -> dict[str, 
             pos = state.sightings[o.name]
         elif o.known or o.name in state.seen:
             pos = state.objects.get(o.name, o.position)
-        true_pos = state.objects.get(o.name)
         objects.append(
             {
                 "name": o.name,
                 "color": o.color,
-                "position": None if pos is None else [_r(pos[0], 3), _r(pos[1], 3)],
+                "position": _xy(pos),
                 "known": pos is not None,
                 "portable": o.portable,
                 "held": holding == o.name,
-                "true_position": None
-                if true_pos is None
-                else [_r(true_pos[0], 3), _r(true_pos[1], 3)],
+                "true_position": _xy(state.objects.get(o.name)),
             }
         )
     return {
@@ -177,7 +172,7 @@ def robot_message(state: CycleState, resources: list[str]) -> dict[str, Any]:
 
 
 def task_message(state: CycleState, item: TaskEvent) -> dict[str, Any]:
-    task = item.task.public(state.clock_t, state.estimates.get(item.task.id))
+    task = state.public(item.task)
     return {"type": "task", "t": _r(state.clock_t), "event": item.event, "task": task}
 
 

@@ -58,11 +58,8 @@ async def stream(websocket: WebSocket) -> None:
 
 
 async def _deny(websocket: WebSocket, status: int, detail: str) -> None:
-    """Refuse the handshake with an HTTP answer (or a close code where the server has none)."""
-    if "websocket.http.response" in websocket.scope.get("extensions", {}):
-        await websocket.send_denial_response(JSONResponse({"detail": detail}, status_code=status))
-    else:
-        await websocket.close(code=4000 + status, reason=detail[:120])
+    """Refuse the handshake with an HTTP answer (uvicorn has the denial extension)."""
+    await websocket.send_denial_response(JSONResponse({"detail": detail}, status_code=status))
 
 
 async def _serve(websocket: WebSocket, source: StreamSource) -> None:
