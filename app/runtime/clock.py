@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from datetime import UTC, datetime, timedelta
 from typing import Protocol
 
@@ -38,14 +37,12 @@ class Clock(Protocol):
 class SimulatedClock:
     """Robot time that only moves when told to."""
 
-    def __init__(
-        self, epoch: datetime | None = None, start_s: float = 0.0, speed: float = 1.0
-    ) -> None:
+    def __init__(self, epoch: datetime | None = None, speed: float = 1.0) -> None:
         if not speed > 0:
             raise ValueError(f"speed must be positive, got {speed!r}")
         self.epoch = epoch or datetime.now(UTC)
         self.speed = speed
-        self._t_s = start_s
+        self._t_s = 0.0
 
     def now(self) -> float:
         return self._t_s
@@ -64,19 +61,13 @@ class SimulatedClock:
 class RealClock:
     """Robot time from the monotonic clock, ``speed`` times faster than real time."""
 
-    def __init__(
-        self,
-        epoch: datetime | None = None,
-        speed: float = 1.0,
-        monotonic: Callable[[], float] = time.monotonic,
-    ) -> None:
+    def __init__(self, epoch: datetime | None = None, speed: float = 1.0) -> None:
         self.epoch = epoch or datetime.now(UTC)
         self.speed = speed
-        self._monotonic = monotonic
-        self._m0 = monotonic()
+        self._m0 = time.monotonic()
 
     def now(self) -> float:
-        return (self._monotonic() - self._m0) * self.speed
+        return (time.monotonic() - self._m0) * self.speed
 
     def tick(self, period_s: float) -> None:
         return None
@@ -84,7 +75,7 @@ class RealClock:
     def resume(self, t_s: float) -> None:
         if t_s > self.now():
             wall = to_wall(self, self.now())
-            self._m0 = self._monotonic() - t_s / self.speed
+            self._m0 = time.monotonic() - t_s / self.speed
             self.epoch = wall - timedelta(seconds=t_s / self.speed)
 
 

@@ -11,6 +11,7 @@ so a restart on the same database does not request them twice.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -58,17 +59,16 @@ class Schedule:
     ) -> list[tuple[ScheduledTask, float]]:
         """The tasks due by ``now`` and the instant each fell due; they leave the schedule."""
         ready: list[tuple[ScheduledTask, float]] = []
+        waiting: list[ScheduledTask] = []
         for t in self.waiting:
             due = self.start_s + t.at_s
             if t.after is not None:
-                if t.after not in completed_at:
-                    continue
-                due = max(due, completed_at[t.after])
+                due = max(due, completed_at.get(t.after, math.inf))
             if due <= now + 1e-9:
                 ready.append((t, due))
-        if ready:
-            gone = {id(t) for t, _ in ready}
-            self.waiting = [t for t in self.waiting if id(t) not in gone]
+            else:
+                waiting.append(t)
+        self.waiting = waiting
         return ready
 
     def can_come(self, ended: Mapping[str, str]) -> bool:

@@ -73,8 +73,10 @@ def json_response(
     return Response(dumps(content), status, headers, media_type="application/json")
 
 
-def request_digest(bodies: Sequence[TaskCreate]) -> str:
+def request_digest(key: str | None, bodies: Sequence[TaskCreate]) -> str | None:
     """What an ``Idempotency-Key`` is bound to: a hash of the request's canonical JSON."""
+    if key is None:
+        return None
     dumped = [b.model_dump(mode="json", exclude_none=True) for b in bodies]
     canonical = json.dumps(dumped[0] if len(dumped) == 1 else dumped, sort_keys=True)
     return hashlib.sha256(canonical.encode()).hexdigest()
@@ -92,20 +94,15 @@ def task_router(
     list route's ``robot`` filter."""
     router = APIRouter(prefix="/tasks", tags=["tasks"])
 
-    async def submit(
-        tasks: TaskService, bodies: Sequence[TaskCreate], key: str | None, batch: bool
-    ) -> tuple[list[View], bool]:
-        digest = None if key is None else request_digest(bodies)
-        return await tasks.submit(bodies, key, digest, batch=batch)
-
     @router.post("", status_code=201, response_model=TaskOut, dependencies=Mutating)
     async def create_task(
         body: body_model,  # type: ignore[valid-type]
         tasks: Tasks,
-        idempotency_key: KeyHeader = None,
+        key: KeyHeader = None,
     ) -> Response:
         """Accept a task; the answer tells its estimate and whether its deadline is feasible."""
-        (view,), replayed = await submit(tasks, [body], idempotency_key, False)
+        digest = request_digest(key, [body])
+        (view,), replayed = await tasks.submit([body], key, digest, batch=False)
         headers = {"Location": f"/api/v1/tasks/{view['id']}"}
         if replayed:
             headers["Idempotent-Replayed"] = "true"
@@ -116,14 +113,14 @@ def task_router(
         request: Request,
         tasks: Tasks,
         bodies: Annotated[list[body_model], Body(min_length=1)],  # type: ignore[valid-type]
-        idempotency_key: KeyHeader = None,
+        key: KeyHeader = None,
     ) -> Response:
         """Accept up to ``max_batch_tasks`` tasks at once: all of them, in order, in one
         commit, or none (422 naming the index of the first bad body)."""
         limit = request.app.state.settings.max_batch_tasks
         if len(bodies) > limit:
             raise Rejected(f"body: {len(bodies)} tasks is more than the limit of {limit}", "body")
-        views, replayed = await submit(tasks, bodies, idempotency_key, True)
+        views, replayed = await tasks.submit(bodies, key, request_digest(key, bodies), batch=True)
         return json_response(views, 201, {"Idempotent-Replayed": "true"} if replayed else None)
 
     @router.get("", response_model=list[TaskOut])
