@@ -19,6 +19,7 @@ from app.runtime.state import CycleState, TaskEvent
 from app.settings import Settings
 
 DEFAULT_FOV_RAD = math.radians(60.0)
+SNAPSHOT_FINISHED = 200
 
 
 def _r(v: float | None, nd: int = 4) -> float | None:
@@ -203,14 +204,6 @@ def metrics_message(
     }
 
 
-def recent_tasks(state: CycleState, finished_limit: int) -> list[dict[str, Any]]:
-    """Every unfinished task plus the latest ``finished_limit`` finished ones, by order."""
-    records = list(state.tasks.values())
-    records += list(state.recent.values())[-finished_limit:] if finished_limit else []
-    records.sort(key=lambda r: r.ord)
-    return [state.public(r) for r in records]
-
-
 def snapshot_message(
     state: CycleState,
     *,
@@ -221,16 +214,18 @@ def snapshot_message(
     summary: Mapping[str, Any],
     clients: int,
     dropped: int,
-    finished_limit: int = 200,
 ) -> dict[str, Any]:
-    """The first message a stream client gets: everything, as of ``state``."""
+    """The first message a stream client gets: everything, as of ``state`` (the unfinished
+    tasks and the latest :data:`SNAPSHOT_FINISHED` finished ones)."""
+    finished = list(state.recent.values())[-SNAPSHOT_FINISHED:]
+    tasks = sorted([*state.tasks.values(), *finished], key=lambda r: r.ord)
     return {
         "type": "snapshot",
         "t": _r(state.clock_t),
         "time": time_view(state, clock, settings),
         "robot": robot(state, resources),
         "map": world_map(state, world, walls=world.occupancy is None),
-        "tasks": recent_tasks(state, finished_limit),
+        "tasks": [state.public(r) for r in tasks],
         "auctions": auctions(state, resources, 100),
         "metrics": metrics_message(state, summary, clients, dropped),
     }

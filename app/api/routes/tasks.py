@@ -82,13 +82,9 @@ def request_digest(key: str | None, bodies: Sequence[TaskCreate]) -> str | None:
     return hashlib.sha256(canonical.encode()).hexdigest()
 
 
-def no_filter() -> None:
-    return None
-
-
 def task_router(
     body_model: type[TaskCreate] = TaskCreate,
-    list_filter: Callable[..., str | None] = no_filter,
+    list_filter: Callable[..., str | None] = lambda: None,
 ) -> APIRouter:
     """The task routes for ``body_model`` bodies; ``list_filter`` (a dependency) gives the
     list route's ``robot`` filter."""
