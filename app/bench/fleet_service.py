@@ -126,6 +126,7 @@ async def run_size(n: int, rounds: int, tasks: int, seed: int) -> dict[str, Any]
             d0 = time.perf_counter()
             await _until(lambda: all(t.robot not in (None, victim) for t in mine), 30.0)
             death_s = time.perf_counter() - d0
+            replan_ms = list(svc.replanner.cpu_ms)
         finally:
             stop.set()
             await asyncio.gather(*agents.values(), return_exceptions=True)
@@ -144,6 +145,12 @@ async def run_size(n: int, rounds: int, tasks: int, seed: int) -> dict[str, Any]
         "submit_p99_ms": round(1000 * _pct(submits, 0.99), 3),
         "held": len(mine),
         "death_to_reaward_s": round(death_s, 3),
+        "replans": svc.replanner.runs,
+        "replans_skipped": svc.replanner.skipped,
+        "replan_moves": svc.replanner.moved,
+        "replan_cpu_ms_p50": round(statistics.median(replan_ms), 3) if replan_ms else None,
+        "replan_cpu_ms_p99": round(_pct(replan_ms, 0.99), 3) if replan_ms else None,
+        "replan_cpu_ms_max": round(max(replan_ms), 3) if replan_ms else None,
     }
 
 

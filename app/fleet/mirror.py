@@ -8,7 +8,8 @@ order) and checked against the ledger, which is the truth about who holds which 
 
 A robot is mirrored only when the two agree exactly: the heartbeat lists every unfinished
 task the ledger gives it, at the ledger's attempt, and nothing else; it is running; it says
-how fast it drives (``drive_mps``: travel is straight lines at that speed); every task it
+how fast it drives (``drive_mps`` times its clock's ``speed``: travel is straight lines at
+the slowest robot's metres per wall second); every task it
 holds has a place and none is pinned; at most the first task is started (``active``).
 Any other robot is left out (:attr:`Mirror.unsettled` says why) and neither gives nor
 takes a task. The started task is never a stop: as in the benchmark, a robot commits to a
@@ -17,7 +18,7 @@ task when it sets off for it, so the plan starts where and when that task ends.
 A queued task the mirror predicts to miss is taken out of its robot's stops into
 :attr:`Mirror.unplaced` (the benchmark's waiting pool: re-planning tries to place it); one
 no robot can reach in time any more is left out altogether. A task re-planning does not
-place stays with its robot. Times are robot seconds from the mirror's instant (0). Pure.
+place stays with its robot. Times are wall seconds from the mirror's instant (0). Pure.
 """
 
 from __future__ import annotations
@@ -66,11 +67,12 @@ class Mirror:
     """Robots left out, with the reason."""
     in_flight: set[str] = field(default_factory=set)
     """The robots left out only because an order or an event is on its way (worth a wait)."""
-    drive_mps: float = 1.0
+    mps: float = 1.0
+    """Metres per wall second (the slowest mirrored robot's)."""
 
     @property
     def travel(self) -> Travel:
-        return euclidean(self.drive_mps)
+        return euclidean(self.mps)
 
     def moves(self, plans: Mapping[str, RobotPlan]) -> list[Move]:
         """The tasks ``plans`` (re-planned from this mirror) give to another robot."""
@@ -99,14 +101,11 @@ class Mirror:
         return self.moves(plans)
 
 
-def mirror(
-    robots: Iterable[RobotEntry], tasks: Iterable[FleetTask], now: datetime, speed: float
-) -> Mirror:
-    """The mirror of the live ``robots`` holding the unfinished ``tasks`` at ``now`` (wall
-    time; ``speed`` robot seconds per wall second, the fleet clock's)."""
+def mirror(robots: Iterable[RobotEntry], tasks: Iterable[FleetTask], now: datetime) -> Mirror:
+    """The mirror of the live ``robots`` holding the unfinished ``tasks`` at ``now``."""
 
     def secs(at: datetime) -> float:
-        return (at - now).total_seconds() * speed
+        return (at - now).total_seconds()
 
     by_robot: dict[str, list[FleetTask]] = {}
     for t in tasks:
@@ -116,7 +115,7 @@ def mirror(
     kept: list[tuple[RobotEntry, dict[str, FleetTask]]] = []
     for entry in robots:
         mine = {t.id: t for t in by_robot.get(entry.id, [])}
-        why = _unsettled(entry, mine, speed)
+        why = _unsettled(entry, mine)
         if why is None:
             kept.append((entry, mine))
         else:
@@ -125,7 +124,7 @@ def mirror(
                 m.in_flight.add(entry.id)
     if not kept:
         return m
-    m.drive_mps = min(float(e.hb.drive_mps or 1.0) for e, _ in kept)
+    m.mps = min(float(e.hb.drive_mps or 1.0) * e.hb.speed for e, _ in kept)
     travel = m.travel
     for entry, mine in kept:
         hb = entry.hb
@@ -161,15 +160,13 @@ def mirror(
     return m
 
 
-def _unsettled(entry: RobotEntry, mine: Mapping[str, FleetTask], speed: float) -> str | None:
+def _unsettled(entry: RobotEntry, mine: Mapping[str, FleetTask]) -> str | None:
     """Why this robot's heartbeat cannot be mirrored now (``None``: it can)."""
     hb = entry.hb
     if hb.mode != "running":
         return f"mode {hb.mode}"
-    if hb.drive_mps is None or hb.drive_mps <= 0:
+    if hb.drive_mps is None or hb.drive_mps <= 0 or hb.speed <= 0:
         return "no drive speed in its heartbeat"
-    if abs(hb.speed - speed) > 1e-9:
-        return f"clock speed {hb.speed}, the fleet's {speed}"
     if {p.id: p.attempt for p in hb.plan} != {t.id: t.attempt for t in mine.values()}:
         return IN_FLIGHT
     for k, p in enumerate(hb.plan):

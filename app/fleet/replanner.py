@@ -7,9 +7,12 @@ has awarded its tasks; ``batch`` = how many) the full step with :data:`ONLINE`; 
 comes free (one of its tasks ended) while a task waits (a queued task predicted to miss),
 the retry step (no rebalance, ``ONLINE.retry_iterations`` re-auctions). The mirror is taken
 once the heartbeats agree with the ledger (the new tasks acknowledged and listed), or after
-:data:`WAIT_S` with the robots that agree. The step itself runs on a worker thread: it is
-about a millisecond for a few robots and tens of ms with a hundred open tasks, and the
-event loop keeps serving meanwhile (its figures: ``cpu_ms``, ``abbra bench fleet-service``).
+:data:`WAIT_S` with the robots that agree. The step runs on a worker thread, so the event
+loop keeps serving: on the benchmark's Solomon-100 online runs it re-plans at most 75 open
+tasks at a time, in 8 ms CPU median, 46 ms p99, 91 ms at most. Its cost grows fast with
+route length (rebalance: 0.17 s for 3 robots of 30 stops, 3.8 s for 3 of 110), so a
+mirror of more than :data:`MAX_OPEN` open tasks is not re-planned (``skipped``; the
+dispatcher's single-task re-auctions go on).
 """
 
 from __future__ import annotations
@@ -28,6 +31,8 @@ from app.fleet.robots import RobotEntry
 
 WAIT_S = 1.0
 """How long a re-plan waits for heartbeats to catch up with the ledger."""
+MAX_OPEN = 100
+"""Open tasks (planned and waiting) a re-plan takes on at most (the benchmark's: <= 75)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,15 +44,20 @@ class Job:
 
 
 class Replanner:
-    def __init__(self, settings: Replan = ONLINE, wait_s: float = WAIT_S) -> None:
+    def __init__(
+        self, settings: Replan = ONLINE, wait_s: float = WAIT_S, max_open: int = MAX_OPEN
+    ) -> None:
         self.settings = settings
         self.wait_s = wait_s
+        self.max_open = max_open
         self.requests = 0
         """Accepted requests since the last re-plan."""
         self.freed = False
         """A robot came free since the last re-plan."""
         self.since: float | None = None
         self.runs = 0
+        self.skipped = 0
+        """Re-plans not made: more than ``max_open`` open tasks."""
         self.moved = 0
         self.cpu_ms: deque[float] = deque(maxlen=10_000)
         """CPU time of each step (worker thread), ms."""
@@ -65,18 +75,17 @@ class Replanner:
         robots: Iterable[RobotEntry],
         tasks: Iterable[FleetTask],
         now: datetime,
-        speed: float,
         mono: float,
     ) -> Job | None:
         """The re-plan due now (``None``: nothing to do, or wait for the heartbeats)."""
         if not self.requests and not self.freed:
             return None
         tasks = list(tasks)
-        m = mirror(robots, tasks, now, speed)
+        m = mirror(robots, tasks, now)
         awaiting = any(t.robot is None and not t.pinned and not t.finished for t in tasks)
         patient = self.since is not None and mono - self.since < self.wait_s
-        if patient and (awaiting or m.in_flight):
-            return None
+        if (patient and (awaiting or m.in_flight)) or not m.plans:
+            return None  # (no robot to re-plan yet: what is pending stays pending)
         batch, settings = self.requests, self.settings
         if not batch:
             if not m.unplaced or not settings.retry_iterations:
@@ -84,7 +93,8 @@ class Replanner:
                 return None
             settings = replace(settings, exchange=False, iterations=settings.retry_iterations)
         self.requests, self.freed, self.since = 0, False, None
-        if not m.plans:
+        if len(m.unplaced) + sum(len(p.stops) for p in m.plans.values()) > self.max_open:
+            self.skipped += 1
             return None
         self.runs += 1
         return Job(m, settings, batch, self.runs)

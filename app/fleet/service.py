@@ -30,6 +30,7 @@ import logging
 import time
 import uuid
 from collections import deque
+from collections.abc import Awaitable, Callable
 from datetime import UTC, datetime
 
 from nats.aio.client import Client
@@ -99,10 +100,11 @@ class FleetService:
                 self.outbox.queue(task.robot, "assign", task)
 
     async def run(self) -> None:
-        """The NATS link and the dispatcher, until cancelled."""
+        """The NATS link, the dispatcher and the re-planner, until cancelled."""
         loops = [
             asyncio.create_task(self._link(), name="fleet-link"),
-            asyncio.create_task(self._dispatcher(), name="fleet-dispatch"),
+            asyncio.create_task(self._every(self.dispatch_once), name="fleet-dispatch"),
+            asyncio.create_task(self._every(self._replan), name="fleet-replan"),
         ]
         try:
             await asyncio.gather(*loops)
@@ -292,9 +294,7 @@ class FleetService:
         """Between requests: :func:`app.fleet.allocation.replan` on the mirror of the robots'
         plans (:mod:`app.fleet.replanner`), then its moves, each still as it was mirrored."""
         open_tasks, mono = self.ledger.unfinished.values(), time.monotonic()
-        job = self.replanner.job(
-            self.robots.alive(), open_tasks, self.now(), self.clock.speed, mono
-        )
+        job = self.replanner.job(self.robots.alive(), open_tasks, self.now(), mono)
         if job is None:
             return
         awards = self.awards
@@ -363,22 +363,21 @@ class FleetService:
         if task is not None and task.finished:
             self.replanner.came_free(time.monotonic())
 
-    # -- the dispatcher ----------------------------------------------------------------
-    async def _dispatcher(self) -> None:
+    # -- the dispatcher and the re-planner ----------------------------------------------
+    @staticmethod
+    async def _every(step: Callable[[], Awaitable[None]]) -> None:
         while True:
             await asyncio.sleep(TICK_S)
             try:
-                await self.dispatch_once()
+                await step()
             except Exception:
-                log.exception("fleet: dispatcher round failed")
+                log.exception("fleet: %s failed", step.__name__)
 
     async def dispatch_once(self) -> None:
         mono = time.monotonic()
         await self.outbox.flush()
         for entry in self.robots.newly_lost(mono):
-            log.warning(
-                "fleet: robot %s lost (no heartbeat for %.1f s)", entry.id, self.robots.lost_after_s
-            )
+            log.warning("fleet: robot %s lost (silent %.1f s)", entry.id, self.robots.lost_after_s)
             if len(self.hub):
                 self.hub.publish({"type": "robot", **entry.public(self.clock)})
             for task in [t for t in self.ledger.unfinished.values() if t.robot == entry.id]:
@@ -393,7 +392,6 @@ class FleetService:
             await self._reauction(
                 r.task, exclude=r.exclude, why=r.why, only_if_feasible=r.only_if_feasible
             )
-        await self._replan()
 
     @staticmethod
     def new_id() -> str:

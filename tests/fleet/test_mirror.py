@@ -88,7 +88,7 @@ async def test_the_service_moves_what_the_benchmarks_replan_moves() -> None:
         )  # fmt: skip
         assert len(expected) >= 2  # the dealt-out plans are bad: replan moves several tasks
         replanner.requested(1, 0.0)
-        job = replanner.job(entries, ledger, NOW, 1.0, 0.0)
+        job = replanner.job(entries, ledger, NOW, 0.0)
         assert job is not None and job.batch == 1
         assert job.mirror.plans == plans and job.mirror.tasks == tasks
         assert sorted(await replanner.run(job)) == expected
@@ -100,12 +100,12 @@ def test_a_robot_whose_heartbeat_lags_the_ledger_is_waited_for_then_left_out() -
     b_new = fleet_task("y", (5.0, 0.0), "b")
     b_new.acked = False  # just awarded: b's heartbeat does not list it yet
     a, b = entry("a", (0.0, 0.0), [a_task]), entry("b", (9.0, 0.0), [])
-    m = mirror([a, b], [a_task, b_new], NOW, 1.0)
+    m = mirror([a, b], [a_task, b_new], NOW)
     assert m.in_flight == {"b"} and m.unsettled["b"] == IN_FLIGHT and list(m.plans) == ["a"]
     replanner = Replanner(wait_s=1.0)
     replanner.requested(1, 10.0)
-    assert replanner.job([a, b], [a_task, b_new], NOW, 1.0, 10.5) is None  # waits
-    job = replanner.job([a, b], [a_task, b_new], NOW, 1.0, 11.5)  # then goes on without b
+    assert replanner.job([a, b], [a_task, b_new], NOW, 10.5) is None  # waits
+    job = replanner.job([a, b], [a_task, b_new], NOW, 11.5)  # then goes on without b
     assert job is not None and list(job.mirror.plans) == ["a"]
 
 
@@ -120,7 +120,7 @@ def test_stopped_pinned_or_placeless_robots_are_left_out_and_late_tasks_wait() -
         entry("c", (0.0, 0.0), [ok]),
         entry("d", (0.0, 0.0), [], mode="estopped"),
     ]
-    m = mirror(entries, [pinned, late, lost, ok], NOW, 1.0)
+    m = mirror(entries, [pinned, late, lost, ok], NOW)
     assert set(m.unsettled) == {"a", "d"} and not m.in_flight
     assert m.plans["b"].stops == () and m.unplaced == ["l"]  # g is out of reach: left alone
     assert m.holder == {"l": ("b", 2), "o": ("c", 2)}
