@@ -19,17 +19,19 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-from app.arbiter.behavior import Behavior
-from app.arbiter.bid_table import BidTable, Block, Entry, Owner, merge, offers_block
+from app.arbiter.behavior import Behavior, Offer
+from app.arbiter.bid_table import BidTable, Owner, merge, offers_table
 from app.arbiter.bidder_groups import BidderGroup, batchable
 from app.arbiter.decision import Mutex, RoundInput, RoundOutcome
 from app.arbiter.events import Event, EventKind
-from app.arbiter.goal import DeadlineReading, Goal, GoalStatus
+from app.arbiter.goal import Goal, GoalStatus
 from app.arbiter.lifecycle import Lifecycle, all_goals, all_leaves, describe
 from app.arbiter.round_record import AuctionRecord, LazyBids
 
 #: Order keys: task sequence number times this, plus the leaf's index within the task.
 _LEAF_SLOTS = 4096
+#: An offer made one by one: who made it, the offer, its order key.
+Entry = tuple[Owner, Offer, int]
 
 
 @dataclass(slots=True)
@@ -137,13 +139,16 @@ class Arbiter(Lifecycle):
         events: list[Event] = []
         self._apply_pending(now, events)
 
+        def fail(owner: Owner, message: str) -> None:
+            self._finish(owner.task, GoalStatus.FAILED, now, events, detail=message)
+
         entries: dict[str, list[Entry]] = {r: [] for r in self.mutexes}
-        blocks: dict[str, list[Block]] = {r: [] for r in self.mutexes}
+        tables: dict[str, list[BidTable]] = {r: [] for r in self.mutexes}
         mark = len(events)
         for task in list(self._general.values()):
             self._collect_task(task, snapshot, now, events, entries)
         for group in list(self._groups.values()):
-            self._collect_group(group, snapshot, now, events, entries, blocks)
+            self._collect_group(group, snapshot, now, events, entries, tables)
         if self._groups and len(events) > mark + 1:  # report in task order, as bids are
             seq = self._seq
             events[mark:] = sorted(events[mark:], key=lambda e: seq.get(e.task, -1))
@@ -152,10 +157,10 @@ class Arbiter(Lifecycle):
         auctions: dict[str, AuctionRecord] = {}
         holders: dict[str, tuple[str, str] | None] = {}
         for resource, mutex in self.mutexes.items():
-            live = [e for e in entries[resource] if not e.owner.task.status.finished]
-            block = offers_block(live, self._failer(now, events))
-            rblocks = ([block] if block is not None else []) + blocks[resource]
-            table = merge(rblocks) if rblocks else None
+            live = [e for e in entries[resource] if not e[0].task.status.finished]
+            one_by_one = offers_table(live, fail)
+            parts = ([one_by_one] if one_by_one is not None else []) + tables[resource]
+            table = merge(parts) if parts else None
             decided = mutex.decide(table, now) if table is not None else None
             if decided is None:
                 mutex.holder = None
@@ -217,7 +222,7 @@ class Arbiter(Lifecycle):
             self._finish(task, GoalStatus.FAILED, now, events, detail=describe(exc))
             return
         for e in found:
-            out[e.owner.behavior.resource].append(e)
+            out[e[0].behavior.resource].append(e)
 
     def _collect(self, task: Goal, snapshot: Any, now: float, events: list[Event]) -> list[Entry]:
         leaves = self._expand(task, task, snapshot, now, events)
@@ -229,13 +234,8 @@ class Arbiter(Lifecycle):
         for i, (leaf, b) in enumerate(leaves):
             offer = b.offer(snapshot, now)
             offered.append((b, None if offer is None else offer.time_left))
-            if offer is None:
-                continue
-            tc, start = leaf.effective_time()
-            by_start = tc is not None and tc.reading is DeadlineReading.START
-            deadline = tc.deadline if tc is not None else None
-            owner = Owner(task, leaf, b)
-            entries.append(Entry(owner, offer, deadline, start, by_start, base + i))
+            if offer is not None:
+                entries.append((Owner(task, leaf, b), offer, base + i))
 
         tc, _ = task.effective_time()
         estimate = task.estimate(snapshot, now, offered)
@@ -255,17 +255,17 @@ class Arbiter(Lifecycle):
         now: float,
         events: list[Event],
         entries: dict[str, list[Entry]],
-        blocks: dict[str, list[Block]],
+        tables: dict[str, list[BidTable]],
     ) -> None:
         for _ in range(3):
             got = group.collect(snapshot, now)
-            if not got.completed:
+            if got is None or not got.completed:
                 break
             for o in got.completed:
                 self._finish(o.task, GoalStatus.COMPLETED, now, events)
         else:
-            got.fallback = True
-        if got.fallback:
+            got = None
+        if got is None:
             for tid in list(group.members):
                 self._collect_task(self.tasks[tid], snapshot, now, events, entries)
             return
@@ -276,8 +276,8 @@ class Arbiter(Lifecycle):
         for o in got.activated:
             o.task.status = GoalStatus.ACTIVE
             events.append(Event(EventKind.ACTIVE, o.task.id, now, goal=o.task.id))
-        if got.block is not None:
-            blocks[group.resource].append(got.block)
+        if got.table is not None:
+            tables[group.resource].append(got.table)
 
     def _settle(
         self,
@@ -291,7 +291,7 @@ class Arbiter(Lifecycle):
         round_input, outcome = decided or (None, None)
         w: Owner | None = None
         if table is not None and outcome is not None and outcome.index is not None:
-            w = table.owner(outcome.index)
+            w = table.owners[outcome.index]
         previous = self._holders[resource]
         if previous is not None and (w is None or previous[1] is not w.behavior):
             prev_task, prev_b = previous

@@ -1,20 +1,21 @@
 """The bid table: one round's bids on one resource as columns, rows in task order.
 
-Every round is decided from a :class:`BidTable`, however its bids were made. Bids come in
-*blocks*: :func:`offers_block` turns offers made one by one into columns,
-:mod:`app.arbiter.bidder_groups` makes one block per group of behaviors that bid in columns,
-and :func:`table_of_bids` takes plain :class:`~app.arbiter.auction.Bid` objects (the
-specification's input, a recorded round). :func:`merge` concatenates the blocks in task
-order, the tie rule's input order.
+Every round is decided from a :class:`BidTable`, however its bids were made:
+:func:`offers_table` takes offers made one by one, :mod:`app.arbiter.bidder_groups` makes a
+table per group of behaviors that bid in columns, :func:`table_of_bids` takes plain
+:class:`~app.arbiter.auction.Bid` objects (the specification's input, a recorded round), and
+:func:`merge` joins tables in task order, the tie rule's input order.
 
-Validation happens here, once (with :func:`~app.arbiter.column_auction.row_problems`): a
-malformed row leaves the round and goes to ``fail`` with a message naming its behavior (the
-arbiter fails that task; :func:`table_of_bids` raises ``ValueError``).
+Validation happens once, in :func:`checked` (with
+:func:`~app.arbiter.column_auction.row_problems`): a malformed row leaves the table and goes
+to ``fail`` with a message naming its behavior (the arbiter fails that task;
+:func:`table_of_bids` raises ``ValueError``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import itertools
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -23,6 +24,7 @@ import numpy.typing as npt
 
 from app.arbiter.auction import Bid, column_name
 from app.arbiter.column_auction import BidArrays, BoolArray, FloatArray, row_problems
+from app.arbiter.goal import DeadlineReading
 
 if TYPE_CHECKING:
     from app.arbiter.behavior import Behavior, Offer
@@ -40,34 +42,53 @@ class Owner:
     behavior: Behavior
 
 
-@dataclass(slots=True)
-class Entry:
-    """A behavior that offered this cycle, one by one."""
+@dataclass(frozen=True, slots=True)
+class BidTable:
+    """Bids as columns and, per row, who made it, the ``time_left`` it offered (the bid
+    itself used 0 under "start by") and its task-order key."""
 
-    owner: Owner
-    offer: Offer
-    deadline: float | None
-    start: float | None
-    by_start: bool
-    key: int
-
-
-@dataclass(slots=True)
-class Block:
-    """Rows of bids from one source; ``owners[local[r]]`` made row ``r``, ``keys`` are the
-    task order, ``time_left`` is as bid (0 under "start by"), ``offered`` as offered."""
-
+    arrays: BidArrays
     owners: Sequence[Owner | None]
-    local: IntArray
-    ids: list[str]
-    values: dict[str, FloatArray]
-    higher: dict[str, bool | BoolArray]
-    deadline: FloatArray
-    time_left: FloatArray
     offered: FloatArray
-    start: FloatArray
     keys: IntArray
-    kind_of: dict[str, str]
+
+    def __len__(self) -> int:
+        return len(self.arrays)
+
+    def rows(self, keep: IntArray) -> BidTable:
+        """Only the rows ``keep`` (a column none of them carries goes)."""
+        a, picks = self.arrays, keep.tolist()
+        values = {c: v[keep] for c, v in a.values.items()}
+        values = {c: v for c, v in values.items() if not np.isnan(v).all()}
+        higher = {c: h[keep] if isinstance(h, np.ndarray) else h for c, h in a.higher.items()}
+        arrays = BidArrays(
+            [a.behaviors[i] for i in picks],
+            values,
+            {c: higher[c] for c in values},
+            a.deadline[keep],
+            a.time_left[keep],
+            a.start[keep],
+            {c: k for c, k in a.kind_of.items() if c in values},
+        )
+        owners = [self.owners[i] for i in picks]
+        return BidTable(arrays, owners, self.offered[keep], self.keys[keep])
+
+
+def checked(
+    table: BidTable,
+    fail: Callable[[int, str], None],
+    broken: Mapping[int, str] | None = None,
+    present: Mapping[str, BoolArray] | None = None,
+) -> BidTable | None:
+    """``table`` without the rows the auction cannot take, each reported to ``fail(row,
+    message)``; ``broken``: rows already found malformed (their message wins)."""
+    found = {**row_problems(table.arrays, present), **(broken or {})}
+    if not found:
+        return table
+    for i in sorted(found):
+        fail(i, found[i])
+    keep = np.array([i for i in range(len(table)) if i not in found], dtype=np.int64)
+    return table.rows(keep) if len(keep) else None
 
 
 class _Broken(Exception):
@@ -81,16 +102,16 @@ def _number(raw: Any, what: str) -> float:
         raise _Broken(f"{what} is {raw!r}, not a number") from None
 
 
-def _block(
+def _table(
     ids: Sequence[str],
     metrics: Sequence[Any],
     scalars: Sequence[Sequence[Any]],
-    keys: Sequence[int],
     owners: Sequence[Owner | None],
+    keys: Sequence[int],
     fail: Callable[[int, str], None],
-) -> Block | None:
-    """Columns of rows given one by one (``scalars``: time_left as bid, as offered, deadline,
-    start per row); a malformed row goes to ``fail(row, message)``."""
+) -> BidTable | None:
+    """The checked table of bids given row by row (``scalars``: time_left as bid, as
+    offered, deadline, start)."""
     n = len(ids)
     values: dict[str, FloatArray] = {}
     present: dict[str, BoolArray] = {}
@@ -130,69 +151,33 @@ def _block(
         except Exception as exc:  # not even shaped like an offer of metrics
             broken[i] = f"bid of behavior {ids[i]!r}: malformed offer ({exc!r})"
     tl, off, dl, st = nums
-    for i, message in row_problems(ids, values, present, dl, off, st).items():
-        broken.setdefault(i, message)
-    rows = np.arange(n, dtype=np.int64)
-    if broken:
-        for i in sorted(broken):
-            fail(i, broken[i])
-        rows = np.array([i for i in range(n) if i not in broken], dtype=np.int64)
-        if len(rows) == 0:
-            return None
-        values = {c: v[rows] for c, v in values.items() if bool(present[c][rows].any())}
-    return Block(
-        owners=owners,
-        local=rows,
-        ids=[ids[i] for i in rows.tolist()] if broken else list(ids),
-        values=values,
-        higher={c: highs[c][rows] for c in values},
-        deadline=dl[rows],
-        time_left=tl[rows],
-        offered=off[rows],
-        start=st[rows],
-        keys=np.asarray(keys, dtype=np.int64)[rows],
-        kind_of={c: k for c, k in kind_of.items() if c in values},
-    )
+    arrays = BidArrays(list(ids), values, highs, dl, tl, st, kind_of)
+    table = BidTable(arrays, owners, off, np.asarray(keys, dtype=np.int64))
+    return checked(table, fail, broken, present)
 
 
-def offers_block(entries: Sequence[Entry], fail: Callable[[Owner, str], None]) -> Block | None:
-    """A block from offers made one by one; an invalid offer fails its task (via ``fail``)."""
+def offers_table(
+    entries: Sequence[tuple[Owner, Offer, int]], fail: Callable[[Owner, str], None]
+) -> BidTable | None:
+    """The table of offers made one by one (owner, offer, task-order key); an invalid offer
+    fails its task (via ``fail``)."""
     if not entries:
         return None
     scalars = []
-    for e in entries:
-        offered = getattr(e.offer, "time_left", None)
-        scalars.append((0.0 if e.by_start else offered, offered, e.deadline, e.start))
-    return _block(
-        [e.owner.behavior.id for e in entries],
-        [e.offer.metrics for e in entries],
+    for owner, offer, _ in entries:
+        tc, start = owner.leaf.effective_time()
+        offered = getattr(offer, "time_left", None)
+        by_start = tc is not None and tc.reading is DeadlineReading.START
+        deadline = None if tc is None else tc.deadline
+        scalars.append((0.0 if by_start else offered, offered, deadline, start))
+    return _table(
+        [o.behavior.id for o, _, _ in entries],
+        [getattr(offer, "metrics", None) for _, offer, _ in entries],
         scalars,
-        [e.key for e in entries],
-        [e.owner for e in entries],
-        lambda i, message: fail(entries[i].owner, message),
+        [o for o, _, _ in entries],
+        [k for _, _, k in entries],
+        lambda i, message: fail(entries[i][0], message),
     )
-
-
-@dataclass(slots=True)
-class BidTable:
-    """All blocks of a round as one set of columns (:class:`BidArrays`), rows in task order."""
-
-    blocks: Sequence[Block]
-    arrays: BidArrays
-    block_of: IntArray
-    row_in_block: IntArray
-    offered: FloatArray
-
-    @property
-    def ids(self) -> Sequence[str]:
-        return self.arrays.behaviors
-
-    def __len__(self) -> int:
-        return len(self.arrays)
-
-    def owner(self, row: int) -> Owner | None:
-        b = self.blocks[int(self.block_of[row])]
-        return b.owners[int(b.local[int(self.row_in_block[row])])]
 
 
 def table_of_bids(bids: Sequence[Bid]) -> BidTable:
@@ -205,59 +190,50 @@ def table_of_bids(bids: Sequence[Bid]) -> BidTable:
             )
         seen.add(b.behavior)
     problems: list[str] = []
-    scalars = []
-    for b in bids:
-        tl = 0.0 if b.time_left is None else b.time_left
-        scalars.append((tl, tl, b.deadline, b.start))
-    block = _block(
+    left = [0.0 if b.time_left is None else b.time_left for b in bids]
+    table = _table(
         [b.behavior for b in bids],
         [b.metrics for b in bids],
-        scalars,
-        list(range(len(bids))),
+        [(tl, tl, b.deadline, b.start) for b, tl in zip(bids, left, strict=True)],
         [None] * len(bids),
+        range(len(bids)),
         lambda i, message: problems.append(message),
     )
-    if problems:
+    if problems or table is None:
         raise ValueError(problems[0])
-    return merge([] if block is None else [block])
+    return merge([table])
 
 
-def merge(blocks: Sequence[Block]) -> BidTable:
-    """Concatenate ``blocks`` into one table sorted by task order."""
-    keys = np.concatenate([b.keys for b in blocks]) if blocks else np.zeros(0, dtype=np.int64)
-    perm = None if bool(np.all(np.diff(keys) >= 0)) else np.argsort(keys, kind="stable")
+def merge(tables: Sequence[BidTable]) -> BidTable:
+    """One table of the rows of ``tables`` in task order; a column's ``higher`` is one flag
+    where every row that carries it agrees."""
+    keys = np.concatenate([t.keys for t in tables])
+    order = None if bool(np.all(keys[1:] >= keys[:-1])) else np.argsort(keys, kind="stable")
 
     def cat(cols: Sequence[npt.NDArray[Any]]) -> npt.NDArray[Any]:
-        out = cols[0] if len(cols) == 1 else np.concatenate(cols) if cols else np.zeros(0)
-        return out if perm is None else out[perm]
+        out = cols[0] if len(cols) == 1 else np.concatenate(cols)
+        return out if order is None else out[order]
 
-    sizes = [len(b.ids) for b in blocks]
-    block_of = cat([np.full(n, i, dtype=np.int64) for i, n in enumerate(sizes)])
-    row_in_block = cat([np.arange(n, dtype=np.int64) for n in sizes])
-    kind_of: dict[str, str] = {}
-    for b in blocks:
-        kind_of.update(b.kind_of)
+    def rows(lists: Sequence[Sequence[Any]]) -> list[Any]:
+        out = list(itertools.chain.from_iterable(lists))
+        return out if order is None else [out[i] for i in order.tolist()]
+
+    parts = [t.arrays for t in tables]
     values: dict[str, FloatArray] = {}
-    higher: dict[str, bool] = {}
-    higher_rows: dict[str, BoolArray] = {}
-    for c in dict.fromkeys(c for b in blocks for c in b.values):
-        values[c] = cat([b.values.get(c, np.full(len(b.ids), np.nan)) for b in blocks])
-        flags = cat([np.broadcast_to(b.higher.get(c, False), len(b.ids)) for b in blocks])
-        present = flags[~np.isnan(values[c])]
-        higher[c] = bool(present[0]) if len(present) else False
-        if bool(np.any(present != higher[c])):
-            higher_rows[c] = flags
-    ids = blocks[0].ids if len(blocks) == 1 else [i for b in blocks for i in b.ids]
-    if perm is not None:
-        ids = [ids[i] for i in perm.tolist()]
+    higher: dict[str, bool | BoolArray] = {}
+    for c in dict.fromkeys(c for a in parts for c in a.values):
+        values[c] = cat([a.values.get(c, np.full(len(a), np.nan)) for a in parts])
+        flags = cat([np.broadcast_to(a.higher.get(c, False), len(a)) for a in parts])
+        carried = flags[~np.isnan(values[c])]
+        higher[c] = flags if carried.any() and not carried.all() else bool(carried.any())
     arrays = BidArrays(
-        behaviors=ids,  # never mutated once built: no copy
-        values=values,
-        higher=higher,
-        deadline=cat([b.deadline for b in blocks]),
-        time_left=cat([b.time_left for b in blocks]),
-        start=cat([b.start for b in blocks]),
-        higher_rows=higher_rows,
-        kind_of=kind_of,
+        rows([a.behaviors for a in parts]),
+        values,
+        higher,
+        cat([a.deadline for a in parts]),
+        cat([a.time_left for a in parts]),
+        cat([a.start for a in parts]),
+        {c: k for a in parts for c, k in a.kind_of.items()},
     )
-    return BidTable(blocks, arrays, block_of, row_in_block, cat([b.offered for b in blocks]))
+    offered = cat([t.offered for t in tables])
+    return BidTable(arrays, rows([t.owners for t in tables]), offered, cat([keys]))

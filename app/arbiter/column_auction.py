@@ -36,18 +36,17 @@ BoolArray = npt.NDArray[np.bool_]
 class BidArrays:
     """Column form of the bids on one resource (rows in the tie rule's input order).
 
-    ``higher[c]``: whether higher is better (``higher_rows[c]`` per row, for columns where
-    bidders disagree); ``kind_of[c]``: the kind when it is not ``c``; NaN ``deadline``: none,
-    NaN ``start``: ``now``.
+    ``higher[c]``: whether higher is better, one flag or one per row (where bidders
+    disagree); ``kind_of[c]``: the kind when it is not ``c``; NaN ``deadline``: none, NaN
+    ``start``: ``now``.
     """
 
     behaviors: Sequence[str]
     values: Mapping[str, FloatArray]
-    higher: Mapping[str, bool]
+    higher: Mapping[str, bool | BoolArray]
     deadline: FloatArray
     time_left: FloatArray
     start: FloatArray
-    higher_rows: Mapping[str, BoolArray] = field(default_factory=dict)
     kind_of: Mapping[str, str] = field(default_factory=dict)
 
     def __len__(self) -> int:
@@ -57,47 +56,37 @@ class BidArrays:
         return self.kind_of.get(column, column)
 
     def better(self, column: str, row: int) -> Better:
-        rows = self.higher_rows.get(column)
-        high = bool(rows[row]) if rows is not None else self.higher[column]
-        return "higher" if high else "lower"
+        high = self.higher[column]
+        return "higher" if (high[row] if isinstance(high, np.ndarray) else high) else "lower"
 
 
 def row_problems(
-    ids: Sequence[str],
-    values: Mapping[str, FloatArray],
-    present: Mapping[str, BoolArray],
-    deadline: FloatArray,
-    time_left: FloatArray,
-    start: FloatArray,
+    arrays: BidArrays, present: Mapping[str, BoolArray] | None = None
 ) -> dict[int, str]:
     """The bid validation: ``{row: message}`` for rows the auction cannot take.
 
-    A carried metric must be finite, ``time_left`` finite, ``deadline`` and ``start``
-    finite or absent (NaN), and a row needs a metric or a deadline.
+    A carried metric (``present``; by default where the value is not NaN) must be finite,
+    ``time_left`` finite, ``deadline`` and ``start`` finite or absent (NaN), and a row needs
+    a metric or a deadline.
     """
-    n = len(ids)
+    ids = arrays.behaviors
     found: dict[int, str] = {}
 
-    def flag(mask: BoolArray, what: str, col: FloatArray | None = None) -> None:
+    def flag(mask: BoolArray, what: str, col: FloatArray) -> None:
         for i in np.flatnonzero(mask).tolist():
-            shown = "" if col is None else f" is {float(col[i])!r},"
-            found.setdefault(i, f"bid of behavior {ids[i]!r}: {what}{shown} not a finite number")
+            found.setdefault(
+                i, f"bid of behavior {ids[i]!r}: {what} is {float(col[i])!r}, not a finite number"
+            )
 
-    carried = np.zeros(n, dtype=bool)
-    for column, vals in values.items():
-        if vals.shape != (n,):
-            raise ValueError(f"bid columns: metric {column!r} has shape {vals.shape}, not ({n},)")
-        has = present[column]
+    carried = np.zeros(len(ids), dtype=bool)
+    for column, vals in arrays.values.items():
+        has = ~np.isnan(vals) if present is None else present[column]
         flag(has & ~np.isfinite(vals), f"metric {column!r}", vals)
         carried |= has
-    for name, col in (("deadline", deadline), ("start", start)):
-        if col.shape != (n,):
-            raise ValueError(f"bid columns: {name} has shape {col.shape}, not ({n},)")
-        flag(np.isinf(col), name, col)
-    if time_left.shape != (n,):
-        raise ValueError(f"bid columns: time_left has shape {time_left.shape}, not ({n},)")
-    flag(~np.isfinite(time_left), "time_left", time_left)
-    for i in np.flatnonzero(~carried & np.isnan(deadline)).tolist():
+    flag(np.isinf(arrays.deadline), "deadline", arrays.deadline)
+    flag(np.isinf(arrays.start), "start", arrays.start)
+    flag(~np.isfinite(arrays.time_left), "time_left", arrays.time_left)
+    for i in np.flatnonzero(~carried & np.isnan(arrays.deadline)).tolist():
         found.setdefault(i, f"bid of behavior {ids[i]!r}: has neither metrics nor a deadline")
     return found
 
@@ -110,13 +99,9 @@ def _temporal(arrays: BidArrays, now: float, has: BoolArray, scale: float) -> Fl
     starts = np.where(np.isnan(arrays.start), now, arrays.start)
     earliest = float(np.min(np.where(has, starts, np.inf)))
     with np.errstate(over="ignore", invalid="ignore"):
-        horizon = latest - earliest
-        if scale != 1.0:
-            horizon = horizon * scale
+        horizon = (latest - earliest) * scale
         slack = deadline - now - arrays.time_left
-        quarter = np.isinf(slack)
-        if not math.isfinite(horizon):
-            quarter = has.copy()
+        quarter = has.copy() if not math.isfinite(horizon) else np.isinf(slack)
         if quarter.any():  # recompute overflowing rows at a quarter scale (exact in binary)
             slack = np.where(quarter, deadline * 0.25 - now * 0.25 - arrays.time_left * 0.25, slack)
             h = np.where(quarter, (latest * 0.25 - earliest * 0.25) * scale, horizon)
@@ -134,66 +119,47 @@ def auction_levels(
 ) -> tuple[FloatArray, dict[str, FloatArray]]:
     """Activation levels (and contributions per column, NaN where absent) of ``arrays``.
 
-    Assumes finite inputs (validate first). The temporal column is under ``"time"``;
+    Assumes valid inputs (:func:`row_problems`). The temporal column is under ``"time"``;
     ``horizon_scale`` scales eq. 7's ``D`` (ABBRA-plus's rollouts try a few).
     """
-    n = len(arrays.behaviors)
-    total = np.zeros(n)
-    count: FloatArray | float = 0.0
-    parts: dict[str, FloatArray] = {}
     tops: dict[str, float] = {}
     for column, vals in arrays.values.items():
+        top = float(np.fmax.reduce(np.abs(vals))) if len(vals) else 0.0
         kind = arrays.kind(column)
-        top = float(np.fmax.reduce(np.abs(vals))) if n else 0.0
-        tops[kind] = top if kind not in tops else float(np.fmax(tops[kind], top))
+        tops[kind] = float(np.fmax(tops.get(kind, math.nan), top))
+    parts: dict[str, FloatArray] = {}
     for column, vals in arrays.values.items():
-        present = ~np.isnan(vals)
         top = tops[arrays.kind(column)]
         if top != top or top == 0.0:  # all absent, or M_k == 0
-            low_c: FloatArray = np.where(present, 1.0, np.nan)
-            high_c: FloatArray = np.where(present, 0.0, np.nan)
+            absent = np.isnan(vals)
+            low_c: FloatArray = np.where(absent, np.nan, 1.0)
+            high_c: FloatArray = np.where(absent, np.nan, 0.0)
         else:
             high_c = np.abs(vals) / top  # NaN where absent
             low_c = 1.0 - high_c
-        rows = arrays.higher_rows.get(column)
-        if rows is not None:
-            c = np.where(rows, high_c, low_c)
-        else:
-            c = high_c if arrays.higher[column] else low_c
-        parts[column] = c
-        if bool(present.all()):
-            total += c
-            count = count + 1.0
-        else:
-            total += np.where(present, c, 0.0)
-            count = count + present
+        parts[column] = np.where(arrays.higher[column], high_c, low_c)
     has_deadline = ~np.isnan(arrays.deadline)
     if has_deadline.any():
-        t = _temporal(arrays, now, has_deadline, horizon_scale)
-        parts[TIME_KEY] = t
-        if has_deadline.all():
-            total += t
-            count = count + 1.0
-        else:
-            total += np.where(has_deadline, t, 0.0)
-            count = count + has_deadline
+        parts[TIME_KEY] = _temporal(arrays, now, has_deadline, horizon_scale)
+    if not parts:
+        return np.full(len(arrays), np.nan), parts
+    stacked = np.array(list(parts.values()))
+    present = ~np.isnan(stacked)
     with np.errstate(invalid="ignore", divide="ignore"):
-        levels: FloatArray = total / count
+        levels: FloatArray = np.where(present, stacked, 0.0).sum(axis=0) / present.sum(axis=0)
     return levels, parts
 
 
 def pick_index(
-    levels: FloatArray,
-    behaviors: Sequence[str],
-    incumbent: str | None = None,
+    levels: FloatArray, behaviors: Sequence[str], incumbent: str | None = None
 ) -> int | None:
     """Row of the winner: highest level; ties to the incumbent, else to the first row."""
     if len(levels) == 0:
         return None
     best = float(np.max(levels))
-    tied = np.flatnonzero(levels >= best - tie_tolerance(best))
+    tied = np.flatnonzero(levels >= best - tie_tolerance(best)).tolist()
     if incumbent is not None and len(tied) > 1:
-        for i in tied.tolist():
+        for i in tied:
             if behaviors[i] == incumbent:
                 return int(i)
     return int(tied[0])
@@ -203,8 +169,6 @@ def auction_vectorised(
     arrays: BidArrays, now: float, incumbent: str | None = None
 ) -> tuple[str | None, FloatArray]:
     """Winner and levels of a column-form auction; the tie rule of ``auction``."""
-    if len(arrays.behaviors) == 0:
-        return None, np.zeros(0)
-    levels, _ = auction_levels(arrays, now)
+    levels = auction_levels(arrays, now)[0] if len(arrays) else np.zeros(0)
     i = pick_index(levels, arrays.behaviors, incumbent)
     return (None if i is None else arrays.behaviors[i]), levels

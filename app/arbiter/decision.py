@@ -20,14 +20,14 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 
 from app.arbiter.auction import AuctionResult, Bid, Metric
-from app.arbiter.bid_table import BidTable, table_of_bids
+from app.arbiter.bid_table import BidTable, Owner, table_of_bids
 from app.arbiter.column_auction import BidArrays, FloatArray, auction_levels, pick_index
 
 #: ``(arrays, now, params) -> (levels, contributions per column, state after the round)``.
@@ -40,8 +40,7 @@ def paper_round(
     arrays: BidArrays, now: float, params: Mapping[str, Any]
 ) -> tuple[FloatArray, dict[str, FloatArray], Any]:
     """The paper's rule, eqs. 5-7; it has no parameters and no state."""
-    levels, parts = auction_levels(arrays, now)
-    return levels, parts, None
+    return *auction_levels(arrays, now), None
 
 
 RULES: dict[str, LevelFunction] = {"paper": paper_round}
@@ -88,19 +87,16 @@ class RoundInput:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON values (finite floats, strings, lists, dicts, ``None``)."""
-        a = self.arrays
         bids = [
             {
                 "behavior": b.behavior,
                 "task": task,
-                "metrics": [
-                    {"kind": m.kind, "value": m.value, "better": m.better} for m in b.metrics
-                ],
+                "metrics": [dataclasses.asdict(m) for m in b.metrics],
                 "deadline": b.deadline,
                 "time_left": b.time_left,
                 "start": b.start,
             }
-            for b, task in zip(bids_of(a), self.tasks, strict=True)
+            for b, task in zip(bids_of(self.arrays), self.tasks, strict=True)
         ]
         return {
             "now": self.now,
@@ -108,7 +104,7 @@ class RoundInput:
             "incumbent": self.incumbent,
             "rule": self.rule,
             "params": plain(self.params),
-            "columns": [[c, a.kind(c)] for c in a.values],
+            "columns": [[c, self.arrays.kind(c)] for c in self.arrays.values],
             "bids": bids,
         }
 
@@ -129,8 +125,7 @@ class RoundInput:
         arrays = table_of_bids(bids).arrays
         order = [c for c, _ in data.get("columns", [])]
         if set(order) == set(arrays.values):  # the recorded column order: same sums
-            values = {c: arrays.values[c] for c in order}
-            arrays = dataclasses.replace(arrays, values=values)
+            arrays = dataclasses.replace(arrays, values={c: arrays.values[c] for c in order})
         return cls(
             now=float(data["now"]),
             resource=str(data["resource"]),
@@ -194,20 +189,17 @@ def redecide(round_input: RoundInput) -> RoundOutcome:
 class TaskIds(Sequence[str | None]):
     """The task id of each row of a live table, looked up when read."""
 
-    __slots__ = ("_table",)
+    __slots__ = ("_owners",)
 
-    def __init__(self, table: BidTable) -> None:
-        self._table = table
+    def __init__(self, owners: Sequence[Owner | None]) -> None:
+        self._owners = owners
 
     def __len__(self) -> int:
-        return len(self._table)
+        return len(self._owners)
 
     def __getitem__(self, i: int) -> str | None:  # type: ignore[override]
-        owner = self._table.owner(i)
+        owner = self._owners[i]
         return None if owner is None else owner.task.id
-
-    def __iter__(self) -> Iterator[str | None]:
-        return (self[i] for i in range(len(self)))
 
 
 class Mutex:
@@ -224,7 +216,7 @@ class Mutex:
         becomes the holder."""
         params = self.rule.prepare(table.arrays, now) if len(table) else {}
         args = (now, self.resource, self.holder, self.rule.name, params, table.arrays)
-        round_input = RoundInput(*args, TaskIds(table))
+        round_input = RoundInput(*args, TaskIds(table.owners))
         outcome = redecide(round_input)
         if len(table):
             self.rule.commit(outcome.state)
@@ -235,7 +227,7 @@ class Mutex:
         """Run the round over plain ``bids`` (``ValueError`` naming a malformed one)."""
         table = table_of_bids(bids)
         _, out = self.decide(table, now)
-        ids = table.ids
+        ids = table.arrays.behaviors
         levels = dict(zip(ids, out.levels.tolist(), strict=True))
         parts = {b: out.contributions(i) for i, b in enumerate(ids)}
         return AuctionResult(out.winner, levels, parts)

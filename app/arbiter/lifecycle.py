@@ -14,7 +14,6 @@ from collections.abc import Callable
 from typing import Any
 
 from app.arbiter.behavior import Behavior
-from app.arbiter.bid_table import Owner
 from app.arbiter.bidder_groups import BidderGroup
 from app.arbiter.decision import Mutex
 from app.arbiter.events import Event, EventKind
@@ -72,12 +71,6 @@ class Lifecycle:
         if goal is not task and goal.status is GoalStatus.QUEUED and leaves:
             goal.status = GoalStatus.ACTIVE
         return leaves
-
-    def _failer(self, now: float, events: list[Event]) -> Callable[[Owner, str], None]:
-        def fail(owner: Owner, message: str) -> None:
-            self._finish(owner.task, GoalStatus.FAILED, now, events, detail=message)
-
-        return fail
 
     def _hook(self, task: Goal, call: Callable[[], None], now: float, events: list[Event]) -> None:
         try:

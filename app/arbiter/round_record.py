@@ -118,7 +118,7 @@ class LazyBids(Sequence[BidRecord]):
     def _build(self, row: int) -> BidRecord:
         table, out = self._table, self._outcome
         assert table is not None and out is not None
-        owner = table.owner(row)
+        owner = table.owners[row]
         assert owner is not None
         a = table.arrays
         metrics = tuple(

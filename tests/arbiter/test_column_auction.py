@@ -207,10 +207,7 @@ def test_column_problems_name_each_bad_row() -> None:
         time_left=np.array([0.0, 0.0, 0.0, np.nan]),
         start=np.full(4, np.nan),
     )
-    present = {c: ~np.isnan(v) for c, v in arrays.values.items()}
-    found = row_problems(
-        arrays.behaviors, arrays.values, present, arrays.deadline, arrays.time_left, arrays.start
-    )
+    found = row_problems(arrays)
     problems = sorted(found.items())
     assert [row for row, _ in problems] == [1, 2, 3]
     assert "'inf'" in problems[0][1] and "is inf, not a finite" in problems[0][1]
