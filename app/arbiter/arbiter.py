@@ -14,6 +14,7 @@ raises fails its own task; the step goes on.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -22,10 +23,10 @@ from typing import Any
 from app.arbiter.behavior import Behavior, Offer
 from app.arbiter.bid_table import BidTable, Owner, merge, offers_table
 from app.arbiter.bidder_groups import BidderGroup, batchable
-from app.arbiter.decision import Mutex, RoundInput, RoundOutcome
+from app.arbiter.decision import Mutex
 from app.arbiter.events import Event, EventKind
 from app.arbiter.goal import Goal, GoalStatus
-from app.arbiter.lifecycle import Lifecycle, all_goals, all_leaves, describe
+from app.arbiter.lifecycle import Lifecycle, all_goals, all_leaves
 from app.arbiter.round_record import AuctionRecord, LazyBids
 
 #: Order keys: task sequence number times this, plus the leaf's index within the task.
@@ -53,17 +54,16 @@ class Arbiter(Lifecycle):
         if not self.mutexes:
             raise ValueError("an arbiter needs at least one resource")
         self.tasks: dict[str, Goal] = {}
-        self._behaviors: dict[str, tuple[Goal, Behavior]] = {}
+        self._behavior_ids: set[str] = set()  # of every task added and not yet removed
         self._pending_add: dict[str, Goal] = {}  # to join on the next step, in order
-        self._pending_ids: set[str] = set()
         self._pending_cancel: list[str] = []
-        self._holders: dict[str, tuple[Goal, Behavior] | None] = dict.fromkeys(self.mutexes)
+        self._holders: dict[str, Owner | None] = dict.fromkeys(self.mutexes)
         self._general: dict[str, Goal] = {}
         self._groups: dict[tuple[type[Behavior], str], BidderGroup] = {}
         self._group_of: dict[str, BidderGroup] = {}
         self._ended: list[str] = []
         self._seq: dict[str, int] = {}
-        self._next_seq = 0
+        self._next_seq = itertools.count()
 
     def add(self, task: Goal) -> None:
         """Queue ``task`` for the next step; ``ValueError`` for an id in use or a resource
@@ -77,10 +77,10 @@ class Arbiter(Lifecycle):
                     f"task {task.id!r}: behavior {b.id!r} needs resource {b.resource!r}, "
                     f"which this robot lacks (it has {sorted(self.mutexes)})"
                 )
-            if b.id in ids or b.id in self._behaviors or b.id in self._pending_ids:
+            if b.id in ids or b.id in self._behavior_ids:
                 raise ValueError(f"task {task.id!r}: behavior id {b.id!r} is already in use")
             ids.add(b.id)
-        self._pending_ids |= ids
+        self._behavior_ids |= ids
         self._pending_add[task.id] = task
 
     def cancel(self, task_id: str) -> bool:
@@ -97,10 +97,8 @@ class Arbiter(Lifecycle):
         gone = [t for t in dict.fromkeys(self._ended) if t in tasks and tasks[t].status.finished]
         self._ended.clear()
         for tid in gone:
-            task = self.tasks.pop(tid)
             self._seq.pop(tid, None)
-            for _, b in all_leaves(task):
-                self._behaviors.pop(b.id, None)
+            self._behavior_ids.difference_update(b.id for _, b in all_leaves(tasks.pop(tid)))
         return gone
 
     @property
@@ -156,50 +154,42 @@ class Arbiter(Lifecycle):
         commands: dict[str, Any] = {}
         auctions: dict[str, AuctionRecord] = {}
         holders: dict[str, tuple[str, str] | None] = {}
-        for resource, mutex in self.mutexes.items():
+        for resource in self.mutexes:
             live = [e for e in entries[resource] if not e[0].task.status.finished]
             one_by_one = offers_table(live, fail)
             parts = ([one_by_one] if one_by_one is not None else []) + tables[resource]
             table = merge(parts) if parts else None
-            decided = mutex.decide(table, now) if table is not None else None
-            if decided is None:
-                mutex.holder = None
             auctions[resource], commands[resource] = self._settle(
-                resource, table, decided, snapshot, now, events
+                resource, table, snapshot, now, events
             )
             held = self._holders[resource]
-            holders[resource] = (held[0].id, held[1].id) if held else None
+            holders[resource] = (held.task.id, held.behavior.id) if held else None
         return StepResult(commands=commands, events=events, auctions=auctions, holders=holders)
 
     def _apply_pending(self, now: float, events: list[Event]) -> None:
         for task in self._pending_add.values():
             self.tasks[task.id] = task
-            self._seq[task.id] = self._next_seq
-            self._next_seq += 1
+            self._seq[task.id] = next(self._next_seq)
             if task.start is None:
                 task.start = now
             for sub in all_goals(task):
                 if sub.start is None:
                     sub.start = task.start
                 for b in sub.behaviors:
-                    if isinstance(b, Behavior):
-                        self._behaviors[b.id] = (task, b)
-                        for pre in b.prerequisites:
-                            if pre.parent is None:
-                                pre.parent = sub
-            if batchable(task):
-                b = task.behaviors[0]
-                assert isinstance(b, Behavior)
-                key = (type(b), b.resource)
-                group = self._groups.get(key)
-                if group is None:
-                    group = self._groups[key] = BidderGroup(type(b), b.resource)
-                group.add(task, self._seq[task.id] * _LEAF_SLOTS)
-                self._group_of[task.id] = group
-            else:
+                    for pre in b.prerequisites if isinstance(b, Behavior) else ():
+                        if pre.parent is None:
+                            pre.parent = sub
+            member = batchable(task)
+            if member is None:
                 self._general[task.id] = task
+                continue
+            key = (type(member), member.resource)
+            group = self._groups.get(key)
+            if group is None:
+                group = self._groups[key] = BidderGroup(*key)
+            group.add(task, self._seq[task.id] * _LEAF_SLOTS)
+            self._group_of[task.id] = group
         self._pending_add.clear()
-        self._pending_ids.clear()
         for tid in self._pending_cancel:
             gone = self.tasks.get(tid)
             if gone is not None and not gone.status.finished:
@@ -214,15 +204,14 @@ class Arbiter(Lifecycle):
         events: list[Event],
         out: dict[str, list[Entry]],
     ) -> None:
-        if task.status.finished:
-            return
-        try:
-            found = self._collect(task, snapshot, now, events)
-        except Exception as exc:  # a behavior's bug fails its task, not the loop
-            self._finish(task, GoalStatus.FAILED, now, events, detail=describe(exc))
-            return
-        for e in found:
-            out[e[0].behavior.resource].append(e)
+        """Expand ``task``, take its behaviors' offers, judge it late or not (a behavior
+        that raises fails the task, not the loop)."""
+        if not task.status.finished:
+            found = self._guarded(
+                task, lambda: self._collect(task, snapshot, now, events), now, events
+            )
+            for e in found or ():
+                out[e[0].behavior.resource].append(e)
 
     def _collect(self, task: Goal, snapshot: Any, now: float, events: list[Event]) -> list[Entry]:
         leaves = self._expand(task, task, snapshot, now, events)
@@ -236,10 +225,8 @@ class Arbiter(Lifecycle):
             offered.append((b, None if offer is None else offer.time_left))
             if offer is not None:
                 entries.append((Owner(task, leaf, b), offer, base + i))
-
         tc, _ = task.effective_time()
-        estimate = task.estimate(snapshot, now, offered)
-        task.last_estimate = estimate
+        estimate = task.last_estimate = task.estimate(snapshot, now, offered)
         if tc is not None and tc.late(now, estimate, task.ever_won):
             self._miss(task, estimate, now, events)
             return []
@@ -265,7 +252,7 @@ class Arbiter(Lifecycle):
                 self._finish(o.task, GoalStatus.COMPLETED, now, events)
         else:
             got = None
-        if got is None:
+        if got is None:  # ask each behavior
             for tid in list(group.members):
                 self._collect_task(self.tasks[tid], snapshot, now, events, entries)
             return
@@ -280,50 +267,45 @@ class Arbiter(Lifecycle):
             tables[group.resource].append(got.table)
 
     def _settle(
-        self,
-        resource: str,
-        table: BidTable | None,
-        decided: tuple[RoundInput, RoundOutcome] | None,
-        snapshot: Any,
-        now: float,
-        events: list[Event],
+        self, resource: str, table: BidTable | None, snapshot: Any, now: float, events: list[Event]
     ) -> tuple[AuctionRecord, Any]:
-        round_input, outcome = decided or (None, None)
-        w: Owner | None = None
-        if table is not None and outcome is not None and outcome.index is not None:
-            w = table.owners[outcome.index]
-        previous = self._holders[resource]
-        if previous is not None and (w is None or previous[1] is not w.behavior):
-            prev_task, prev_b = previous
-            prev_b.winning = False
+        """Decide ``resource``'s round; the holder that lost it and the winner hear of it,
+        the holder gives its command."""
+        mutex = self.mutexes[resource]
+        round_input, outcome, w = None, None, None
+        if table is None:
+            mutex.holder = None
+        else:
+            round_input, outcome = mutex.decide(table, now)
+            w = None if outcome.index is None else table.owners[outcome.index]
+        held = self._holders[resource]
+        if held is not None and (w is None or held.behavior is not w.behavior):
+            held.behavior.winning = False
             self._holders[resource] = None
-            if not prev_task.status.finished:
-                events.append(
-                    Event(EventKind.LOST, prev_task.id, now, behavior=prev_b.id, resource=resource)
-                )
-                self._hook(prev_task, lambda: prev_b.preempted(now), now, events)
+            if not held.task.status.finished:
+                b = held.behavior
+                events.append(Event(EventKind.LOST, held.task.id, now, None, b.id, resource))
+                self._guarded(held.task, lambda: b.preempted(now), now, events)
         command: Any = None
         if w is not None and not w.task.status.finished:
             if self._holders[resource] is None:
-                self._holders[resource] = (w.task, w.behavior)
-                w.behavior.winning = True
-                w.task.ever_won = True
+                self._holders[resource] = w
+                w.behavior.winning = w.task.ever_won = True
                 group = self._group_of.get(w.task.id)
                 if group is not None:
                     group.won(w.task.id)
                 won = Event(EventKind.WON, w.task.id, now, w.leaf.id, w.behavior.id, resource)
                 events.append(won)
-                self._hook(w.task, lambda: w.behavior.awarded(now), now, events)
+                self._guarded(w.task, lambda: w.behavior.awarded(now), now, events)
             if self._holders[resource] is not None:
-                try:
-                    command = w.behavior.command(snapshot, now)
-                except Exception as exc:
-                    self._finish(w.task, GoalStatus.FAILED, now, events, detail=describe(exc))
-                    command = None
-        holder = self._holders[resource]
-        if holder is None:
-            self.mutexes[resource].holder = None
-        winner, task = (holder[1].id, holder[0].id) if holder else (None, None)
-        bids = LazyBids(table, outcome)
-        record = AuctionRecord(resource, now, winner, task, bids, round_input, outcome)
-        return record, command if holder else None
+                command = self._guarded(
+                    w.task, lambda: w.behavior.command(snapshot, now), now, events
+                )
+        held = self._holders[resource]
+        if held is None:
+            mutex.holder = None
+        winner, task = (held.behavior.id, held.task.id) if held else (None, None)
+        record = AuctionRecord(
+            resource, now, winner, task, LazyBids(table, outcome), round_input, outcome
+        )
+        return record, command if held else None

@@ -27,11 +27,12 @@ from app.arbiter.column_auction import BidArrays, BoolArray, FloatArray
 from app.arbiter.goal import DeadlineReading, Goal, GoalStatus, late
 
 
-def batchable(task: Goal) -> bool:
+def batchable(task: Goal) -> Behavior | None:
+    """The task's behavior when it can join a bidder group, else ``None``."""
     if len(task.behaviors) != 1 or task._achieved is not None or task._estimate is not None:
-        return False
+        return None
     b = task.behaviors[0]
-    return isinstance(b, Behavior) and not b.prerequisites and type(b).batched()
+    return b if isinstance(b, Behavior) and not b.prerequisites and type(b).batched() else None
 
 
 @dataclass(slots=True)

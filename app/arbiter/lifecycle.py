@@ -14,6 +14,7 @@ from collections.abc import Callable
 from typing import Any
 
 from app.arbiter.behavior import Behavior
+from app.arbiter.bid_table import Owner
 from app.arbiter.bidder_groups import BidderGroup
 from app.arbiter.decision import Mutex
 from app.arbiter.events import Event, EventKind
@@ -24,7 +25,7 @@ class Lifecycle:
     """Goal expansion and endings; the arbiter's state they touch is declared here."""
 
     mutexes: dict[str, Mutex]
-    _holders: dict[str, tuple[Goal, Behavior] | None]
+    _holders: dict[str, Owner | None]
     _general: dict[str, Goal]
     _group_of: dict[str, BidderGroup]
     _ended: list[str]
@@ -72,11 +73,13 @@ class Lifecycle:
             goal.status = GoalStatus.ACTIVE
         return leaves
 
-    def _hook(self, task: Goal, call: Callable[[], None], now: float, events: list[Event]) -> None:
+    def _guarded(self, task: Goal, call: Callable[[], Any], now: float, events: list[Event]) -> Any:
+        """``call()``; when it raises, ``task`` fails (and the result is ``None``)."""
         try:
-            call()
-        except Exception as exc:
+            return call()
+        except Exception as exc:  # a behavior's bug fails its task, not the loop
             self._finish(task, GoalStatus.FAILED, now, events, detail=describe(exc))
+            return None
 
     def _miss(self, task: Goal, estimate: float, now: float, events: list[Event]) -> None:
         tc, _ = task.effective_time()
@@ -115,7 +118,7 @@ class Lifecycle:
             if leaf_goal.status.finished and leaf_goal is not goal:
                 continue  # retired when its own goal ended
             for resource, held in self._holders.items():
-                if held is not None and held[1] is b:
+                if held is not None and held.behavior is b:
                     self._holders[resource] = None
                     self.mutexes[resource].release(b.id)
             b.winning = False
