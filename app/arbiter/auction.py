@@ -110,20 +110,6 @@ def tie_tolerance(best: float) -> float:
     return max(TIE_EPSILON, TIE_RELATIVE * abs(best))
 
 
-def pick_winner(
-    order: Sequence[str], levels: Mapping[str, float], incumbent: str | None
-) -> str | None:
-    """The tie rule: highest level; ties to the incumbent, else to the first in ``order``."""
-    if not order:
-        return None
-    best = max(levels[b] for b in order)
-    floor = best - tie_tolerance(best)
-    tied = [b for b in order if levels[b] >= floor]
-    if incumbent is not None and incumbent in tied:
-        return incumbent
-    return tied[0]
-
-
 def column_name(kind: str, taken: Mapping[str, Any]) -> str:
     """The contribution key of a metric: its kind; ``"time:metric"`` for a metric called
     ``"time"``; ``"kind#2"``, ``"kind#3"`` ... for a kind the bid already carries."""
@@ -163,19 +149,19 @@ def auction(bids: Sequence[Bid], now: float, incumbent: str | None = None) -> Au
     levels: dict[str, float] = {}
     contributions: dict[str, dict[str, float]] = {}
     for bid in bids:
-        parts: list[float] = []
         named: dict[str, float] = {}
         for m in bid.metrics:
             c = metric_contribution(float(m.value), maxima[m.kind], m.better)
-            parts.append(c)
             named[column_name(m.kind, named)] = c
         if bid.deadline is not None:
             time_left = 0.0 if bid.time_left is None else float(bid.time_left)
-            t = math.exp(temporal_exponent(float(bid.deadline), now, time_left, latest, earliest))
-            parts.append(t)
-            named[TIME_KEY] = t
-        levels[bid.behavior] = math.fsum(parts) / len(parts)
+            expo = temporal_exponent(float(bid.deadline), now, time_left, latest, earliest)
+            named[TIME_KEY] = math.exp(expo)
+        levels[bid.behavior] = math.fsum(named.values()) / len(named)
         contributions[bid.behavior] = named
 
-    winner = pick_winner([b.behavior for b in bids], levels, incumbent)
+    order = [b.behavior for b in bids]  # the tie rule: to the incumbent, else the first
+    best = max(levels.values())
+    tied = [b for b in order if levels[b] >= best - tie_tolerance(best)]
+    winner = incumbent if incumbent in tied else tied[0]
     return AuctionResult(winner=winner, levels=levels, contributions=contributions)

@@ -54,19 +54,11 @@ class BatchOffer:
 
 
 class Behavior:
-    """Base class of a bidding behavior on one resource.
-
-    ``prerequisites`` are goals that must be achieved before this behavior bids (behavior
-    chains); the arbiter adds them as sub-goals when the owning goal is added.
-    """
+    """Base class of a bidding behavior on one resource; ``prerequisites`` are goals that
+    must be achieved before it bids (behavior chains)."""
 
     def __init__(
-        self,
-        id: str,
-        resource: str,
-        *,
-        kind: str | None = None,
-        prerequisites: Sequence[Goal] = (),
+        self, id: str, resource: str, *, kind: str | None = None, prerequisites: Sequence[Goal] = ()
     ) -> None:
         self.id = id
         self.resource = resource
@@ -117,7 +109,7 @@ class Behavior:
 
 
 class FunctionBehavior(Behavior):
-    """A behavior from plain functions (tests, small integrations); ``log`` keeps its hooks."""
+    """A behavior from plain functions (tests, small integrations)."""
 
     def __init__(
         self,
@@ -126,24 +118,11 @@ class FunctionBehavior(Behavior):
         offer: Callable[[Any, float], Offer | None],
         command: Callable[[Any, float], Any] = lambda s, n: None,
         done: Callable[[Any, float], bool] = lambda s, n: False,
-        *,
-        kind: str | None = None,
-        prerequisites: Sequence[Goal] = (),
     ) -> None:
-        super().__init__(id, resource, kind=kind, prerequisites=prerequisites)
+        super().__init__(id, resource)
         self.offer = offer  # type: ignore[method-assign,assignment]
         self.command = command  # type: ignore[method-assign,assignment]
         self.done = done  # type: ignore[method-assign,assignment]
-        self.log: list[tuple[str, float]] = []
-
-    def awarded(self, now: float) -> None:
-        self.log.append(("awarded", now))
-
-    def preempted(self, now: float) -> None:
-        self.log.append(("preempted", now))
-
-    def retired(self, why: GoalStatus, now: float) -> None:
-        self.log.append((f"retired:{why.value}", now))
 
 
 class FusionBehavior(FunctionBehavior):
@@ -158,19 +137,9 @@ class FusionBehavior(FunctionBehavior):
         fuse: Callable[[Sequence[Any]], Any],
         bidder: Callable[[Any, float], Offer | None],
         done: Callable[[Any, float], bool] = lambda s, n: False,
-        *,
-        kind: str | None = None,
-        prerequisites: Sequence[Goal] = (),
     ) -> None:
         if not children:
             raise ValueError(f"fusion behavior {id!r} needs at least one child")
         self.children = tuple(children)
-        super().__init__(
-            id,
-            resource,
-            bidder,
-            lambda s, n: fuse([child(s, n) for child in self.children]),
-            done,
-            kind=kind or "fusion",
-            prerequisites=prerequisites,
-        )
+        super().__init__(id, resource, bidder, lambda s, n: fuse([c(s, n) for c in children]), done)
+        self.kind = "fusion"

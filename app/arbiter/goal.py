@@ -213,32 +213,24 @@ class ParallelBehavior:
         seen: dict[str, str] = {}
         for child in children:
             for _, b in child.leaves():
-                other = seen.get(b.resource)
-                if other is not None and other != child.id:
+                other = seen.setdefault(b.resource, child.id)
+                if other != child.id:
                     raise ValueError(
                         f"parallel behavior {id!r}: children {other!r} and {child.id!r} both "
                         f"need resource {b.resource!r}; children must use separate resources"
                     )
-                seen[b.resource] = child.id
         self.id = id
         self.children: tuple[Goal, ...] = tuple(children)
         self.latch = latch
         self.done_children: set[str] = set()
 
-    def child_active(self, child: Goal) -> bool:
-        return not (self.latch and child.id in self.done_children)
-
-    def update(self, snapshot: Any, now: float) -> None:
-        if self.latch:
-            for child in self.children:
-                if child.id not in self.done_children and child.achieved(snapshot, now):
-                    self.done_children.add(child.id)
-
     def achieved(self, snapshot: Any, now: float) -> bool:
-        if self.latch:
-            self.update(snapshot, now)
-            return len(self.done_children) == len(self.children)
-        return all(child.achieved(snapshot, now) for child in self.children)
+        if not self.latch:
+            return all(child.achieved(snapshot, now) for child in self.children)
+        for child in self.children:
+            if child.id not in self.done_children and child.achieved(snapshot, now):
+                self.done_children.add(child.id)
+        return len(self.done_children) == len(self.children)
 
     def __repr__(self) -> str:
         return f"<ParallelBehavior {self.id} {[c.id for c in self.children]}>"

@@ -57,7 +57,7 @@ class Lifecycle:
         for b in goal.behaviors:
             if isinstance(b, ParallelBehavior):
                 for child in b.children:
-                    if b.child_active(child):
+                    if not (b.latch and child.id in b.done_children):
                         leaves.extend(
                             self._expand(task, child, snapshot, now, events, hold=not b.latch)
                         )
@@ -78,19 +78,16 @@ class Lifecycle:
         try:
             return call()
         except Exception as exc:  # a behavior's bug fails its task, not the loop
-            self._finish(task, GoalStatus.FAILED, now, events, detail=describe(exc))
+            detail = f"{type(exc).__name__}: {exc}"
+            self._finish(task, GoalStatus.FAILED, now, events, detail=detail)
             return None
 
     def _miss(self, task: Goal, estimate: float, now: float, events: list[Event]) -> None:
         tc, _ = task.effective_time()
         assert tc is not None
-        if tc.reading is DeadlineReading.FINISH:
-            detail = (
-                f"estimate {estimate:.1f} s does not fit before deadline {tc.deadline:.1f} "
-                f"(now {now:.1f})"
-            )
-        else:
-            detail = f"not started by deadline {tc.deadline:.1f} (now {now:.1f})"
+        when = f"deadline {tc.deadline:.1f} (now {now:.1f})"
+        fits = f"estimate {estimate:.1f} s does not fit before {when}"
+        detail = fits if tc.reading is DeadlineReading.FINISH else f"not started by {when}"
         self._finish(task, GoalStatus.MISSED, now, events, detail=detail)
 
     def _finish(
@@ -110,10 +107,9 @@ class Lifecycle:
         if status is GoalStatus.FAILED:
             goal.error = detail
         root = task or goal.root()
-        if goal is root or status is not GoalStatus.COMPLETED:
-            events.append(Event(EventKind(status.value), root.id, now, goal=goal.id, detail=detail))
-        else:
-            events.append(Event(EventKind.COMPLETED, root.id, now, goal=goal.id, detail="sub-goal"))
+        if goal is not root and status is GoalStatus.COMPLETED:
+            detail = "sub-goal"
+        events.append(Event(EventKind(status.value), root.id, now, goal=goal.id, detail=detail))
         for leaf_goal, b in all_leaves(goal):
             if leaf_goal.status.finished and leaf_goal is not goal:
                 continue  # retired when its own goal ended
@@ -153,14 +149,4 @@ def all_goals(goal: Goal) -> list[Goal]:
 
 def all_leaves(goal: Goal) -> list[tuple[Goal, Behavior]]:
     """Every behavior under ``goal`` with the goal that owns it."""
-    out: list[tuple[Goal, Behavior]] = []
-    for g in all_goals(goal):
-        for b in g.behaviors:
-            if isinstance(b, Behavior):
-                out.append((g, b))
-    return out
-
-
-def describe(exc: BaseException) -> str:
-    """An exception as ``Type: message`` for event details."""
-    return f"{type(exc).__name__}: {exc}"
+    return [(g, b) for g in all_goals(goal) for b in g.behaviors if isinstance(b, Behavior)]

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, overload
+from typing import Any
 
 import numpy as np
 
@@ -49,17 +49,14 @@ class AuctionRecord:
     t: float
     winner: str | None
     winner_task: str | None
-    bids: Sequence[BidRecord] = field(default_factory=tuple)
+    bids: LazyBids = field(default_factory=lambda: LazyBids(None, None))
     input: RoundInput | None = None
     """What the decision read (``None``: nobody bid)."""
     outcome: RoundOutcome | None = None
 
     def top(self, n: int) -> list[BidRecord]:
         """The ``n`` bids with the highest levels, best first (cheap for huge rounds)."""
-        fast = getattr(self.bids, "top", None)
-        if fast is not None:
-            return list(fast(n))
-        return sorted(self.bids, key=lambda b: -b.level)[:n]
+        return self.bids.top(n)
 
     def to_dict(self, limit: int | None = None) -> dict[str, Any]:
         """Plain JSON-ready form; ``limit`` keeps only the best ``limit`` bids."""
@@ -86,21 +83,15 @@ class LazyBids(Sequence[BidRecord]):
     def __len__(self) -> int:
         return 0 if self._table is None else len(self._table)
 
-    @overload
-    def __getitem__(self, i: int) -> BidRecord: ...
-    @overload
-    def __getitem__(self, i: slice) -> Sequence[BidRecord]: ...
-    def __getitem__(self, i: int | slice) -> BidRecord | Sequence[BidRecord]:
+    def __getitem__(self, i: Any) -> Any:
         if isinstance(i, slice):
             return [self[j] for j in range(*i.indices(len(self)))]
-        n = len(self)
-        if not -n <= i < n:
+        if not -len(self) <= i < len(self):
             raise IndexError(i)
-        i %= n
-        rec = self._cache.get(i)
-        if rec is None:
-            rec = self._cache[i] = self._build(i)
-        return rec
+        i %= len(self)
+        if i not in self._cache:
+            self._cache[i] = self._build(i)
+        return self._cache[i]
 
     def __eq__(self, other: object) -> bool:
         if isinstance(other, Sequence) and not isinstance(other, str):
