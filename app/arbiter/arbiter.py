@@ -2,21 +2,23 @@
 
 Tasks (top-level goals) are added and cancelled between steps (paper eq. 2): the next step
 applies the change before any bid. A step then walks every unfinished task (completing
-achieved goals, expanding parallel behaviors and behavior chains: :mod:`~app.arbiter.lifecycle`),
-collects offers, drops critical tasks whose estimate no longer fits (the late rule), and
-runs one round per resource (behavior sets per resource are disjoint, eq. 1): the offers
-become one bid table in task order (:mod:`~app.arbiter.bid_table`), the mutex decides it
-(:mod:`~app.arbiter.decision`), winners and losers hear of it and each winner gives its
-command. Single-behavior tasks whose class bids in columns form bidder groups
-(:mod:`~app.arbiter.bidder_groups`): thousands cost a few array operations. A behavior that
-raises fails its own task; the step goes on.
+achieved goals, latching parallel children; a behavior whose prerequisites are not achieved
+does not bid, they bid instead), collects offers, drops critical tasks whose estimate no
+longer fits (the late rule), and runs one round per resource (behavior sets per resource are
+disjoint, eq. 1): the offers become one bid table in task order (:mod:`~app.arbiter.bid_table`),
+the mutex decides it (:mod:`~app.arbiter.decision`), winners and losers hear of it and each
+winner gives its command. Single-behavior tasks whose class bids in columns form bidder
+groups (:mod:`~app.arbiter.bidder_groups`): thousands cost a few array operations. A
+behavior that raises fails its own task; the step goes on.
 """
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
-from collections.abc import Iterable
+import numbers
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,8 +27,7 @@ from app.arbiter.bid_table import BidTable, Owner, merge, offers_table
 from app.arbiter.bidder_groups import BidderGroup, batchable
 from app.arbiter.decision import Mutex
 from app.arbiter.events import Event, EventKind
-from app.arbiter.goal import Goal, GoalStatus
-from app.arbiter.lifecycle import Lifecycle, all_goals, all_leaves
+from app.arbiter.goal import DeadlineReading, Goal, GoalStatus, ParallelBehavior
 from app.arbiter.round_record import AuctionRecord, LazyBids
 
 #: Order keys: task sequence number times this, plus the leaf's index within the task.
@@ -46,7 +47,7 @@ class StepResult:
     holders: dict[str, tuple[str, str] | None] = field(default_factory=dict)
 
 
-class Arbiter(Lifecycle):
+class Arbiter:
     """Owns the tasks and one :class:`Mutex` per resource. Pure: ``now`` is passed in."""
 
     def __init__(self, resources: Iterable[str] = ("drive", "camera", "gripper")) -> None:
@@ -58,10 +59,10 @@ class Arbiter(Lifecycle):
         self._pending_add: dict[str, Goal] = {}  # to join on the next step, in order
         self._pending_cancel: list[str] = []
         self._holders: dict[str, Owner | None] = dict.fromkeys(self.mutexes)
-        self._general: dict[str, Goal] = {}
+        self._general: dict[str, Goal] = {}  # tasks that bid one by one
         self._groups: dict[tuple[type[Behavior], str], BidderGroup] = {}
         self._group_of: dict[str, BidderGroup] = {}
-        self._ended: list[str] = []
+        self._ended: list[str] = []  # tasks finished since the last remove_finished
         self._seq: dict[str, int] = {}
         self._next_seq = itertools.count()
 
@@ -128,43 +129,37 @@ class Arbiter(Lifecycle):
 
     def step(self, snapshot: Any, now: float) -> StepResult:
         """Run one control cycle at time ``now`` (seconds) over ``snapshot``."""
-        try:
-            finite = math.isfinite(now)
-        except TypeError:
-            finite = False
-        if not finite:
+        if not isinstance(now, numbers.Real) or not math.isfinite(now):
             raise ValueError(f"step: now is {now!r}, not a finite number of seconds")
         events: list[Event] = []
         self._apply_pending(now, events)
-
-        def fail(owner: Owner, message: str) -> None:
-            self._finish(owner.task, GoalStatus.FAILED, now, events, detail=message)
-
-        entries: dict[str, list[Entry]] = {r: [] for r in self.mutexes}
-        tables: dict[str, list[BidTable]] = {r: [] for r in self.mutexes}
+        entries: list[Entry] = []
+        tables: list[tuple[str, BidTable]] = []
         mark = len(events)
         for task in list(self._general.values()):
-            self._collect_task(task, snapshot, now, events, entries)
+            entries += self._offers(task, snapshot, now, events)
         for group in list(self._groups.values()):
-            self._collect_group(group, snapshot, now, events, entries, tables)
+            entries += self._collect_group(group, snapshot, now, events, tables)
         if self._groups and len(events) > mark + 1:  # report in task order, as bids are
             seq = self._seq
             events[mark:] = sorted(events[mark:], key=lambda e: seq.get(e.task, -1))
 
-        commands: dict[str, Any] = {}
-        auctions: dict[str, AuctionRecord] = {}
-        holders: dict[str, tuple[str, str] | None] = {}
+        def fail(owner: Owner, message: str) -> None:
+            self._finish(owner.task, GoalStatus.FAILED, now, events, detail=message)
+
+        out = StepResult({}, events, {})
         for resource in self.mutexes:
-            live = [e for e in entries[resource] if not e[0].task.status.finished]
-            one_by_one = offers_table(live, fail)
-            parts = ([one_by_one] if one_by_one is not None else []) + tables[resource]
+            mine = [e for e in entries if e[0].behavior.resource == resource]
+            one_by_one = offers_table([e for e in mine if not e[0].task.status.finished], fail)
+            parts = [t for r, t in tables if r == resource]
+            parts = parts if one_by_one is None else [one_by_one, *parts]
             table = merge(parts) if parts else None
-            auctions[resource], commands[resource] = self._settle(
+            out.auctions[resource], out.commands[resource] = self._settle(
                 resource, table, snapshot, now, events
             )
             held = self._holders[resource]
-            holders[resource] = (held.task.id, held.behavior.id) if held else None
-        return StepResult(commands=commands, events=events, auctions=auctions, holders=holders)
+            out.holders[resource] = (held.task.id, held.behavior.id) if held else None
+        return out
 
     def _apply_pending(self, now: float, events: list[Event]) -> None:
         for task in self._pending_add.values():
@@ -175,10 +170,6 @@ class Arbiter(Lifecycle):
             for sub in all_goals(task):
                 if sub.start is None:
                     sub.start = task.start
-                for b in sub.behaviors:
-                    for pre in b.prerequisites if isinstance(b, Behavior) else ():
-                        if pre.parent is None:
-                            pre.parent = sub
             member = batchable(task)
             if member is None:
                 self._general[task.id] = task
@@ -196,25 +187,15 @@ class Arbiter(Lifecycle):
                 self._finish(gone, GoalStatus.CANCELLED, now, events)
         self._pending_cancel.clear()
 
-    def _collect_task(
-        self,
-        task: Goal,
-        snapshot: Any,
-        now: float,
-        events: list[Event],
-        out: dict[str, list[Entry]],
-    ) -> None:
-        """Expand ``task``, take its behaviors' offers, judge it late or not (a behavior
-        that raises fails the task, not the loop)."""
-        if not task.status.finished:
-            found = self._guarded(
-                task, lambda: self._collect(task, snapshot, now, events), now, events
-            )
-            for e in found or ():
-                out[e[0].behavior.resource].append(e)
+    def _offers(self, task: Goal, snapshot: Any, now: float, events: list[Event]) -> list[Entry]:
+        """The offers of ``task``'s bidding behaviors (none when it ended or is late)."""
+        if task.status.finished:
+            return []
+        got = self._guarded(task, lambda: self._collect(task, snapshot, now, events), now, events)
+        return got or []
 
     def _collect(self, task: Goal, snapshot: Any, now: float, events: list[Event]) -> list[Entry]:
-        leaves = self._expand(task, task, snapshot, now, events)
+        leaves = self._expand(task, task, snapshot, now, events, False)
         if task.status.finished:
             return []
         base = self._seq.get(task.id, 0) * _LEAF_SLOTS
@@ -241,9 +222,10 @@ class Arbiter(Lifecycle):
         snapshot: Any,
         now: float,
         events: list[Event],
-        entries: dict[str, list[Entry]],
-        tables: dict[str, list[BidTable]],
-    ) -> None:
+        tables: list[tuple[str, BidTable]],
+    ) -> list[Entry]:
+        """Report what ``group`` collected and keep its table; when it cannot bid in columns,
+        the offers of its behaviors one by one."""
         for _ in range(3):
             got = group.collect(snapshot, now)
             if got is None or not got.completed:
@@ -252,10 +234,9 @@ class Arbiter(Lifecycle):
                 self._finish(o.task, GoalStatus.COMPLETED, now, events)
         else:
             got = None
-        if got is None:  # ask each behavior
-            for tid in list(group.members):
-                self._collect_task(self.tasks[tid], snapshot, now, events, entries)
-            return
+        if got is None:
+            members = [self.tasks[tid] for tid in group.members]
+            return [e for t in members for e in self._offers(t, snapshot, now, events)]
         for o, estimate in got.missed:
             self._miss(o.task, estimate, now, events)
         for o, message in got.invalid:
@@ -264,26 +245,24 @@ class Arbiter(Lifecycle):
             o.task.status = GoalStatus.ACTIVE
             events.append(Event(EventKind.ACTIVE, o.task.id, now, goal=o.task.id))
         if got.table is not None:
-            tables[group.resource].append(got.table)
+            tables.append((group.resource, got.table))
+        return []
 
     def _settle(
         self, resource: str, table: BidTable | None, snapshot: Any, now: float, events: list[Event]
     ) -> tuple[AuctionRecord, Any]:
         """Decide ``resource``'s round; the holder that lost it and the winner hear of it,
         the holder gives its command."""
-        mutex = self.mutexes[resource]
         round_input, outcome, w = None, None, None
-        if table is None:
-            mutex.holder = None
-        else:
-            round_input, outcome = mutex.decide(table, now)
+        if table is not None:
+            round_input, outcome = self.mutexes[resource].decide(table, now)
             w = None if outcome.index is None else table.owners[outcome.index]
         held = self._holders[resource]
         if held is not None and (w is None or held.behavior is not w.behavior):
-            held.behavior.winning = False
+            b = held.behavior
+            b.winning = False
             self._holders[resource] = None
             if not held.task.status.finished:
-                b = held.behavior
                 events.append(Event(EventKind.LOST, held.task.id, now, None, b.id, resource))
                 self._guarded(held.task, lambda: b.preempted(now), now, events)
         command: Any = None
@@ -303,9 +282,118 @@ class Arbiter(Lifecycle):
                 )
         held = self._holders[resource]
         if held is None:
-            mutex.holder = None
+            self.mutexes[resource].holder = None
         winner, task = (held.behavior.id, held.task.id) if held else (None, None)
-        record = AuctionRecord(
-            resource, now, winner, task, LazyBids(table, outcome), round_input, outcome
-        )
+        bids = LazyBids(table, outcome)
+        record = AuctionRecord(resource, now, winner, task, bids, round_input, outcome)
         return record, command if held else None
+
+    def _expand(
+        self, task: Goal, goal: Goal, snapshot: Any, now: float, events: list[Event], hold: bool
+    ) -> list[tuple[Goal, Behavior]]:
+        """Bidding leaves under ``goal``, completing achieved goals on the way; ``hold``:
+        a non-latching parallel child, which bids on until all its siblings are done too."""
+        if goal.status.finished:
+            return []
+        for b in goal.behaviors:
+            if isinstance(b, ParallelBehavior) and b.latch:
+                for child in b.children:
+                    if not child.status.finished and child.achieved(snapshot, now):
+                        self._finish(child, GoalStatus.COMPLETED, now, events, task=task)
+                        b.done_children.add(child.id)
+        if not hold and goal.achieved(snapshot, now):
+            self._finish(goal, GoalStatus.COMPLETED, now, events, task=task)
+            return []
+        leaves: list[tuple[Goal, Behavior]] = []
+        for b in goal.behaviors:
+            if isinstance(b, ParallelBehavior):
+                for child in b.children:
+                    if not (b.latch and child.id in b.done_children):
+                        leaves += self._expand(task, child, snapshot, now, events, not b.latch)
+                continue
+            unmet = [p for p in b.prerequisites if p.status is not GoalStatus.COMPLETED]
+            for pre in unmet:
+                leaves += self._expand(task, pre, snapshot, now, events, False)
+            if all(p.status is GoalStatus.COMPLETED for p in unmet):
+                leaves.append((goal, b))  # prerequisites met (maybe just now): it bids
+        if goal is not task and goal.status is GoalStatus.QUEUED and leaves:
+            goal.status = GoalStatus.ACTIVE
+        return leaves
+
+    def _guarded(self, task: Goal, call: Callable[[], Any], now: float, events: list[Event]) -> Any:
+        """``call()``; when it raises, ``task`` fails (and the result is ``None``)."""
+        try:
+            return call()
+        except Exception as exc:  # a behavior's bug fails its task, not the loop
+            detail = f"{type(exc).__name__}: {exc}"
+            self._finish(task, GoalStatus.FAILED, now, events, detail=detail)
+            return None
+
+    def _miss(self, task: Goal, estimate: float, now: float, events: list[Event]) -> None:
+        tc, _ = task.effective_time()
+        assert tc is not None
+        when = f"deadline {tc.deadline:.1f} (now {now:.1f})"
+        fits = f"estimate {estimate:.1f} s does not fit before {when}"
+        detail = fits if tc.reading is DeadlineReading.FINISH else f"not started by {when}"
+        self._finish(task, GoalStatus.MISSED, now, events, detail=detail)
+
+    def _finish(
+        self,
+        goal: Goal,
+        status: GoalStatus,
+        now: float,
+        events: list[Event],
+        *,
+        detail: str | None = None,
+        task: Goal | None = None,
+    ) -> None:
+        """End ``goal`` and the goals under it: report, release, retire; a failed sub-goal
+        fails its task."""
+        if goal.status.finished:
+            return
+        goal.status = status
+        goal.finished_at = now
+        if status is GoalStatus.FAILED:
+            goal.error = detail
+        root = task or goal.root()
+        sub_goal_done = goal is not root and status is GoalStatus.COMPLETED
+        detail_shown = "sub-goal" if sub_goal_done else detail
+        events.append(
+            Event(EventKind(status.value), root.id, now, goal=goal.id, detail=detail_shown)
+        )
+        for leaf_goal, b in all_leaves(goal):
+            if leaf_goal.status.finished and leaf_goal is not goal:
+                continue  # retired when its own goal ended
+            for resource, held in self._holders.items():
+                if held is not None and held.behavior is b:
+                    self._holders[resource] = None
+                    self.mutexes[resource].release(b.id)
+            b.winning = False
+            with contextlib.suppress(Exception):  # it is over anyway; the step goes on
+                b.retired(status, now)
+        for sub in all_goals(goal)[1:]:
+            if not sub.status.finished:
+                sub.status = status
+                sub.finished_at = now
+        if goal is root:
+            self._ended.append(goal.id)
+            self._general.pop(goal.id, None)
+            group = self._group_of.pop(goal.id, None)
+            if group is not None:
+                group.discard(goal.id)
+        if status is GoalStatus.FAILED and goal is not root:
+            self._finish(root, GoalStatus.FAILED, now, events, detail=detail)
+
+
+def all_goals(goal: Goal) -> list[Goal]:
+    """``goal`` and every goal under it (parallel children, prerequisites), depth first."""
+    out: list[Goal] = [goal]
+    for b in goal.behaviors:
+        for sub in b.children if isinstance(b, ParallelBehavior) else b.prerequisites:
+            out.extend(all_goals(sub))
+    return out
+
+
+def all_leaves(goal: Goal) -> list[tuple[Goal, Behavior]]:
+    """Every behavior under ``goal`` with the goal that owns it."""
+    return [(g, b) for g in all_goals(goal) for b in g.behaviors if isinstance(b, Behavior)]

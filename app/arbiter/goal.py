@@ -139,6 +139,9 @@ class Goal:
             if isinstance(b, ParallelBehavior):
                 for child in b.children:
                     child.parent = self
+            else:
+                for pre in b.prerequisites:
+                    pre.parent = pre.parent or self
 
     def leaves(self) -> Iterator[tuple[Goal, Behavior]]:
         """Every behavior under this goal (parallel children too) with its goal."""
