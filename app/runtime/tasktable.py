@@ -92,6 +92,7 @@ class TaskTable:
         """(unfinished, recent) as copies nobody changes afterwards."""
         if self._views is None:
             self._views = (dict(self._unfinished), dict(self._recent))
+            self.metrics.tasks_active.set(len(self._unfinished))
         return self._views
 
     async def replay(self, cmd: Submit) -> Submitted | None:
@@ -168,7 +169,6 @@ class TaskTable:
             self.put(record)
             self.events.append(TaskEvent(record, record.events[-1]))
             items.append((record.stored(), record.events[-1], record.id))
-        self.metrics.tasks_active.set(self.active_count)
         records = tuple(r for r, _ in built)
         return Accepted(records, tuple(g for _, g in built), self.store.write(Rows.many(items)))
 
@@ -194,7 +194,6 @@ class TaskTable:
         record, goal = self._build(req, now, snap, key, None, task_id)
         self.note(record)
         self.metrics.tasks_submitted.inc()
-        self.metrics.tasks_active.set(self.active_count)
         return record, goal
 
     def _settle(self, key: str | None, result: Submitted | None, exc: BaseException | None) -> None:
@@ -297,7 +296,6 @@ class TaskTable:
         ).with_event(status, now, self.clock, detail, **(extra or {}))
         self.note(record)
         self.metrics.tasks_finished.labels(status).inc()
-        self.metrics.tasks_active.set(self.active_count)
         return record
 
     def apply(self, result: StepResult, now: float, estimates: Mapping[str, float]) -> None:
@@ -368,7 +366,6 @@ class TaskTable:
                 self.finish(record, "failed", now, f"restore: {type(exc).__name__}: {exc}")
                 continue
             self.note(record.with_event("restored", now, self.clock, "back after a restart"))
-        self.metrics.tasks_active.set(self.active_count)
         return goals
 
     def _from_stored(self, item: StoredTask) -> TaskRecord | None:
