@@ -74,16 +74,14 @@ class BodyLimit:
     def __init__(self, app: ASGIApp, max_bytes: int, large: tuple[str, int] | None = None) -> None:
         self.app = app
         self.max_bytes = max_bytes
-        self.large = large
-        """(path, limit): one path that takes larger bodies (the task batch)."""
+        self.large = dict([large] if large else [])
+        """Path -> limit: one path that takes larger bodies (the task batch)."""
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
-        max_bytes = self.max_bytes
-        if self.large is not None and scope.get("path") == self.large[0]:
-            max_bytes = self.large[1]
+        max_bytes = self.large.get(scope.get("path", ""), self.max_bytes)
         declared = dict(scope.get("headers") or []).get(b"content-length")
         if declared is not None and declared.isdigit() and int(declared) > max_bytes:
             await _refuse(send, int(declared), max_bytes)

@@ -31,14 +31,10 @@ class Gate:
         self.allow_origins = {o.rstrip("/").lower() for o in allow_origins}
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        kind = scope["type"]
-        if kind not in ("http", "websocket"):
-            await self.app(scope, receive, send)
-            return
-        problem = self.problem(scope)
+        problem = self.problem(scope) if scope["type"] in ("http", "websocket") else None
         if problem is None:
             await self.app(scope, receive, send)
-        elif kind == "websocket":  # before accept: the server answers the handshake 403
+        elif scope["type"] == "websocket":  # before accept: the server answers the handshake 403
             await send({"type": "websocket.close", "code": 1008, "reason": problem[1][:120]})
         else:
             await send_error(send, *problem)

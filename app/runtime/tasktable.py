@@ -235,13 +235,12 @@ class TaskTable:
             with contextlib.suppress(Exception):
                 estimate = self.library.estimate(spec, snap)
         self.next_ord += 1
+        deadline_at = None if spec.deadline_t is None else iso(to_wall(self.clock, spec.deadline_t))
         record = TaskRecord(
             spec=spec,
             ord=ord_,
             requested_at=iso(to_wall(self.clock, now)),
-            deadline_at=None
-            if spec.deadline_t is None
-            else iso(to_wall(self.clock, spec.deadline_t)),
+            deadline_at=deadline_at,
             estimate_s=estimate,
             idempotency_key=key,
             request_hash=digest,

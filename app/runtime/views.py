@@ -40,10 +40,8 @@ def robot(state: CycleState, resources: list[str]) -> dict[str, Any]:
         for name, h in holders.items()
     }
     path = None if state.path is None else [_xy(p) for p in state.path]
-    status = dict(obs.status) if obs is not None else {}
-    fov = status.get("camera_fov_rad", DEFAULT_FOV_RAD)
-    driver = dict(state.driver)
-    driver["mode"] = obs.mode.value if obs else None
+    fov = (obs.status if obs is not None else {}).get("camera_fov_rad", DEFAULT_FOV_RAD)
+    driver = {**state.driver, "mode": obs.mode.value if obs else None}
     return {
         "t": _r(state.clock_t),
         "pose": {
