@@ -139,13 +139,15 @@ class Arbiter:
         for task in list(self._general.values()):
             entries += self._offers(task, snapshot, now, events)
         for group in list(self._groups.values()):
-            entries += self._collect_group(group, snapshot, now, events, tables)
+            more, table = self._collect_group(group, snapshot, now, events)
+            entries += more
+            tables += [] if table is None else [(group.resource, table)]
         if self._groups and len(events) > mark + 1:  # report in task order, as bids are
             seq = self._seq
             events[mark:] = sorted(events[mark:], key=lambda e: seq.get(e.task, -1))
 
         def fail(owner: Owner, message: str) -> None:
-            self._finish(owner.task, GoalStatus.FAILED, now, events, detail=message)
+            self._finish(owner.task, GoalStatus.FAILED, now, events, why=message)
 
         out = StepResult({}, events, {})
         for resource in self.mutexes:
@@ -217,14 +219,9 @@ class Arbiter:
         return entries
 
     def _collect_group(
-        self,
-        group: BidderGroup,
-        snapshot: Any,
-        now: float,
-        events: list[Event],
-        tables: list[tuple[str, BidTable]],
-    ) -> list[Entry]:
-        """Report what ``group`` collected and keep its table; when it cannot bid in columns,
+        self, group: BidderGroup, snapshot: Any, now: float, events: list[Event]
+    ) -> tuple[list[Entry], BidTable | None]:
+        """Report what ``group`` collected, give its table; when it cannot bid in columns,
         the offers of its behaviors one by one."""
         for _ in range(3):
             got = group.collect(snapshot, now)
@@ -236,17 +233,15 @@ class Arbiter:
             got = None
         if got is None:
             members = [self.tasks[tid] for tid in group.members]
-            return [e for t in members for e in self._offers(t, snapshot, now, events)]
+            return [e for t in members for e in self._offers(t, snapshot, now, events)], None
         for o, estimate in got.missed:
             self._miss(o.task, estimate, now, events)
         for o, message in got.invalid:
-            self._finish(o.task, GoalStatus.FAILED, now, events, detail=message)
+            self._finish(o.task, GoalStatus.FAILED, now, events, why=message)
         for o in got.activated:
             o.task.status = GoalStatus.ACTIVE
             events.append(Event(EventKind.ACTIVE, o.task.id, now, goal=o.task.id))
-        if got.table is not None:
-            tables.append((group.resource, got.table))
-        return []
+        return [], got.table
 
     def _settle(
         self, resource: str, table: BidTable | None, snapshot: Any, now: float, events: list[Event]
@@ -299,10 +294,10 @@ class Arbiter:
             if isinstance(b, ParallelBehavior) and b.latch:
                 for child in b.children:
                     if not child.status.finished and child.achieved(snapshot, now):
-                        self._finish(child, GoalStatus.COMPLETED, now, events, task=task)
+                        self._finish(child, GoalStatus.COMPLETED, now, events)
                         b.done_children.add(child.id)
         if not hold and goal.achieved(snapshot, now):
-            self._finish(goal, GoalStatus.COMPLETED, now, events, task=task)
+            self._finish(goal, GoalStatus.COMPLETED, now, events)
             return []
         leaves: list[tuple[Goal, Behavior]] = []
         for b in goal.behaviors:
@@ -326,7 +321,7 @@ class Arbiter:
             return call()
         except Exception as exc:  # a behavior's bug fails its task, not the loop
             detail = f"{type(exc).__name__}: {exc}"
-            self._finish(task, GoalStatus.FAILED, now, events, detail=detail)
+            self._finish(task, GoalStatus.FAILED, now, events, detail)
             return None
 
     def _miss(self, task: Goal, estimate: float, now: float, events: list[Event]) -> None:
@@ -335,7 +330,7 @@ class Arbiter:
         when = f"deadline {tc.deadline:.1f} (now {now:.1f})"
         fits = f"estimate {estimate:.1f} s does not fit before {when}"
         detail = fits if tc.reading is DeadlineReading.FINISH else f"not started by {when}"
-        self._finish(task, GoalStatus.MISSED, now, events, detail=detail)
+        self._finish(task, GoalStatus.MISSED, now, events, detail)
 
     def _finish(
         self,
@@ -343,9 +338,7 @@ class Arbiter:
         status: GoalStatus,
         now: float,
         events: list[Event],
-        *,
-        detail: str | None = None,
-        task: Goal | None = None,
+        why: str | None = None,
     ) -> None:
         """End ``goal`` and the goals under it: report, release, retire; a failed sub-goal
         fails its task."""
@@ -354,13 +347,11 @@ class Arbiter:
         goal.status = status
         goal.finished_at = now
         if status is GoalStatus.FAILED:
-            goal.error = detail
-        root = task or goal.root()
-        sub_goal_done = goal is not root and status is GoalStatus.COMPLETED
-        detail_shown = "sub-goal" if sub_goal_done else detail
-        events.append(
-            Event(EventKind(status.value), root.id, now, goal=goal.id, detail=detail_shown)
-        )
+            goal.error = why
+        root = goal.root()
+        if goal is not root and status is GoalStatus.COMPLETED:
+            why = "sub-goal"
+        events.append(Event(EventKind(status.value), root.id, now, goal=goal.id, detail=why))
         for leaf_goal, b in all_leaves(goal):
             if leaf_goal.status.finished and leaf_goal is not goal:
                 continue  # retired when its own goal ended
@@ -382,7 +373,7 @@ class Arbiter:
             if group is not None:
                 group.discard(goal.id)
         if status is GoalStatus.FAILED and goal is not root:
-            self._finish(root, GoalStatus.FAILED, now, events, detail=detail)
+            self._finish(root, GoalStatus.FAILED, now, events, why)
 
 
 def all_goals(goal: Goal) -> list[Goal]:

@@ -87,16 +87,23 @@ class RoundInput:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON values (finite floats, strings, lists, dicts, ``None``)."""
+        a = self.arrays
+        cols = [(c, a.kind(c), v.tolist()) for c, v in a.values.items()]
+        dl, tl, st = a.deadline.tolist(), a.time_left.tolist(), a.start.tolist()
         bids = [
             {
-                "behavior": b.behavior,
+                "behavior": name,
                 "task": task,
-                "metrics": [dataclasses.asdict(m) for m in b.metrics],
-                "deadline": b.deadline,
-                "time_left": b.time_left,
-                "start": b.start,
+                "metrics": [
+                    {"kind": k, "value": v[i], "better": a.better(c, i)}
+                    for c, k, v in cols
+                    if v[i] == v[i]
+                ],
+                "deadline": None if dl[i] != dl[i] else dl[i],
+                "time_left": tl[i],
+                "start": None if st[i] != st[i] else st[i],
             }
-            for b, task in zip(bids_of(self.arrays), self.tasks, strict=True)
+            for i, (name, task) in enumerate(zip(a.behaviors, self.tasks, strict=True))
         ]
         return {
             "now": self.now,
@@ -104,53 +111,26 @@ class RoundInput:
             "incumbent": self.incumbent,
             "rule": self.rule,
             "params": plain(self.params),
-            "columns": [[c, self.arrays.kind(c)] for c in self.arrays.values],
+            "columns": [[c, k] for c, k, _ in cols],
             "bids": bids,
         }
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> RoundInput:
         """The input :meth:`to_dict` wrote (``ValueError`` naming a malformed bid)."""
+
+        def bid(b: Mapping[str, Any]) -> Bid:
+            metrics = [Metric(m["kind"], m["value"], m["better"]) for m in b["metrics"]]
+            return Bid(b["behavior"], metrics, b["deadline"], b["time_left"], b["start"])
+
         raw = data["bids"]
-        bids = [
-            Bid(
-                b["behavior"],
-                [Metric(m["kind"], m["value"], m["better"]) for m in b["metrics"]],
-                b["deadline"],
-                b["time_left"],
-                b["start"],
-            )
-            for b in raw
-        ]
-        arrays = table_of_bids(bids).arrays
+        arrays = table_of_bids([bid(b) for b in raw]).arrays
         order = [c for c, _ in data.get("columns", [])]
         if set(order) == set(arrays.values):  # the recorded column order: same sums
             arrays = dataclasses.replace(arrays, values={c: arrays.values[c] for c in order})
-        return cls(
-            now=float(data["now"]),
-            resource=str(data["resource"]),
-            incumbent=data.get("incumbent"),
-            rule=str(data["rule"]),
-            params=dict(data.get("params") or {}),
-            arrays=arrays,
-            tasks=[b.get("task") for b in raw],
-        )
-
-
-def bids_of(a: BidArrays) -> list[Bid]:
-    """The rows of ``a`` as :class:`Bid` objects, metrics in column order."""
-    cols = [(c, a.kind(c), v.tolist()) for c, v in a.values.items()]
-    dl, tl, st = a.deadline.tolist(), a.time_left.tolist(), a.start.tolist()
-    return [
-        Bid(
-            name,
-            tuple(Metric(k, v[i], a.better(c, i)) for c, k, v in cols if v[i] == v[i]),
-            None if dl[i] != dl[i] else dl[i],
-            tl[i],
-            None if st[i] != st[i] else st[i],
-        )
-        for i, name in enumerate(a.behaviors)
-    ]
+        params = dict(data.get("params") or {})
+        args = (float(data["now"]), str(data["resource"]), data.get("incumbent"), str(data["rule"]))
+        return cls(*args, params, arrays, [b.get("task") for b in raw])
 
 
 @dataclass(frozen=True, slots=True)
