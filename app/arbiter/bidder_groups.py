@@ -21,9 +21,9 @@ import numpy as np
 import numpy.typing as npt
 
 from app.arbiter.auction import TIME_KEY, TIME_METRIC_KEY
-from app.arbiter.behavior import BatchOffer, Behavior
+from app.arbiter.behavior import Behavior
 from app.arbiter.bid_table import BidTable, Owner, checked
-from app.arbiter.column_auction import BidArrays, BoolArray, FloatArray
+from app.arbiter.column_auction import BidArrays, FloatArray
 from app.arbiter.goal import DeadlineReading, Goal, GoalStatus, late
 
 
@@ -95,10 +95,9 @@ class BidderGroup:
         return dict(pairs) if self.finite else {t: e for t, e in pairs if math.isfinite(e)}
 
     def _rebuild(self) -> None:
-        for i, o in enumerate(self.owners):  # estimates so far become plain values
-            if self.estimate is not None:
-                o.task._last_estimate = self.estimate[i]
-            o.task.estimate_source = None
+        if self.estimate is not None:  # estimates so far become plain values
+            for o, estimate in zip(self.owners, self.estimate, strict=True):
+                o.task.last_estimate = estimate
         self.members = {t.id: (t, k) for t, k in self.members.values() if not t.status.finished}
         goals = [t for t, _ in self.members.values()]
         behaviors: list[Behavior] = [t.behaviors[0] for t in goals]  # type: ignore[misc]
@@ -130,9 +129,7 @@ class BidderGroup:
         if n == 0:
             return out
         try:
-            done = np.asarray(self.cls.done_batch(self.behaviors, snapshot, now), dtype=bool)
-            if done.shape != (n,):
-                raise ValueError(f"done_batch returned shape {done.shape}, not ({n},)")
+            done = _column(self.cls.done_batch(self.behaviors, snapshot, now), n, bool)
             if done.any():
                 out.completed = [self.owners[i] for i in np.flatnonzero(done).tolist()]
                 self.dirty = True
@@ -140,7 +137,17 @@ class BidderGroup:
             offer = self.cls.offer_batch(self.behaviors, snapshot, now)
             if offer is None:
                 raise ValueError("offer_batch declined")
-            values, higher, time_left, bidding, estimate = _columns(offer, n)
+            values: dict[str, FloatArray] = {}
+            higher: dict[str, bool] = {}
+            for kind, col in offer.metrics.items():
+                column = TIME_METRIC_KEY if kind == TIME_KEY else kind
+                values[column] = _column(col, n)
+                higher[column] = {"lower": False, "higher": True}[offer.better.get(kind, "lower")]
+            time_left = np.broadcast_to(np.asarray(offer.time_left, dtype=float), (n,))
+            bidding = np.ones(n, bool) if offer.bidding is None else _column(offer.bidding, n, bool)
+            estimate = np.where(bidding, time_left, 0.0)
+            if offer.estimate is not None:
+                estimate = np.broadcast_to(np.asarray(offer.estimate, dtype=float), (n,))
         except Exception:
             return None
 
@@ -171,35 +178,9 @@ class BidderGroup:
         return out
 
 
-def _shaped(col: npt.ArrayLike, n: int, what: str, dtype: type = float) -> npt.NDArray[Any]:
+def _column(col: npt.ArrayLike, n: int, dtype: type = float) -> npt.NDArray[Any]:
+    """``col`` as an array of ``n`` values (``ValueError`` otherwise: ask one by one)."""
     arr: npt.NDArray[Any] = np.array(col, dtype=dtype)
     if arr.shape != (n,):
-        raise ValueError(f"offer_batch: {what} has shape {arr.shape}, not ({n},)")
+        raise ValueError(f"a batch column has shape {arr.shape}, not ({n},)")
     return arr
-
-
-def _columns(
-    offer: BatchOffer, n: int
-) -> tuple[dict[str, FloatArray], dict[str, bool], FloatArray, BoolArray, FloatArray]:
-    """The offer's columns checked for shape: values, higher, time_left, bidding, estimate."""
-    values: dict[str, FloatArray] = {}
-    higher: dict[str, bool] = {}
-    for kind, col in offer.metrics.items():
-        better = offer.better.get(kind, "lower")
-        if better not in ("lower", "higher"):
-            raise ValueError(f"offer_batch: metric {kind!r} has better={better!r}")
-        column = TIME_METRIC_KEY if kind == TIME_KEY else kind
-        values[column], higher[column] = _shaped(col, n, f"metric {kind!r}"), better == "higher"
-    time_left = np.broadcast_to(np.asarray(offer.time_left, dtype=float), (n,))
-    bidding = (
-        np.ones(n, bool) if offer.bidding is None else _shaped(offer.bidding, n, "bidding", bool)
-    )
-    if offer.estimate is None:
-        return values, higher, time_left, bidding, np.where(bidding, time_left, 0.0)
-    return (
-        values,
-        higher,
-        time_left,
-        bidding,
-        np.broadcast_to(np.asarray(offer.estimate, float), (n,)),
-    )

@@ -62,8 +62,7 @@ class TimeConstraint:
 
     def late(self, now: float, estimate: float, ever_won: bool) -> bool:
         by_start = self.reading is DeadlineReading.START
-        dead = late(now, estimate, self.deadline, self.droppable, by_start, ever_won)
-        return bool(dead)
+        return bool(late(now, estimate, self.deadline, self.droppable, by_start, ever_won))
 
 
 def late(
@@ -98,12 +97,9 @@ class GoalStatus(StrEnum):
 
 
 class Goal:
-    """A task or subtask and the behaviors it spawned.
-
-    ``start``: when it was requested (eq. 7's ``EarliestST``); ``time``: its constraint,
-    inherited below; ``estimate``: overrides the time to finish (default: the largest of its
-    behaviors' :meth:`~app.arbiter.behavior.Behavior.estimate`).
-    """
+    """A task or subtask and the behaviors it spawned. ``start``: when it was requested
+    (eq. 7's ``EarliestST``); ``time``: its constraint, inherited below; ``estimate``:
+    overrides the time to finish (default: the largest of its behaviors' estimates)."""
 
     def __init__(
         self,
@@ -184,13 +180,8 @@ class Goal:
     def achieved(self, snapshot: Any, now: float) -> bool:
         if self._achieved is not None:
             return self._achieved(snapshot, now)
-        for b in self.behaviors:
-            if isinstance(b, ParallelBehavior):
-                if b.achieved(snapshot, now):
-                    return True
-            elif b.done(snapshot, now):
-                return True
-        return False
+        done = (b.achieved if isinstance(b, ParallelBehavior) else b.done for b in self.behaviors)
+        return any(d(snapshot, now) for d in done)
 
     def estimate(
         self, snapshot: Any, now: float, leaves: Sequence[tuple[Behavior, float | None]]
