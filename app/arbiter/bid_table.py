@@ -214,8 +214,8 @@ def merge(tables: Sequence[BidTable]) -> BidTable:
         out = cols[0] if len(cols) == 1 else np.concatenate(cols)
         return out if order is None else out[order]
 
-    def rows(lists: Sequence[Sequence[Any]]) -> list[Any]:
-        out = list(itertools.chain.from_iterable(lists))
+    def rows(lists: Sequence[Sequence[Any]]) -> Sequence[Any]:
+        out = lists[0] if len(lists) == 1 else list(itertools.chain.from_iterable(lists))
         return out if order is None else [out[i] for i in order.tolist()]
 
     parts = [t.arrays for t in tables]
