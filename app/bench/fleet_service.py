@@ -8,6 +8,10 @@ MemoryRobot`), so the figures are the protocol's and the allocation's, not the s
 
 * bid round latency: one :func:`~app.fleet.auction.bid_round` (request to the last of N
   replies), ``--rounds`` times, p50 and p99;
+* requests over time: ``--paced`` tasks, one every ``1 / (0.8 N)`` s (about what the N
+  robots serve), each followed by the fleet's re-plan (:mod:`app.fleet.replanner`, the
+  online benchmark's ``allocation.replan``): re-plans made, tasks moved, CPU ms per re-plan,
+  and that every task was completed exactly once by the robot that had it last;
 * tasks allocated per second: ``--tasks`` sequential ``submit`` calls (round, award, commit
   to SQLite, order into JetStream, and the wait for the previous winner to have its task);
 * death to re-award: the agent with the most open tasks goes silent; the time until every
@@ -41,6 +45,7 @@ def register(bench_subparsers: argparse._SubParsersAction[argparse.ArgumentParse
     )
     p.add_argument("--agents", type=int, nargs="+", default=list(SIZES), metavar="N")
     p.add_argument("--rounds", type=int, default=300, help="bid rounds per fleet size")
+    p.add_argument("--paced", type=int, default=40, help="tasks submitted over time per size")
     p.add_argument("--tasks", type=int, default=300, help="tasks submitted per fleet size")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--json", action="store_true")
@@ -48,16 +53,22 @@ def register(bench_subparsers: argparse._SubParsersAction[argparse.ArgumentParse
 
 
 def cmd_fleet_service(args: argparse.Namespace) -> int:
-    results = [asyncio.run(run_size(n, args.rounds, args.tasks, args.seed)) for n in args.agents]
+    results = [
+        asyncio.run(run_size(n, args.rounds, args.tasks, args.seed, args.paced))
+        for n in args.agents
+    ]
     if args.json:
         print(json.dumps({"bench": "fleet-service", "sizes": results}))
         return 0
     print(f"{'agents':>6} {'round p50 ms':>13} {'round p99 ms':>13} {'tasks/s':>8} "
-          f"{'submit p50 ms':>14} {'death->re-award s':>18} {'held':>5}")  # fmt: skip
+          f"{'submit p50 ms':>14} {'death->re-award s':>18} {'held':>5} {'re-plans':>9} "
+          f"{'moved':>6} {'re-plan ms p50':>15} {'once':>5}")  # fmt: skip
     for r in results:
         print(f"{r['agents']:>6} {r['round_p50_ms']:>13.2f} {r['round_p99_ms']:>13.2f} "
               f"{r['tasks_per_s']:>8.1f} {r['submit_p50_ms']:>14.2f} "
-              f"{r['death_to_reaward_s']:>18.2f} {r['held']:>5}")  # fmt: skip
+              f"{r['death_to_reaward_s']:>18.2f} {r['held']:>5} {r['replans']:>9} "
+              f"{r['replan_moves']:>6} {r['replan_cpu_ms_p50'] or 0:>15.2f} "
+              f"{r['paced_completed_once']:>5}")  # fmt: skip
     return 0
 
 
@@ -66,7 +77,7 @@ def _pct(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
 
 
-async def run_size(n: int, rounds: int, tasks: int, seed: int) -> dict[str, Any]:
+async def run_size(n: int, rounds: int, tasks: int, seed: int, paced: int = 0) -> dict[str, Any]:
     from app.fleet.agent import Agent
     from app.fleet.auction import bid_round
     from app.fleet.memrobot import MemoryRobot
@@ -107,6 +118,19 @@ async def run_size(n: int, rounds: int, tasks: int, seed: int) -> dict[str, Any]
                 got = await bid_round(svc.nc, order(k), expected=expected, timeout_s=2.0)
                 if len(got.replies) == n:
                     latencies.append(got.latency_s)
+            paced_ids = []
+            for k in range(paced):
+                task, _ = await svc.submit(order(k), robot=None, key=None)
+                paced_ids.append(task.id)
+                await asyncio.sleep(1.0 / (0.8 * n))  # requests arriving over time
+            await _until(lambda: all(svc.tasks[t].finished for t in paced_ids), 120.0)
+            once = sum(
+                svc.tasks[t].status == "completed"
+                and [e["kind"] for e in svc.tasks[t].events].count("completed") == 1
+                for t in paced_ids
+            )
+            paced_runs, paced_moved = svc.replanner.runs, svc.replanner.moved
+            paced_ms = list(svc.replanner.cpu_ms)
             submits: list[float] = []
             t0 = time.perf_counter()
             for k in range(tasks):
@@ -126,7 +150,6 @@ async def run_size(n: int, rounds: int, tasks: int, seed: int) -> dict[str, Any]
             d0 = time.perf_counter()
             await _until(lambda: all(t.robot not in (None, victim) for t in mine), 30.0)
             death_s = time.perf_counter() - d0
-            replan_ms = list(svc.replanner.cpu_ms)
         finally:
             stop.set()
             await asyncio.gather(*agents.values(), return_exceptions=True)
@@ -145,12 +168,16 @@ async def run_size(n: int, rounds: int, tasks: int, seed: int) -> dict[str, Any]
         "submit_p99_ms": round(1000 * _pct(submits, 0.99), 3),
         "held": len(mine),
         "death_to_reaward_s": round(death_s, 3),
-        "replans": svc.replanner.runs,
+        "paced": paced,
+        "paced_completed_once": once,
+        "replans": paced_runs,
+        "replan_moves": paced_moved,
+        "replan_cpu_ms_p50": round(statistics.median(paced_ms), 3) if paced_ms else None,
+        "replan_cpu_ms_p99": round(_pct(paced_ms, 0.99), 3) if paced_ms else None,
+        "replan_cpu_ms_max": round(max(paced_ms), 3) if paced_ms else None,
+        "replans_all": svc.replanner.runs,
         "replans_skipped": svc.replanner.skipped,
-        "replan_moves": svc.replanner.moved,
-        "replan_cpu_ms_p50": round(statistics.median(replan_ms), 3) if replan_ms else None,
-        "replan_cpu_ms_p99": round(_pct(replan_ms, 0.99), 3) if replan_ms else None,
-        "replan_cpu_ms_max": round(max(replan_ms), 3) if replan_ms else None,
+        "replan_moves_all": svc.replanner.moved,
     }
 
 

@@ -112,6 +112,7 @@ class FleetService:
             for t in loops:
                 t.cancel()
             await asyncio.gather(*loops, return_exceptions=True)
+            self.replanner.close()
             if self.nc is not None:
                 with contextlib.suppress(Exception):
                     await self.nc.close()

@@ -78,21 +78,24 @@ async def test_the_service_moves_what_the_benchmarks_replan_moves() -> None:
     bench = make_policy("abbra-fleet", "online", None, 0)
     replanner = Replanner()
     assert replanner.settings is getattr(bench, "settings")  # noqa: B009 - the one object
-    for seed in range(3):
-        entries, ledger, plans, tasks = scripted(seed)
-        want, _ = replan(plans, tasks, 0.0, euclidean(DRIVE_MPS), batch=1,
-                         settings=replanner.settings, seed=replanner.runs + 1)  # fmt: skip
-        expected = sorted(
-            Move(t, 2, next(r for r, p in plans.items() if t in p.stops), rid)
-            for rid, p in want.items() for t in p.stops if t not in plans[rid].stops
-        )  # fmt: skip
-        assert len(expected) >= 2  # the dealt-out plans are bad: replan moves several tasks
-        replanner.requested(1, 0.0)
-        job = replanner.job(entries, ledger, NOW, 0.0)
-        assert job is not None and job.batch == 1
-        assert job.mirror.plans == plans and job.mirror.tasks == tasks
-        assert sorted(await replanner.run(job)) == expected
-        assert all(m.task != "t0" for m in expected)  # the started task is not a stop
+    try:
+        for seed in range(3):
+            entries, ledger, plans, tasks = scripted(seed)
+            want, _ = replan(plans, tasks, 0.0, euclidean(DRIVE_MPS), batch=1,
+                             settings=replanner.settings, seed=replanner.runs + 1)  # fmt: skip
+            expected = sorted(
+                Move(t, 2, next(r for r, p in plans.items() if t in p.stops), rid)
+                for rid, p in want.items() for t in p.stops if t not in plans[rid].stops
+            )  # fmt: skip
+            assert len(expected) >= 2  # the dealt-out plans are bad: replan moves several tasks
+            replanner.requested(1, 0.0)
+            job = replanner.job(entries, ledger, NOW, 0.0)
+            assert job is not None and job.batch == 1
+            assert job.mirror.plans == plans and job.mirror.tasks == tasks
+            assert sorted(await replanner.run(job)) == expected
+            assert all(m.task != "t0" for m in expected)  # the started task is not a stop
+    finally:
+        replanner.close()  # its worker process
 
 
 def test_a_robot_whose_heartbeat_lags_the_ledger_is_waited_for_then_left_out() -> None:
