@@ -1,15 +1,12 @@
 """The arbiter: every mutex, every goal, one pure ``step(snapshot, now)`` per control cycle.
 
-Tasks (top-level goals) are added and cancelled between steps (paper eq. 2): the next step
-applies the change before any bid. A step then walks every unfinished task (completing
-achieved goals, latching parallel children; a behavior whose prerequisites are not achieved
-does not bid, they bid instead), collects offers, drops critical tasks whose estimate no
-longer fits (the late rule), and runs one round per resource (behavior sets per resource are
-disjoint, eq. 1): the offers become one bid table in task order (:mod:`~app.arbiter.bid_table`),
-the mutex decides it (:mod:`~app.arbiter.decision`), winners and losers hear of it and each
-winner gives its command. Single-behavior tasks whose class bids in columns form bidder
-groups (:mod:`~app.arbiter.bidder_groups`): thousands cost a few array operations. A
-behavior that raises fails its own task; the step goes on.
+Tasks are added and cancelled between steps (paper eq. 2). A step walks every unfinished
+task (completing achieved goals; a behavior whose prerequisites are not achieved does not
+bid, they bid instead), collects offers, drops critical tasks whose estimate no longer fits
+(the late rule), and runs one round per resource (eq. 1): the offers become one bid table
+(:mod:`~app.arbiter.bid_table`), the mutex decides it (:mod:`~app.arbiter.decision`), the
+holder gives its command. Tasks whose behavior bids in columns form bidder groups
+(:mod:`~app.arbiter.bidder_groups`). A behavior that raises fails its own task, not the step.
 """
 
 from __future__ import annotations
@@ -30,9 +27,8 @@ from app.arbiter.events import Event, EventKind
 from app.arbiter.goal import DeadlineReading, Goal, GoalStatus, ParallelBehavior
 from app.arbiter.round_record import AuctionRecord, LazyBids
 
-#: Order keys: task sequence number times this, plus the leaf's index within the task.
-_LEAF_SLOTS = 4096
-#: An offer made one by one: who made it, the offer, its order key.
+#: An offer made one by one: who made it, the offer, its task's order key (tables are
+#: merged by these keys, stably: a task's leaves keep their order).
 Entry = tuple[Owner, Offer, int]
 
 
@@ -180,7 +176,7 @@ class Arbiter:
             group = self._groups.get(key)
             if group is None:
                 group = self._groups[key] = BidderGroup(*key)
-            group.add(task, self._seq[task.id] * _LEAF_SLOTS)
+            group.add(task, self._seq[task.id])
             self._group_of[task.id] = group
         self._pending_add.clear()
         for tid in self._pending_cancel:
@@ -200,14 +196,14 @@ class Arbiter:
         leaves = self._expand(task, task, snapshot, now, events, False)
         if task.status.finished:
             return []
-        base = self._seq.get(task.id, 0) * _LEAF_SLOTS
+        key = self._seq.get(task.id, 0)
         entries: list[Entry] = []
         offered: list[tuple[Behavior, float | None]] = []
-        for i, (leaf, b) in enumerate(leaves):
+        for leaf, b in leaves:
             offer = b.offer(snapshot, now)
             offered.append((b, None if offer is None else offer.time_left))
             if offer is not None:
-                entries.append((Owner(task, leaf, b), offer, base + i))
+                entries.append((Owner(task, leaf, b), offer, key))
         tc, _ = task.effective_time()
         estimate = task.last_estimate = task.estimate(snapshot, now, offered)
         if tc is not None and tc.late(now, estimate, task.ever_won):

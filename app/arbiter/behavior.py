@@ -1,16 +1,11 @@
 """Behaviors: the functional modules that bid for a resource and, when awarded, command it.
 
 A behavior is a small class in the py_trees manner: the arbiter owns the template (ask for a
-bid, run the auction, ask the winner for its command) and the behavior fills in hooks:
-:meth:`~Behavior.offer` (the metrics it bids with this cycle, or ``None``, and its time to
-finish), :meth:`~Behavior.command` (only when it won), :meth:`~Behavior.done` (its goal state
-holds), and the notifications ``awarded``, ``preempted`` and ``retired``. Behaviors never
-actuate and never read the clock: ``now`` comes in as an argument.
-
-Thousands of homogeneous behaviors (one class, one resource, each the only behavior of its
-task) can bid in columns: the class methods :meth:`~Behavior.offer_batch` (one
-:class:`BatchOffer` for all) and :meth:`~Behavior.done_batch`. ``offer`` and ``done`` stay
-the reference and the fallback when a batch hook raises or returns ``None``.
+bid, run the auction, ask the winner for its command), the behavior fills in the hooks
+``offer`` (metrics and time to finish, or ``None``), ``command`` (only when it won), ``done``
+and the notifications ``awarded``, ``preempted``, ``retired``. It never actuates and never
+reads the clock. A class whose instances are many can also bid in columns
+(``offer_batch``, ``done_batch``); ``offer`` and ``done`` stay the reference and fallback.
 """
 
 from __future__ import annotations
@@ -38,13 +33,10 @@ class Offer:
 
 @dataclass(frozen=True, slots=True)
 class BatchOffer:
-    """What many behaviors of one class bid with this cycle, in columns (row i: behavior i).
-
-    ``metrics[kind]``: one value per behavior (NaN: not carried this cycle); ``better[kind]``
-    defaults to ``"lower"``; ``time_left``: per behavior or one for all; ``bidding``: false
-    where ``offer`` would have returned ``None``; ``estimate``: what :meth:`Behavior.estimate`
-    would say (``None``: ``time_left`` where bidding, else 0).
-    """
+    """What many behaviors of one class bid this cycle, row i for behavior i: ``metrics``
+    (NaN: not carried), ``better`` (default ``"lower"``), ``time_left`` (per row or one for
+    all), ``bidding`` (false where ``offer`` gives ``None``), ``estimate`` (what ``estimate``
+    would say; by default ``time_left`` where bidding, else 0)."""
 
     metrics: Mapping[str, npt.ArrayLike]
     better: Mapping[str, Better] = field(default_factory=dict)

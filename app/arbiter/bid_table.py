@@ -1,15 +1,10 @@
 """The bid table: one round's bids on one resource as columns, rows in task order.
 
-Every round is decided from a :class:`BidTable`, however its bids were made:
-:func:`offers_table` takes offers made one by one, :mod:`app.arbiter.bidder_groups` makes a
-table per group of behaviors that bid in columns, :func:`table_of_bids` takes plain
-:class:`~app.arbiter.auction.Bid` objects (the specification's input, a recorded round), and
-:func:`merge` joins tables in task order, the tie rule's input order.
-
-Validation happens once, in :func:`checked` (with
-:func:`~app.arbiter.column_auction.row_problems`): a malformed row leaves the table and goes
-to ``fail`` with a message naming its behavior (the arbiter fails that task;
-:func:`table_of_bids` raises ``ValueError``).
+Every round is decided from a :class:`BidTable`, however its bids were made: offers made one
+by one (:func:`offers_table`), a bidder group's columns, plain :class:`Bid` objects (the
+specification's input, a recorded round: :func:`table_of_bids`); :func:`merge` joins them in
+task order, the tie rule's input order. Validation happens once, in :func:`checked`: a
+malformed row leaves the table and goes to ``fail`` with a message naming its behavior.
 """
 
 from __future__ import annotations

@@ -1,14 +1,11 @@
 """Bidder groups: thousands of homogeneous tasks bid as columns, not one by one.
 
-A task is *batchable* when it is one behavior whose class bids in columns
-(:meth:`~app.arbiter.behavior.Behavior.offer_batch`; the real goto does), with no
-prerequisites and no custom ``achieved``/``estimate``. Then the step's rules are array
-operations: the goal is achieved when the behavior is done, the late rule
-(:func:`app.arbiter.goal.late`) compares columns, the bids are a
-:class:`~app.arbiter.bid_table.BidTable` checked like any other. The arbiter keeps one
-:class:`BidderGroup` per (class, resource), rebuilt when its membership changes, and asks the
-class once a cycle. Anything unusual (the hook raises, returns ``None`` or columns of the
-wrong shape) falls back to asking each behavior: the per-behavior API stays the reference.
+A task is *batchable* when it is one behavior whose class bids in columns (``offer_batch``;
+the real goto does), with no prerequisites and no custom ``achieved``/``estimate``. Then the
+done checks, the late rule (:func:`app.arbiter.goal.late`) and the bids are array operations.
+The arbiter keeps one :class:`BidderGroup` per (class, resource), rebuilt when its membership
+changes. When a hook raises, declines or gives columns of the wrong shape, the arbiter asks
+each behavior instead: the per-behavior API stays the reference.
 """
 
 from __future__ import annotations

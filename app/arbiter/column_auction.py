@@ -1,13 +1,11 @@
 """The auction in column form: numpy arrays for thousands of bidders, the same numbers.
 
-:func:`app.arbiter.auction.auction` walks bids one by one (the specification); the arbiter
-runs this form. A :class:`BidArrays` holds one column per metric (NaN where a bidder does not
-carry it) plus the deadline, ``time_left`` and ``start`` columns; :func:`auction_levels` is
-equations 5-7 for every row at once with the scalar form's guards, :func:`pick_index` the
-same tie rule, and :func:`row_problems` the one bid validation. A column is named like the
-contribution it yields (``"time:metric"``, ``"kind#2"``: see ``column_name``); ``kind_of``
-maps it to its metric kind, over which ``M_k`` is taken. (A kind literally named like
-another's repeat, ``"d#2"`` beside two ``"d"``, gets an ``"@"``: same levels, one key differs.)
+:func:`app.arbiter.auction.auction` (the specification) walks bids one by one; the arbiter
+runs this form: :func:`auction_levels` is equations 5-7 for every row at once with the scalar
+form's guards, :func:`pick_index` the tie rule, :func:`row_problems` the bid validation. A
+column is named like the contribution it yields (``"time:metric"``, ``"kind#2"``; a kind
+literally named like another's repeat gets an ``"@"``); ``kind_of`` maps it to its metric
+kind, over which ``M_k`` is taken.
 """
 
 from __future__ import annotations
@@ -35,11 +33,8 @@ BoolArray = npt.NDArray[np.bool_]
 @dataclass(frozen=True, slots=True)
 class BidArrays:
     """Column form of the bids on one resource (rows in the tie rule's input order).
-
-    ``higher[c]``: whether higher is better, one flag or one per row (where bidders
-    disagree); ``kind_of[c]``: the kind when it is not ``c``; NaN ``deadline``: none, NaN
-    ``start``: ``now``.
-    """
+    ``higher[c]``: higher is better, one flag or one per row; ``kind_of[c]``: the kind when
+    it is not ``c``; NaN ``deadline``: none, NaN ``start``: ``now``."""
 
     behaviors: Sequence[str]
     values: Mapping[str, FloatArray]
@@ -63,12 +58,9 @@ class BidArrays:
 def row_problems(
     arrays: BidArrays, present: Mapping[str, BoolArray] | None = None
 ) -> dict[int, str]:
-    """The bid validation: ``{row: message}`` for rows the auction cannot take.
-
-    A carried metric (``present``; by default where the value is not NaN) must be finite,
-    ``time_left`` finite, ``deadline`` and ``start`` finite or absent (NaN), and a row needs
-    a metric or a deadline.
-    """
+    """The bid validation, ``{row: message}``: a carried metric (``present``, by default
+    not NaN) must be finite, ``time_left`` finite, ``deadline`` and ``start`` finite or
+    absent (NaN), and a row needs a metric or a deadline."""
     ids = arrays.behaviors
     found: dict[int, str] = {}
 
@@ -117,11 +109,8 @@ def _temporal(arrays: BidArrays, now: float, has: BoolArray, scale: float) -> Fl
 def auction_levels(
     arrays: BidArrays, now: float, *, horizon_scale: float = 1.0
 ) -> tuple[FloatArray, dict[str, FloatArray]]:
-    """Activation levels (and contributions per column, NaN where absent) of ``arrays``.
-
-    Assumes valid inputs (:func:`row_problems`). The temporal column is under ``"time"``;
-    ``horizon_scale`` scales eq. 7's ``D`` (ABBRA-plus's rollouts try a few).
-    """
+    """Activation levels and contributions per column (NaN: absent; eq. 7's under
+    ``"time"``) of valid ``arrays``; ``horizon_scale`` scales ``D`` (ABBRA-plus's rollouts)."""
     tops: dict[str, float] = {}
     for column, vals in arrays.values.items():
         top = float(np.fmax.reduce(np.abs(vals))) if len(vals) else 0.0

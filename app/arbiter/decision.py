@@ -11,9 +11,7 @@ Every round of every mutex goes the same way::
 :meth:`RoundInput.to_dict`, plain JSON) gives the identical winner when decided again
 (``abbra replay``). A rule is a name and a level function in :data:`RULES`: ``"paper"`` is
 eqs. 5-7; ABBRA-plus (:mod:`app.plus`, a rule beside the core) registers ``"plus"``.
-
-A :class:`Mutex` is the auction house of one resource: it keeps the incumbent that ties go
-to, so a resource does not flip between equal bidders, and its rule.
+A :class:`Mutex`, one resource's auction house, keeps its rule and the incumbent ties go to.
 """
 
 from __future__ import annotations

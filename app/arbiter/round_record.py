@@ -1,9 +1,8 @@
 """What a step reports of each resource's round: the input, the outcome, bid records.
 
-An :class:`AuctionRecord` carries the round's :class:`~app.arbiter.decision.RoundInput`
-(replay it with :func:`~app.arbiter.decision.redecide`), its outcome, and the bids as
-:class:`BidRecord` rows for views, built only when read (:class:`LazyBids`: a round of
-10,000 bidders should not build 10,000 records nobody looks at).
+An :class:`AuctionRecord` carries the round's input (replay it with
+:func:`~app.arbiter.decision.redecide`), its outcome, and :class:`BidRecord` rows for views,
+each built when first read (a round of 10,000 bidders should not build 10,000 records).
 """
 
 from __future__ import annotations
