@@ -26,6 +26,10 @@ if TYPE_CHECKING:
     from app.arbiter.goal import Goal
 
 IntArray = npt.NDArray[np.int64]
+Fail = Callable[[int, str], None]
+#: A bid given row by row: behavior id, metrics, time_left as bid and as offered, deadline,
+#: start.
+Row = tuple[str, Any, Any, Any, Any, Any]
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,7 +75,7 @@ class BidTable:
 
 def checked(
     table: BidTable,
-    fail: Callable[[int, str], None],
+    fail: Fail,
     broken: Mapping[int, str] | None = None,
     present: Mapping[str, BoolArray] | None = None,
 ) -> BidTable | None:
@@ -98,26 +102,20 @@ def _number(raw: Any, what: str) -> float:
 
 
 def _table(
-    ids: Sequence[str],
-    metrics: Sequence[Any],
-    scalars: Sequence[Sequence[Any]],
-    owners: Sequence[Owner | None],
-    keys: Sequence[int],
-    fail: Callable[[int, str], None],
+    rows: Sequence[Row], owners: Sequence[Owner | None], keys: Sequence[int], fail: Fail
 ) -> BidTable | None:
-    """The checked table of bids given row by row (``scalars``: time_left as bid, as
-    offered, deadline, start)."""
-    n = len(ids)
+    """The checked table of bids given row by row."""
+    n = len(rows)
     values: dict[str, FloatArray] = {}
     present: dict[str, BoolArray] = {}
     highs: dict[str, BoolArray] = {}
     kind_of: dict[str, str] = {}
     broken: dict[int, str] = {}
     nums = np.full((4, n), np.nan)
-    for i in range(n):
+    for i, (behavior, metrics, *scalars) in enumerate(rows):
         try:
             named: dict[str, None] = {}
-            for m in metrics[i]:
+            for m in metrics:
                 kind = m.kind
                 if m.better != "lower" and m.better != "higher":
                     raise _Broken(
@@ -136,17 +134,16 @@ def _table(
                 values[col][i], present[col][i] = v, True
                 highs[col][i] = m.better == "higher"
             for j, what in enumerate(("time_left", "time_left", "deadline", "start")):
-                raw = scalars[i][j]
-                if raw is not None or j < 2:
-                    nums[j, i] = x = _number(raw, what)
+                if scalars[j] is not None or j < 2:
+                    nums[j, i] = x = _number(scalars[j], what)
                     if j >= 2 and x != x:
-                        raise _Broken(f"{what} is {raw!r}, not a finite number")
+                        raise _Broken(f"{what} is {scalars[j]!r}, not a finite number")
         except _Broken as exc:
-            broken[i] = f"bid of behavior {ids[i]!r}: {exc}"
+            broken[i] = f"bid of behavior {behavior!r}: {exc}"
         except Exception as exc:  # not even shaped like an offer of metrics
-            broken[i] = f"bid of behavior {ids[i]!r}: malformed offer ({exc!r})"
+            broken[i] = f"bid of behavior {behavior!r}: malformed offer ({exc!r})"
     tl, off, dl, st = nums
-    arrays = BidArrays(list(ids), values, highs, dl, tl, st, kind_of)
+    arrays = BidArrays([r[0] for r in rows], values, highs, dl, tl, st, kind_of)
     table = BidTable(arrays, owners, off, np.asarray(keys, dtype=np.int64))
     return checked(table, fail, broken, present)
 
@@ -158,25 +155,21 @@ def offers_table(
     fails its task (via ``fail``)."""
     if not entries:
         return None
-    scalars = []
+    rows: list[Row] = []
     for owner, offer, _ in entries:
         tc, start = owner.leaf.effective_time()
         offered = getattr(offer, "time_left", None)
-        by_start = tc is not None and tc.reading is DeadlineReading.START
+        bid_left = 0.0 if tc is not None and tc.reading is DeadlineReading.START else offered
         deadline = None if tc is None else tc.deadline
-        scalars.append((0.0 if by_start else offered, offered, deadline, start))
-    return _table(
-        [o.behavior.id for o, _, _ in entries],
-        [getattr(offer, "metrics", None) for _, offer, _ in entries],
-        scalars,
-        [o for o, _, _ in entries],
-        [k for _, _, k in entries],
-        lambda i, message: fail(entries[i][0], message),
-    )
+        metrics = getattr(offer, "metrics", None)
+        rows.append((owner.behavior.id, metrics, bid_left, offered, deadline, start))
+    owners = [o for o, _, _ in entries]
+    return _table(rows, owners, [k for _, _, k in entries], lambda i, m: fail(owners[i], m))
 
 
 def table_of_bids(bids: Sequence[Bid]) -> BidTable:
     """The table of plain bids; ``ValueError`` naming the behavior for a malformed one."""
+    rows: list[Row] = []
     seen: set[str] = set()
     for b in bids:
         if b.behavior in seen:
@@ -184,16 +177,10 @@ def table_of_bids(bids: Sequence[Bid]) -> BidTable:
                 f"bid of behavior {b.behavior!r}: duplicate behavior id in one auction"
             )
         seen.add(b.behavior)
+        tl = 0.0 if b.time_left is None else b.time_left
+        rows.append((b.behavior, b.metrics, tl, tl, b.deadline, b.start))
     problems: list[str] = []
-    left = [0.0 if b.time_left is None else b.time_left for b in bids]
-    table = _table(
-        [b.behavior for b in bids],
-        [b.metrics for b in bids],
-        [(tl, tl, b.deadline, b.start) for b, tl in zip(bids, left, strict=True)],
-        [None] * len(bids),
-        range(len(bids)),
-        lambda i, message: problems.append(message),
-    )
+    table = _table(rows, [None] * len(rows), range(len(rows)), lambda i, m: problems.append(m))
     if problems or table is None:
         raise ValueError(problems[0])
     return merge([table])
