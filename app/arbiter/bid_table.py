@@ -57,17 +57,13 @@ class BidTable:
     def rows(self, keep: IntArray) -> BidTable:
         """Only the rows ``keep`` (a column none of them carries goes)."""
         a, picks = self.arrays, keep.tolist()
-        values = {c: v[keep] for c, v in a.values.items()}
-        values = {c: v for c, v in values.items() if not np.isnan(v).all()}
-        higher = {c: h[keep] if isinstance(h, np.ndarray) else h for c, h in a.higher.items()}
+        values = {c: v[keep] for c, v in a.values.items() if not np.isnan(v[keep]).all()}
+        highs = {c: a.higher[c] for c in values}
+        highs = {c: h[keep] if isinstance(h, np.ndarray) else h for c, h in highs.items()}
+        kinds = {c: k for c, k in a.kind_of.items() if c in values}
+        ids = [a.behaviors[i] for i in picks]
         arrays = BidArrays(
-            [a.behaviors[i] for i in picks],
-            values,
-            {c: higher[c] for c in values},
-            a.deadline[keep],
-            a.time_left[keep],
-            a.start[keep],
-            {c: k for c, k in a.kind_of.items() if c in values},
+            ids, values, highs, a.deadline[keep], a.time_left[keep], a.start[keep], kinds
         )
         owners = [self.owners[i] for i in picks]
         return BidTable(arrays, owners, self.offered[keep], self.keys[keep])
@@ -208,14 +204,8 @@ def merge(tables: Sequence[BidTable]) -> BidTable:
         flags = cat([np.broadcast_to(a.higher.get(c, False), len(a)) for a in parts])
         carried = flags[~np.isnan(values[c])]
         higher[c] = flags if carried.any() and not carried.all() else bool(carried.any())
-    arrays = BidArrays(
-        rows([a.behaviors for a in parts]),
-        values,
-        higher,
-        cat([a.deadline for a in parts]),
-        cat([a.time_left for a in parts]),
-        cat([a.start for a in parts]),
-        {c: k for a in parts for c, k in a.kind_of.items()},
-    )
+    dl, tl, st = (cat([getattr(a, f) for a in parts]) for f in ("deadline", "time_left", "start"))
+    kinds = {c: k for a in parts for c, k in a.kind_of.items()}
+    arrays = BidArrays(rows([a.behaviors for a in parts]), values, higher, dl, tl, st, kinds)
     offered = cat([t.offered for t in tables])
     return BidTable(arrays, rows([t.owners for t in tables]), offered, cat([keys]))
