@@ -19,10 +19,8 @@ from typing import Protocol
 
 
 class Clock(Protocol):
-    epoch: datetime
-    """UTC instant of robot time 0."""
-    speed: float
-    """Robot seconds per wall second."""
+    epoch: datetime  # the UTC instant of robot time 0
+    speed: float  # robot seconds per wall second
 
     def now(self) -> float: ...
 

@@ -101,12 +101,11 @@ class TaskTable:
         key = cmd.idempotency_key
         if key is None:
             return None
-        inflight = self._inflight.get(key)
-        if inflight is not None:
+        while (inflight := self._inflight.get(key)) is not None:
             try:
                 first = await asyncio.shield(inflight)
             except Exception:
-                return await self.replay(cmd)  # the first attempt failed: try afresh
+                continue  # the first attempt failed: wait for the next one, or try afresh
             self._check_hash(first.tasks[0], cmd)
             return Submitted(first.tasks, replayed=True)
         self._inflight[key] = asyncio.get_running_loop().create_future()

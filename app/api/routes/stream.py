@@ -52,9 +52,7 @@ async def stream(websocket: WebSocket) -> None:
     try:
         await _serve(websocket, source)
     finally:
-        per_client[client] -= 1
-        if per_client[client] <= 0:
-            del per_client[client]
+        per_client -= collections.Counter([client])  # in place; a client at 0 leaves
 
 
 async def _deny(websocket: WebSocket, status: int, detail: str) -> None:
