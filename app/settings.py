@@ -41,6 +41,9 @@ class Settings(BaseSettings):
     nearest (0, 0); else the default world's start)."""
     db: str = "abbra.db"
     """SQLite file; ``:memory:`` keeps nothing across restarts (tests)."""
+    loop_host: Literal["process", "thread"] = "process"
+    """Where the served control loop runs: a process of its own (the web server cannot delay
+    its wake-ups) or a thread of the server's (always so with an in-memory store)."""
     speed: float = Field(default=1.0, gt=0.0, le=1000.0)
     rate_hz: float = Field(default=20.0, gt=0.0, le=1000.0)
     """Control cycles per robot second."""

@@ -1,10 +1,12 @@
 """Assemble the FastAPI app: routers, error handlers, limits, the dashboard, the lifespan.
 
 ``create_app(settings)`` only wires things together. The lifespan owns every background
-part: it builds the :class:`~app.runtime.control.ControlLoop` (unless one is given), hangs
-the stream feed on it, and runs it on its own :class:`~app.runtime.thread.LoopThread`; on
-the way out it closes the streams and stops the thread, which leaves zero velocity as the
-driver's last command. Tests pass ``run_loop=False`` and step the loop themselves.
+part: it starts the control loop in a process of its own
+(:class:`~app.runtime.process.LoopProcess`; with ``loop_host = "thread"``, a given loop or
+an in-memory store: on a :class:`~app.runtime.thread.LoopThread` here) and hangs the stream
+feed on it; on the way out it closes the streams and stops the loop, which leaves zero
+velocity as the driver's last command. Tests pass ``run_loop=False`` and step the loop
+themselves.
 """
 
 from __future__ import annotations
@@ -28,10 +30,12 @@ from app.api.gate import Gate
 from app.api.routes import robot, stream, system, world
 from app.api.routes.tasks import task_router
 from app.api.schemas import ERRORS
-from app.api.shell import LoopHandle, Shell
+from app.api.shell import LoopHandle, LoopParts, Shell, WebMetrics
 from app.recording.service import Recording
+from app.recording.winners import WinnerLog
 from app.runtime.control import ControlLoop
 from app.runtime.hub import Hub, StreamFeed
+from app.runtime.process import LoopProcess
 from app.runtime.thread import LoopThread
 from app.settings import Settings, get_settings
 
@@ -65,28 +69,43 @@ def create_app(
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         from app.runtime.factory import build_loop
 
-        control = loop or build_loop(settings)
-        hub = Hub(settings.stream_queue, on_drop=control.metrics.stream_dropped.inc)
-        feed = StreamFeed(hub, asyncio.get_running_loop(), resources=control.resources,
-                          settings=settings, metrics=control.metrics)  # fmt: skip
-        control.add_listener(feed)
-        recording = Recording(control, settings)  # winners history; --record, --foxglove
-        control.add_listener(recording)
-        app.state.recording = recording
-        app.state.winners = recording.winners
-        thread = LoopThread(control) if run_loop else None
-        await (asyncio.to_thread(thread.start) if thread else control.start())
-        handle: LoopHandle = thread or control
-        app.state.shell = app.state.tasks = app.state.stream = Shell(handle, control, hub, settings)
+        web: WebMetrics = app.state.web_metrics
+        hub = Hub(settings.stream_queue, on_drop=web.stream_dropped.inc)
+        own_process = loop is None and run_loop and settings.loop_host == "process"
+        if own_process and settings.db != ":memory:":  # the loop in a process of its own
+            child = LoopProcess(settings)
+            await asyncio.to_thread(child.start)
+            handle: LoopHandle = child
+            parts: LoopParts = child
+            app.state.winners = WinnerLog(child.store)
+            app.state.foxglove_port = child.foxglove_port
+        else:  # on a thread of this process, or stepped by the caller
+            control = loop or build_loop(settings)
+            recording = Recording(control, settings)  # winners history; --record, --foxglove
+            control.add_listener(recording)
+            app.state.recording = recording
+            app.state.winners = recording.winners
+            app.state.foxglove_port = recording.live.port if recording.live else None
+            thread = LoopThread(control) if run_loop else None
+            await (asyncio.to_thread(thread.start) if thread else control.start())
+            handle, parts = thread or control, control
+        feed = StreamFeed(hub, asyncio.get_running_loop(), resources=parts.resources,
+                          settings=settings, summary=parts.summary)  # fmt: skip
+        parts.add_listener(feed)
+        shell = Shell(handle, parts, hub, settings, web)
+        app.state.shell = app.state.tasks = app.state.stream = shell
         try:
             yield
         finally:
             for task in list(app.state.stream_tasks):
                 task.cancel()
-            control.remove_listener(feed)
-            await (asyncio.to_thread(thread.stop) if thread else control.shutdown())
-            control.remove_listener(recording)
-            await asyncio.to_thread(recording.close)
+            parts.remove_listener(feed)
+            if isinstance(handle, LoopProcess):
+                await asyncio.to_thread(handle.stop)
+            else:
+                await (asyncio.to_thread(thread.stop) if thread else control.shutdown())
+                control.remove_listener(recording)
+                await asyncio.to_thread(recording.close)
 
     app = new_app(
         settings,
@@ -112,6 +131,7 @@ def new_app(settings: Settings, lifespan: Any, **meta: Any) -> FastAPI:
     app.state.stream_tasks = set()
     app.state.streams_per_client = collections.Counter()
     app.state.rate_limiter = RateLimiter(settings.rate_limit_per_s, settings.burst)
+    app.state.web_metrics = WebMetrics()
     install_handlers(app)
     app.add_middleware(
         BodyLimit,

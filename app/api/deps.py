@@ -85,11 +85,7 @@ async def rate_limit(request: Request) -> None:
     wait_s = limiter.take(client)
     if wait_s <= 0.0:
         return
-    shell: Shell | None = getattr(request.app.state, "shell", None)
-    if shell is not None:
-        shell.control.metrics.rejected.labels("rate_limit").inc()
-    else:  # the fleet service: a plain count for its /metrics
-        request.app.state.rate_limited = getattr(request.app.state, "rate_limited", 0) + 1
+    request.app.state.web_metrics.rejected.labels("rate_limit").inc()
     raise HTTPException(
         status_code=429,
         detail=f"rate: more than {limiter.rate_per_s:g} requests/s from {client}; "

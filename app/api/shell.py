@@ -2,33 +2,49 @@
 its side of the task routes (:class:`~app.api.routes.tasks.TaskService`) and the stream.
 
 ``loop`` takes commands and gives the latest frozen state; ``control`` is there for its
-static parts only (world, resources, clock, store for reads, metrics, library): its state
-belongs to the loop's thread. Unfinished and recently finished tasks are read from the
+static parts only (world, resources, clock, store for reads, the loop's metrics): its
+state belongs to the loop. Unfinished and recently finished tasks are read from the
 latest state, older ones from the store.
 """
 
 from __future__ import annotations
 
-import asyncio
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from prometheus_client import CollectorRegistry, Counter, Gauge
+
 from app.api.schemas import TaskCreate
+from app.robot.world import World
 from app.runtime import views
-from app.runtime.commands import Cancel, Command, Submit, Submitted, TaskRequest
-from app.runtime.control import ControlLoop
-from app.runtime.errors import NotFound
+from app.runtime.clock import Clock
+from app.runtime.commands import Cancel, Command, Submit, Submitted
+from app.runtime.errors import NotFound, TooMany
 from app.runtime.hub import Hub, encode
 from app.runtime.state import CycleState
 from app.runtime.taskrecord import TaskRecord
 from app.settings import Settings
+from app.store import Store
 
-_planning = asyncio.Lock()
+
+class WebMetrics:
+    """The web server's own figures; ``/metrics`` is the loop's text, then this registry's."""
+
+    def __init__(self) -> None:
+        r = self.registry = CollectorRegistry()
+        self.stream_clients = Gauge("abbra_stream_clients", "WebSocket clients", registry=r)
+        self.stream_dropped = Counter(
+            "abbra_stream_dropped", "Stream messages dropped for slow clients", registry=r
+        )
+        self.rejected = Counter(
+            "abbra_requests_rejected", "Requests refused", ["reason"], registry=r
+        )
 
 
 class LoopHandle(Protocol):
-    """A :class:`~app.runtime.thread.LoopThread`, or a ControlLoop stepped by hand."""
+    """A :class:`~app.runtime.thread.LoopThread` or a ControlLoop stepped by hand, or a
+    :class:`~app.runtime.process.LoopProcess`."""
 
     @property
     def state(self) -> CycleState: ...
@@ -36,12 +52,33 @@ class LoopHandle(Protocol):
     async def call(self, cmd: Command) -> Any: ...
 
 
+class LoopParts(Protocol):
+    """The loop's static parts the API reads: a ControlLoop's, or a LoopProcess's copies."""
+
+    resources: list[str]
+    world: World
+    clock: Clock
+    store: Store
+    """For reads (tasks older than the state's)."""
+    started: bool
+    monotonic: Callable[[], float]
+
+    def summary(self) -> dict[str, Any]: ...
+
+    async def loop_metrics(self) -> bytes: ...
+
+    def add_listener(self, fn: Callable[[CycleState], None]) -> None: ...
+
+    def remove_listener(self, fn: Callable[[CycleState], None]) -> None: ...
+
+
 @dataclass(frozen=True, slots=True)
 class Shell:
     loop: LoopHandle
-    control: ControlLoop
+    control: LoopParts
     hub: Hub
     settings: Settings
+    web: WebMetrics
     _snapshots: dict[int, tuple[CycleState, str]] = field(default_factory=dict)
 
     @property
@@ -63,7 +100,7 @@ class Shell:
         control, hub = self.control, self.hub
         message = encode(views.snapshot_message(
             state, world=control.world, resources=control.resources, clock=control.clock,
-            settings=self.settings, summary=control.metrics.summary(), clients=len(hub),
+            settings=self.settings, summary=control.summary(), clients=len(hub),
             dropped=hub.dropped,
         ))  # fmt: skip
         self._snapshots.clear()
@@ -71,28 +108,19 @@ class Shell:
         return message
 
     def clients(self, n: int) -> None:
-        self.control.metrics.stream_clients.set(n)
+        self.web.stream_clients.set(n)
 
     async def submit(
         self, bodies: Sequence[TaskCreate], key: str | None, digest: str | None, *, batch: bool
     ) -> tuple[list[dict[str, Any]], bool]:
-        requests = [b.request() for b in bodies]
-        await self._plan(requests)
-        result: Submitted = await self.loop.call(Submit(tuple(requests), key, digest))
+        requests = tuple(b.request() for b in bodies)
+        try:
+            result: Submitted = await self.loop.call(Submit(requests, key, digest))
+        except TooMany:
+            self.web.rejected.labels("active_limit").inc()
+            raise
         state = self.state
         return [state.public(r) for r in result.tasks], result.replayed
-
-    async def _plan(self, requests: list[TaskRequest]) -> None:
-        """Compute the path fields new goals need (milliseconds each) in a worker thread,
-        before the loop sees the requests, so no control cycle waits for one."""
-        library = self.control.library
-        points = {
-            p for r in requests if (p := library.unplanned(r.kind, r.target, r.object)) is not None
-        }
-        if points:
-            async with _planning:
-                for point in points:
-                    await asyncio.to_thread(library.plan_ahead, point)
 
     async def page(
         self, statuses: frozenset[str] | None, limit: int, offset: int, robot: str | None

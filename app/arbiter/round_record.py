@@ -52,6 +52,12 @@ class AuctionRecord:
     input: RoundInput | None = None
     """What the decision read (``None``: nobody bid)."""
     outcome: RoundOutcome | None = None
+    count: int | None = None
+    """How many bid, when ``bids`` holds only the best (a copy for another process)."""
+
+    @property
+    def bid_count(self) -> int:
+        return len(self.bids) if self.count is None else self.count
 
     def top(self, n: int) -> list[BidRecord]:
         """The ``n`` bids with the highest levels, best first (cheap for huge rounds)."""

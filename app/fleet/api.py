@@ -75,7 +75,6 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
             await svc.close()
 
     app = new_app(settings, lifespan, title="ABBRA fleet", summary="Many robots, one service")
-    app.state.rate_limited = 0
     library = Library(world, late_policy=settings.late_policy)  # validation only: the map
     api = APIRouter(prefix="/api/v1")
 
@@ -157,13 +156,16 @@ def create_fleet_app(settings: Settings, svc: FleetService, world: World) -> Fas
 
     @app.get("/metrics")
     async def metrics(request: Request) -> Response:
+        web = app.state.web_metrics.registry
+        limited = web.get_sample_value("abbra_requests_rejected_total", {"reason": "rate_limit"})
+        limited = limited or 0
         lines = [
             f"abbra_fleet_robots_alive {len(svc.robots.alive())}",
             f"abbra_fleet_robots_known {len(svc.robots.robots)}",
             f"abbra_fleet_awards_total {svc.awards}",
             f"abbra_fleet_reassignments_total {svc.reassignments}",
             f"abbra_fleet_tasks_open {len(svc.ledger.unfinished)}",
-            f'abbra_fleet_rejected_total{{reason="rate_limit"}} {app.state.rate_limited}',
+            f'abbra_fleet_rejected_total{{reason="rate_limit"}} {limited:g}',
         ]
         return Response("\n".join(lines) + "\n", media_type="text/plain; version=0.0.4")
 

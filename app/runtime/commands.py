@@ -12,6 +12,7 @@ command         effect                                               result
 ``Cancel``      the task ends ``cancelled`` (after the commit)        the ``TaskRecord``
 ``EStop``       zero velocity at once and every cycle until release   ``None``
 ``Release``     the auctions drive the robot again                    ``None``
+``Auctions``    the latest rounds, every bid                          the ``auctions`` view
 ==============  ===================================================  ========================
 
 Refusals raise :mod:`app.runtime.errors` classes.
@@ -86,4 +87,12 @@ class Release:
     """Let the auctions drive the robot again from the next cycle."""
 
 
-Command = Submit | Cancel | EStop | Release
+@dataclass(frozen=True, slots=True)
+class Auctions:
+    """The latest rounds with every bid (``limit``: only the best): built by the loop, which
+    holds the bid tables."""
+
+    limit: int | None = None
+
+
+Command = Submit | Cancel | EStop | Release | Auctions

@@ -24,13 +24,15 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from prometheus_client import generate_latest
+
 from app.arbiter import Arbiter, StepResult
 from app.arbiter.goal import Goal, LatePolicy
 from app.robot.driver import DRIVE, STOP, DriverMode, MapSource, Observation, RobotDriver
 from app.robot.world import World
-from app.runtime import latches
+from app.runtime import latches, views
 from app.runtime.clock import Clock, iso, pacing, to_wall
-from app.runtime.commands import Cancel, Command, EStop, Release, Submit, Submitted
+from app.runtime.commands import Auctions, Cancel, Command, EStop, Release, Submit, Submitted
 from app.runtime.errors import Conflict, NotFound, Unavailable
 from app.runtime.library import BehaviorLibrary
 from app.runtime.metrics import LoopMetrics
@@ -107,6 +109,7 @@ class ControlLoop:
         self._estimates: dict[str, float] = {}
         self._listeners: list[Listener] = []
         self._static: dict[str, Any] = {}
+        self._planning = asyncio.Lock()
         self.state = CycleState(t=clock.now(), cycle=0, clock_t=clock.now(), period_s=self.period_s)
         if settings.bidding == "plus":
             self.use_plus()
@@ -185,12 +188,15 @@ class ControlLoop:
             self._publish(cycle_done=False)
             await latches.save_estop(self.store, engage)  # the stop holds even if this fails
             return None
+        if isinstance(cmd, Auctions):
+            return views.auctions(self.state, self.resources, cmd.limit)
         raise TypeError(f"not a command: {cmd!r}")
 
     async def _submit(self, cmd: Submit) -> Submitted:
         replayed = await self.table.replay(cmd)
         if replayed is not None:
             return replayed
+        await self._plan(cmd)
         now = self.now
         accepted = await self.table.accept(cmd, now, self.last_snap)
         for goal in accepted.goals:
@@ -203,6 +209,20 @@ class ControlLoop:
                 self.arbiter.cancel(record.id)
             self._publish(cycle_done=False)
             raise
+
+    async def _plan(self, cmd: Submit) -> None:
+        """Compute the path fields new goals need (milliseconds each) in a worker thread,
+        before the task table sees the requests, so no control cycle waits for one."""
+        library = self.library
+        points = {
+            p
+            for r in cmd.requests
+            if (p := library.unplanned(r.kind, r.target, r.object)) is not None
+        }
+        if points:
+            async with self._planning:
+                for point in points:
+                    await asyncio.to_thread(library.plan_ahead, point)
 
     async def _cancel(self, task_id: str) -> TaskRecord:
         record = self.table.get(task_id)
@@ -309,6 +329,14 @@ class ControlLoop:
         await self._safe_stop()
         self._publish(cycle_done=False)
 
+    def summary(self) -> dict[str, Any]:
+        """The loop's figures for the stream (cycle time and jitter percentiles...)."""
+        return self.metrics.summary()
+
+    async def loop_metrics(self) -> bytes:
+        """The loop's Prometheus text."""
+        return generate_latest(self.metrics.registry)
+
     # -- the watchdog's side (it runs outside this loop: see LoopThread) -------------------
     def watchdog_limit_s(self) -> float:
         """Wall seconds without a completed cycle after which the watchdog stops the robot."""
@@ -394,6 +422,7 @@ class ControlLoop:
             recent=recent,
             running=self.running,
             mono=self.last_cycle_mono,
+            store=latches.health(self.store),
             **self._static,
         )
         if cycle_done:

@@ -20,7 +20,6 @@ from typing import Any
 
 from app.jsonio import dumps_text
 from app.runtime import views
-from app.runtime.metrics import LoopMetrics
 from app.runtime.state import CycleState
 from app.settings import Settings
 
@@ -102,14 +101,14 @@ class StreamFeed:
         *,
         resources: list[str],
         settings: Settings,
-        metrics: LoopMetrics,
+        summary: Callable[[], dict[str, Any]],
         monotonic: Callable[[], float] = time.monotonic,
     ) -> None:
         self.hub = hub
         self.loop = loop
         self.resources = resources
         self.settings = settings
-        self.metrics = metrics
+        self.summary = summary
         self.monotonic = monotonic
         self._next_stream = 0.0
         self._turn = False
@@ -136,7 +135,7 @@ class StreamFeed:
                 self.hub.publish(views.robot_message(state, self.resources))
         if mono >= self._next_metrics:
             self._next_metrics = mono + self.settings.metrics_every_s
-            summary = self.metrics.summary()
+            summary = self.summary()
             self.hub.publish(views.metrics_message(state, summary, len(self.hub), self.hub.dropped))
 
 

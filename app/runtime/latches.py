@@ -16,6 +16,7 @@ import asyncio
 import logging
 import os
 import weakref
+from typing import Any
 
 from app.runtime.clock import Clock
 from app.store import Rows, Store
@@ -106,6 +107,18 @@ async def save_estop(store: Store, engaged: bool) -> None:
 def saved(store: Store) -> bool:
     """Whether the store holds the latest e-stop engage or release."""
     return store.unsaved.meta(ESTOP_KEY) is None
+
+
+def health(store: Store) -> dict[str, Any]:
+    """What the store could not commit yet (``CycleState.store``, ``/healthz``)."""
+    unsaved = store.unsaved
+    return {
+        "unsaved": len(unsaved),
+        "unsaved_tasks": unsaved.tasks,
+        "estop_saved": saved(store),
+        "dropped": unsaved.dropped,
+        "errors": len(store.errors),
+    }
 
 
 def keep_time(store: Store, t_s: float) -> None:

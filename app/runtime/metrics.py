@@ -57,18 +57,11 @@ class LoopMetrics:
             "abbra_tasks_finished", "Tasks that reached a final status", ["status"], registry=r
         )
         self.tasks_active = Gauge("abbra_tasks_active", "Unfinished tasks", registry=r)
-        self.stream_clients = Gauge("abbra_stream_clients", "WebSocket clients", registry=r)
-        self.stream_dropped = Counter(
-            "abbra_stream_dropped", "Stream messages dropped for slow clients", registry=r
-        )
         self.watchdog_trips = Counter(
             "abbra_watchdog_trips", "Stops commanded by the loop watchdog", registry=r
         )
         self.driver_faults = Counter(
             "abbra_driver_faults", "Cycles that ended in a driver or snapshot fault", registry=r
-        )
-        self.rejected = Counter(
-            "abbra_requests_rejected", "Requests refused", ["reason"], registry=r
         )
         self.robot_time = Gauge("abbra_robot_time_seconds", "Robot clock", registry=r)
         self.estopped = Gauge("abbra_estop", "1 while the emergency stop is engaged", registry=r)

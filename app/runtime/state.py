@@ -75,6 +75,9 @@ class CycleState:
     """Whether a :class:`~app.runtime.thread.LoopThread` paces the loop."""
     mono: float = 0.0
     """Monotonic seconds when the latest cycle completed (the watchdog's and health's)."""
+    store: Mapping[str, Any] = field(default_factory=dict)
+    """What the store could not commit yet (``/healthz``): ``unsaved`` entries, their
+    ``unsaved_tasks``, ``estop_saved``, ``dropped`` at the limit, ``errors`` so far."""
 
     # -- conveniences ------------------------------------------------------------------
     @property

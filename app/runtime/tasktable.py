@@ -146,7 +146,6 @@ class TaskTable:
         key = cmd.idempotency_key
         try:
             if self.active_count + n > self.settings.max_active_tasks:
-                self.metrics.rejected.labels("active_limit").inc()
                 raise TooMany(
                     f"too many active tasks ({self.active_count} + {n}, limit "
                     f"{self.settings.max_active_tasks}); cancel some or wait for them to finish"

@@ -35,6 +35,7 @@ from typing import Any
 from app.runtime.clock import Pacer
 from app.runtime.commands import Command
 from app.runtime.control import ControlLoop
+from app.runtime.errors import Unavailable
 from app.runtime.state import CycleState
 
 log = logging.getLogger("abbra.runtime")
@@ -87,13 +88,14 @@ class LoopThread:
         """Hand ``cmd`` to the loop thread and wait for its answer (on the caller's loop).
 
         A caller that gives up does not cancel the command: it still completes there."""
+        return await asyncio.shield(asyncio.wrap_future(self.submit(cmd)))
+
+    def submit(self, cmd: Command) -> concurrent.futures.Future[Any]:
+        """Hand ``cmd`` to the loop thread from any thread; its answer comes as a future."""
         loop = self._loop
         if loop is None or self._stop is None or self._stop.is_set():
-            from app.runtime.errors import Unavailable
-
             raise Unavailable("the control loop is not running")
-        fut = asyncio.run_coroutine_threadsafe(self.control.call(cmd), loop)
-        return await asyncio.shield(asyncio.wrap_future(fut))
+        return asyncio.run_coroutine_threadsafe(self.control.call(cmd), loop)
 
     # -- the thread --------------------------------------------------------------------
     def _main(self) -> None:

@@ -157,7 +157,7 @@ def auctions(state: CycleState, resources: list[str], limit: int | None = None) 
             "winner_task": record.winner_task,
             "winner_label": state.label_of(record.winner_task),
             "bids": rows,
-            "bid_count": len(record.bids),
+            "bid_count": record.bid_count,
         }
     return out
 

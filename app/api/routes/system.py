@@ -9,7 +9,6 @@ from fastapi.responses import JSONResponse
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 
 from app.api.deps import ShellDep
-from app.runtime import latches
 
 router = APIRouter(tags=["system"])
 
@@ -27,7 +26,7 @@ async def healthz(shell: ShellDep) -> Any:
     tripped = (state.fault or "").startswith("watchdog")
     stalled = tripped or (state.running and age_s > 5.0)
     ok = control.started and not stalled
-    unsaved = control.store.unsaved
+    store = dict(state.store)
     body = {
         "status": "ok" if ok else "unhealthy",
         "loop": state.running,
@@ -35,20 +34,15 @@ async def healthz(shell: ShellDep) -> Any:
         "last_cycle_age_s": round(age_s, 4),
         "mode": state.mode,
         "fault": state.fault,
-        "driver": control.driver.name,
+        "driver": state.driver.get("name"),
         "active_tasks": len(state.tasks),
-        "store_errors": len(control.store.errors),
-        "store": {
-            "unsaved": len(unsaved),
-            "unsaved_tasks": unsaved.tasks,
-            "estop_saved": latches.saved(control.store),
-            "dropped": unsaved.dropped,
-        },
+        "store_errors": store.pop("errors", 0),
+        "store": store,
     }
     return JSONResponse(body, status_code=200 if ok else 503)
 
 
 @router.get("/metrics", response_class=Response)
 async def metrics(shell: ShellDep) -> Response:
-    registry = shell.control.metrics.registry
-    return Response(generate_latest(registry), media_type=CONTENT_TYPE_LATEST)
+    text = await shell.control.loop_metrics() + generate_latest(shell.web.registry)
+    return Response(text, media_type=CONTENT_TYPE_LATEST)

@@ -15,6 +15,7 @@ from app.api.schemas import MapOut, TimeOut
 from app.recording.winners import LIMIT
 from app.robot.world import World
 from app.runtime import views
+from app.runtime.commands import Auctions
 from app.runtime.errors import NotFound
 
 router = APIRouter(tags=["world"])
@@ -26,7 +27,8 @@ async def auctions_latest(
     limit: Annotated[int | None, Query(ge=1, description="only the highest bids")] = None,
 ) -> dict[str, Any]:
     """Per resource: the winner and every bid with its metrics, contributions and level."""
-    return views.auctions(shell.state, shell.control.resources, limit)
+    auctions: dict[str, Any] = await shell.loop.call(Auctions(limit))  # the loop has the bids
+    return auctions
 
 
 @router.get("/map", response_model=MapOut)
