@@ -166,9 +166,15 @@ def serve(args: argparse.Namespace) -> int:
     from app.api import server
     from app.api.app import create_app
     from app.runtime.factory import build_loop
+    from app.runtime.process import LoopProcess
 
+    loop: Any
     try:
-        loop = build_loop(settings)
+        if settings.loop_host == "process" and settings.db != ":memory:":
+            loop = LoopProcess(settings)  # started here, so a bad option stops us here
+            loop.start()
+        else:
+            loop = build_loop(settings)
     except (ValueError, OSError, ImportError) as exc:
         text = str(exc)
         if not text.startswith("--"):
@@ -182,7 +188,11 @@ def serve(args: argparse.Namespace) -> int:
         file=sys.stderr,
         flush=True,
     )
-    server.run(app, settings, args.log_level)
+    try:
+        server.run(app, settings, args.log_level)
+    finally:
+        if isinstance(loop, LoopProcess):
+            loop.stop()  # also when the server never started (port taken)
     return 0
 
 

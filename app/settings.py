@@ -109,6 +109,8 @@ class Settings(BaseSettings):
     loop_priority: int = Field(default=50, ge=0, le=99)
     """Real-time (``SCHED_FIFO``) priority of the loop thread where the OS allows it, as
     ros2_control's node does; 0, or no permission: ordinary scheduling."""
+    command_window_s: float = Field(default=0.003, ge=0.0, le=0.05)
+    """No command work starts this close before a paced wake-up (it waits for the tick)."""
     switch_interval_s: float = Field(default=0.001, gt=0.0, le=0.1)
     """While the loop thread runs: how long another thread may keep the interpreter lock
     once the loop thread asks for it (Python's default is 5 ms, more than a 2 ms budget)."""

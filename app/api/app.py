@@ -56,12 +56,13 @@ def find_web_dir(settings: Settings) -> Path | None:
 def create_app(
     settings: Settings | None = None,
     *,
-    loop: ControlLoop | None = None,
+    loop: ControlLoop | LoopProcess | None = None,
     run_loop: bool = True,
 ) -> FastAPI:
     """The ABBRA service app for ``settings`` (default: from the environment).
 
-    ``loop``: a control loop built by the caller (default: from ``settings``);
+    ``loop``: a control loop built (or a loop process started) by the caller (default:
+    from ``settings``);
     ``run_loop=False``: nobody paces it (tests call ``loop.step()``)."""
     settings = settings or get_settings()
 
@@ -72,9 +73,9 @@ def create_app(
         web: WebMetrics = app.state.web_metrics
         hub = Hub(settings.stream_queue, on_drop=web.stream_dropped.inc)
         own_process = loop is None and run_loop and settings.loop_host == "process"
-        if own_process and settings.db != ":memory:":  # the loop in a process of its own
-            child = LoopProcess(settings)
-            await asyncio.to_thread(child.start)
+        if isinstance(loop, LoopProcess) or (own_process and settings.db != ":memory:"):
+            child = loop if isinstance(loop, LoopProcess) else LoopProcess(settings)
+            await asyncio.to_thread(child.start)  # the loop in a process of its own
             handle: LoopHandle = child
             parts: LoopParts = child
             app.state.winners = WinnerLog(child.store)

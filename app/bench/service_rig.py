@@ -92,13 +92,20 @@ class ServerProcess:
         self.process = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT, env=env)
 
     def cpu_s(self) -> float:
-        """CPU seconds (user + system, all threads) the server has used so far (Linux)."""
+        """CPU seconds (user + system, all threads) the server and its loop process have
+        used so far (Linux)."""
+        pids = [self.process.pid]
+        with contextlib.suppress(OSError):
+            for task in Path(f"/proc/{self.process.pid}/task").iterdir():
+                pids += [int(p) for p in (task / "children").read_text().split()]
         try:
-            fields = Path(f"/proc/{self.process.pid}/stat").read_text().rsplit(")", 1)[1].split()
+            stats = [
+                Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split() for pid in pids
+            ]
         except OSError:
             return math.nan
         ticks = os.sysconf("SC_CLK_TCK")
-        return (int(fields[11]) + int(fields[12])) / ticks
+        return sum(int(f[11]) + int(f[12]) for f in stats) / ticks
 
     def log_tail(self, lines: int = 15) -> str:
         text = self.log_path.read_text(errors="replace").splitlines()

@@ -20,6 +20,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import math
 import time
 from collections.abc import Callable
 from typing import Any
@@ -40,7 +41,7 @@ from app.runtime.observed import Observed
 from app.runtime.schedule import Schedule, adopt, feed
 from app.runtime.state import CycleState
 from app.runtime.taskrecord import TaskRecord
-from app.runtime.tasktable import TaskTable
+from app.runtime.tasktable import SLICE, TaskTable
 from app.settings import Settings
 from app.store import Store
 
@@ -85,6 +86,7 @@ class ControlLoop:
             metrics=self.metrics,
             settings=settings,
             late_policy=LatePolicy(late_policy or settings.late_policy),
+            pause=self.clear_of_wakeup,
         )
         self.period_s = period_s or settings.period_s
         """Robot seconds per cycle (a scenario's own period, else ``settings.rate_hz``)."""
@@ -110,6 +112,8 @@ class ControlLoop:
         self._listeners: list[Listener] = []
         self._static: dict[str, Any] = {}
         self._planning = asyncio.Lock()
+        self.next_wake: float | None = None
+        """Monotonic time of the next paced wake-up (``None``: stepped by hand)."""
         self.state = CycleState(t=clock.now(), cycle=0, clock_t=clock.now(), period_s=self.period_s)
         if settings.bidding == "plus":
             self.use_plus()
@@ -175,7 +179,15 @@ class ControlLoop:
         that gives up does not cancel it."""
         return await asyncio.shield(asyncio.ensure_future(self._answer(cmd)))
 
+    async def clear_of_wakeup(self) -> None:
+        """Yield; and while the next wake-up is nearer than ``command_window_s``, wait until
+        it has passed: work started now (a command, a slice of a batch) could delay it."""
+        left = math.inf if self.next_wake is None else self.next_wake - self.monotonic()
+        window = self.settings.command_window_s
+        await asyncio.sleep(left + 0.0002 if 0.0 < left < window else 0.0)
+
     async def _answer(self, cmd: Command) -> Any:
+        await self.clear_of_wakeup()
         if isinstance(cmd, Submit):
             return await self._submit(cmd)
         if isinstance(cmd, Cancel):
@@ -199,7 +211,9 @@ class ControlLoop:
         await self._plan(cmd)
         now = self.now
         accepted = await self.table.accept(cmd, now, self.last_snap)
-        for goal in accepted.goals:
+        for i, goal in enumerate(accepted.goals):
+            if i and i % SLICE == 0:
+                await self.clear_of_wakeup()
             self._add_goal(goal, now)
         self._publish(cycle_done=False)
         try:

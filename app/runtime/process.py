@@ -3,34 +3,37 @@
 In one CPython process the loop thread waits whenever another thread holds the interpreter
 lock, and the cyclic garbage collector holds it for tens of milliseconds at a time in a
 server with FastAPI, pydantic and thousands of requests' objects alive (measured:
-docs/loop-process.md). So ``abbra serve`` runs the loop in a child process, which holds
-only the robot: :class:`~app.runtime.control.ControlLoop` paced by
-:class:`~app.runtime.thread.LoopThread`, the driver, the store's writer, the recording.
+docs/loop-process.md). So ``abbra serve`` runs the loop in a child process that holds only
+the robot: :class:`~app.runtime.control.ControlLoop` paced by
+:class:`~app.runtime.thread.LoopThread` (real-time priority where allowed), the driver, the
+store's writer, the recording. In the child everything else runs on the loop's own event
+loop too (no other thread takes the interpreter lock from it): the socket to the parent,
+the commands, the replies.
 
-The two talk over one pipe. The parent sends commands; the child answers each after the
-state the command produced. After each tick the child sends what changed since the last
-state it sent (task records by identity: records are immutable; the small fields whole;
-each auction's best bids), and the parent rebuilds a frozen
-:class:`~app.runtime.state.CycleState` from it and calls its listeners (the stream feed).
-The parent reads old tasks from the same SQLite file (its own reader connection).
+The two talk over one socket pair, in length-prefixed pickles. The parent sends commands;
+the child answers each one after the state the command produced. After each tick the child
+sends what changed since the last state it sent (task records by identity: records are
+immutable; the small fields whole; each auction's best bids), and the parent rebuilds a
+frozen :class:`~app.runtime.state.CycleState` from it and calls its listeners (the stream
+feed). The parent reads older tasks from the same SQLite file (its own reader connection).
 
-Safety: the child stops the robot (zero velocity last) when the parent goes away (end of
-the pipe) or asks it to stop; the parent reports the loop not running (``/healthz`` 503,
-commands 503) when the child goes away.
+Safety: the child stops the robot (zero velocity last) when the parent goes away (the end
+of the socket) or asks it to stop; the parent reports the loop not running (``/healthz``
+503, commands 503) when the child goes away.
 """
 
 from __future__ import annotations
 
 import asyncio
-import concurrent.futures
 import contextlib
 import dataclasses
-import functools
 import itertools
 import logging
 import multiprocessing
-import queue
+import pickle
 import signal
+import socket
+import struct
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -41,7 +44,7 @@ from prometheus_client import generate_latest
 from app.arbiter.round_record import AuctionRecord
 from app.runtime.commands import Command
 from app.runtime.errors import Unavailable
-from app.runtime.state import CycleState
+from app.runtime.state import CycleState, TaskEvent
 from app.settings import Settings
 from app.store import Store
 
@@ -51,13 +54,16 @@ START_TIMEOUT_S = 120.0
 TOP_BIDS = 100
 """Bids per auction the child sends each tick (the stream's); all of them on request."""
 SUMMARY_EVERY_S = 0.5
-WHOLE = tuple(
-    f.name
-    for f in dataclasses.fields(CycleState)
-    if f.name not in ("tasks", "recent", "auctions", "events")
-)
+MERGED = ("tasks", "recent", "auctions")
+WHOLE = tuple(f.name for f in dataclasses.fields(CycleState) if f.name not in (*MERGED, "events"))
+HEADER = struct.Struct("!I")
 
 Listener = Callable[[CycleState], None]
+
+
+def frame(message: Any) -> bytes:
+    data = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
+    return HEADER.pack(len(data)) + data
 
 
 class LoopProcess:
@@ -78,7 +84,7 @@ class LoopProcess:
         self._ids = itertools.count()
         self._pending: dict[int, tuple[asyncio.AbstractEventLoop, asyncio.Future[Any]]] = {}
         self._send_lock = threading.Lock()
-        self._conn: Any = None
+        self._sock: socket.socket | None = None
         self._process: Any = None
 
     def add_listener(self, fn: Listener) -> None:
@@ -93,20 +99,25 @@ class LoopProcess:
 
     def start(self) -> None:
         """Start the child; returns once its loop runs, or raises what stopped it."""
+        if self.started:
+            return
         ctx = multiprocessing.get_context("spawn")  # a fresh interpreter: only the robot's heap
-        self._conn, child_end = ctx.Pipe()
+        self._sock, child_end = socket.socketpair()
         self._process = ctx.Process(
             target=child_main, args=(self.settings, child_end), name="abbra-loop"
         )
         self._process.start()
         child_end.close()
-        if not self._conn.poll(START_TIMEOUT_S):
+        self._sock.settimeout(START_TIMEOUT_S)
+        try:
+            kind, info = self._recv()
+        except (OSError, EOFError) as exc:
             self._process.kill()
-            raise RuntimeError("the control loop process did not start")
-        kind, info = self._conn.recv()
-        if kind != "ready":
+            raise RuntimeError(f"the control loop process did not start ({exc})") from exc
+        self._sock.settimeout(None)
+        if kind != "ready":  # what stopped it, raised here (ValueError for a bad scenario...)
             self._process.join(10.0)
-            raise RuntimeError(f"the control loop did not start: {info}")
+            raise info
         for name in ("resources", "world", "clock", "state", "foxglove_port"):
             setattr(self, name, info[name])
         self._summary = info["summary"]
@@ -126,7 +137,7 @@ class LoopProcess:
         self.store.close()
 
     async def call(self, cmd: Command) -> Any:
-        """Hand ``cmd`` to the child's loop; its answer after the state it produced."""
+        """Hand ``cmd`` to the child's loop; its answer comes after the state it produced."""
         return await self._ask("call", cmd)
 
     async def loop_metrics(self) -> bytes:
@@ -143,41 +154,55 @@ class LoopProcess:
         self._pending[key] = (loop, fut)
         try:
             self._send((kind, key, payload))
-        except (OSError, ValueError) as exc:
+        except OSError as exc:
             self._pending.pop(key, None)
             raise Unavailable(f"the control loop is not running ({exc})") from exc
         return await asyncio.shield(fut)
 
     def _send(self, message: tuple[Any, ...]) -> None:
+        assert self._sock is not None
+        data = frame(message)
         with self._send_lock:
-            self._conn.send(message)
+            self._sock.sendall(data)
+
+    def _recv(self) -> Any:
+        assert self._sock is not None
+        (n,) = HEADER.unpack(_exactly(self._sock, HEADER.size))
+        return pickle.loads(_exactly(self._sock, n))
 
     # -- the reader thread ----------------------------------------------------------------
     def _read(self) -> None:
         while True:
             try:
-                message = self._conn.recv()
-            except Exception:  # EOF, a reset: the child is gone either way
+                message = self._recv()
+            except Exception:  # the end, a reset: the child is gone either way
                 break
-            if message[0] == "state":
-                self._apply(*message[1:])
-            else:
-                _, key, ok, value = message
-                loop, fut = self._pending.pop(key)
-                with contextlib.suppress(RuntimeError):  # the caller's loop has closed
-                    loop.call_soon_threadsafe(_settle, fut, ok, value)
+            self._apply(*message)
         self.started = False
-        code = self._process.exitcode if self._process is not None else None
+        if self._process is not None:
+            self._process.join(5.0)
+        code = None if self._process is None else self._process.exitcode
         self.state = dataclasses.replace(
             self.state, running=False, fault=f"loop process: ended (exit code {code})"
         )
         for key in list(self._pending):
-            loop, fut = self._pending.pop(key)
             gone = Unavailable("the control loop is not running (its process ended)")
-            with contextlib.suppress(RuntimeError):
-                loop.call_soon_threadsafe(_settle, fut, False, gone)
+            self._settle(key, False, gone)
 
-    def _apply(self, delta: dict[str, Any], cycle: bool, extra: dict[str, Any]) -> None:
+    def _settle(self, key: int, ok: bool, value: Any) -> None:
+        loop, fut = self._pending.pop(key)
+
+        def settle() -> None:
+            if not fut.done():
+                fut.set_result(value) if ok else fut.set_exception(value)
+
+        with contextlib.suppress(RuntimeError):  # the caller's loop has closed
+            loop.call_soon_threadsafe(settle)
+
+    def _apply(
+        self, delta: dict[str, Any], cycle: bool, extra: dict[str, Any], replies: list[Any]
+    ) -> None:
+        """A state from the child, then the answers that waited for it."""
         old = self.state
         parts: dict[str, Any] = {n: _merged(getattr(old, n), *delta.pop(n)) for n in MERGED}
         self.state = state = dataclasses.replace(old, **delta, **parts)
@@ -185,6 +210,8 @@ class LoopProcess:
             self.world = extra["world"]
         if "summary" in extra:
             self._summary = extra["summary"]
+        for key, ok, value in replies:
+            self._settle(key, ok, value)
         if cycle:
             for fn in self._listeners:
                 try:
@@ -193,7 +220,15 @@ class LoopProcess:
                     log.exception("cycle listener %r failed", fn)
 
 
-MERGED = ("tasks", "recent", "auctions")
+def _exactly(sock: socket.socket, n: int) -> bytes:
+    chunks, left = [], n
+    while left:
+        chunk = sock.recv(min(left, 1 << 20))
+        if not chunk:
+            raise EOFError("the socket ended")
+        chunks.append(chunk)
+        left -= len(chunk)
+    return b"".join(chunks)
 
 
 def _merged(old: dict[str, Any], changed: dict[str, Any], gone: Iterable[str]) -> dict[str, Any]:
@@ -204,137 +239,130 @@ def _merged(old: dict[str, Any], changed: dict[str, Any], gone: Iterable[str]) -
     return new
 
 
-def _settle(fut: asyncio.Future[Any], ok: bool, value: Any) -> None:
-    if not fut.done():
-        if ok:
-            fut.set_result(value)
-        else:
-            fut.set_exception(value)
-
-
 # -- the child ---------------------------------------------------------------------------
-def child_main(settings: Settings, conn: Any) -> None:
-    """The loop process: build and run the loop, answer the pipe until it ends."""
+def child_main(settings: Settings, sock: socket.socket) -> None:
+    """The loop process: build the loop, run it with the parent's socket on its event loop."""
     from app.recording.service import Recording
     from app.runtime.factory import build_loop
-    from app.runtime.thread import LoopThread
+    from app.runtime.thread import LoopThread, realtime
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the parent, which stops us
+    # Every thread made from here on (the store's writer, workers) inherits real-time
+    # scheduling below the loop thread's: one holding the interpreter lock when the loop
+    # thread wakes is never itself waiting for a CPU behind the web server.
+    realtime(max(1, settings.loop_priority - 10) if settings.loop_priority else 0)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s:%(name)s: %(message)s")
     try:
         control = build_loop(settings)
         recording = Recording(control, settings)
         control.add_listener(recording)
-        outbox = Outbox(conn, control)
-        control.add_listener(outbox.cycle)
-        thread = LoopThread(control)
+        link = Link(control, sock, recording)
+        thread = LoopThread(control, companion=link.serve)
         thread.start()
-    except BaseException as exc:
-        conn.send(("failed", f"{type(exc).__name__}: {exc}"))
+    except Exception as exc:  # a bad driver, scenario or store: the parent says it
+        try:
+            sock.sendall(frame(("failed", exc)))
+        except Exception:  # not picklable
+            sock.sendall(frame(("failed", RuntimeError(f"{type(exc).__name__}: {exc}"))))
         return
-    live = recording.live
-    conn.send(("ready", {
-        "resources": control.resources, "world": control.world, "clock": control.clock,
-        "state": outbox.first(control.state), "summary": control.metrics.summary(),
-        "foxglove_port": None if live is None else live.port,
-    }))  # fmt: skip
-    outbox.start()
     try:
-        while True:
-            kind, *rest = conn.recv()
-            if kind == "stop":
-                break
-            key, payload = rest
-            if kind == "metrics":
-                outbox.reply(key, True, generate_latest(control.metrics.registry))
-            else:
-                try:
-                    fut = thread.submit(payload)
-                except Unavailable as exc:
-                    outbox.reply(key, False, exc)
-                else:
-                    fut.add_done_callback(functools.partial(outbox.answered, key))
-    except (EOFError, OSError):
-        log.warning("the web server went away: stopping the robot")
+        thread.join()  # until the link ends: the parent asked, or went away
     finally:
         thread.stop()
         recording.close()
-        outbox.close()
 
 
-class Outbox:
-    """The child's sender thread: states (as deltas) and answers, in order, over the pipe.
+class Link:
+    """The child's end of the socket, on the loop's event loop: commands in, state out."""
 
-    The loop thread only queues (a full pipe never blocks a cycle); states queued back to
-    back go as one delta, carrying every cycle's task events."""
-
-    def __init__(self, conn: Any, control: Any) -> None:
-        self.conn = conn
+    def __init__(self, control: Any, sock: socket.socket, recording: Any) -> None:
         self.control = control
-        self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
-        self._thread = threading.Thread(target=self._run, name="abbra-outbox", daemon=True)
-        self._sent: CycleState | None = None
+        self.sock = sock
+        self.recording = recording
+        self._writer: asyncio.StreamWriter | None = None
+        self._sent: CycleState = control.state
         self._world = control.world
+        self._events: list[TaskEvent] = []
+        self._cycled = False
+        self._replies: list[tuple[int, bool, Any]] = []
+        self._flush_soon = False
+        self._flushing: asyncio.Future[None] | None = None
         self._next_summary = 0.0
 
-    def first(self, state: CycleState) -> CycleState:
-        self._sent = state
-        return dataclasses.replace(state, auctions=_light(state.auctions), events=())
+    async def serve(self) -> None:
+        """Say ready, then answer the parent until it says stop or goes away."""
+        control = self.control
+        self.control.add_listener(self.cycle)
+        reader, self._writer = await asyncio.open_connection(sock=self.sock)
+        live = self.recording.live
+        first = dataclasses.replace(self._sent, auctions=_light(self._sent.auctions), events=())
+        self._write(("ready", {
+            "resources": control.resources, "world": control.world, "clock": control.clock,
+            "state": first, "summary": control.metrics.summary(),
+            "foxglove_port": None if live is None else live.port,
+        }))  # fmt: skip
+        tasks: set[asyncio.Task[None]] = set()
+        try:
+            while True:
+                try:
+                    (n,) = HEADER.unpack(await reader.readexactly(HEADER.size))
+                    data = await reader.readexactly(n)
+                except (asyncio.IncompleteReadError, ConnectionError):
+                    log.warning("the web server went away: stopping the robot")
+                    return
+                await control.clear_of_wakeup()  # unpickling a big batch takes milliseconds
+                kind, *rest = pickle.loads(data)
+                if kind == "stop":
+                    return
+                task = asyncio.create_task(self._answer(kind, *rest))
+                tasks.add(task)
+                task.add_done_callback(tasks.discard)
+        finally:
+            control.remove_listener(self.cycle)
+            self._writer.close()
 
-    def start(self) -> None:
-        self._thread.start()
-
-    def close(self) -> None:
-        self._queue.put(None)
-        self._thread.join(5.0)
+    async def _answer(self, kind: str, key: int, payload: Any) -> None:
+        try:
+            if kind == "metrics":
+                await self.control.clear_of_wakeup()
+                value: Any = generate_latest(self.control.metrics.registry)
+            else:
+                value = await self.control.call(payload)
+        except Exception as exc:
+            self._replies.append((key, False, exc))
+        else:
+            self._replies.append((key, True, value))
+        self._soon()
 
     def cycle(self, state: CycleState) -> None:
-        """The loop's listener (on its thread)."""
-        self._queue.put(("cycle", state))
+        """The loop's listener: this cycle's events go with the next state sent."""
+        self._events.extend(state.events)
+        self._cycled = True
+        self._soon()
 
-    def answered(self, key: int, fut: concurrent.futures.Future[Any]) -> None:
-        """A command's answer (on the loop's thread), after the state it produced."""
-        self._queue.put(("state", self.control.state))
-        exc = fut.exception()
-        self.reply(key, exc is None, fut.result() if exc is None else exc)
+    def _soon(self) -> None:
+        if not self._flush_soon:
+            self._flush_soon = True
+            self._flushing = asyncio.ensure_future(self._flush_clear())
 
-    def reply(self, key: int, ok: bool, value: Any) -> None:
-        self._queue.put(("reply", key, ok, value))
+    async def _flush_clear(self) -> None:
+        await self.control.clear_of_wakeup()  # pickling a big delta takes milliseconds
+        self._flush()
 
-    def _run(self) -> None:
-        states: list[tuple[str, CycleState]] = []
-        while True:
-            item = self._queue.get()
-            if item is not None and item[0] != "reply":
-                states.append(item)
-                if not self._queue.empty():
-                    continue  # more may be states: coalesce them
-            if states:
-                self._send_state(states)
-                states = []
-            if item is None:
-                return
-            if item[0] == "reply":
-                self._send(item)
-
-    def _send_state(self, states: list[tuple[str, CycleState]]) -> None:
-        new, old = states[-1][1], self._sent
-        assert old is not None
-        self._sent = new
-        events = tuple(e for kind, s in states if kind == "cycle" for e in s.events)
+    def _flush(self) -> None:
+        """One delta for everything since the last one, with the answers waiting for it
+        (one pickle: a record in both is sent once)."""
+        self._flush_soon = False
+        new, old = self.control.state, self._sent
         delta: dict[str, Any] = {
             f: getattr(new, f) for f in WHOLE if getattr(new, f) is not getattr(old, f)
         }
-        for name in ("tasks", "recent"):
+        for name in ("tasks", "recent", "auctions"):
             was, now = getattr(old, name), getattr(new, name)
             changed = {k: r for k, r in now.items() if was.get(k) is not r}
-            delta[name] = (changed, [k for k in was if k not in now])
-        changed_auctions = {k: r for k, r in new.auctions.items() if old.auctions.get(k) is not r}
-        delta["auctions"] = (
-            _light(changed_auctions),
-            [k for k in old.auctions if k not in new.auctions],
-        )
-        delta["events"] = events
+            gone = [k for k in was if k not in now]
+            delta[name] = (_light(changed) if name == "auctions" else changed, gone)
+        delta["events"] = tuple(self._events)
         extra: dict[str, Any] = {}
         if self.control.world is not self._world:
             self._world = extra["world"] = self.control.world
@@ -342,18 +370,18 @@ class Outbox:
         if mono >= self._next_summary:
             self._next_summary = mono + SUMMARY_EVERY_S
             extra["summary"] = self.control.metrics.summary()
-        self._send(("state", delta, any(kind == "cycle" for kind, _ in states), extra))
-
-    def _send(self, message: tuple[Any, ...]) -> None:
+        replies, self._replies = self._replies, []
         try:
-            self.conn.send(message)
-        except (OSError, ValueError):
-            pass  # the parent is gone: the main thread stops the robot
-        except Exception as exc:  # e.g. an answer that cannot be pickled: say so instead
-            if message[0] != "state":
-                self.conn.send((message[0], message[1], False, Unavailable(f"answer: {exc}")))
-            else:
-                log.exception("state not sent")
+            self._write((delta, self._cycled, extra, replies))
+        except Exception as exc:  # an answer that cannot be pickled: say so instead
+            failed = [(key, False, Unavailable(f"answer: {exc}")) for key, _, _ in replies]
+            self._write((delta, self._cycled, extra, failed))
+        self._sent, self._events, self._cycled = new, [], False
+
+    def _write(self, message: tuple[Any, ...]) -> None:
+        data = frame(message)  # raises before anything is written
+        if self._writer is not None and not self._writer.is_closing():
+            self._writer.write(data)  # buffered by the transport: never blocks a cycle
 
 
 def _light(auctions: Any) -> dict[str, AuctionRecord]:

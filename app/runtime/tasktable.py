@@ -13,7 +13,7 @@ import asyncio
 import contextlib
 import uuid
 from collections import OrderedDict
-from collections.abc import Mapping, Sequence
+from collections.abc import Awaitable, Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -60,8 +60,11 @@ class TaskTable:
         metrics: LoopMetrics,
         settings: Settings,
         late_policy: LatePolicy,
+        pause: Callable[[], Awaitable[None]] | None = None,
     ) -> None:
+        """``pause``: awaited between slices of a big batch (default: a plain yield)."""
         self.clock = clock
+        self.pause = pause or (lambda: asyncio.sleep(0))
         self.library = library
         self.store = store
         self.metrics = metrics
@@ -153,7 +156,7 @@ class TaskTable:
             built: list[tuple[TaskRecord, Goal]] = []
             for i, req in enumerate(cmd.requests):
                 if i and i % SLICE == 0:
-                    await asyncio.sleep(0)  # a cycle may run here; nothing is recorded yet
+                    await self.pause()  # a cycle may run here; nothing is recorded yet
                 try:
                     k = key if key is None or i == 0 else f"{key}#{i}"
                     built.append(self._build(req, now, snap, k, cmd.request_hash))

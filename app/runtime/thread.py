@@ -30,6 +30,7 @@ import logging
 import os
 import sys
 import threading
+from collections.abc import Callable, Coroutine
 from typing import Any
 
 from app.runtime.clock import Pacer
@@ -46,8 +47,13 @@ START_TIMEOUT_S = 60.0
 class LoopThread:
     """Runs a :class:`ControlLoop` (start, paced cycles, shutdown) on a thread of its own."""
 
-    def __init__(self, control: ControlLoop) -> None:
+    def __init__(
+        self, control: ControlLoop, companion: Callable[[], Coroutine[Any, Any, None]] | None = None
+    ) -> None:
+        """``companion``: a coroutine run beside the cycles on the loop's event loop (the
+        loop process's link to the web server); when it returns, the loop stops."""
         self.control = control
+        self._companion = companion
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
         self._ready = threading.Event()
@@ -84,6 +90,11 @@ class LoopThread:
             self._thread.join(timeout_s)
             sys.setswitchinterval(self._switch)
 
+    def join(self) -> None:
+        """Wait until the thread has ended (its loop shut down)."""
+        if self._thread is not None:
+            self._thread.join()
+
     async def call(self, cmd: Command) -> Any:
         """Hand ``cmd`` to the loop thread and wait for its answer (on the caller's loop).
 
@@ -118,9 +129,15 @@ class LoopThread:
         self.watchdog = Watchdog(control, asyncio.get_running_loop())
         self.watchdog.start()
         self._ready.set()
+        companion: asyncio.Task[None] | None = None
+        if self._companion is not None:
+            companion = asyncio.create_task(self._companion())
+            companion.add_done_callback(lambda _: self._stop.set() if self._stop else None)
         try:
             await pace(control, self._stop)
         finally:
+            if companion is not None:
+                companion.cancel()
             await control.shutdown()
 
 
@@ -157,6 +174,7 @@ async def pace(control: ControlLoop, stop: asyncio.Event) -> None:
                     await control.crashed(exc)
             overruns = pacer.overruns
             delay = pacer.after_tick(mono())
+            control.next_wake = pacer.deadline
             if pacer.overruns > overruns:
                 control.metrics.overrun()
             if delay > 0:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import os
 import re
+import socket
 import time
 from collections.abc import AsyncIterator, Awaitable, Callable
 from pathlib import Path
@@ -162,7 +163,7 @@ async def test_a_lost_web_server_stops_the_robot(tmp_path: Path) -> None:
                 return core.linear_mps > 0.2
 
             await until(moving)
-            child._conn.close()  # what the web server's death does to the pipe
+            child._sock.shutdown(socket.SHUT_RDWR)  # what the web server's death does
 
             async def ended() -> bool:
                 await asyncio.to_thread(child._process.join, 0.2)
