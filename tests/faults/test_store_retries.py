@@ -50,6 +50,7 @@ async def caught_up(svc: Service) -> None:
     """The store works again: what it missed is written within the retry's backoff (the
     task rows wait at most ``BACKOFF`` of the loop's writes while retries fail)."""
     await svc.run_until(lambda: not svc.loop.store.unsaved, max_cycles=BACKOFF + 1)
+    await svc.cycles(1)  # the next state reports it (/healthz reads the published state)
 
 
 async def stored_latch(svc: Service) -> str | None:
