@@ -138,12 +138,18 @@ class SizeLimit:
 
     def fill(self, leave_kb: int) -> None:
         largest = max(path.stat().st_size for path in self.folder.glob("abbra.db*"))
-        limit = largest + leave_kb * 1024
-        resource.prlimit(self.pid, resource.RLIMIT_FSIZE, (limit, resource.RLIM_INFINITY))
+        self._limit((largest + leave_kb * 1024, resource.RLIM_INFINITY))
 
     def free(self) -> None:
-        unlimited = (resource.RLIM_INFINITY, resource.RLIM_INFINITY)
-        resource.prlimit(self.pid, resource.RLIMIT_FSIZE, unlimited)
+        self._limit((resource.RLIM_INFINITY, resource.RLIM_INFINITY))
+
+    def _limit(self, limits: tuple[int, int]) -> None:
+        """On the server and its loop process (which writes the store)."""
+        pids = [self.pid]
+        for task in Path(f"/proc/{self.pid}/task").iterdir():
+            pids += [int(p) for p in (task / "children").read_text().split()]
+        for pid in pids:
+            resource.prlimit(pid, resource.RLIMIT_FSIZE, limits)
 
 
 @pytest.fixture(params=["tmpfs", "fsize"])
