@@ -26,11 +26,12 @@ LIMIT = 10_000
 
 
 class Jobs(Protocol):
-    """What the log needs from :class:`~app.store.Store`: ordered jobs on its writer thread."""
+    """What the log needs from :class:`~app.store.Store`: ordered jobs on its writer thread,
+    reads on its reader connection."""
 
     def submit(self, job: Any) -> Any: ...
 
-    async def run(self, job: Any) -> Any: ...
+    async def read(self, job: Any) -> Any: ...
 
 
 Change = dict[str, Any]
@@ -89,7 +90,12 @@ class WinnerLog:
         args.append(limit)
 
         def job(c: sqlite3.Connection) -> list[Change]:
-            _create(c)
+            try:
+                rows = c.execute(sql, args).fetchall()
+            except sqlite3.OperationalError as exc:
+                if "no such table" in str(exc):  # nobody has won anything yet
+                    return []
+                raise
             return [
                 {
                     "t": t,
@@ -99,10 +105,10 @@ class WinnerLog:
                     "behavior_id": bid,
                     "task_id": tid,
                 }
-                for t, r, task, b, bid, tid in c.execute(sql, args).fetchall()
+                for t, r, task, b, bid, tid in rows
             ]
 
-        result: list[Change] = await self.store.run(job)
+        result: list[Change] = await self.store.read(job)  # also from the web server
         return result
 
 

@@ -78,7 +78,9 @@ async def test_requests_reach_the_loop_in_another_process_and_read_their_writes(
         task["id"]: "completed",
         other.json()["id"]: "cancelled",
     }
-    # refusals cross the pipe with their field
+    winners = (await client.get("/api/v1/auctions", params={"resource": "drive"})).json()
+    assert task["id"] in {w["task_id"] for w in winners}  # the child's log, read here
+    # refusals cross the socket with their field
     bad = await client.post("/api/v1/tasks", json={"kind": "goto", "target": {"x": 99, "y": 2}})
     assert bad.status_code == 422 and bad.json()["field"] == "target", bad.text
     health = await client.get("/healthz")
