@@ -10,6 +10,7 @@ Segway RMP on a pty where a test must see the wheel commands the child sends.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import os
 import re
 import socket
@@ -22,7 +23,7 @@ import httpx
 import pytest
 
 from app.api.app import create_app
-from app.robot.rmp.emulator import EmulatorConfig, RmpEmulator
+from app.robot.rmp.emulator import EmulatorConfig
 from app.runtime.process import TOP_BIDS, LoopProcess
 from app.settings import Settings
 from tests.rmp.rig import make_emulator
@@ -36,6 +37,7 @@ async def until(check: Callable[[], Awaitable[Any]], timeout_s: float = 30.0) ->
     return value
 
 
+@contextlib.asynccontextmanager
 async def served(settings: Settings) -> AsyncIterator[tuple[httpx.AsyncClient, LoopProcess]]:
     app = create_app(settings)
     async with app.router.lifespan_context(app):
@@ -48,7 +50,7 @@ async def served(settings: Settings) -> AsyncIterator[tuple[httpx.AsyncClient, L
 
 @pytest.fixture
 async def sim(tmp_path: Path) -> AsyncIterator[tuple[httpx.AsyncClient, LoopProcess]]:
-    async for pair in served(Settings(db=str(tmp_path / "abbra.db"), speed=10.0)):
+    async with served(Settings(db=str(tmp_path / "abbra.db"), speed=10.0)) as pair:
         yield pair
 
 
@@ -154,7 +156,7 @@ async def test_a_lost_web_server_stops_the_robot(tmp_path: Path) -> None:
     await emu.start()
     settings = Settings(driver="rmp-serial", db=str(tmp_path / "a.db"), serial_port=emu.path)
     try:
-        async for client, child in served(settings):
+        async with served(settings) as (client, child):
             r = await client.post(
                 "/api/v1/tasks", json={"kind": "goto", "target": {"x": 6.0, "y": 2.0}}
             )
@@ -165,6 +167,7 @@ async def test_a_lost_web_server_stops_the_robot(tmp_path: Path) -> None:
                 return core.linear_mps > 0.2
 
             await until(moving)
+            assert child._sock is not None
             child._sock.shutdown(socket.SHUT_RDWR)  # what the web server's death does
 
             async def ended() -> bool:
