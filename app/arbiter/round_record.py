@@ -48,7 +48,7 @@ class AuctionRecord:
     t: float
     winner: str | None
     winner_task: str | None
-    bids: LazyBids = field(default_factory=lambda: LazyBids(None, None))
+    bids: LazyBids | BestBids = field(default_factory=lambda: LazyBids(None, None))
     input: RoundInput | None = None
     """What the decision read (``None``: nobody bid)."""
     outcome: RoundOutcome | None = None
@@ -73,6 +73,13 @@ class AuctionRecord:
             "winner_task": self.winner_task,
             "bids": [b.to_dict() for b in bids],
         }
+
+
+class BestBids(tuple[BidRecord, ...]):
+    """A round's best bids, best first (what another process gets of a huge round)."""
+
+    def top(self, n: int) -> list[BidRecord]:
+        return list(self[:n])
 
 
 class LazyBids(Sequence[BidRecord]):

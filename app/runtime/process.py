@@ -41,7 +41,7 @@ from typing import Any
 
 from prometheus_client import generate_latest
 
-from app.arbiter.round_record import AuctionRecord
+from app.arbiter.round_record import AuctionRecord, BestBids
 from app.runtime.commands import Command
 from app.runtime.errors import Unavailable
 from app.runtime.state import CycleState, TaskEvent
@@ -392,7 +392,7 @@ def _light(auctions: Any) -> dict[str, AuctionRecord]:
             rec.t,
             rec.winner,
             rec.winner_task,
-            tuple(rec.top(TOP_BIDS)),
+            BestBids(rec.top(TOP_BIDS)),
             count=rec.bid_count,
         )
         for name, rec in auctions.items()
