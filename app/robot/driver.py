@@ -12,7 +12,7 @@ Units are SI and carried in names: metres, radians, seconds.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import TYPE_CHECKING, Any, Literal, Protocol, runtime_checkable
@@ -127,6 +127,11 @@ class GripperCommand:
 
 
 Command = DriveCommand | CameraCommand | GripperCommand
+
+
+def zero_commands(resources: Iterable[str]) -> dict[str, Command | None]:
+    """Zero velocity on the drive, nothing for the other resources: the safe command."""
+    return {name: STOP if name == DRIVE else None for name in resources}
 
 
 @runtime_checkable

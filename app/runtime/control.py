@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import logging
 import math
 import time
@@ -29,7 +30,7 @@ from prometheus_client import generate_latest
 
 from app.arbiter import Arbiter, StepResult
 from app.arbiter.goal import Goal, LatePolicy
-from app.robot.driver import DRIVE, STOP, DriverMode, MapSource, Observation, RobotDriver
+from app.robot.driver import DRIVE, DriverMode, MapSource, Observation, RobotDriver, zero_commands
 from app.robot.world import World
 from app.runtime import latches, views
 from app.runtime.clock import Clock, iso, pacing, to_wall
@@ -95,7 +96,6 @@ class ControlLoop:
         )
         self.estopped = False
         self.fault: str | None = None
-        self.watchdog_tripped = False
         self.started = False
         self.running = False
         self.cycles = 0
@@ -118,7 +118,6 @@ class ControlLoop:
         if settings.bidding == "plus":
             self.use_plus()
 
-    # -- lifecycle ----------------------------------------------------------------------
     @property
     def mode(self) -> str:
         if self.estopped:
@@ -160,12 +159,10 @@ class ControlLoop:
     async def shutdown(self) -> None:
         """Zero velocity as the last command, close the driver, flush and close the store."""
         now = self.now
-        with contextlib.suppress(Exception):
-            await self.driver.write(self._zero_commands(), now)
-        with contextlib.suppress(Exception):  # a lost link must not leave the store open
-            await self.driver.stop()
-        with contextlib.suppress(Exception):
-            await self.driver.close()
+        zero = functools.partial(self.driver.write, zero_commands(self.resources), now)
+        for last in (zero, self.driver.stop, self.driver.close):
+            with contextlib.suppress(Exception):  # a lost link must not leave the store open
+                await last()
         if self.started:
             self.table.flush()
             self.store.set_meta_nowait("stopped_at", iso(to_wall(self.clock, now)))
@@ -173,7 +170,6 @@ class ControlLoop:
             await asyncio.to_thread(self.store.close)
         self.started = False
 
-    # -- commands -------------------------------------------------------------------------
     async def call(self, cmd: Command) -> Any:
         """Answer ``cmd`` now, on this event loop (see :mod:`app.runtime.commands`); a caller
         that gives up does not cancel it."""
@@ -225,30 +221,21 @@ class ControlLoop:
             raise
 
     async def _plan(self, cmd: Submit) -> None:
-        """Compute the path fields new goals need (milliseconds each) in a worker thread,
-        before the task table sees the requests, so no control cycle waits for one."""
-        library = self.library
-        points = {
-            p
-            for r in cmd.requests
-            if (p := library.unplanned(r.kind, r.target, r.object)) is not None
-        }
-        if points:
-            async with self._planning:
-                for point in points:
-                    await asyncio.to_thread(library.plan_ahead, point)
+        """Plan the paths new goals need (milliseconds each) in a worker thread first."""
+        lib = self.library
+        points = {p for r in cmd.requests if (p := lib.unplanned(r.kind, r.target, r.object))}
+        async with self._planning:
+            for point in points:
+                await asyncio.to_thread(lib.plan_ahead, point)
 
     async def _cancel(self, task_id: str) -> TaskRecord:
         record = self.table.get(task_id)
-        if record is None:
-            stored = await self.store.get_task(task_id)
-            if stored is None:
-                raise NotFound(f"id: no task {task_id!r}", "id")
-            raise Conflict(
-                f"id: task {task_id!r} is already {stored.data['status']}; nothing to cancel"
-            )
-        if record.finished:
-            raise Conflict(f"id: task {task_id!r} is already {record.status}; nothing to cancel")
+        stored = None if record is not None else await self.store.get_task(task_id)
+        if record is None and stored is None:
+            raise NotFound(f"id: no task {task_id!r}", "id")
+        if record is None or record.finished:
+            status = record.status if record is not None else stored and stored.data["status"]
+            raise Conflict(f"id: task {task_id!r} is already {status}; nothing to cancel")
         estimate = self._estimates.get(task_id)
         record = self.table.finish(record, "cancelled", self.now, "cancelled by request", estimate)
         self.arbiter.cancel(task_id)
@@ -303,7 +290,7 @@ class ControlLoop:
         running = self.mode == "running" and result is not None
         commands = dict(result.commands) if running and result is not None else None
         try:
-            await self.driver.write(commands or self._zero_commands(), now)
+            await self.driver.write(commands or zero_commands(self.resources), now)
         except Exception as exc:
             self.fault = fault or f"driver write: {type(exc).__name__}: {exc}"  # the cause first
             running = False
@@ -325,7 +312,6 @@ class ControlLoop:
         self.metrics.cycle(time.perf_counter() - t0)
         self.metrics.robot_time.set(now)
         self.last_cycle_mono = self.monotonic()
-        self.watchdog_tripped = False
         self.clock.tick(self.period_s)
         self._publish(cycle_done=True, t=now)
         state = self.state
@@ -338,42 +324,21 @@ class ControlLoop:
 
     async def crashed(self, exc: Exception) -> None:
         """A cycle raised (a bug in the shell): fault, keep time moving, stop the robot."""
-        self.fault = f"loop: {type(exc).__name__}: {exc}"
         self.clock.tick(self.period_s)
+        await self.stop_for(f"loop: {type(exc).__name__}: {exc}")
+
+    async def stop_for(self, fault: str) -> None:
+        """Fault (until the next good cycle) and stop the robot now; the watchdog's too."""
+        self.fault = fault
         await self._safe_stop()
         self._publish(cycle_done=False)
 
-    def summary(self) -> dict[str, Any]:
-        """The loop's figures for the stream (cycle time and jitter percentiles...)."""
+    def summary(self) -> dict[str, Any]:  # what the API reads (app.api.shell.LoopParts)
         return self.metrics.summary()
 
     async def loop_metrics(self) -> bytes:
-        """The loop's Prometheus text."""
         return generate_latest(self.metrics.registry)
 
-    # -- the watchdog's side (it runs outside this loop: see LoopThread) -------------------
-    def watchdog_limit_s(self) -> float:
-        """Wall seconds without a completed cycle after which the watchdog stops the robot."""
-        return max(self.settings.watchdog_periods * self.tick_s, self.settings.watchdog_min_s)
-
-    def watchdog_check(self) -> bool:
-        """Whether the loop has stalled past the limit (and not yet been stopped for it);
-        before its first cycle it has commanded nothing, so there is nothing to stop."""
-        stalled_s = self.monotonic() - self.last_cycle_mono
-        return stalled_s > self.watchdog_limit_s() and not self.watchdog_tripped and self.cycles > 0
-
-    async def trip_watchdog(self) -> None:
-        """Stop the robot for a stall, unless a cycle completed before this could run."""
-        stalled_s = self.monotonic() - self.last_cycle_mono
-        if stalled_s <= self.watchdog_limit_s():
-            return
-        self.watchdog_tripped = True
-        self.metrics.watchdog_trips.inc()
-        self.fault = f"watchdog: no control cycle for {stalled_s:.3f} s"
-        await self._safe_stop()
-        self._publish(cycle_done=False)
-
-    # -- internals ------------------------------------------------------------------------
     def use_plus(self) -> bool:
         """Put ABBRA-plus bidding on the drive mutex (once); ``False`` if the library or
         the robot cannot (no ``install_plus``, no drive): plus tasks then bid the paper way."""
@@ -385,12 +350,6 @@ class ControlLoop:
                 log.warning("plus bidding unavailable here; plus tasks bid the paper way")
         return self.plus_rule is not None
 
-    def _zero_commands(self) -> dict[str, Any]:
-        commands: dict[str, Any] = dict.fromkeys(self.resources)
-        if DRIVE in commands:
-            commands[DRIVE] = STOP
-        return commands
-
     async def _safe_stop(self) -> None:
         with contextlib.suppress(Exception):
             async with asyncio.timeout(1.0):
@@ -398,10 +357,8 @@ class ControlLoop:
 
     def _renew_standing(self, gone: list[str]) -> None:
         """A standing goal (safe-avoid) that ended (its behavior raised) is added afresh."""
-        ended = [g for g in gone if g in self.standing]
-        if not ended:
-            return
-        for goal in self.library.standing_goals():
+        ended = self.standing.keys() & set(gone)
+        for goal in self.library.standing_goals() if ended else ():
             if goal.id in ended:
                 log.warning("standing goal %s ended; adding it again", goal.id)
                 self.standing[goal.id] = goal

@@ -186,12 +186,15 @@ async def pace(control: ControlLoop, stop: asyncio.Event) -> None:
 
 
 class Watchdog:
-    """A thread that stops the robot when the loop stops completing cycles."""
+    """A thread that stops the robot when the loop stops completing cycles: ``limit_s``
+    wall seconds without one fault the loop and stop the driver (until cycles resume)."""
 
     def __init__(self, control: ControlLoop, loop: asyncio.AbstractEventLoop) -> None:
         self.control = control
         self.loop = loop
-        self.interval_s = control.watchdog_limit_s() / 4
+        settings = control.settings
+        self.limit_s = max(settings.watchdog_periods * control.tick_s, settings.watchdog_min_s)
+        self._tripped_at = -1  # the cycle count it last stopped the robot at
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="abbra-watchdog", daemon=True)
         self._pending: concurrent.futures.Future[None] | None = None
@@ -203,15 +206,31 @@ class Watchdog:
         self._stop.set()
         self._thread.join(5.0)
 
+    def stalled_s(self) -> float:
+        return self.control.monotonic() - self.control.last_cycle_mono
+
+    def check(self) -> bool:
+        """Whether the loop has stalled past the limit and not yet been stopped for it
+        (before its first cycle it has commanded nothing, so there is nothing to stop)."""
+        cycles = self.control.cycles
+        return self.stalled_s() > self.limit_s and cycles > 0 and cycles != self._tripped_at
+
+    async def trip(self) -> None:
+        """On the loop's event loop: stop the robot for the stall, unless a cycle completed
+        before this could run."""
+        stalled_s = self.stalled_s()
+        if stalled_s > self.limit_s:
+            self._tripped_at = self.control.cycles
+            self.control.metrics.watchdog_trips.inc()
+            await self.control.stop_for(f"watchdog: no control cycle for {stalled_s:.3f} s")
+
     def _run(self) -> None:
-        while not self._stop.wait(self.interval_s):
+        while not self._stop.wait(self.limit_s / 4):
             pending = self._pending
             if pending is not None and not pending.done():
                 continue  # the last stop has not run yet: the loop thread is stuck
-            if self.control.watchdog_check():
+            if self.check():
                 try:
-                    self._pending = asyncio.run_coroutine_threadsafe(
-                        self.control.trip_watchdog(), self.loop
-                    )
+                    self._pending = asyncio.run_coroutine_threadsafe(self.trip(), self.loop)
                 except RuntimeError:
                     return  # the loop has closed

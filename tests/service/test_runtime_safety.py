@@ -3,10 +3,12 @@ zero velocity as the last command on shutdown."""
 
 from __future__ import annotations
 
+import asyncio
 from pathlib import Path
 
 from app.arbiter import FunctionBehavior, Goal, Offer
 from app.robot.driver import STOP, DriveCommand, DriverMode
+from app.runtime.thread import Watchdog
 from tests.service.conftest import BoomLibrary, Service, open_service
 
 GOTO = {"kind": "goto", "target": {"x": 10.0, "y": 7.0}, "label": "far"}
@@ -76,17 +78,18 @@ async def test_watchdog_stops_the_robot_when_no_cycle_completes(svc: Service) ->
     await svc.post(GOTO)
     await svc.cycles(5)
     rt = svc.loop
-    assert not rt.watchdog_check()
-    assert rt.watchdog_limit_s() == 0.25  # 5 periods of 50 ms
+    dog = Watchdog(rt, asyncio.get_running_loop())  # its checks, without its thread
+    assert not dog.check()
+    assert dog.limit_s == 0.25  # 5 periods of 50 ms
     svc.mono.t_s += 0.2
-    assert not rt.watchdog_check()
+    assert not dog.check()
     svc.mono.t_s += 0.1  # the loop stalls past the limit
-    assert rt.watchdog_check()
+    assert dog.check()
     stops = svc.driver.stops
-    await rt.trip_watchdog()
+    await dog.trip()
     assert svc.driver.stops == stops + 1
     assert rt.mode == "fault" and "watchdog" in (rt.fault or "")
-    assert not rt.watchdog_check()  # tripped once, not again and again
+    assert not dog.check()  # tripped once, not again and again
     health = await svc.client.get("/healthz")
     assert health.status_code == 503
     await svc.cycles(1)
@@ -99,11 +102,12 @@ async def test_a_stall_that_ended_before_the_watchdog_could_act_does_not_stop_th
     await svc.post(GOTO)
     await svc.cycles(5)
     rt = svc.loop
+    dog = Watchdog(rt, asyncio.get_running_loop())
     svc.mono.t_s += 0.3  # the watchdog thread sees a stall ...
-    assert rt.watchdog_check()
+    assert dog.check()
     await svc.cycles(1)  # ... but a cycle completes before its stop runs on the loop
     stops, trips = svc.driver.stops, rt.metrics.watchdog_trips._value.get()
-    await rt.trip_watchdog()
+    await dog.trip()
     assert svc.driver.stops == stops and rt.metrics.watchdog_trips._value.get() == trips
     assert rt.mode == "running" and moving(svc.driver.writes[-1]["drive"])
 
