@@ -141,14 +141,13 @@ class Arbiter:
         if self._groups and len(events) > mark + 1:  # report in task order, as bids are
             seq = self._seq
             events[mark:] = sorted(events[mark:], key=lambda e: seq.get(e.task, -1))
-
-        def fail(owner: Owner, message: str) -> None:
-            self._finish(owner.task, GoalStatus.FAILED, now, events, why=message)
-
         out = StepResult({}, events, {})
         for resource in self.mutexes:
             mine = [e for e in entries if e[0].behavior.resource == resource]
-            one_by_one = offers_table([e for e in mine if not e[0].task.status.finished], fail)
+            live = [e for e in mine if not e[0].task.status.finished]
+            one_by_one = offers_table(
+                live, lambda o, why: self._finish(o.task, GoalStatus.FAILED, now, events, why)
+            )
             parts = [t for r, t in tables if r == resource]
             parts = parts if one_by_one is None else [one_by_one, *parts]
             table = merge(parts) if parts else None
