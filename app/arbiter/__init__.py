@@ -6,7 +6,7 @@ Nothing in this package does I/O, reads the clock or touches asyncio: time comes
 ``arbiter`` for one control cycle. ABBRA-plus, a rule a mutex can take, is :mod:`app.plus`.
 """
 
-from app.arbiter.arbiter import Arbiter, StepResult
+from app.arbiter.arbiter import Arbiter
 from app.arbiter.auction import (
     AuctionResult,
     Bid,
@@ -18,7 +18,6 @@ from app.arbiter.auction import (
 from app.arbiter.behavior import BatchOffer, Behavior, FunctionBehavior, FusionBehavior, Offer
 from app.arbiter.column_auction import BidArrays, auction_levels, auction_vectorised, pick_index
 from app.arbiter.decision import Mutex, PaperRule, RoundInput, RoundOutcome, Rule, redecide
-from app.arbiter.events import Event, EventKind
 from app.arbiter.goal import (
     Constraint,
     DeadlineReading,
@@ -28,4 +27,4 @@ from app.arbiter.goal import (
     ParallelBehavior,
     TimeConstraint,
 )
-from app.arbiter.round_record import AuctionRecord, BidRecord
+from app.arbiter.step_report import AuctionRecord, BidRecord, Event, EventKind, StepResult

@@ -16,31 +16,18 @@ import itertools
 import math
 import numbers
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
 from typing import Any
 
 from app.arbiter.behavior import Behavior, Offer
 from app.arbiter.bid_table import BidTable, Owner, merge, offers_table
 from app.arbiter.bidder_groups import BidderGroup, batchable
 from app.arbiter.decision import Mutex
-from app.arbiter.events import Event, EventKind
 from app.arbiter.goal import DeadlineReading, Goal, GoalStatus, ParallelBehavior
-from app.arbiter.round_record import AuctionRecord, LazyBids
+from app.arbiter.step_report import AuctionRecord, Event, EventKind, LazyBids, StepResult
 
 #: An offer made one by one: who made it, the offer, its task's order key (tables are
 #: merged by these keys, stably: a task's leaves keep their order).
 Entry = tuple[Owner, Offer, int]
-
-
-@dataclass(slots=True)
-class StepResult:
-    """What one control cycle decided, per resource: the command (``None``: nothing holds
-    it), the round's record, the holder's (task id, behavior id); and the events."""
-
-    commands: dict[str, Any]
-    events: list[Event]
-    auctions: dict[str, AuctionRecord]
-    holders: dict[str, tuple[str, str] | None] = field(default_factory=dict)
 
 
 class Arbiter:

@@ -1,6 +1,7 @@
-"""What a step reports of each resource's round: the input, the outcome, bid records.
+"""What a step reports: the events (what happened to which task) and each resource's round.
 
-An :class:`AuctionRecord` carries the round's input (replay it with
+A :class:`StepResult` holds, per resource, the command, the holder and an
+:class:`AuctionRecord`: the round's input (replay it with
 :func:`~app.arbiter.decision.redecide`), its outcome, and :class:`BidRecord` rows for views,
 each built when first read (a round of 10,000 bidders should not build 10,000 records).
 """
@@ -10,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Any
 
 import numpy as np
@@ -17,6 +19,34 @@ import numpy as np
 from app.arbiter.auction import Metric
 from app.arbiter.bid_table import BidTable
 from app.arbiter.decision import RoundInput, RoundOutcome
+
+
+class EventKind(StrEnum):
+    """What happened to a task this cycle: a behavior bid for the first time (active), won
+    or lost a resource; its goal (or the sub-goal ``goal``) completed; the drop policy
+    ended it (missed); it was cancelled; a behavior raised (failed, ``detail``: the error)."""
+
+    ACTIVE = "active"
+    WON = "won"
+    LOST = "lost"
+    COMPLETED = "completed"
+    MISSED = "missed"
+    CANCELLED = "cancelled"
+    FAILED = "failed"
+
+
+@dataclass(frozen=True, slots=True)
+class Event:
+    kind: EventKind
+    task: str
+    t: float
+    goal: str | None = None
+    behavior: str | None = None
+    resource: str | None = None
+    detail: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**dataclasses.asdict(self), "kind": self.kind.value}
 
 
 @dataclass(frozen=True, slots=True)
@@ -140,3 +170,14 @@ class LazyBids(Sequence[BidRecord]):
             deadline=None if dl != dl else dl,
             time_left=float(table.offered[row]),
         )
+
+
+@dataclass(slots=True)
+class StepResult:
+    """What one control cycle decided, per resource: the command (``None``: nothing holds
+    it), the round's record, the holder's (task id, behavior id); and the events."""
+
+    commands: dict[str, Any]
+    events: list[Event]
+    auctions: dict[str, AuctionRecord]
+    holders: dict[str, tuple[str, str] | None] = field(default_factory=dict)
