@@ -41,7 +41,7 @@ from typing import Any
 
 from prometheus_client import generate_latest
 
-from app.arbiter.round_record import AuctionRecord, BestBids
+from app.arbiter.step_report import AuctionRecord, BestBids
 from app.runtime.commands import Command
 from app.runtime.errors import Unavailable
 from app.runtime.state import CycleState, TaskEvent
