@@ -42,6 +42,8 @@ log = logging.getLogger("abbra.fleet.replanner")
 
 WAIT_S = 1.0
 """How long a re-plan waits for heartbeats to catch up with the ledger."""
+STALE_S = 0.75
+"""A robot whose last heartbeat is older than this (three periods) is left out: it may be gone."""
 MAX_OPEN = 80
 """Open tasks (planned and waiting) a re-plan takes on at most (the benchmark's: <= 75)."""
 
@@ -93,7 +95,7 @@ class Replanner:
         if not self.requests and not self.freed:
             return None
         tasks = list(tasks)
-        m = mirror(robots, tasks, now)
+        m = mirror([e for e in robots if mono - e.seen_mono <= STALE_S], tasks, now)
         awaiting = any(t.robot is None and not t.pinned and not t.finished for t in tasks)
         patient = self.since is not None and mono - self.since < self.wait_s
         if (patient and (awaiting or m.in_flight)) or not m.plans:

@@ -103,12 +103,15 @@ def test_a_robot_whose_heartbeat_lags_the_ledger_is_waited_for_then_left_out() -
     b_new = fleet_task("y", (5.0, 0.0), "b")
     b_new.acked = False  # just awarded: b's heartbeat does not list it yet
     a, b = entry("a", (0.0, 0.0), [a_task]), entry("b", (9.0, 0.0), [])
+    silent = entry("c", (5.0, 5.0), [])  # agrees with the ledger, but heard 2 s ago
+    a.seen_mono = b.seen_mono = 11.0
+    silent.seen_mono = 9.5
     m = mirror([a, b], [a_task, b_new], NOW)
     assert m.in_flight == {"b"} and m.unsettled["b"] == IN_FLIGHT and list(m.plans) == ["a"]
     replanner = Replanner(wait_s=1.0)
     replanner.requested(1, 10.0)
-    assert replanner.job([a, b], [a_task, b_new], NOW, 10.5) is None  # waits
-    job = replanner.job([a, b], [a_task, b_new], NOW, 11.5)  # then goes on without b
+    assert replanner.job([a, b, silent], [a_task, b_new], NOW, 10.5) is None  # waits
+    job = replanner.job([a, b, silent], [a_task, b_new], NOW, 11.5)  # then goes on without b
     assert job is not None and list(job.mirror.plans) == ["a"]
 
 
