@@ -148,7 +148,15 @@ async def run_size(n: int, rounds: int, tasks: int, seed: int, paced: int = 0) -
             await _until(lambda: all(t.acked for t in mine), 10.0)
             agents.pop(victim).cancel()
             d0 = time.perf_counter()
-            await _until(lambda: all(t.robot not in (None, victim) for t in mine), 30.0)
+            await _until(
+                lambda: all(t.robot not in (None, victim) for t in mine),
+                30.0,
+                lambda: [
+                    (t.id, t.robot, t.status, t.attempt, [e["kind"] for e in t.events][-3:])
+                    for t in mine
+                    if t.robot in (None, victim)
+                ][:5],
+            )
             death_s = time.perf_counter() - d0
         finally:
             stop.set()
@@ -181,9 +189,11 @@ async def run_size(n: int, rounds: int, tasks: int, seed: int, paced: int = 0) -
     }
 
 
-async def _until(check: Any, timeout_s: float) -> None:
+async def _until(check: Any, timeout_s: float, why: Any = None) -> None:
+    """Poll ``check`` until it holds; after ``timeout_s`` a TimeoutError saying ``why()``."""
     deadline = time.monotonic() + timeout_s
     while not check():
         if time.monotonic() > deadline:
-            raise TimeoutError(f"bench fleet-service: not done after {timeout_s} s")
+            detail = "" if why is None else f": {why()}"
+            raise TimeoutError(f"bench fleet-service: not done after {timeout_s} s{detail}")
         await asyncio.sleep(0.01)
