@@ -77,8 +77,9 @@ class Replanner:
         self._worker: ProcessPoolExecutor | None = None
 
     def requested(self, n: int, mono: float) -> None:
-        self.requests += n
-        self.since = mono if self.since is None else self.since
+        if n:
+            self.requests += n
+            self.since = mono if self.since is None else self.since
 
     def came_free(self, mono: float) -> None:
         self.freed = True
