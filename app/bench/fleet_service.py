@@ -149,7 +149,8 @@ async def run_size(n: int, rounds: int, tasks: int, seed: int, paced: int = 0) -
             agents.pop(victim).cancel()
             d0 = time.perf_counter()
             await _until(
-                lambda: all(t.robot not in (None, victim) for t in mine),
+                # (a task whose completion was in flight when the robot stopped needs none)
+                lambda: all(t.finished or t.robot not in (None, victim) for t in mine),
                 30.0,
                 lambda: [
                     (t.id, t.robot, t.status, t.attempt, [e["kind"] for e in t.events][-3:])
