@@ -186,6 +186,7 @@ async def run_size(n: int, rounds: int, tasks: int, seed: int, paced: int = 0) -
         "replan_cpu_ms_max": round(max(paced_ms), 3) if paced_ms else None,
         "replans_all": svc.replanner.runs,
         "replans_skipped": svc.replanner.skipped,
+        "replans_dropped": svc.replanner.dropped,
         "replan_moves_all": svc.replanner.moved,
     }
 

@@ -72,6 +72,8 @@ class Replanner:
         self.skipped = 0
         """Re-plans not made: more than ``max_open`` open tasks."""
         self.moved = 0
+        self.dropped = 0
+        """Re-plans computed but not carried out: an award overtook their mirror."""
         self.cpu_ms: deque[float] = deque(maxlen=10_000)
         """CPU time of each step (in the worker), ms."""
         self._worker: ProcessPoolExecutor | None = None
@@ -135,6 +137,7 @@ class Replanner:
 
     def again(self, job: Job, mono: float) -> None:
         """An award overtook the job's mirror: do it again on the next one."""
+        self.dropped += 1
         self.requests += job.batch
         self.came_free(mono)
 
