@@ -4,6 +4,7 @@ completion order (and times) for the same file and seed, ``after`` + ``at_s`` in
 from __future__ import annotations
 
 import asyncio
+import time
 from pathlib import Path
 
 import httpx
@@ -88,3 +89,44 @@ async def test_serve_and_run_complete_in_the_same_order(name: str, tmp_path: Pat
         assert ran.order == ["c", "a", "d", "b"]
         assert rows["d"].requested_t == rows["c"].completed_t  # after: the moment c completed
         assert rows["b"].requested_t == 30.0 > (rows["a"].completed_t or 0.0)  # after + at_s
+
+
+async def served_in_process_order(source: str, tmp_path: Path) -> list[tuple[str, float]]:
+    """``abbra serve --scenario`` as it runs: the loop in its own process, paced (at 100 x
+    real time), read over HTTP until every scenario task is final or the run's time is up."""
+    scenario = load_scenario(source)
+    settings = Settings(driver="sim", scenario=source, db=str(tmp_path / "p.db"), speed=100.0,
+                        web_dir=str(tmp_path / "none"))  # fmt: skip
+    app = create_app(settings)
+    final = {"completed", "missed", "failed", "cancelled"}
+    async with app.router.lifespan_context(app):
+        assert type(app.state.shell.loop).__name__ == "LoopProcess"
+        transport = httpx.ASGITransport(app=app)
+        async with httpx.AsyncClient(transport=transport, base_url="http://s") as client:
+            deadline = time.monotonic() + 60.0
+            while True:
+                tasks = (await client.get("/api/v1/tasks")).json()
+                t = (await client.get("/api/v1/time")).json()["t"]
+                ended = len([x for x in tasks if x["status"] in final]) == len(scenario.tasks)
+                if ended or t > scenario.duration_s:
+                    break
+                assert time.monotonic() < deadline, "the served scenario did not finish"
+                await asyncio.sleep(0.1)
+    done = sorted((t for t in tasks if t["status"] == "completed"), key=lambda t: t["completed_t"])
+    return [(t["label"], t["completed_t"]) for t in done]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["chain", "paper-2.2"])
+async def test_the_served_loop_process_completes_as_the_run_does(name: str, tmp_path: Path) -> None:
+    source = name
+    if name == "chain":
+        path = tmp_path / "chain.toml"
+        path.write_text(CHAIN)
+        source = str(path)
+    ran = await asyncio.to_thread(run_scenario, load_scenario(source))
+    completed = sorted(
+        ((t.label, round(t.completed_t or 0.0, 4)) for t in ran.tasks if t.status == "completed"),
+        key=lambda lt: lt[1],
+    )
+    assert await served_in_process_order(source, tmp_path) == completed
