@@ -49,6 +49,15 @@ after = "c"
 """
 
 
+def source_of(name: str, tmp_path: Path) -> str:
+    """A bundled scenario's name, or the path of the chain file written for the test."""
+    if name != "chain":
+        return name
+    path = tmp_path / "chain.toml"
+    path.write_text(CHAIN)
+    return str(path)
+
+
 async def served_order(name_or_path: str, tmp_path: Path) -> list[tuple[str, float]]:
     settings = Settings(driver="sim", scenario=name_or_path, db=str(tmp_path / "s.db"),
                         web_dir=str(tmp_path / "none"))  # fmt: skip
@@ -73,11 +82,7 @@ async def served_order(name_or_path: str, tmp_path: Path) -> list[tuple[str, flo
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["chain", "paper-2.2", "paper-3.2"])
 async def test_serve_and_run_complete_in_the_same_order(name: str, tmp_path: Path) -> None:
-    source = name
-    if name == "chain":
-        path = tmp_path / "chain.toml"
-        path.write_text(CHAIN)
-        source = str(path)
+    source = source_of(name, tmp_path)
     ran = await asyncio.to_thread(run_scenario, load_scenario(source))  # its own event loop
     completed = [(t.label, t.completed_t) for t in ran.tasks if t.status == "completed"]
     completed.sort(key=lambda lt: lt[1] or 0.0)
@@ -119,11 +124,7 @@ async def served_in_process_order(source: str, tmp_path: Path) -> list[tuple[str
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["chain", "paper-2.2"])
 async def test_the_served_loop_process_completes_as_the_run_does(name: str, tmp_path: Path) -> None:
-    source = name
-    if name == "chain":
-        path = tmp_path / "chain.toml"
-        path.write_text(CHAIN)
-        source = str(path)
+    source = source_of(name, tmp_path)
     ran = await asyncio.to_thread(run_scenario, load_scenario(source))
     completed = sorted(
         ((t.label, round(t.completed_t or 0.0, 4)) for t in ran.tasks if t.status == "completed"),
