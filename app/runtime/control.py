@@ -224,7 +224,7 @@ class ControlLoop:
         """Plan the paths new goals need (milliseconds each) in a worker thread first."""
         lib = self.library
         points = {p for r in cmd.requests if (p := lib.unplanned(r.kind, r.target, r.object))}
-        async with self._planning:
+        async with self._planning if points else contextlib.nullcontext():  # few need to
             for point in points:
                 await asyncio.to_thread(lib.plan_ahead, point)
 
