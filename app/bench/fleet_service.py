@@ -86,7 +86,7 @@ async def run_size(n: int, rounds: int, tasks: int, seed: int, paced: int = 0) -
     from app.fleet.service import FleetService
     from app.store import Store
 
-    rng = random.Random(seed)
+    rng, paced_rng = random.Random(seed), random.Random(seed + 1)
     with (
         tempfile.TemporaryDirectory(prefix="abbra-bench-fleet-") as tmp,
         NatsServer(Path(tmp) / "nats") as server,
@@ -105,8 +105,8 @@ async def run_size(n: int, rounds: int, tasks: int, seed: int, paced: int = 0) -
                 Agent(robots[rid], url=server.url, robot_id=rid).run(stop)
             )
 
-        def order(k: int, near: tuple[float, float] | None = None) -> TaskOrder:
-            x, y = near or (rng.uniform(0, 50), rng.uniform(0, 50))
+        def order(k: int, draw: random.Random = rng) -> TaskOrder:
+            x, y = draw.uniform(0, 50), draw.uniform(0, 50)
             return TaskOrder(id=svc.new_id(), kind="goto", label=f"b{k}", target=Point(x=x, y=y))
 
         try:
@@ -120,7 +120,8 @@ async def run_size(n: int, rounds: int, tasks: int, seed: int, paced: int = 0) -
                     latencies.append(got.latency_s)
             paced_ids = []
             for k in range(paced):
-                task, _ = await svc.submit(order(k), robot=None, key=None)
+                # (its own draws: the burst below gets the same places with or without it)
+                task, _ = await svc.submit(order(k, paced_rng), robot=None, key=None)
                 paced_ids.append(task.id)
                 await asyncio.sleep(1.0 / (0.8 * n))  # requests arriving over time
             await _until(lambda: all(svc.tasks[t].finished for t in paced_ids), 120.0)
