@@ -31,6 +31,8 @@ class Jobs(Protocol):
 
     def submit(self, job: Any) -> Any: ...
 
+    async def flush(self) -> None: ...
+
     async def read(self, job: Any) -> Any: ...
 
 
@@ -108,7 +110,9 @@ class WinnerLog:
                 for t, r, task, b, bid, tid in rows
             ]
 
-        result: list[Change] = await self.store.read(job)  # also from the web server
+        if self._created:  # this log writes: what it queued first (the web server's only reads)
+            await self.store.flush()
+        result: list[Change] = await self.store.read(job)
         return result
 
 
