@@ -1,23 +1,16 @@
 """The control loop in a process of its own: the web server cannot delay its wake-ups.
 
-In one CPython process the loop thread waits whenever another thread holds the interpreter
-lock, and a web server's garbage collections hold it for tens of milliseconds (measured:
-docs/loop-process.md). So ``abbra serve`` runs the loop in a child process that holds only
-the robot: :class:`~app.runtime.control.ControlLoop` paced by
-:class:`~app.runtime.thread.LoopThread` (real-time priority where allowed), the driver, the
-store's writer, the recording; the socket to the parent, the commands and the replies run
-on the loop's own event loop (no other thread takes the interpreter lock from it).
+In one CPython process the web server's garbage collections hold the interpreter lock for
+tens of milliseconds, and the loop thread waits (measured: docs/loop-process.md, which also
+describes the protocol). The child holds only the robot: the loop on its
+:class:`~app.runtime.thread.LoopThread`, the driver, the store's writer, the recording, and
+its end of the socket, served on the loop's own event loop.
 
-The two talk over one socket pair, in length-prefixed pickles. The parent sends commands;
-the child answers each one after the state the command produced. After each tick the child
-sends what changed since the last state it sent (task records by identity: records are
-immutable; the small fields whole; each auction's best bids), and the parent rebuilds a
-frozen :class:`~app.runtime.state.CycleState` from it and calls its listeners (the stream
-feed). The parent reads older tasks from the same SQLite file (its own reader connection).
-
-Safety: the child stops the robot (zero velocity last) when the parent goes away (the end
-of the socket) or asks it to stop; the parent reports the loop not running (``/healthz``
-503, commands 503) when the child goes away.
+One socket pair, length-prefixed pickles: commands go to the child; after each tick (and
+with each answer) the child sends what changed since the state it last sent, and the parent
+rebuilds a frozen :class:`~app.runtime.state.CycleState` and tells its listeners. The child
+stops the robot (zero velocity last) when the socket ends or the parent asks; the parent
+reports the loop not running (``/healthz`` 503, commands 503) when the child ends.
 """
 
 from __future__ import annotations
@@ -61,6 +54,12 @@ HEADER = struct.Struct("!i")  # multiprocessing.connection's: the parent reads "
 def frame(message: Any) -> bytes:
     data = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
     return HEADER.pack(len(data)) + data
+
+
+async def read_frame(reader: asyncio.StreamReader) -> bytes:
+    """One message's pickle (``IncompleteReadError``: the other end is gone)."""
+    (n,) = HEADER.unpack(await reader.readexactly(HEADER.size))
+    return await reader.readexactly(n)
 
 
 class LoopProcess(Listeners):
@@ -170,8 +169,7 @@ class LoopProcess(Listeners):
     async def _read(self, reader: asyncio.StreamReader) -> None:
         try:
             while True:
-                (n,) = HEADER.unpack(await reader.readexactly(HEADER.size))
-                self._apply(*pickle.loads(await reader.readexactly(n)))
+                self._apply(*pickle.loads(await read_frame(reader)))
         except (asyncio.IncompleteReadError, ConnectionError):
             pass  # the end, a reset: the child is gone either way
         except Exception:  # unreadable: end the link, and the child stops the robot
@@ -272,8 +270,7 @@ class Link:
         try:
             while True:
                 try:
-                    (n,) = HEADER.unpack(await reader.readexactly(HEADER.size))
-                    data = await reader.readexactly(n)
+                    data = await read_frame(reader)
                 except (asyncio.IncompleteReadError, ConnectionError):
                     log.warning("the web server went away: stopping the robot")
                     return
@@ -349,14 +346,8 @@ class Link:
 
 def _light(auctions: Any) -> dict[str, AuctionRecord]:
     """Each round with its best bids only (built here; the parent reads no bid tables)."""
+    top = {name: BestBids(rec.bids.top(TOP_BIDS)) for name, rec in auctions.items()}
     return {
-        name: AuctionRecord(
-            rec.resource,
-            rec.t,
-            rec.winner,
-            rec.winner_task,
-            BestBids(rec.bids.top(TOP_BIDS)),
-            rec.bid_count,
-        )
+        name: dataclasses.replace(rec, bids=top[name], input=None, outcome=None)
         for name, rec in auctions.items()
     }

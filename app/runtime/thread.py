@@ -1,19 +1,11 @@
 """The control loop on its own thread, with its own asyncio loop and pacer.
 
 :class:`LoopThread` is the ros2_control controller manager's shape: read -> update -> write,
-then sleep until the next absolute deadline (``next += period``: no drift), so work on other
-threads (HTTP, WebSocket fan-out) cannot delay its wake-ups beyond the interpreter's thread
-switch (``switch_interval_s`` while it runs). Its event loop waits in ``select(2)``, whose
-timeout is in microseconds: ``epoll``'s (asyncio's default) is in whole milliseconds,
-rounded up, which made every wake-up 0-1 ms late (idle jitter p99 0.50 ms against 1.95 in
-``abbra bench service``). It watches a few descriptors made when it starts (its wake-up
-pipe; in the loop process, the web server's socket), all far below ``select``'s limit of
-1,024. Like ros2_control's node, it asks for real-time scheduling (``SCHED_FIFO``) and runs
-with ordinary scheduling when refused.
-
+then sleep until the next absolute deadline (``next += period``: no drift). Its event loop
+waits in ``select(2)``, whose timeout is in microseconds (``epoll``'s whole milliseconds,
+rounded up, made every wake-up 0-1 ms late), and it asks for ``SCHED_FIFO`` where allowed.
 The :class:`Watchdog` is a thread of its own, so a cycle stuck in a driver call still lets
-its stop through; a loop thread stuck for good leaves the robot to its own command timeout
-(the Segway RMP stops without fresh commands).
+its stop through (a loop stuck for good leaves the robot to its own command timeout).
 """
 
 from __future__ import annotations
