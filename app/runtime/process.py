@@ -198,6 +198,8 @@ class LoopProcess(Listeners):
         """A state from the child, then the answers that waited for it."""
         parts: dict[str, Any] = {}
         for name in MERGED:
+            if name not in delta:
+                continue  # the same mapping as before
             changed, gone = delta.pop(name)
             merged = parts[name] = dict(getattr(self.state, name))
             for key in gone:
@@ -319,6 +321,8 @@ class Link:
         }
         for name in MERGED:
             was, now = getattr(old, name), getattr(new, name)
+            if now is was:
+                continue  # the table hands out the same copy until something changes
             changed = {k: r for k, r in now.items() if was.get(k) is not r}
             gone = [k for k in was if k not in now]
             delta[name] = (_light(changed) if name == "auctions" else changed, gone)
