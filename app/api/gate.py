@@ -1,19 +1,12 @@
-"""What every request must be before it reaches a route (ASGI middleware).
+"""What every request must be before it reaches a route (ASGI middleware); the first rule
+broken is refused in the error shape of :mod:`app.api.errors`.
 
-* **One Authorization header.** Two are ambiguous (which one did the token check read?):
-  400, on every route and the stream alike.
-* **Same origin for changes.** A browser page on another site can send requests to
-  127.0.0.1 (and open WebSockets) with the operator's network position; browsers say where
-  a request comes from in ``Origin``. Requests that change something, and the stream, are
-  refused (403) when they carry an ``Origin`` that is neither the service's own
-  (``scheme://Host``) nor in ``--allow-origin``. Scripts send no ``Origin`` and are not
-  affected; reads stay open.
-* **JSON bodies are declared JSON.** A body on a mutating request must say
-  ``Content-Type: application/json`` (or ``+json``): 415 otherwise, so an HTML form or a
-  ``text/plain`` "simple request" from another site is never parsed as a task.
-* **Bodies within the limit.** ``max_body_bytes`` (``max_batch_bytes`` for the task batch):
-  413 for a larger declared length before the app runs, or once the body read passes it
-  (chunked, or longer than declared).
+Why the rules: two Authorization headers are ambiguous (which one did the token check read?).
+A browser page on another site can reach 127.0.0.1 with the operator's network position, so
+changes and the stream are refused when their ``Origin`` is neither the service's own nor in
+``--allow-origin`` (scripts send none); a mutating body must be declared JSON, so an HTML
+form or a ``text/plain`` "simple request" is never parsed as a task. Bodies are counted as
+they are read too, since a chunked body declares no length.
 """
 
 from __future__ import annotations
