@@ -12,7 +12,7 @@ from typing import Any
 from fastapi import APIRouter, FastAPI, Request, Response
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
-from starlette.routing import Match, Mount
+from starlette.routing import Match
 
 from app import __version__
 from app.api.deps import RateLimiter
@@ -129,6 +129,7 @@ def finish(app: FastAPI, settings: Settings) -> FastAPI:
     """The answers for unknown ``/api`` paths (404, 405 with ``Allow``, a redirect without
     the trailing slash) and the dashboard at ``/`` (``settings.web_dir``, else the source
     tree's ``web/`` or ``./web``; a placeholder page without one); add them after every route."""
+    routes = list(app.router.routes)  # the served ones: not the catch-all, nor the dashboard
 
     @app.api_route(
         "/api/{rest:path}",
@@ -142,12 +143,7 @@ def finish(app: FastAPI, settings: Settings) -> FastAPI:
         allowed = [
             method
             for method in ("GET", "POST", "PUT", "PATCH", "DELETE")
-            if any(
-                route.matches({**request.scope, "method": method})[0] is Match.FULL
-                for route in app.router.routes
-                if getattr(route, "endpoint", None) is not no_such_endpoint
-                and not isinstance(route, Mount)  # the dashboard's files take any path
-            )
+            if any(r.matches({**request.scope, "method": method})[0] is Match.FULL for r in routes)
         ]
         if allowed:
             detail = f"method: {request.method} is not served here; use {', '.join(allowed)}"
