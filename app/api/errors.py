@@ -1,10 +1,6 @@
-"""Error bodies: every refusal is JSON that names the problem (and the field, when known).
-
-* the runtime's domain errors (:mod:`app.runtime.errors`) -> the status :data:`STATUS`
-  gives them, with ``{"detail": "field: problem", "field": "field"}``;
-* pydantic's request validation -> 422 ``{"detail": [{"loc", "msg", "type"}], "field"}``,
-  ``field`` naming the first error's place (``"target.x"``, ``"[3].target"`` in a batch);
-* a request that breaks a rule of :mod:`app.api.gate` -> 400, 403, 413 or 415, the same shape.
+"""Error bodies: every refusal is JSON ``{"detail": "field: problem", "field": "field"}``
+(a validation error's ``detail`` is pydantic's list, its ``field`` the first error's place);
+the runtime's errors get the status :data:`STATUS` gives them; :mod:`app.api.gate` answers alike.
 """
 
 from __future__ import annotations
@@ -54,7 +50,5 @@ def _place(loc: Any) -> str | None:
     parts = list(loc)
     if len(parts) > 1 and parts[0] in ("body", "query", "path", "header"):
         del parts[0]
-    out = ""
-    for p in parts:
-        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
-    return out or None
+    place = "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in parts)
+    return place.removeprefix(".") or None
