@@ -1,11 +1,6 @@
-"""Dependencies of the routes: the shell (:mod:`app.api.shell`), bearer-token auth, the
-rate limit.
-
-The ``Mutating`` dependency list guards every request that changes something: with
-``ABBRA_API_TOKEN`` set it needs ``Authorization: Bearer <token>`` (401 otherwise), and each
-client gets a token bucket of requests per second (429 with ``Retry-After`` past it).
-``Authorized`` is the token alone: the e-stop is never rate-limited.
-"""
+"""Dependencies of the routes: the shell, bearer-token auth (``ABBRA_API_TOKEN``), the rate
+limit. ``Mutating`` (both) guards every change; ``Authorized`` is the token alone, for the
+e-stop, which is never rate-limited."""
 
 from __future__ import annotations
 
