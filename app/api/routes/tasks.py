@@ -1,12 +1,8 @@
-"""``/api/v1/tasks``: create (one, or a batch), list (``?status=``, ``limit``, ``offset``),
-get, cancel, events.
-
-A created task is persisted before the 201 is sent, and joins the auctions on the next
-cycle. ``POST /api/v1/tasks:batch`` creates up to ``max_batch_tasks`` at once, all or
-nothing, in one commit (a bad body: 422 naming its index, ``[3].target``). ``Idempotency-Key``
-makes a retried POST return the same task(s), also across restarts; reusing a key with a
-different body is 409. The routes are written once, against :class:`TaskService` (the
-robot's :class:`~app.api.shell.Shell`, the fleet's :class:`~app.fleet.tasks.FleetTasks`).
+"""``/api/v1/tasks``: create (one, or a batch), list, get, cancel, events, written once
+against :class:`TaskService` (the robot's :class:`~app.api.shell.Shell`, the fleet's
+:class:`~app.fleet.tasks.FleetTasks`). An ``Idempotency-Key`` is bound to its body's digest,
+stored with the tasks: a retry returns the same task(s), also across restarts; the same key
+with another body is 409.
 """
 
 # No ``from __future__ import annotations``: FastAPI reads the signatures of the routes that
@@ -26,6 +22,7 @@ from app.runtime.errors import Rejected
 from app.runtime.taskrecord import STATUSES
 
 View = dict[str, Any]
+KNOWN = ", ".join(STATUSES)
 
 
 class TaskService(Protocol):
@@ -122,9 +119,7 @@ def task_router(
     async def list_tasks(
         tasks: Tasks,
         robot: Annotated[str | None, Depends(list_filter)],
-        status: Annotated[
-            str | None, Query(description="comma-separated: " + ", ".join(STATUSES))
-        ] = None,
+        status: Annotated[str | None, Query(description="comma-separated: " + KNOWN)] = None,
         limit: Annotated[int, Query(ge=1, le=10000)] = 100,
         offset: Annotated[int, Query(ge=0, le=2**53)] = 0,
     ) -> Response:
@@ -135,8 +130,7 @@ def task_router(
             unknown = sorted(statuses - set(STATUSES))
             if unknown:
                 raise Rejected(
-                    f"status: unknown status {', '.join(unknown)} (one of {', '.join(STATUSES)})",
-                    "status",
+                    f"status: unknown status {', '.join(unknown)} (one of {KNOWN})", "status"
                 )
         page, total = await tasks.page(statuses, limit, offset, robot)
         return json_response(page, headers={"X-Total-Count": str(total)})
