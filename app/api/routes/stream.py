@@ -1,11 +1,6 @@
 """``WS /api/v1/stream``: a ``snapshot`` first, then ``auction``, ``robot``, ``task`` and
-``metrics`` messages (shapes in :mod:`app.runtime.views`).
-
-Each client gets its own bounded queue in the hub (the snapshot is queued first, so nothing
-can overtake it) and a sender task that drains it. The hub is fed once per cycle from the
-loop's thread (:class:`~app.runtime.hub.StreamFeed`), so a slow client loses its oldest
-frames and never delays the loop or other clients. With ``ABBRA_API_TOKEN`` set the
-handshake needs the token (``?token=`` or a bearer header) and is refused with HTTP 401.
+``metrics`` messages (shapes in :mod:`app.runtime.views`), each client drained from its own
+queue in the hub (:mod:`app.runtime.hub` says why a slow client cannot delay the loop).
 """
 
 from __future__ import annotations
