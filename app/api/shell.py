@@ -1,10 +1,7 @@
-"""The single robot's :class:`Shell`: what the routes reach the running loop through, and
-its side of the task routes (:class:`~app.api.routes.tasks.TaskService`) and the stream.
-
-``loop`` takes commands and gives the latest frozen state; ``control`` is there for its
-static parts only (world, resources, clock, store for reads, the loop's metrics): its
-state belongs to the loop. Unfinished and recently finished tasks are read from the
-latest state, older ones from the store.
+"""The single robot's :class:`Shell`: what the routes reach the running loop through (its
+:class:`~app.api.routes.tasks.TaskService` and stream source). ``loop`` takes commands and
+gives the latest frozen state; ``control`` lends its static parts only (docs/loop-process.md):
+its state belongs to the loop. Tasks are read from the latest state, else from the store.
 """
 
 from __future__ import annotations
