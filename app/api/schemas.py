@@ -80,8 +80,6 @@ class TaskCreate(BaseModel):
 
 
 class Out(BaseModel):
-    """A response: documented fields, and room for more (clients ignore what they do not know)."""
-
     model_config = ConfigDict(extra="allow")
 
 
