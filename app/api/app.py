@@ -40,14 +40,11 @@ def create_app(
     loop: ControlLoop | LoopProcess | None = None,
     run_loop: bool = True,
 ) -> FastAPI:
-    """The ABBRA service app for ``settings`` (default: from the environment).
-
-    Its lifespan owns every background part: it starts the control loop (``loop``, else one
-    built from ``settings``) in a process of its own (:class:`~app.runtime.process.LoopProcess`;
-    with ``loop_host = "thread"``, a given ControlLoop or an in-memory store: on a
-    :class:`~app.runtime.thread.LoopThread` here) and hangs the stream feed on it; on the way
-    out it closes the streams and stops the loop, which leaves zero velocity as the driver's
-    last command. ``run_loop=False``: nobody paces it (tests call ``loop.step()``)."""
+    """The ABBRA service app for ``settings`` (default: from the environment). Its lifespan
+    owns every background part: it starts the control loop (``loop``, else one built from
+    ``settings``; where it runs: docs/loop-process.md) and hangs the stream feed on it; on the
+    way out it closes the streams and stops the loop, which leaves zero velocity as the
+    driver's last command. ``run_loop=False``: nobody paces it (tests call ``loop.step()``)."""
     settings = settings or get_settings()
 
     @asynccontextmanager
