@@ -12,7 +12,7 @@ from typing import Any
 from fastapi import APIRouter, FastAPI, Request, Response
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
-from starlette.routing import Match, Mount
+from starlette.routing import Match
 
 from app import __version__
 from app.api.deps import RateLimiter
@@ -40,14 +40,11 @@ def create_app(
     loop: ControlLoop | LoopProcess | None = None,
     run_loop: bool = True,
 ) -> FastAPI:
-    """The ABBRA service app for ``settings`` (default: from the environment).
-
-    Its lifespan owns every background part: it starts the control loop (``loop``, else one
-    built from ``settings``) in a process of its own (:class:`~app.runtime.process.LoopProcess`;
-    with ``loop_host = "thread"``, a given ControlLoop or an in-memory store: on a
-    :class:`~app.runtime.thread.LoopThread` here) and hangs the stream feed on it; on the way
-    out it closes the streams and stops the loop, which leaves zero velocity as the driver's
-    last command. ``run_loop=False``: nobody paces it (tests call ``loop.step()``)."""
+    """The ABBRA service app for ``settings`` (default: from the environment). Its lifespan
+    owns every background part: it starts the control loop (``loop``, else one built from
+    ``settings``; where it runs: docs/loop-process.md) and hangs the stream feed on it; on the
+    way out it closes the streams and stops the loop, which leaves zero velocity as the
+    driver's last command. ``run_loop=False``: nobody paces it (tests call ``loop.step()``)."""
     settings = settings or get_settings()
 
     @asynccontextmanager
@@ -129,6 +126,7 @@ def finish(app: FastAPI, settings: Settings) -> FastAPI:
     """The answers for unknown ``/api`` paths (404, 405 with ``Allow``, a redirect without
     the trailing slash) and the dashboard at ``/`` (``settings.web_dir``, else the source
     tree's ``web/`` or ``./web``; a placeholder page without one); add them after every route."""
+    routes = list(app.router.routes)  # the served ones: not the catch-all, nor the dashboard
 
     @app.api_route(
         "/api/{rest:path}",
@@ -142,12 +140,7 @@ def finish(app: FastAPI, settings: Settings) -> FastAPI:
         allowed = [
             method
             for method in ("GET", "POST", "PUT", "PATCH", "DELETE")
-            if any(
-                route.matches({**request.scope, "method": method})[0] is Match.FULL
-                for route in app.router.routes
-                if getattr(route, "endpoint", None) is not no_such_endpoint
-                and not isinstance(route, Mount)  # the dashboard's files take any path
-            )
+            if any(r.matches({**request.scope, "method": method})[0] is Match.FULL for r in routes)
         ]
         if allowed:
             detail = f"method: {request.method} is not served here; use {', '.join(allowed)}"
