@@ -9,7 +9,7 @@ from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Any
 
-from fastapi import APIRouter, FastAPI, Request, Response
+from fastapi import FastAPI, Request, Response
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
 from starlette.routing import Match
@@ -100,10 +100,8 @@ def create_app(
         version=__version__,
         summary="Auction behavior-based task arbitration for a service robot",
     )
-    api = APIRouter(prefix="/api/v1", responses=ERRORS)
     for router in (task_router(), robot.router, world.router, world.image, stream.router):
-        api.include_router(router)
-    app.include_router(api)
+        app.include_router(router, prefix="/api/v1", responses=ERRORS)  # one level: less matching
     app.include_router(system.router)
     return finish(app, settings)
 

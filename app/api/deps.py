@@ -61,7 +61,9 @@ class RateLimiter:
         return (1.0 - tokens) / self.rate_per_s
 
 
-async def rate_limit(request: Request) -> None:
+async def token_and_rate(request: Request) -> None:
+    """The token, then the client's rate: one dependency (FastAPI solves each one apart)."""
+    await require_token(request)
     limiter: RateLimiter = request.app.state.rate_limiter
     client = request.client.host if request.client is not None else "unknown"
     wait_s = limiter.take(client)
@@ -73,4 +75,4 @@ async def rate_limit(request: Request) -> None:
 
 
 Authorized = [Depends(require_token)]
-Mutating = [Depends(require_token), Depends(rate_limit)]
+Mutating = [Depends(token_and_rate)]
