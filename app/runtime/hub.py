@@ -21,23 +21,17 @@ from app.runtime.state import CycleState
 from app.settings import Settings
 
 
-class Subscriber:
+class Subscriber(asyncio.Queue[str]):
     """One client's bounded mailbox of encoded messages."""
-
-    def __init__(self, maxsize: int) -> None:
-        self.queue: asyncio.Queue[str] = asyncio.Queue(maxsize=maxsize)
 
     def offer(self, text: str) -> bool:
         """Enqueue without waiting; returns ``False`` when the oldest message had to go (only
         the hub's event loop touches the queue: nothing fills it in between)."""
-        full = self.queue.full()
+        full = self.full()
         if full:
-            self.queue.get_nowait()
-        self.queue.put_nowait(text)
+            self.get_nowait()
+        self.put_nowait(text)
         return not full
-
-    async def get(self) -> str:
-        return await self.queue.get()
 
 
 class Hub:

@@ -45,7 +45,7 @@ async def test_hub_drops_the_oldest_for_a_slow_subscriber_only() -> None:
         hub.publish({"type": "n", "i": i})
         got_fast.append(json.loads(await fast.get())["i"])
     assert got_fast == list(range(10))
-    kept = [json.loads(slow.queue.get_nowait()) for _ in range(slow.queue.qsize())]
+    kept = [json.loads(slow.get_nowait()) for _ in range(slow.qsize())]
     assert [m["i"] for m in kept] == [6, 7, 8, 9]  # the snapshot and 0-5 were dropped
     assert sum(drops) == 7
 
@@ -54,7 +54,7 @@ async def test_stream_messages_have_the_contract_shapes(svc: Service) -> None:
     sub = svc.shell.hub.subscribe(first=svc.shell.snapshot())  # as the stream route does
     task = (await svc.post({"kind": "goto", "target": {"x": 4, "y": 2}, "deadline_s": 60})).json()
     await svc.cycles(25)
-    messages = [json.loads(sub.queue.get_nowait()) for _ in range(sub.queue.qsize())]
+    messages = [json.loads(sub.get_nowait()) for _ in range(sub.qsize())]
     assert messages[0]["type"] == "snapshot"
     snap = messages[0]
     assert {"t", "time", "robot", "map", "tasks", "auctions"} <= set(snap)
