@@ -13,6 +13,7 @@ import asyncio
 import contextlib
 import time
 from collections.abc import Callable
+from dataclasses import KW_ONLY, dataclass, field
 from typing import Any
 
 from app.jsonio import dumps_text
@@ -69,29 +70,22 @@ class Hub:
                 self._on_drop(lost)
 
 
+@dataclass(eq=False)
 class StreamFeed:
     """The control loop's listener that feeds a :class:`Hub` on another event loop.
 
     ``auction`` and ``robot`` messages take turns, each at ``stream_hz``; ``metrics`` every
     ``metrics_every_s``; a ``task`` message for every task event the stream shows."""
 
-    def __init__(
-        self,
-        hub: Hub,
-        loop: asyncio.AbstractEventLoop,
-        *,
-        resources: list[str],
-        settings: Settings,
-        summary: Callable[[], dict[str, Any]],
-    ) -> None:
-        self.hub = hub
-        self.loop = loop
-        self.resources = resources
-        self.settings = settings
-        self.summary = summary
-        self._next_stream = 0.0
-        self._turn = False
-        self._next_metrics = 0.0
+    hub: Hub
+    loop: asyncio.AbstractEventLoop
+    _: KW_ONLY
+    resources: list[str]
+    settings: Settings
+    summary: Callable[[], dict[str, Any]]
+    _next_stream: float = field(default=0.0, init=False)
+    _turn: bool = field(default=False, init=False)
+    _next_metrics: float = field(default=0.0, init=False)
 
     def __call__(self, state: CycleState) -> None:
         """On the loop's thread: one hand-over per cycle, nothing when nobody listens."""
