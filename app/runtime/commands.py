@@ -1,21 +1,9 @@
 """Commands: the only way other threads and loops change the control loop.
 
 ``await handle.call(command)`` (a :class:`~app.runtime.thread.LoopThread` or a
-:class:`~app.runtime.control.ControlLoop` stepped by hand) hands a command to the loop,
-which answers it between cycles, as soon as it arrives:
-
-==============  ===================================================  ========================
-command         effect                                               result
-==============  ===================================================  ========================
-``Submit``      validate every request, then create them all          ``Submitted``
-                (all or nothing); resolves after the SQLite commit
-``Cancel``      the task ends ``cancelled`` (after the commit)        the ``TaskRecord``
-``EStop``       zero velocity at once and every cycle until release   ``None``
-``Release``     the auctions drive the robot again                    ``None``
-``Auctions``    the latest rounds, every bid                          the ``auctions`` view
-==============  ===================================================  ========================
-
-Refusals raise :mod:`app.runtime.errors` classes.
+:class:`~app.runtime.control.ControlLoop` stepped by hand) hands a command to the loop, which
+answers it between cycles, as soon as it arrives. Refusals raise :mod:`app.runtime.errors`
+classes.
 """
 
 from __future__ import annotations
@@ -56,9 +44,9 @@ class TaskRequest:
 
 @dataclass(frozen=True, slots=True)
 class Submit:
-    """Create tasks: all of ``requests`` or none. With ``idempotency_key`` a retry gets the
-    same tasks back (``Submitted.replayed``); the key bound to another ``request_hash`` is a
-    :class:`~app.runtime.errors.Conflict`."""
+    """Create tasks: all of ``requests`` or none, answered (:class:`Submitted`) after the SQLite
+    commit. With ``idempotency_key`` a retry gets the same tasks back (``Submitted.replayed``);
+    the key bound to another ``request_hash`` is a :class:`~app.runtime.errors.Conflict`."""
 
     requests: tuple[TaskRequest, ...]
     idempotency_key: str | None = None
@@ -77,12 +65,15 @@ class Submitted:
 
 @dataclass(frozen=True, slots=True)
 class Cancel:
+    """End the task ``cancelled``, answered (its ``TaskRecord``) after the commit."""
+
     task_id: str
 
 
 @dataclass(frozen=True, slots=True)
 class EStop:
-    """Stop now and stay stopped (tasks keep their place; their deadlines keep running)."""
+    """Stop now (zero velocity at once and every cycle until :class:`Release`); tasks keep
+    their place, their deadlines keep running. ``EStop`` and ``Release`` answer ``None``."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,8 +83,8 @@ class Release:
 
 @dataclass(frozen=True, slots=True)
 class Auctions:
-    """The latest rounds with every bid (``limit``: only the best): built by the loop, which
-    holds the bid tables."""
+    """The latest rounds with every bid (``limit``: only the best), answered with the
+    ``auctions`` view: built by the loop, which holds the bid tables."""
 
     limit: int | None = None
 
