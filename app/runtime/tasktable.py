@@ -77,7 +77,7 @@ class TaskTable:
         self.late_policy = late_policy
         self._unfinished: dict[str, TaskRecord] = {}
         self._recent: OrderedDict[str, TaskRecord] = OrderedDict()
-        self._inflight: dict[str, asyncio.Future[Submitted]] = {}
+        self._inflight: dict[str, asyncio.Future[tuple[TaskRecord, ...] | None]] = {}
         self.next_ord = 1
         self.events: list[TaskEvent] = []  # since the loop last published a cycle's state
         self._rows: list[RowItem] = []
@@ -109,22 +109,24 @@ class TaskTable:
         if key is None:
             return None
         while (inflight := self._inflight.get(key)) is not None:
+            if (found := await asyncio.shield(inflight)) is not None:
+                break
+            # the first attempt failed: wait for the next one, or try afresh
+        else:
+            self._inflight[key] = asyncio.get_running_loop().create_future()
             try:
-                first = await asyncio.shield(inflight)
-            except Exception:
-                continue  # the first attempt failed: wait for the next one, or try afresh
-            self._check_hash(first.tasks[0], cmd)
-            return Submitted(first.tasks, replayed=True)
-        self._inflight[key] = asyncio.get_running_loop().create_future()
-        try:
-            found = await self._find_keyed(key, len(cmd.requests))
-        except BaseException as exc:
-            self._settle(key, None, exc)
-            raise
-        if not found:
-            return None
-        self._settle(key, Submitted(found), None)
-        self._check_hash(found[0], cmd)
+                found = await self._find_keyed(key, len(cmd.requests))
+            except BaseException:
+                self._settle(key, None)
+                raise
+            if not found:
+                return None
+            self._settle(key, found)
+        if cmd.request_hash is not None and found[0].request_hash not in (None, cmd.request_hash):
+            raise Conflict(
+                "Idempotency-Key: this key was already used with a different body",
+                "Idempotency-Key",
+            )
         return Submitted(found, replayed=True)
 
     async def _find_keyed(self, key: str, n: int) -> tuple[TaskRecord, ...]:
@@ -138,14 +140,6 @@ class TaskTable:
                 break
             found.append(record)
         return tuple(found)
-
-    @staticmethod
-    def _check_hash(record: TaskRecord, cmd: Submit) -> None:
-        if cmd.request_hash is not None and record.request_hash not in (None, cmd.request_hash):
-            raise Conflict(
-                "Idempotency-Key: this key was already used with a different body",
-                "Idempotency-Key",
-            )
 
     async def accept(
         self,
@@ -173,8 +167,8 @@ class TaskTable:
                 return self._build(*item, at, snap, k, cmd.request_hash)
 
             built = await self.each(specs, build)
-        except BaseException as exc:
-            self._settle(key, None, exc)
+        except BaseException:
+            self._settle(key, None)
             raise
         items: list[RowItem] = []
         for record, _ in built:
@@ -204,13 +198,11 @@ class TaskTable:
         except Exception as exc:
             for record in accepted.records:
                 self.forget(record.id)
-            error = Unavailable(f"store: the task could not be saved ({exc})")
-            self._settle(key, None, error)
-            raise error from exc
-        result = Submitted(accepted.records)
+            self._settle(key, None)
+            raise Unavailable(f"store: the task could not be saved ({exc})") from exc
         self.metrics.tasks_submitted.inc(len(accepted.records))
-        self._settle(key, result, None)
-        return result
+        self._settle(key, accepted.records)
+        return Submitted(accepted.records)
 
     def accept_now(
         self, req: TaskRequest, now: float, snap: Any, key: str | None, task_id: str | None
@@ -221,15 +213,11 @@ class TaskTable:
         self.metrics.tasks_submitted.inc()
         return record, goal
 
-    def _settle(self, key: str | None, result: Submitted | None, exc: BaseException | None) -> None:
+    def _settle(self, key: str | None, tasks: tuple[TaskRecord, ...] | None) -> None:
+        """Release ``key``: its retries waiting get ``tasks`` (``None``: this attempt failed)."""
         fut = None if key is None else self._inflight.pop(key, None)
-        if fut is None:
-            return
-        if result is not None:
-            fut.set_result(result)
-        else:
-            fut.set_exception(exc if isinstance(exc, Exception) else Unavailable("cancelled"))
-            fut.exception()  # retrieved: the waiting retries raise their own
+        if fut is not None:
+            fut.set_result(tasks)
 
     def _spec(
         self, req: TaskRequest, now: float, task_id: str | None = None
