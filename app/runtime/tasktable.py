@@ -261,7 +261,6 @@ class TaskTable:
     def put(self, record: TaskRecord) -> None:
         """Add or replace a task's record (a finished one moves to the recent cache)."""
         self._views = None
-        self.next_ord = max(self.next_ord, record.ord + 1)
         if not record.finished:
             self._unfinished[record.id] = record
             return
