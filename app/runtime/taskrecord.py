@@ -55,10 +55,9 @@ class TaskRecord:
     ) -> TaskRecord:  # fmt: skip
         """This record with one more event (the next ``seq``) at robot time ``t_s`` (``at``:
         the same instant in ISO 8601) and ``changes`` to its fields."""
-        seq, tid = len(self.events) + 1, self.spec.id
         event = {
-            "seq": seq,
-            "task": tid,
+            "seq": len(self.events) + 1,
+            "task": self.spec.id,
             "kind": kind,
             "t": round(t_s, 4),
             "at": at,
