@@ -170,13 +170,12 @@ class TaskTable:
         except BaseException:
             self._settle(key, None)
             raise
-        items: list[RowItem] = []
-        for record, _ in built:
+        records = tuple(r for r, _ in built)
+        for record in records:
             self.put(record)
             self.events.append(TaskEvent(record, record.events[-1]))
-            items.append((record.stored(), record.events[-1], record.id))
-        records = tuple(r for r, _ in built)
-        return Accepted(records, tuple(g for _, g in built), self.store.write(Rows.many(items)))
+        rows = Rows.many([(r.stored(), r.events[-1], r.id) for r in records])
+        return Accepted(records, tuple(g for _, g in built), self.store.write(rows))
 
     async def each(self, items: Sequence[In], fn: Callable[[int, In], Out]) -> list[Out]:
         """``fn`` on every item of a batch, in slices (a cycle may run between two); a
