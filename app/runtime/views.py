@@ -87,10 +87,8 @@ MAP_IMAGE_PATH = "api/v1/map/image.png"
 
 def world_map(state: CycleState, world: World, walls: bool = True) -> dict[str, Any]:
     """Size, walls, objects (``position``: where the robot believes it is, or null), the
-    frame (``origin``: the lower-left corner; ``resolution``: the map file's metres per
-    cell, the planning raster's for a world of walls) and ``grid`` (how to fetch and read
-    the map's picture; null for a world of walls). ``walls=False`` leaves the walls out (a
-    map world's are its picture)."""
+    frame (``origin``, ``resolution``) and ``grid`` (the map's picture, null for a world of
+    walls): docs/maps.md. ``walls=False`` leaves the walls out (a map world's are its picture)."""
     obs = state.obs
     holding = obs.holding if obs is not None else None
     objects = []
