@@ -3,11 +3,10 @@
 An emergency stop is a latch: engaged, it holds through SIGTERM and kill -9 until released.
 The stop never waits for the disk: the latch is written first to a :class:`LatchFile` beside
 the database (made at start, then only overwritten in place, so a full disk or a read-only
-database does not stop it), then to the store; what the store could not save stays among its
-unsaved writes (:mod:`app.store_unsaved`), written again every cycle until it commits
-(``/healthz`` ``store.estop_saved`` and ``abbra_estop_unsaved`` say so meanwhile). A restart
-is engaged when either the file or the store says so. The robot clock never runs backwards:
-its time is queued for the store about once a robot second and a restart resumes from it.
+database does not stop it), then to the store, which writes it again every cycle until it
+commits (:mod:`app.store_unsaved`, docs/reliability.md). A restart is engaged when either the
+file or the store says so. The robot clock never runs backwards: its time is queued for the
+store about once a robot second and a restart resumes from it.
 """
 
 from __future__ import annotations
