@@ -13,6 +13,7 @@ import asyncio
 import contextlib
 import time
 from collections.abc import Callable
+from dataclasses import KW_ONLY, dataclass, field
 from typing import Any
 
 from app.jsonio import dumps_text
@@ -21,23 +22,17 @@ from app.runtime.state import CycleState
 from app.settings import Settings
 
 
-class Subscriber:
+class Subscriber(asyncio.Queue[str]):
     """One client's bounded mailbox of encoded messages."""
-
-    def __init__(self, maxsize: int) -> None:
-        self.queue: asyncio.Queue[str] = asyncio.Queue(maxsize=maxsize)
 
     def offer(self, text: str) -> bool:
         """Enqueue without waiting; returns ``False`` when the oldest message had to go (only
         the hub's event loop touches the queue: nothing fills it in between)."""
-        full = self.queue.full()
+        full = self.full()
         if full:
-            self.queue.get_nowait()
-        self.queue.put_nowait(text)
+            self.get_nowait()
+        self.put_nowait(text)
         return not full
-
-    async def get(self) -> str:
-        return await self.queue.get()
 
 
 class Hub:
@@ -75,29 +70,22 @@ class Hub:
                 self._on_drop(lost)
 
 
+@dataclass(eq=False)
 class StreamFeed:
     """The control loop's listener that feeds a :class:`Hub` on another event loop.
 
     ``auction`` and ``robot`` messages take turns, each at ``stream_hz``; ``metrics`` every
     ``metrics_every_s``; a ``task`` message for every task event the stream shows."""
 
-    def __init__(
-        self,
-        hub: Hub,
-        loop: asyncio.AbstractEventLoop,
-        *,
-        resources: list[str],
-        settings: Settings,
-        summary: Callable[[], dict[str, Any]],
-    ) -> None:
-        self.hub = hub
-        self.loop = loop
-        self.resources = resources
-        self.settings = settings
-        self.summary = summary
-        self._next_stream = 0.0
-        self._turn = False
-        self._next_metrics = 0.0
+    hub: Hub
+    loop: asyncio.AbstractEventLoop
+    _: KW_ONLY
+    resources: list[str]
+    settings: Settings
+    summary: Callable[[], dict[str, Any]]
+    _next_stream: float = field(default=0.0, init=False)
+    _turn: bool = field(default=False, init=False)
+    _next_metrics: float = field(default=0.0, init=False)
 
     def __call__(self, state: CycleState) -> None:
         """On the loop's thread: one hand-over per cycle, nothing when nobody listens."""
