@@ -234,9 +234,10 @@ class ControlLoop(Listeners):
             self.use_plus()
         try:
             self.arbiter.add(goal)
-        except ValueError as exc:
+        except Exception as exc:  # the task fails; its submission is still answered
             if record is not None:
-                self.table.finish(record, "failed", now, str(exc))
+                why = str(exc) if isinstance(exc, ValueError) else f"{type(exc).__name__}: {exc}"
+                self.table.finish(record, "failed", now, why)
 
     async def step(self) -> StepResult | None:
         """One control cycle at the clock's ``now``; then the clock ticks one period."""

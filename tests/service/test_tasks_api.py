@@ -199,3 +199,19 @@ async def test_concurrent_retries_with_one_key_make_one_task(svc: Service) -> No
     assert {r.status_code for r in answers} == {201}
     assert len({r.json()["id"] for r in answers}) == 1
     assert len((await svc.client.get("/api/v1/tasks")).json()) == 1
+
+
+async def test_a_goal_the_arbiter_cannot_take_fails_its_task_and_frees_the_key(
+    svc: Service, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def broken(goal: object) -> None:
+        raise RuntimeError("arbiter bug")
+
+    monkeypatch.setattr(svc.loop.arbiter, "add", broken)
+    headers = {"Idempotency-Key": "k-broken"}
+    first = await svc.post(BODIES["goto"], headers=headers)
+    assert first.status_code == 201
+    task = (await svc.client.get(f"/api/v1/tasks/{first.json()['id']}")).json()
+    assert task["status"] == "failed" and "RuntimeError: arbiter bug" in task["error"]
+    again = await svc.post(BODIES["goto"], headers=headers)  # answered, not left waiting
+    assert again.json()["id"] == first.json()["id"]
