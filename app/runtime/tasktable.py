@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import secrets
+import time
 from collections.abc import Awaitable, Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TypeVar
@@ -36,9 +37,9 @@ if TYPE_CHECKING:
 _HOLDING = frozenset({EventKind.WON, EventKind.LOST})
 """Resource changes: in the event log, on the stream only with ``stream_all_events``."""
 
-SLICE = 64
-"""Requests of a batch validated (or built) between two yields to the loop's event loop, so
-a 1,000-task batch never holds a control cycle's wake-up back by more than a slice."""
+SLICE_S = 0.001
+"""Seconds of work on a batch between two pauses (``command_window_s``, 3 ms, is longer: a
+slice never reaches into a paced wake-up, however costly each request of the batch is)."""
 
 RowItem = tuple[dict[str, Any] | None, Event | None, str]
 In = TypeVar("In")
@@ -180,9 +181,11 @@ class TaskTable:
         """``fn`` on every item of a batch, in slices (a cycle may run between two); a
         refusal names the item's index (``[3].target``)."""
         out: list[Out] = []
+        until = time.perf_counter() + SLICE_S
         for i, item in enumerate(items):
-            if i and i % SLICE == 0:
+            if time.perf_counter() > until:
                 await self.pause()
+                until = time.perf_counter() + SLICE_S
             try:
                 out.append(fn(i, item))
             except Rejected as exc:
