@@ -152,10 +152,8 @@ class Arbiter:
 
     def _offers(self, task: Goal, snapshot: Any, now: float, events: list[Event]) -> list[Entry]:
         """The offers of ``task``'s bidding behaviors (none when it ended, is late or raised)."""
-        return (
-            self._guarded(task, lambda: self._collect(task, snapshot, now, events), now, events)
-            or []
-        )
+        got = self._guarded(task, lambda: self._collect(task, snapshot, now, events), now, events)
+        return got or []
 
     def _collect(self, task: Goal, snapshot: Any, now: float, events: list[Event]) -> list[Entry]:
         leaves = self._expand(task, snapshot, now, events, False)
@@ -275,8 +273,7 @@ class Arbiter:
         try:
             return call()
         except Exception as exc:  # a behavior's bug fails its task, not the loop
-            detail = f"{type(exc).__name__}: {exc}"
-            self._finish(task, GoalStatus.FAILED, now, events, detail)
+            self._finish(task, GoalStatus.FAILED, now, events, f"{type(exc).__name__}: {exc}")
             return None
 
     def _miss(self, task: Goal, estimate: float, now: float, events: list[Event]) -> None:
