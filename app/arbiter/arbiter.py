@@ -23,7 +23,7 @@ from app.arbiter.bid_table import BidTable, Owner, merge, offers_table
 from app.arbiter.bidder_groups import BidderGroup, batchable
 from app.arbiter.decision import Mutex
 from app.arbiter.goal import DeadlineReading, Goal, GoalStatus, ParallelBehavior, finite_estimates
-from app.arbiter.step_report import AuctionRecord, Event, EventKind, LazyBids, StepResult
+from app.arbiter.step_report import AuctionRecord, BestBids, Event, EventKind, LazyBids, StepResult
 
 #: An offer made one by one: who made it, the offer, its task's order key.
 Entry = tuple[Owner, Offer, int]
@@ -232,7 +232,7 @@ class Arbiter:
                 )
         held = self._holders[resource]
         winner, task = (held.behavior.id, held.task.id) if held else (None, None)
-        bids = LazyBids(table, outcome)
+        bids = BestBids() if table is None or outcome is None else LazyBids(table, outcome)
         record = AuctionRecord(resource, now, winner, task, bids, len(bids), round_input, outcome)
         return record, command
 

@@ -86,7 +86,8 @@ class AuctionRecord:
 
 
 class BestBids(tuple[BidRecord, ...]):
-    """A round's best bids, best first (what another process gets of a huge round)."""
+    """A round's best bids, best first (what another process gets of a huge round; empty
+    when nobody bid)."""
 
     def top(self, n: int) -> list[BidRecord]:
         return list(self[:n])
@@ -97,13 +98,13 @@ class LazyBids(Sequence[BidRecord]):
 
     __slots__ = ("_cache", "_outcome", "_table")
 
-    def __init__(self, table: BidTable | None, outcome: RoundOutcome | None) -> None:
+    def __init__(self, table: BidTable, outcome: RoundOutcome) -> None:
         self._table = table
         self._outcome = outcome
         self._cache: dict[int, BidRecord] = {}
 
     def __len__(self) -> int:
-        return 0 if self._table is None else len(self._table)
+        return len(self._table)
 
     def __getitem__(self, i: int) -> BidRecord:  # type: ignore[override]
         if not 0 <= i < len(self):
@@ -114,13 +115,10 @@ class LazyBids(Sequence[BidRecord]):
 
     def top(self, n: int) -> list[BidRecord]:
         """The ``n`` records with the highest levels, best first (cheap for huge rounds)."""
-        if self._outcome is None or len(self) == 0:
-            return []
         return [self[int(r)] for r in np.argsort(-self._outcome.levels, kind="stable")[:n]]
 
     def _build(self, row: int) -> BidRecord:
         table, out = self._table, self._outcome
-        assert table is not None and out is not None
         owner = table.owners[row]
         assert owner is not None
         a = table.arrays
