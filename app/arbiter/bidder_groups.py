@@ -61,12 +61,9 @@ class BidderGroup:
         self.cls = cls
         self.resource = resource
         self.members: dict[str, tuple[Goal, int]] = {}
-        self.dirty = True
-        self.owners: list[Owner] = []
-        self.index: dict[str, int] = {}
+        self.dirty = True  # _rebuild makes the columns (owners, index, ...) before one is read
         self.estimate: list[float] | None = None
         """Each member's estimate from the latest collect (row order)."""
-        self.finite = True
 
     def add(self, task: Goal, key: int) -> None:
         self.members[task.id] = (task, key)
