@@ -112,11 +112,8 @@ class Arbiter:
             events[mark:] = sorted(events[mark:], key=lambda e: self._seq[e.task])
         out = StepResult({}, events, {})
         for resource in self.mutexes:
-            live = [
-                e
-                for e in entries
-                if e[0].behavior.resource == resource and not e[0].task.status.finished
-            ]
+            mine = [e for e in entries if e[0].behavior.resource == resource]
+            live = [e for e in mine if not e[0].task.status.finished]  # an earlier round may end it
             one_by_one = offers_table(
                 live, lambda o, why: self._finish(o.task, GoalStatus.FAILED, now, events, why)
             )
