@@ -36,8 +36,7 @@ from typing import Any, Literal
 
 Better = Literal["lower", "higher"]
 
-#: Levels closer than this are a tie; above a level of 1,000 ties are relative (the last-bit
-#: noise of ``exp`` on huge temporal terms must not decide an auction).
+#: Levels closer than this tie; above a level of 1,000 ties are relative (docs/choices.md).
 TIE_EPSILON = 1e-9
 TIE_RELATIVE = 1e-12
 #: Key of the temporal contribution in :attr:`AuctionResult.contributions`.
@@ -150,8 +149,7 @@ def auction(bids: Sequence[Bid], now: float, incumbent: str | None = None) -> Au
         levels[bid.behavior] = math.fsum(named.values()) / len(named)
         contributions[bid.behavior] = named
 
-    order = [b.behavior for b in bids]  # the tie rule: to the incumbent, else the first
-    best = max(levels.values())
-    tied = [b for b in order if levels[b] >= best - tie_tolerance(best)]
+    best = max(levels.values())  # the tie rule: to the incumbent, else the first bid
+    tied = [b for b, level in levels.items() if level >= best - tie_tolerance(best)]
     winner = incumbent if incumbent in tied else tied[0]
     return AuctionResult(winner=winner, levels=levels, contributions=contributions)
