@@ -17,10 +17,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from app.arbiter.auction import TIME_KEY, TIME_METRIC_KEY
+from app.arbiter.auction import TIME_KEY, TIME_METRIC_KEY, column_name
 from app.arbiter.behavior import Behavior
 from app.arbiter.bid_table import BidTable, Owner, checked
-from app.arbiter.column_auction import BidArrays, FloatArray
+from app.arbiter.column_auction import BidArrays
 from app.arbiter.goal import DeadlineReading, Goal, GoalStatus, finite_estimates, late
 
 
@@ -123,9 +123,7 @@ class BidderGroup:
             offer = self.cls.offer_batch(self.behaviors, snapshot, now)
             if offer is None:
                 return None  # declined
-            values: dict[str, FloatArray] = {}
-            for kind, col in offer.metrics.items():
-                values[TIME_METRIC_KEY if kind == TIME_KEY else kind] = _column(col, n)
+            values = {column_name(k, {}): _column(col, n) for k, col in offer.metrics.items()}
             time_left = np.broadcast_to(np.asarray(offer.time_left, dtype=float), (n,))
             bidding = np.ones(n, bool) if offer.bidding is None else _column(offer.bidding, n, bool)
             estimate = np.where(bidding, time_left, 0.0)
