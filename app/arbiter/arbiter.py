@@ -108,8 +108,7 @@ class Arbiter:
             more, table = self._collect_group(group, snapshot, now, events)
             entries += more
             tables += [] if table is None else [(group.resource, table)]
-        if self._groups and len(events) > mark + 1:  # report in task order, as bids are
-            events[mark:] = sorted(events[mark:], key=lambda e: self._seq[e.task])
+        events[mark:] = sorted(events[mark:], key=lambda e: self._seq[e.task])  # as the bids are
         out = StepResult({}, events, {})
         for resource in self.mutexes:
             mine = [e for e in entries if e[0].behavior.resource == resource]
