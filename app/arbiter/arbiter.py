@@ -207,10 +207,9 @@ class Arbiter:
             w = None if outcome.index is None else table.owners[outcome.index]
         if held is not None and (w is None or held.behavior is not w.behavior):
             b = held.behavior
-            self._holders[resource] = None
-            if not held.task.status.finished:
-                events.append(Event(EventKind.LOST, held.task.id, now, None, b.id, resource))
-                self._guarded(held.task, lambda: b.preempted(now), now, events)
+            self._holders[resource] = None  # (a holder's task is unfinished: _finish releases)
+            events.append(Event(EventKind.LOST, held.task.id, now, None, b.id, resource))
+            self._guarded(held.task, lambda: b.preempted(now), now, events)
         command: Any = None
         if w is not None and not w.task.status.finished:
             if self._holders[resource] is None:
