@@ -264,7 +264,6 @@ class Arbiter:
         return leaves
 
     def _guarded(self, task: Goal, call: Callable[[], Any], now: float, events: list[Event]) -> Any:
-        """``call()``; when it raises, ``task`` fails (and the result is ``None``)."""
         try:
             return call()
         except Exception as exc:  # a behavior's bug fails its task, not the loop

@@ -70,10 +70,9 @@ def checked(
     fail: Fail,
     broken: Mapping[int, str] | None = None,
 ) -> BidTable | None:
-    """``table`` without the rows the auction cannot take, each reported to ``fail(row,
-    message)``: a carried (not NaN) metric must be finite, ``time_left`` finite,
-    ``deadline`` and ``start`` finite or absent (NaN), and a row needs a metric or a
-    deadline. ``broken``: rows already found malformed (their message wins)."""
+    """``table`` without the rows the auction cannot take (a number not finite where given,
+    neither a metric nor a deadline), each reported to ``fail(row, message)``; ``broken``:
+    rows already found malformed (their message wins)."""
     a, found = table.arrays, dict(broken or {})
     ids = a.behaviors
 
