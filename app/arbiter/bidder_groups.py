@@ -89,11 +89,10 @@ class BidderGroup:
 
     def _rebuild(self) -> None:  # members: unfinished (the arbiter discards a task that ends)
         goals = [t for t, _ in self.members.values()]
-        behaviors: list[Behavior] = [t.behaviors[0] for t in goals]  # type: ignore[misc]
-        self.owners = [Owner(t, t, b) for t, b in zip(goals, behaviors, strict=True)]
-        self.behaviors = Members(behaviors)
+        self.behaviors = Members([t.behaviors[0] for t in goals])  # type: ignore[misc]
+        self.owners = [Owner(t, t, b) for t, b in zip(goals, self.behaviors, strict=True)]
         self.index = {t.id: i for i, t in enumerate(goals)}
-        self.ids = [b.id for b in behaviors]
+        self.ids = [b.id for b in self.behaviors]
         times = [t.time for t in goals]
         self.keys = np.array([k for _, k in self.members.values()], dtype=np.int64)
         self.deadline = np.array([c.deadline if c else math.nan for c in times], dtype=float)
