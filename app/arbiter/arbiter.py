@@ -23,7 +23,7 @@ from app.arbiter.bid_table import BidTable, Owner, merge, offers_table
 from app.arbiter.bidder_groups import BidderGroup, batchable
 from app.arbiter.decision import Mutex
 from app.arbiter.goal import DeadlineReading, Goal, GoalStatus, ParallelBehavior, finite_estimates
-from app.arbiter.step_report import AuctionRecord, Event, EventKind, LazyBids, StepResult
+from app.arbiter.step_report import AuctionRecord, BestBids, Event, EventKind, LazyBids, StepResult
 
 #: An offer made one by one: who made it, the offer, its task's order key.
 Entry = tuple[Owner, Offer, int]
@@ -108,15 +108,11 @@ class Arbiter:
             more, table = self._collect_group(group, snapshot, now, events)
             entries += more
             tables += [] if table is None else [(group.resource, table)]
-        if self._groups and len(events) > mark + 1:  # report in task order, as bids are
-            events[mark:] = sorted(events[mark:], key=lambda e: self._seq[e.task])
+        events[mark:] = sorted(events[mark:], key=lambda e: self._seq[e.task])  # as the bids are
         out = StepResult({}, events, {})
         for resource in self.mutexes:
-            live = [
-                e
-                for e in entries
-                if e[0].behavior.resource == resource and not e[0].task.status.finished
-            ]
+            mine = [e for e in entries if e[0].behavior.resource == resource]
+            live = [e for e in mine if not e[0].task.status.finished]  # an earlier round may end it
             one_by_one = offers_table(
                 live, lambda o, why: self._finish(o.task, GoalStatus.FAILED, now, events, why)
             )
@@ -152,10 +148,8 @@ class Arbiter:
 
     def _offers(self, task: Goal, snapshot: Any, now: float, events: list[Event]) -> list[Entry]:
         """The offers of ``task``'s bidding behaviors (none when it ended, is late or raised)."""
-        return (
-            self._guarded(task, lambda: self._collect(task, snapshot, now, events), now, events)
-            or []
-        )
+        got = self._guarded(task, lambda: self._collect(task, snapshot, now, events), now, events)
+        return got or []
 
     def _collect(self, task: Goal, snapshot: Any, now: float, events: list[Event]) -> list[Entry]:
         leaves = self._expand(task, snapshot, now, events, False)
@@ -213,10 +207,9 @@ class Arbiter:
             w = None if outcome.index is None else table.owners[outcome.index]
         if held is not None and (w is None or held.behavior is not w.behavior):
             b = held.behavior
-            self._holders[resource] = None
-            if not held.task.status.finished:
-                events.append(Event(EventKind.LOST, held.task.id, now, None, b.id, resource))
-                self._guarded(held.task, lambda: b.preempted(now), now, events)
+            self._holders[resource] = None  # (a holder's task is unfinished: _finish releases)
+            events.append(Event(EventKind.LOST, held.task.id, now, None, b.id, resource))
+            self._guarded(held.task, lambda: b.preempted(now), now, events)
         command: Any = None
         if w is not None and not w.task.status.finished:
             if self._holders[resource] is None:
@@ -234,7 +227,7 @@ class Arbiter:
                 )
         held = self._holders[resource]
         winner, task = (held.behavior.id, held.task.id) if held else (None, None)
-        bids = LazyBids(table, outcome)
+        bids = BestBids() if table is None or outcome is None else LazyBids(table, outcome)
         record = AuctionRecord(resource, now, winner, task, bids, len(bids), round_input, outcome)
         return record, command
 
@@ -271,12 +264,10 @@ class Arbiter:
         return leaves
 
     def _guarded(self, task: Goal, call: Callable[[], Any], now: float, events: list[Event]) -> Any:
-        """``call()``; when it raises, ``task`` fails (and the result is ``None``)."""
         try:
             return call()
         except Exception as exc:  # a behavior's bug fails its task, not the loop
-            detail = f"{type(exc).__name__}: {exc}"
-            self._finish(task, GoalStatus.FAILED, now, events, detail)
+            self._finish(task, GoalStatus.FAILED, now, events, f"{type(exc).__name__}: {exc}")
             return None
 
     def _miss(self, task: Goal, estimate: float, now: float, events: list[Event]) -> None:

@@ -17,10 +17,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from app.arbiter.auction import TIME_KEY, TIME_METRIC_KEY
+from app.arbiter.auction import TIME_KEY, TIME_METRIC_KEY, column_name
 from app.arbiter.behavior import Behavior
 from app.arbiter.bid_table import BidTable, Owner, checked
-from app.arbiter.column_auction import BidArrays, FloatArray
+from app.arbiter.column_auction import BidArrays
 from app.arbiter.goal import DeadlineReading, Goal, GoalStatus, finite_estimates, late
 
 
@@ -61,12 +61,9 @@ class BidderGroup:
         self.cls = cls
         self.resource = resource
         self.members: dict[str, tuple[Goal, int]] = {}
-        self.dirty = True
-        self.owners: list[Owner] = []
-        self.index: dict[str, int] = {}
+        self.dirty = True  # _rebuild makes the columns (owners, index, ...) before one is read
         self.estimate: list[float] | None = None
         """Each member's estimate from the latest collect (row order)."""
-        self.finite = True
 
     def add(self, task: Goal, key: int) -> None:
         self.members[task.id] = (task, key)
@@ -92,11 +89,10 @@ class BidderGroup:
 
     def _rebuild(self) -> None:  # members: unfinished (the arbiter discards a task that ends)
         goals = [t for t, _ in self.members.values()]
-        behaviors: list[Behavior] = [t.behaviors[0] for t in goals]  # type: ignore[misc]
-        self.owners = [Owner(t, t, b) for t, b in zip(goals, behaviors, strict=True)]
-        self.behaviors = Members(behaviors)
+        self.behaviors = Members([t.behaviors[0] for t in goals])  # type: ignore[misc]
+        self.owners = [Owner(t, t, b) for t, b in zip(goals, self.behaviors, strict=True)]
         self.index = {t.id: i for i, t in enumerate(goals)}
-        self.ids = [b.id for b in behaviors]
+        self.ids = [b.id for b in self.behaviors]
         times = [t.time for t in goals]
         self.keys = np.array([k for _, k in self.members.values()], dtype=np.int64)
         self.deadline = np.array([c.deadline if c else math.nan for c in times], dtype=float)
@@ -126,9 +122,7 @@ class BidderGroup:
             offer = self.cls.offer_batch(self.behaviors, snapshot, now)
             if offer is None:
                 return None  # declined
-            values: dict[str, FloatArray] = {}
-            for kind, col in offer.metrics.items():
-                values[TIME_METRIC_KEY if kind == TIME_KEY else kind] = _column(col, n)
+            values = {column_name(k, {}): _column(col, n) for k, col in offer.metrics.items()}
             time_left = np.broadcast_to(np.asarray(offer.time_left, dtype=float), (n,))
             bidding = np.ones(n, bool) if offer.bidding is None else _column(offer.bidding, n, bool)
             estimate = np.where(bidding, time_left, 0.0)
