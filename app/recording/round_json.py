@@ -63,8 +63,9 @@ def round_from_json(data: Mapping[str, Any]) -> RoundInput:
         for b in raw
     ]
     arrays = table_of_bids(bids).arrays
-    order = [c for c, _ in data.get("columns", [])]
-    if set(order) == set(arrays.values):  # the recorded column order: the same sums
+    # The recorded column order gives the same sums; a column no bid carried is not rebuilt.
+    order = [c for c, _ in data.get("columns", []) if c in arrays.values]
+    if set(order) == set(arrays.values):
         arrays = dataclasses.replace(arrays, values={c: arrays.values[c] for c in order})
     return RoundInput(
         float(data["now"]),

@@ -114,3 +114,27 @@ def test_an_unknown_rule_is_refused_by_name() -> None:
     data = round_to_json(round_input) | {"rule": "fastest"}
     with pytest.raises(ValueError, match="'fastest'"):
         redecide(round_from_json(data))
+
+
+def test_a_column_no_bid_carries_does_not_cost_the_recorded_order() -> None:
+    """A bidder group's column can be absent from every row (all NaN): the replay rebuilds
+    no such column from the bids, and must still sum the others in the live order."""
+    from app.arbiter.column_auction import BidArrays
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        values = {"distance": np.full(3, np.nan)}
+        for column in ("b", "a", "c"):  # not the order the rows first carry them in
+            values[column] = rng.uniform(0.1, 50.0, 3)
+        values["b"][0] = np.nan
+        arrays = BidArrays(
+            ["x", "y", "z"],
+            values,
+            dict.fromkeys(values, False),
+            np.full(3, np.nan),
+            np.zeros(3),
+            np.full(3, np.nan),
+        )
+        live = RoundInput(1.0, "drive", None, "paper", {}, arrays, ["t1", "t2", "t3"])
+        outcome = redecide(live)
+        _same(live, outcome.winner, outcome.levels)
