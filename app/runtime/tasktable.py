@@ -202,8 +202,9 @@ class TaskTable:
             self._settle(key, None)
             raise Unavailable(f"store: the task could not be saved ({exc})") from exc
         self.metrics.tasks_submitted.inc(len(accepted.records))
-        self._settle(key, accepted.records)
-        return Submitted(accepted.records)
+        tasks = tuple(self.get(r.id) or r for r in accepted.records)  # failed already, maybe
+        self._settle(key, tasks)
+        return Submitted(tasks)
 
     def accept_now(
         self, req: TaskRequest, now: float, snap: Any, key: str | None, task_id: str | None

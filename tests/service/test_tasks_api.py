@@ -213,5 +213,6 @@ async def test_a_goal_the_arbiter_cannot_take_fails_its_task_and_frees_the_key(
     assert first.status_code == 201
     task = (await svc.client.get(f"/api/v1/tasks/{first.json()['id']}")).json()
     assert task["status"] == "failed" and "RuntimeError: arbiter bug" in task["error"]
+    assert first.json()["status"] == "failed"  # the answer says so too, not "queued"
     again = await svc.post(BODIES["goto"], headers=headers)  # answered, not left waiting
     assert again.json()["id"] == first.json()["id"]
