@@ -32,7 +32,14 @@ from pathlib import Path
 from typing import Any
 
 from app.bench.service_load import between, mark
-from app.bench.service_rig import LoadConfig, ServerProcess, Watchers, submit_batches, task_bodies
+from app.bench.service_rig import (
+    LoadConfig,
+    ServerProcess,
+    Watchers,
+    paced,
+    submit_batches,
+    task_bodies,
+)
 
 PHASES = ("held", "burst", "running", "steady", "load")
 
@@ -114,15 +121,7 @@ async def paced_posts(
                 await client.cancel_task(created.pop(0))
 
     count = min(len(bodies), int(rate * seconds))
-    start = time.perf_counter()
-    pending: list[asyncio.Task[None]] = []
-    for i in range(count):
-        delay = start + i / rate - time.perf_counter()
-        if delay > 0:
-            await asyncio.sleep(delay)  # an open loop: requests go out on a schedule
-        pending.append(asyncio.create_task(one(bodies[i])))
-    await asyncio.gather(*pending)
-    wall = time.perf_counter() - start
+    wall = await paced(lambda i: one(bodies[i]), rate, count)
     latencies.sort()
 
     def ms(q: float) -> float | None:

@@ -21,6 +21,7 @@ import subprocess
 import sys
 import time
 from collections import Counter
+from collections.abc import Callable, Coroutine
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -179,6 +180,21 @@ def batch_bodies(world: dict[str, Any], config: LoadConfig) -> list[list[dict[st
         body.update(deadline_s=0.01, constraint="critical")
     size = config.batch_size
     return [bodies[k : k + size] for k in range(0, len(bodies), size)]
+
+
+async def paced(send: Callable[[int], Coroutine[Any, Any, None]], rate: float, count: int) -> float:
+    """``send(0)`` ... ``send(count - 1)``, ``rate`` a second on a schedule (an open loop: a slow
+    answer does not hold back the next request); waits for every one and returns the wall
+    seconds taken."""
+    start = time.perf_counter()
+    pending: list[asyncio.Task[None]] = []
+    for i in range(count):
+        delay = start + i / rate - time.perf_counter()
+        if delay > 0:
+            await asyncio.sleep(delay)
+        pending.append(asyncio.create_task(send(i)))
+    await asyncio.gather(*pending)
+    return time.perf_counter() - start
 
 
 async def submit_batches(

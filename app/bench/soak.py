@@ -23,6 +23,7 @@ from typing import Any
 import httpx
 from websockets.asyncio.client import connect
 
+from app.bench.service_rig import paced
 from app.client.metrics import Metrics, parse
 
 TARGETS = [(3.0 + (i % 7) * 1.5, 2.0 + (i % 5) * 1.5) for i in range(35)]
@@ -55,23 +56,25 @@ async def soak(
         before = await _metrics(http)
         readers = [asyncio.create_task(reader()) for _ in range(stream_clients)]
         t0 = time.monotonic()
-        n = 0
-        while (elapsed := time.monotonic() - t0) < seconds:
+        count = int(rate_per_s * seconds)
+
+        async def post(n: int) -> None:
+            nonlocal refused
             x, y = TARGETS[n % len(TARGETS)]
             body = {"kind": "goto", "target": {"x": x, "y": y}, "label": f"soak-{n}"}
             try:
                 r = await http.post("/api/v1/tasks", json=body)
             except httpx.HTTPError:
                 refused += 1
-            else:
-                if r.status_code == 201:
-                    acked.append(r.json()["id"])
-                    if n % 3 == 2:
-                        await http.delete(f"/api/v1/tasks/{acked[-1]}")
-                else:
-                    refused += 1
-            n += 1
-            await asyncio.sleep(max(0.0, n / rate_per_s - elapsed))
+                return
+            if r.status_code != 201:
+                refused += 1
+                return
+            acked.append(task_id := r.json()["id"])
+            if n % 3 == 2:
+                await http.delete(f"/api/v1/tasks/{task_id}")
+
+        await paced(post, rate_per_s, count)
         stop.set()
         await asyncio.gather(*readers, return_exceptions=True)
         after = await _metrics(http)
@@ -96,7 +99,7 @@ async def soak(
     rss_start, rss_end = (m.value("process_resident_memory_bytes") / 2**20 for m in (before, after))
     return {
         "seconds": round(time.monotonic() - t0, 1),
-        "submitted": n,
+        "submitted": count,
         "acknowledged": len(acked),
         "refused": refused,
         "lost": len(set(acked) - listed),
