@@ -60,6 +60,8 @@ class TaskRow:
     target: tuple[float, float] | None = None
     object: str | None = None
     reading: str = "finish"
+    constraint: str | None = None
+    """``critical`` or ``preferred`` for a task with a deadline, else ``None``."""
 
     @property
     def late(self) -> bool:
@@ -83,7 +85,7 @@ class TaskRow:
             "finished_t": _r(self.finished_t),
             "deadline_t": _r(self.deadline_t),
             "late": self.late,
-            "constraint": None if self.deadline_s is None else "critical",
+            "constraint": self.constraint,
             "reading": self.reading,
             "first_bid_t": _r(self.first_bid_t),
             "first_won_t": _r(self.first_won_t),
@@ -275,8 +277,9 @@ async def _drive(loop: ControlLoop, schedule: Schedule, duration_s: float, drive
 
 def _row(s: Scenario, i: int, loop: ControlLoop, schedule: Schedule, tr: Tracker) -> TaskRow:
     task = s.tasks[i]
+    constraint = None if task.deadline_s is None else task.constraint
     row = TaskRow(task.label, task.kind.value, f"t{i}", task.deadline_s, target=task.target,
-                  object=task.object, reading=task.reading)  # fmt: skip
+                  object=task.object, reading=task.reading, constraint=constraint)  # fmt: skip
     record = loop.table.get(row.id) if task.label in schedule.ids else None
     if record is None:
         return row

@@ -58,3 +58,17 @@ def test_critical_deadline_is_met_or_dropped_at_once(k: int) -> None:
         assert task.completed_t is not None and task.completed_t <= task.deadline_t
         assert not task.late
     assert len(result.order) + len(result.missed) == 5
+
+
+def test_a_preferred_deadline_is_reported_preferred_and_finishes_late() -> None:
+    text = (
+        'name = "preferred"\nseed = 1\nduration_s = 120\nmap_known = true\nlate_policy = "drop"\n'
+        "[world]\nsize = [20.0, 15.0]\n[robot]\npose = [1.0, 1.0, 0.0]\n"
+        '[[tasks]]\nlabel = "far"\nkind = "goto"\ntarget = [18.0, 13.0]\n'
+        'deadline_s = 5\nconstraint = "preferred"\n'
+        '[[tasks]]\nlabel = "near"\nkind = "goto"\ntarget = [3.0, 1.0]\ndeadline_s = 60\n'
+    )
+    result = run_scenario(parse_scenario(text))
+    far, near = (row.to_dict() for row in result.tasks)
+    assert far["constraint"] == "preferred" and near["constraint"] == "critical"
+    assert far["status"] == "completed" and far["late"]  # never dropped: finishes late
