@@ -66,7 +66,8 @@ class Navigator:
         self.reactive = ReactiveState()
 
     def reset(self) -> None:
-        self.reactive = ReactiveState()
+        """A new start (the base was elsewhere meanwhile); where walls were met is kept."""
+        self.reactive = ReactiveState(hits=self.reactive.hits)
 
     def command(self, snapshot: Snapshot, target: Point, now: float) -> DriveCommand:
         speed = snapshot.max_speed_mps

@@ -11,7 +11,8 @@ Two ways of knowing the world, as in the paper's phases:
   Bug2 variant): blocked, it follows the obstacle's boundary on the side where it ends first
   (:func:`follow_wall` steers on the nearest obstacle point, so it rounds wall ends), and
   leaves it once the way is clear and it is closer to the goal than where it met the obstacle,
-  so it slides along walls and out of pockets instead of dithering in front of them.
+  so it slides along walls and out of pockets instead of dithering in front of them. Blocked
+  again where it met an obstacle before, it has gone round a loop, and takes the other side.
 
 Everything here is pure geometry over plain values: no clock, no I/O.
 """
@@ -20,7 +21,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -252,6 +253,10 @@ class ReactiveState:
     """The side of the last obstacle, reused when blocked again close to where it was left."""
     left_at: Point | None = None
     """Where the robot left the last obstacle."""
+    hits: list[tuple[Point, int]] = field(default_factory=list)
+    """Where obstacles were met on the way to this goal, and the side taken there (the most
+    recent :data:`HITS_KEPT`): met again at one of them, the robot has gone round a loop, and
+    takes the other side (Sankaranarayanan and Vidyasagar's Alg1 rule)."""
 
 
 #: Blocked again within this distance of where it left an obstacle: same obstacle, same side.
@@ -264,6 +269,10 @@ LOST_WALL_M = 2.2
 LEAVE_GAIN_M = 0.25
 #: Following one obstacle this long without leaving it: try the other way round.
 FOLLOW_LIMIT_CYCLES = 900
+#: Blocked within this distance of an earlier hit point: the same place again.
+HIT_AGAIN_M = 1.0
+#: Hit points a goal remembers.
+HITS_KEPT = 32
 
 _CANDIDATES = np.linspace(-math.pi, math.pi, 72, endpoint=False)
 
@@ -349,6 +358,24 @@ def _clear_to_goal(
     return not bool(((forward > -0.05) & (forward < ahead) & (lateral < radius)).any())
 
 
+def _hit_side(
+    state: ReactiveState, pose: Pose, scan: RangeScan, bearing: float, distance: float
+) -> int:
+    """The side to follow a newly met obstacle on: the other one than last time when the
+    robot is back at an earlier hit point (that way led round a loop), else
+    :func:`choose_side`."""
+    here = (pose.x_m, pose.y_m)
+    for i, (point, side) in enumerate(state.hits):
+        if math.dist(point, here) < HIT_AGAIN_M:
+            del state.hits[i]
+            state.hits.append((here, -side))
+            return -side
+    side = choose_side(scan, bearing, distance)
+    state.hits.append((here, side))
+    del state.hits[:-HITS_KEPT]
+    return side
+
+
 def reactive_command(
     pose: Pose,
     scan: RangeScan,
@@ -361,7 +388,9 @@ def reactive_command(
     Straight at the goal while the corridor to it is clear; blocked, the robot follows the
     obstacle's boundary on one side (the side where it ends first) and leaves it once the way
     to the goal is clear *and* it is closer to the goal than where it met the obstacle
-    (Bug2's rule: it cannot be lured back into a pocket).
+    (Bug2's rule: it cannot be lured back into a pocket). A wall lost from the scan ends the
+    following too, so a side can lead round a loop to the same hit point: there the robot
+    takes the other side (:func:`_hit_side`).
     """
     distance = math.hypot(goal[0] - pose.x_m, goal[1] - pose.y_m)
     bearing = bearing_to(pose, *goal)
@@ -385,7 +414,7 @@ def reactive_command(
             and state.left_at is not None
             and math.dist(state.left_at, (pose.x_m, pose.y_m)) < REUSE_SIDE_M
         )
-        state.side = state.last_side if reuse else choose_side(scan, bearing, distance)
+        state.side = state.last_side if reuse else _hit_side(state, pose, scan, bearing, distance)
         state.hit_m = distance
         state.follow_cycles = 0
     along = follow_wall(scan, state.side, max_speed_mps)

@@ -28,3 +28,10 @@ def test_with_the_map_the_serpentine_is_a_planned_path_and_shorter() -> None:
     planned = run_scenario(dataclasses.replace(s, map_known=True))
     assert planned.order == ["end"]
     assert planned.distance_m < reacting.distance_m
+
+
+def test_without_a_map_a_wall_met_again_at_the_same_spot_is_rounded_the_other_way() -> None:
+    s = load_scenario(str(DATA / "loop-no-map.toml"))
+    result = run_scenario(s)  # the first way round the wall leads back to where it was met
+    assert result.order == ["west"], result.tasks
+    assert result.sim_time_s < 200.0
