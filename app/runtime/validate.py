@@ -108,4 +108,5 @@ def rejected(message: str) -> Rejected:
 def indexed(exc: Rejected, index: int) -> Rejected:
     """The same refusal for item ``index`` of a batch (``field`` becomes ``[i].field``)."""
     where = f"[{index}]" if exc.field is None else f"[{index}].{exc.field}"
-    return Rejected(f"{where}: {exc.message}", where)
+    text = exc.message if exc.field is None else exc.message.removeprefix(f"{exc.field}: ")
+    return Rejected(f"{where}: {text}", where)

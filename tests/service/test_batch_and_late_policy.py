@@ -39,6 +39,7 @@ async def test_one_bad_body_refuses_the_whole_batch_naming_its_index(svc: Servic
     assert r.status_code == 422 and r.json()["field"] == "[3].target", r.text
     no_target = await svc.client.post("/api/v1/tasks:batch", json=[GOTO, {"kind": "goto"}])
     assert no_target.status_code == 422 and no_target.json()["field"] == "[1].target"
+    assert no_target.json()["detail"] == "[1].target: kind 'goto' needs a target {x, y}"
     bad_shape = await svc.client.post("/api/v1/tasks:batch", json=[GOTO, GOTO, {"kind": "fly"}])
     assert bad_shape.status_code == 422 and bad_shape.json()["field"] == "[2].kind"
     assert (await svc.client.post("/api/v1/tasks:batch", json=[])).status_code == 422
