@@ -215,7 +215,7 @@ class ControlLoop(Listeners):
             raise NotFound(f"id: no task {task_id!r}", "id")
         if record is None or record.finished:
             status = record.status if record is not None else stored and stored.data["status"]
-            raise Conflict(f"id: task {task_id!r} is already {status}; nothing to cancel")
+            raise Conflict(f"id: task {task_id!r} is already {status}; nothing to cancel", "id")
         estimate = self._estimates.get(task_id)
         record = self.table.finish(record, "cancelled", self.now, "cancelled by request", estimate)
         self.arbiter.cancel(task_id)

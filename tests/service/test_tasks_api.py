@@ -158,6 +158,7 @@ async def test_cancel_ends_cancelled_and_leaves_the_auction_next_cycle(svc: Serv
     assert auctions["drive"]["winner_task"] is None
     again = await svc.client.delete(f"/api/v1/tasks/{task['id']}")
     assert again.status_code == 409 and "cancelled" in again.json()["detail"]
+    assert again.json()["field"] == "id"
     events = (await svc.client.get(f"/api/v1/tasks/{task['id']}/events")).json()
     assert [e["kind"] for e in events].count("cancelled") == 1
 
