@@ -23,6 +23,7 @@ VERB_MODULES = (
     "app.bench.service_load",
     "app.bench.fleet",
     "app.bench.map_speed",
+    "app.bench.navigation",
     "app.bench.fleet_service",
     "app.robot.ros2.bench",
     "app.bench.soak",
