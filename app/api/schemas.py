@@ -109,6 +109,12 @@ class TaskOut(Out):
     requested_t: float
     deadline_t: float | None
     bidding: str = Field(default="paper", description="how the task bids: paper or plus")
+    reading: str | None = Field(
+        default=None, description='how its deadline reads: "finish" or "start" by it (or null)'
+    )
+    started_t: float | None = Field(
+        default=None, description="robot time one of its behaviors first won a resource"
+    )
 
 
 class EventOut(Out):

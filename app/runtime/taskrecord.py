@@ -38,6 +38,8 @@ class TaskRecord:
     error: str | None = None
     idempotency_key: str | None = None
     request_hash: str | None = None
+    started_t: float | None = None
+    """When one of its behaviors first won a resource (what a "start by" deadline reads)."""
     events: tuple[Event, ...] = ()
     __reduce__ = plain_reduce
 
@@ -79,8 +81,14 @@ class TaskRecord:
         completed = self.status == "completed"
         deadline = s.deadline_t
         finished_t = None if self.finished_t is None else round(self.finished_t, 4)
+        by_start = deadline is not None and s.reading is DeadlineReading.START
+        started = self.started_t if self.started_t is not None or not completed else finished_t
         if deadline is None:
             late, slack = False, None
+        elif by_start and started is not None:  # "start by": met or not once it has started
+            late, slack = started > deadline, round(deadline - started, 3)
+        elif by_start and not self.finished:
+            late, slack = now_s > deadline, round(deadline - now_s, 3)
         elif completed and self.finished_t is not None:
             late = self.finished_t > deadline
             slack = round(deadline - self.finished_t, 3)
@@ -89,7 +97,7 @@ class TaskRecord:
         else:
             late = now_s + (est or 0.0) > deadline
             slack = round(deadline - now_s - (est or 0.0), 3)
-        feasible = None if est is None and not self.finished else not late
+        feasible = None if est is None and not self.finished and not by_start else not late
         return {
             "id": s.id,
             "kind": s.kind.value,
@@ -99,6 +107,7 @@ class TaskRecord:
             "deadline_at": self.deadline_at,
             "constraint": s.constraint.value if deadline is not None else None,
             "late_policy": s.late_policy.value,
+            "reading": s.reading.value if deadline is not None else None,
             "bidding": s.bidding,
             "estimate": {
                 "time_left_s": None if est is None else round(est, 3),
@@ -116,6 +125,7 @@ class TaskRecord:
             "deadline_t": None if deadline is None else round(deadline, 4),
             "completed_t": finished_t if completed else None,
             "finished_t": finished_t,
+            "started_t": None if self.started_t is None else round(self.started_t, 4),
         }
 
     def stored(self) -> dict[str, Any]:
@@ -165,6 +175,7 @@ class TaskRecord:
             extra=dict(data.get("extra") or {}),
         )
         finished_at = data.get("finished_at")
+        won = next((e["at"] for e in events if e.get("kind") == "won"), None)
         return cls(
             spec=spec,
             ord=int(data["ord"]),
@@ -177,6 +188,7 @@ class TaskRecord:
             error=data.get("error"),
             idempotency_key=data.get("idempotency_key"),
             request_hash=data.get("request_hash"),
+            started_t=None if won is None else from_wall(clock, parse_iso(won)),
             events=tuple(events),
         )
 

@@ -324,10 +324,12 @@ class TaskTable:
                 continue
             if ev.kind is EventKind.COMPLETED:
                 kind = "subgoal_completed"
-            active = ev.kind is EventKind.ACTIVE and record.status == "queued"
-            record = record.with_event(
-                kind, now, at, ev.detail, {"status": "active"} if active else None, **extra
-            )
+            changes: dict[str, Any] | None = None
+            if ev.kind is EventKind.ACTIVE and record.status == "queued":
+                changes = {"status": "active"}
+            elif ev.kind is EventKind.WON and record.started_t is None:
+                changes = {"started_t": now}
+            record = record.with_event(kind, now, at, ev.detail, changes, **extra)
             stream = self.settings.stream_all_events or ev.kind not in _HOLDING
             self.note(record, stream=stream, row=ev.kind is EventKind.ACTIVE)
 

@@ -98,6 +98,8 @@ const TASK_FIELDS = {
   requested_t: number,
   deadline_t: nullable(number),
   finished_t: nullable(number),
+  reading: optional(nullable(oneOf("finish", "start"))), // how the deadline reads (null: none)
+  started_t: optional(nullable(number)), // when one of its behaviors first won a resource
   robot: optional(nullable(string)), // fleet: the assignee
   eta: optional(nullable(number)), // robot time of the predicted completion
   attempt: optional(number),

@@ -99,7 +99,17 @@ export class TasksView {
     const eta = open ? this.store.liveEstimate(task) : null;
     let deadlineHtml = "";
     let slackHtml = "";
-    if (typeof task.deadline_t === "number" && now != null && open) {
+    if (typeof task.deadline_t === "number" && open && task.reading === "start" && task.started_t != null) {
+      deadlineHtml = task.late
+        ? `<span class="meta-item bad" title="It had to start by its deadline">started late</span>`
+        : `<span class="meta-item good" title="It had to start by its deadline, and did">started in time</span>`;
+    } else if (typeof task.deadline_t === "number" && now != null && open && task.reading === "start") {
+      const left = task.deadline_t - now;
+      deadlineHtml =
+        left >= 0
+          ? `<span class="meta-item" title="Time left to start, by the ${esc(task.constraint ?? "")} deadline"><i class="ic ic-clock"></i><b class="mono countdown">${duration(left)}</b> to start</span>`
+          : `<span class="meta-item bad" title="The ${esc(task.constraint ?? "")} deadline to start has passed"><i class="ic ic-clock"></i>start overdue <b class="mono countdown">${duration(-left)}</b></span>`;
+    } else if (typeof task.deadline_t === "number" && now != null && open) {
       const left = task.deadline_t - now;
       const slack = eta != null ? left - eta : task.slack_s;
       const cls = slack == null ? "" : slack < 0 ? "bad" : slack < Math.max(2, 0.2 * Math.abs(left)) ? "warn" : "good";
