@@ -36,7 +36,7 @@ from app.behaviors.seek import SeekDrive
 from app.behaviors.snapshot import Sighting, Snapshot, blob_position
 from app.behaviors.task_goals import task_goal
 from app.robot.driver import CAMERA, DRIVE, GRIPPER, MapSource, Observation
-from app.robot.world import World
+from app.robot.world import ON_WALL_M, World
 from app.tasks import TaskKind, TaskSpec
 
 if TYPE_CHECKING:
@@ -219,7 +219,7 @@ class Library:
         problem = self.world.cell_problem(x, y)  # a map's occupied or unknown cell
         if problem is not None:
             raise ValueError(f"target: {text} {problem}")
-        inside = self.world.clearance(x, y) < 0.05
+        inside = self.world.clearance(x, y) < ON_WALL_M
         if self.grid is not None and self.grid.is_occupied(x, y):
             inside = True
         if inside:

@@ -22,6 +22,10 @@ if TYPE_CHECKING:
     from app.robot.occupancy import OccupancyMap
 
 
+ON_WALL_M = 0.05
+"""A point closer than this to a wall is on it (no target, no start pose there)."""
+
+
 @dataclass(frozen=True, slots=True)
 class Wall:
     x0_m: float

@@ -16,6 +16,8 @@ from typing import Any
 
 from app.robot.mapfile import START_CLEARANCE_M
 from app.robot.occupancy import MapFormatError, OccupancyMap
+from app.robot.world import ON_WALL_M, World
+from app.robot.world import Wall as WallSegment
 from app.scenarios.fields import ScenarioError, _numbers, _string, _unknown
 
 Wall = tuple[float, float, float, float]
@@ -41,7 +43,7 @@ class WorldSpec:
 
     def check_point(self, x_m: float, y_m: float, where: str, *, free: bool = False) -> None:
         """``ScenarioError`` when the point is outside the world or, with ``free``, on an
-        occupied or unknown cell of the map."""
+        occupied or unknown cell of the map, or on a wall."""
         if not self.contains(x_m, y_m):
             raise ScenarioError(
                 f"{where}: ({x_m:g}, {y_m:g}) is outside the world ({self.describe()})"
@@ -50,6 +52,13 @@ class WorldSpec:
             problem = self.occupancy.cell_problem(x_m, y_m)
             if problem is not None:
                 raise ScenarioError(f"{where}: ({x_m:g}, {y_m:g}) {problem}")
+        if free and self.occupancy is None:  # on a wall: as a task's target is refused
+            walls = tuple(WallSegment(*w) for w in self.walls)
+            world = World(self.size_m, walls, origin_m=self.origin_m)
+            for i, wall in enumerate(world.all_walls()):
+                if wall.distance_to(x_m, y_m) < ON_WALL_M:
+                    which = f"walls[{i}]" if i < len(self.walls) else "the world's edge"
+                    raise ScenarioError(f"{where}: ({x_m:g}, {y_m:g}) is on a wall ({which})")
 
     def default_pose(self) -> tuple[float, float, float]:
         """(1, 1, 0) on a world of walls; on a map the free cell nearest (0, 0)."""

@@ -81,6 +81,14 @@ def test_the_design_example_parses_with_every_field() -> None:
         (("size = [20.0, 15.0]", "size = [20.0]"), "world.size: must be a list of 2 numbers"),
         (("walls = [[5.0, 0.0, 5.0, 8.0]]", "walls = [[5.0, 0.0, 5.0]]"), "world.walls[0]:"),
         (("pose = [1.0, 1.0, 0.0]", "pose = [30.0, 1.0, 0.0]"), "robot.pose: (30, 1) is outside"),
+        (
+            ("pose = [1.0, 1.0, 0.0]", "pose = [5.0, 4.0, 0.0]"),
+            "robot.pose: (5, 4) is on a wall (walls[0])",
+        ),
+        (
+            ("pose = [1.0, 1.0, 0.0]", "pose = [0.0, 9.0, 0.0]"),
+            "robot.pose: (0, 9) is on a wall (the world's edge)",
+        ),
         (('holding = "ball"', 'holding = "cup"'), "robot.holding: no object named 'cup'"),
         (('kind = "find"', 'kind = "fly"'), "tasks[1].kind: must be one of"),
         (('object = "green"\nafter', 'object = "grey"\nafter'), "tasks[1].object: no object"),
