@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -151,6 +152,7 @@ class TaskRecord:
             "error": self.error,
             "idempotency_key": self.idempotency_key,
             "request_hash": self.request_hash,
+            "started_at": _first_won(self.events),
             "extra": s.extra,
         }
 
@@ -175,7 +177,7 @@ class TaskRecord:
             extra=dict(data.get("extra") or {}),
         )
         finished_at = data.get("finished_at")
-        won = next((e["at"] for e in events if e.get("kind") == "won"), None)
+        won = data.get("started_at") or _first_won(events)  # a page's rows carry no events
         return cls(
             spec=spec,
             ord=int(data["ord"]),
@@ -194,3 +196,8 @@ class TaskRecord:
 
 
 _INDEX = {name: i for i, name in enumerate(TaskRecord.__slots__)}  # events: the last
+
+
+def _first_won(events: Sequence[Event]) -> str | None:
+    """When a behavior of the task first won a resource (ISO 8601), from its event log."""
+    return next((e["at"] for e in events if e.get("kind") == "won"), None)

@@ -43,7 +43,7 @@ async def test_a_start_by_deadline_is_met_by_starting_in_time_not_by_finishing(
     path = tmp_path / "start-by.toml"
     path.write_text(TWO_WAYS)
     settings = Settings(driver="sim", scenario=str(path), db=str(tmp_path / "s.db"),
-                        web_dir=str(tmp_path / "none"))  # fmt: skip
+                        web_dir=str(tmp_path / "none"), recent_tasks=1)  # fmt: skip
     loop = build_loop(settings)
     app = create_app(settings, loop=loop, run_loop=False)
     async with app.router.lifespan_context(app):
@@ -74,3 +74,5 @@ async def test_a_start_by_deadline_is_met_by_starting_in_time_not_by_finishing(
     assert one["reading"] == other["reading"] == "start"
     assert one["completed_t"] > one["deadline_t"] and one["late"] is False  # started in time
     assert other["started_t"] > other["deadline_t"] and other["late"] is True
+    # one of the two is read from its store row (one recent task in RAM), with no events
+    assert one["started_t"] == first["started_t"]
