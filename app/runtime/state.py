@@ -33,7 +33,7 @@ class TaskEvent:
     event: Event
     stream: bool = True
     """Whether the stream shows it (``won``/``lost`` are in the event log only, unless the
-    server sends every event)."""
+    server sends every event; a task's first ``won`` is shown: it sets ``started_t``)."""
     __reduce__ = plain_reduce
 
 

@@ -330,7 +330,7 @@ class TaskTable:
             elif ev.kind is EventKind.WON and record.started_t is None:
                 changes = {"started_t": now}
             record = record.with_event(kind, now, at, ev.detail, changes, **extra)
-            stream = self.settings.stream_all_events or ev.kind not in _HOLDING
+            stream = self.settings.stream_all_events or ev.kind not in _HOLDING or bool(changes)
             self.note(record, stream=stream, row=ev.kind is EventKind.ACTIVE)
 
     def flush(self) -> asyncio.Future[Any] | None:

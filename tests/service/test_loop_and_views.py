@@ -62,8 +62,11 @@ async def test_stream_messages_have_the_contract_shapes(svc: Service) -> None:
     for m in messages:
         by_type.setdefault(str(m["type"]), []).append(m)
     assert {"auction", "robot", "task", "metrics"} <= set(by_type)
-    kinds = {m["event"]["kind"] for m in by_type["task"]}  # type: ignore[index]
-    assert "active" in kinds and not kinds & {"won", "lost"}  # holding changes: log only
+    kinds = [m["event"]["kind"] for m in by_type["task"]]  # type: ignore[index]
+    assert "active" in kinds and "lost" not in kinds  # holding changes: log only, but the
+    assert kinds.count("won") == 1  # first win, which sets started_t
+    won = next(m for m in by_type["task"] if m["event"]["kind"] == "won")  # type: ignore[index]
+    assert won["task"]["started_t"] == won["event"]["t"]  # type: ignore[index]
     log = (await svc.client.get(f"/api/v1/tasks/{task['id']}/events")).json()
     assert "won" in [e["kind"] for e in log]
     first_task = by_type["task"][0]

@@ -53,14 +53,18 @@ async def test_a_start_by_deadline_is_met_by_starting_in_time_not_by_finishing(
             async def tasks() -> dict[str, dict[str, Any]]:
                 return {t["label"]: t for t in (await client.get("/api/v1/tasks")).json()}
 
+            streamed: list[str] = []  # the stream's task messages carry the first win
             while loop.now < 5.0:  # past both deadlines: one robot, so one of them waits
                 await loop.step()
+                won = (e for e in loop.state.events if e.stream and e.event["kind"] == "won")
+                streamed += [e.task.spec.label for e in won]
             now = await tasks()
             first, waiting = sorted(now.values(), key=lambda t: t["started_t"] is None)
             assert first["started_t"] is not None and first["started_t"] <= first["deadline_t"]
             assert first["late"] is False and first["estimate"]["feasible"] is True
             assert waiting["started_t"] is None and waiting["late"] is True
             assert waiting["estimate"]["feasible"] is False and waiting["slack_s"] < 0
+            assert streamed == [first["label"]]
             while loop.now < 200.0 and loop.state.tasks:
                 await loop.step()
             await loop.store.flush()
