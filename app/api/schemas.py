@@ -12,7 +12,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from app.arbiter.goal import Constraint, LatePolicy
+from app.arbiter.goal import Constraint, DeadlineReading, LatePolicy
 from app.runtime.commands import TaskRequest
 from app.tasks import TaskKind
 
@@ -65,6 +65,10 @@ class TaskCreate(BaseModel):
     deadline_at: datetime | None = None
     constraint: Constraint | None = None
     late_policy: LatePolicy | None = None
+    reading: DeadlineReading | None = Field(
+        default=None,
+        description="finish (default): done by the deadline; start: started by it (paper phase 2)",
+    )
     label: Name | None = None
     requester: Name | None = None
     bidding: Literal["paper", "plus"] | None = Field(

@@ -70,6 +70,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "--preferred", action="store_true", help="a preferred deadline (default: critical)"
     )
     add.add_argument(
+        "--start-by",
+        action="store_true",
+        help="the deadline is when it must start, not finish (the paper's phase 2)",
+    )
+    add.add_argument(
         "--late-policy",
         choices=("drop", "escalate"),
         help="when a critical deadline stops fitting: drop the task or keep bidding harder",
@@ -185,8 +190,12 @@ def _task_add(args: argparse.Namespace, client: Any) -> int:
     deadline = _finite_option("--deadline", args.deadline)
     if deadline is not None and deadline <= 0:
         raise ValueError(f"--deadline: must be positive (seconds from now), got {deadline:g}")
-    if args.preferred and deadline is None and args.deadline_at is None:
-        raise ValueError("--preferred: needs --deadline or --deadline-at")
+    for flag, given in (("--preferred", args.preferred), ("--start-by", args.start_by)):
+        if given and deadline is None and args.deadline_at is None:
+            raise ValueError(f"{flag}: needs --deadline or --deadline-at")
+    extra = {"late_policy": args.late_policy} if args.late_policy else {}
+    if args.start_by:
+        extra["reading"] = "start"
     if args.wait:
         _wait_timeout(args)  # a bad timeout is refused before the task exists
     try:
@@ -200,7 +209,7 @@ def _task_add(args: argparse.Namespace, client: Any) -> int:
             label=args.label,
             requester=args.requester,
             idempotency_key=args.idempotency_key,
-            extra={"late_policy": args.late_policy} if args.late_policy else None,
+            extra=extra or None,
         )
     except ValueError as err:
         raise ValueError(_option_name(str(err))) from None

@@ -19,6 +19,7 @@ from typing import Annotated, Any
 from fastapi import Query
 
 from app.api.schemas import Name, TaskCreate
+from app.arbiter.goal import DeadlineReading
 from app.behaviors.library import Library
 from app.clock import from_wall, to_wall, wall_now
 from app.fleet.records import FleetTask
@@ -53,6 +54,8 @@ class FleetTasks:
 
     def order_of(self, body: TaskCreate, ord_hint: int) -> TaskOrder:
         svc, library = self.svc, self.library
+        if body.reading is DeadlineReading.START:  # the fleet's routes plan finish times
+            raise Rejected("reading: a fleet reads every deadline as finish-by", "reading")
         task_id = svc.new_id()
         label = body.label or f"{body.kind.value}-{ord_hint}"
         spec = make_spec(

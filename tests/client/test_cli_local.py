@@ -37,6 +37,7 @@ NOWHERE = "http://127.0.0.1:9"  # never contacted: these fail before any request
         (["task", "add", "find"], "--object: kind 'find' needs an object name"),
         (["task", "add", "pick", "--object", "ball", "--deadline", "-3"], "--deadline: must be"),
         (["task", "add", "visit", "--object", "red", "--preferred"], "--preferred: needs"),
+        (["task", "add", "visit", "--object", "red", "--start-by"], "--start-by: needs"),
         (
             ["task", "add", "visit", "--object", "red", "--deadline-at", "tomorrow"],
             "--deadline-at: not an ISO 8601 time",

@@ -35,11 +35,17 @@ def test_task_add_list_get_cancel_round_trip(
     )  # fmt: skip
     assert status == 0 and out.startswith("created ") and "find" in out and "preferred" in out
 
+    status, out, _ = _abbra(
+        capsys, "task", "add", "goto", "--x", "3", "--y", "3", "--deadline", "5", "--start-by",
+        "--url", live.url, "--json",
+    )  # fmt: skip
+    assert status == 0 and json.loads(out)["reading"] == "start"
+
     status, out, _ = _abbra(capsys, "task", "list", "--url", live.url)
     assert status == 0
     header, *rows = out.splitlines()
     assert header.split()[:3] == ["ID", "KIND", "STATUS"]
-    assert len(rows) == 2 and task["id"] in out and "kitchen" in out
+    assert len(rows) == 3 and task["id"] in out and "kitchen" in out
 
     status, out, _ = _abbra(capsys, "task", "get", task["id"], "--events", "--url", live.url)
     assert status == 0 and out.startswith(task["id"]) and "#1 " in out

@@ -105,6 +105,9 @@ async def test_bad_bodies_are_422_naming_the_field(client: httpx.AsyncClient) ->
     bad = [{"kind": "goto", "target": {"x": 1, "y": 1}}, {"kind": "goto", "target": {"x": 1}}]
     r = await client.post("/api/v1/tasks:batch", json=bad)
     assert r.status_code == 422 and r.json()["field"].startswith("[1].target")
+    start_by = {"kind": "goto", "target": {"x": 1, "y": 1}, "deadline_s": 9, "reading": "start"}
+    r = await client.post("/api/v1/tasks", json=start_by)  # one robot's only: said, not lost
+    assert r.status_code == 422 and r.json()["field"] == "reading", r.text
     assert (await client.get("/api/v1/tasks")).json() == []
 
 

@@ -12,6 +12,7 @@ from app.api.app import create_app
 from app.runtime.factory import build_loop
 from app.runtime.taskrecord import TaskRecord
 from app.settings import Settings
+from tests.service.conftest import Service
 
 TWO_WAYS = """
 name = "start-by"
@@ -80,3 +81,14 @@ async def test_a_start_by_deadline_is_met_by_starting_in_time_not_by_finishing(
     assert other["started_t"] > other["deadline_t"] and other["late"] is True
     # one of the two is read from its store row (one recent task in RAM), with no events
     assert one["started_t"] == first["started_t"]
+
+
+async def test_a_post_can_ask_for_a_start_by_deadline(svc: Service) -> None:
+    await svc.cycles(1)  # a reading of the robot: the estimate's start
+    far = {"kind": "goto", "target": {"x": 18.0, "y": 13.0}, "deadline_s": 2}
+    finish = (await svc.post(far)).json()
+    start = (await svc.post({**far, "reading": "start"})).json()
+    assert finish["reading"] == "finish" and finish["estimate"]["feasible"] is False
+    assert start["reading"] == "start" and start["estimate"]["feasible"] is True  # can start
+    bad = await svc.post({**far, "reading": "later"})
+    assert bad.status_code == 422 and bad.json()["field"] == "reading"
