@@ -3,7 +3,8 @@
 Each layout is a 20 x 14 m room with two to four random walls (a wall from the outer wall or
 free-standing, 5 to 12 m long), a random start pose and a random goto target (seeded by the
 layout's number). A layout counts when its target is outside every wall and the map says it
-can be reached (the planning grid's path, at least a metre); the run is the real loop of
+can be reached (the planning grid's path, at least a metre) from a start with room around it
+(:data:`~app.robot.mapfile.START_CLEARANCE_M`); the run is the real loop of
 ``abbra scenario run`` (:func:`app.scenarios.runner.run_scenario`) with a budget of
 :data:`BUDGET_S` robot seconds. Without a map (the default, the paper's phases 1-2) the robot
 reacts to its range scan; ``--map-known`` plans on the map (phase 3, ``abbra serve``'s default).
@@ -26,6 +27,7 @@ from typing import Any
 
 from app.behaviors import Library
 from app.robot.driver import Pose
+from app.robot.mapfile import START_CLEARANCE_M
 from app.scenarios.fields import ScenarioError
 from app.scenarios.loader import Scenario, parse_scenario
 from app.scenarios.runner import build_world, check, run_scenario
@@ -67,11 +69,13 @@ def layout(number: int, map_known: bool = False) -> Layout | None:
         f"[robot]\npose = [{start[0]}, {start[1]}, {heading}]\n"
         f'[[tasks]]\nlabel = "goal"\nkind = "goto"\ntarget = [{goal[0]}, {goal[1]}]\n'
     )
-    scenario = parse_scenario(text)
-    lib = Library(build_world(scenario), map_known=True)
     try:
-        check(scenario, lib)  # the target outside every wall, as a scenario run checks it
+        scenario = parse_scenario(text)  # the start pose off every wall
+        lib = Library(build_world(scenario), map_known=True)
+        check(scenario, lib)  # the target too, as a scenario run checks it
     except ScenarioError:
+        return None
+    if lib.world.clearance(*start) < START_CLEARANCE_M:  # room for the robot to start
         return None
     path_m = lib.oracle.distance(Pose(*start, heading), *goal)
     return Layout(number, scenario, path_m) if math.isfinite(path_m) and path_m >= 1.0 else None
