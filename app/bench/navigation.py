@@ -45,7 +45,8 @@ class Layout:
 
 
 def layout(number: int, map_known: bool = False) -> Layout | None:
-    """Layout ``number`` (``None`` when its target is in a wall or cannot be reached)."""
+    """Layout ``number`` (``None`` when its start has no room, or its target is in a wall or
+    cannot be reached)."""
     rng = random.Random(number)
     walls = []
     for _ in range(rng.randint(2, 4)):
